@@ -1,0 +1,189 @@
+"""``gcs check``: validate a mission beyond its syntax and report the Lemma 1 quantities.
+
+:func:`validate_feasibility` raises :class:`MissionError` for what no vehicle can fly (a path
+needing more thrust than the vehicle has, eq 9; a link schedule that never connects the graph);
+``gcs check``, ``gcs sim`` and ``gcs run`` all call it before anything starts.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from gcs.control.analysis import (
+    closest_approach,
+    initial_attitude_psi,
+    path_bounds,
+    persistency_of_excitation,
+)
+from gcs.fleet.plan import FlightPlan, build_plan
+from gcs.mission.errors import MissionError
+from gcs.mission.schema import Mission
+from gcs.network.schedule import LinkSchedule
+
+__all__ = ["validate_feasibility", "check_report", "format_report"]
+
+PE_WINDOWS_S = [0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0]
+
+
+def _connected(adj: np.ndarray) -> bool:
+    n = adj.shape[0]
+    seen = {0}
+    stack = [0]
+    while stack:
+        i = stack.pop()
+        for j in np.flatnonzero(adj[i]):
+            if int(j) not in seen:
+                seen.add(int(j))
+                stack.append(int(j))
+    return len(seen) == n
+
+
+def validate_feasibility(m: Mission) -> FlightPlan:
+    """Build the flight plan, refusing missions that cannot be flown. Returns the plan."""
+    plan = build_plan(m)
+    bounds = path_bounds(plan.paths, plan.mass)
+    f_max = plan.params.f_max
+    for i in range(len(m.vehicles)):
+        if bounds.thrust_needed_n[i] >= f_max[i]:
+            raise MissionError(
+                m.file,
+                f"vehicles[{i}].path",
+                f"needs {bounds.thrust_needed_n[i]:.1f} N of thrust at gamma = "
+                f"{bounds.thrust_needed_at_gamma[i]:.2f} s, more than max_thrust_n = "
+                f"{f_max[i]:g} N (eq 9); slow it down (duration_s) or smooth it",
+            )
+    n = len(m.vehicles)
+    if n > 1 and m.coordination.mode == "tcpf":
+        sched = LinkSchedule(plan.names, m.network)
+        union = np.zeros((n, n), dtype=bool)
+        for t in np.arange(0.0, m.mission.duration_s, 0.01):
+            union |= sched.adjacency(float(t))
+        if not _connected(union):
+            raise MissionError(
+                m.file,
+                "network",
+                "the link schedule never connects the graph over the mission "
+                "(eq 19 cannot hold); add links or shorten the dropouts",
+            )
+    return plan
+
+
+def check_report(m: Mission) -> dict[str, Any]:
+    """Everything ``gcs check`` prints, as a dict (also ``gcs check --json``)."""
+    plan = validate_feasibility(m)
+    names = plan.names
+    n = len(names)
+    bounds = path_bounds(plan.paths, plan.mass)
+    d, i, j, g = closest_approach(plan.paths) if n > 1 else (float("nan"), 0, 0, 0.0)
+    start = np.column_stack([plan.initial_enu[:, :2], plan.paths.start_points()[:, 2]])
+    psi0 = initial_attitude_psi(plan.paths, start, plan.params.k_x, plan.mass, plan.params.psi_d)
+    sched = LinkSchedule(names, m.network)
+    horizon = m.mission.duration_s
+    windows = [T for T in PE_WINDOWS_S if horizon >= T]
+    pe = persistency_of_excitation(sched.adjacency, n, horizon, windows)
+    best = max(pe, key=lambda r: r.lambda_tc_bound) if pe else None
+    c = m.coordination
+    return {
+        "mission": m.mission.name,
+        "file": m.file,
+        "vehicles": n,
+        "duration_s": m.mission.duration_s,
+        "coordination": {
+            "mode": c.mode,
+            "reference": c.reference,
+            "a": c.a,
+            "b": c.b,
+            "c1": c.c1,
+            "alpha_scale": c.alpha_scale,
+            "gamma_dot_bounds": [c.gamma_dot_min, c.gamma_dot_max],
+        },
+        "paths": {
+            name: {
+                "kind": m.vehicles[k].path.kind,
+                "length_m": float(bounds.length_m[k]),
+                "b1_m_s": float(bounds.b1[k]),
+                "b2_m_s2": float(bounds.b2[k]),
+                "thrust_needed_n": float(bounds.thrust_needed_n[k]),
+                "max_thrust_n": float(plan.params.f_max[k]),
+                "psi_R0": float(psi0[k]),
+            }
+            for k, name in enumerate(names)
+        },
+        "b1_sum": float(bounds.b1.sum()),
+        "b2_sum": float(bounds.b2.sum()),
+        "closest_approach": {
+            "distance_m": d,
+            "pair": [names[i], names[j]] if n > 1 else [],
+            "gamma_s": g,
+        },
+        "attitude_domain_ok": bool(np.all(psi0 < 1.0)),
+        "persistency_of_excitation": [
+            {
+                "T_s": r.T_s,
+                "mu": r.mu,
+                "worst_window_start_s": r.worst_window_start_s,
+                "lambda_tc_bound": r.lambda_tc_bound,
+            }
+            for r in pe
+        ],
+        "best_lambda_tc_bound": None
+        if best is None
+        else {"T_s": best.T_s, "mu": best.mu, "lambda_tc_bound": best.lambda_tc_bound},
+        "network": {
+            "links": [list(link) for link in m.network.links],
+            "dropouts": len(m.network.dropouts),
+            "loss_probability": m.network.loss_probability,
+            "delay_s": m.network.delay_s,
+        },
+    }
+
+
+def format_report(r: dict[str, Any]) -> str:
+    c = r["coordination"]
+    lines = [
+        f"mission {r['mission']} ({r['file']}): {r['vehicles']} vehicles, "
+        f"t_f = {r['duration_s']:g} s",
+        f"coordination: {c['mode']} (reference {c['reference']}, a = {c['a']:g}, b = {c['b']:g}, "
+        f"c1 = {c['c1']:g}, alpha scale = {c['alpha_scale']:g}, "
+        f"gamma_dot in [{c['gamma_dot_bounds'][0]:g}, {c['gamma_dot_bounds'][1]:g}])",
+        "paths (eqs 5, 6, 9; Psi(R~(0)) of eq 34 from the take-off hover):",
+    ]
+    for name, p in r["paths"].items():
+        lines.append(
+            f"  {name:>8}  {p['kind']:<9} {p['length_m']:6.2f} m  b1 {p['b1_m_s']:5.2f} m/s  "
+            f"b2 {p['b2_m_s2']:5.2f} m/s^2  thrust {p['thrust_needed_n']:5.1f} of "
+            f"{p['max_thrust_n']:g} N  Psi(R~(0)) {p['psi_R0']:.3f}"
+        )
+    lines.append(
+        f"  b1 = {r['b1_sum']:.2f} m/s, b2 = {r['b2_sum']:.2f} m/s^2 (sums over the fleet)"
+    )
+    ca = r["closest_approach"]
+    if ca["pair"]:
+        lines.append(
+            f"closest approach at equal gamma: {ca['distance_m']:.2f} m "
+            f"({ca['pair'][0]}-{ca['pair'][1]} at gamma = {ca['gamma_s']:.2f} s)"
+        )
+    lines.append(
+        "attitude domain (eq 34): "
+        + (
+            "Psi(R~(0)) < 1 for every vehicle"
+            if r["attitude_domain_ok"]
+            else "VIOLATED: some Psi(R~(0)) >= 1"
+        )
+    )
+    lines.append("link schedule, persistency of excitation (eq 19) and rate bound (eq 33):")
+    for pe in r["persistency_of_excitation"]:
+        lines.append(
+            f"  T = {pe['T_s']:5.1f} s  mu = {pe['mu']:8.4f}  "
+            f"lambda_TC < {pe['lambda_tc_bound']:.3e} 1/s"
+            f"  (worst window from t = {pe['worst_window_start_s']:.2f} s)"
+        )
+    b = r["best_lambda_tc_bound"]
+    if b:
+        lines.append(
+            f"  best bound: lambda_TC < {b['lambda_tc_bound']:.3e} 1/s with T = {b['T_s']:g} s"
+        )
+    lines.append("valid")
+    return "\n".join(lines)

@@ -1,0 +1,104 @@
+"""The ``gcs`` command: ``check``, ``sim``, ``plot`` and ``bench``.
+
+A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
+nothing is started before the mission has been validated.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from gcs.mission import MissionError, load_mission
+
+EXIT_INVALID = 2
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from gcs.check import check_report, format_report
+
+    report = check_report(load_mission(args.mission))
+    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    return 0
+
+
+def _cmd_sim(args: argparse.Namespace) -> int:
+    from gcs.check import validate_feasibility
+    from gcs.sim.runner import run_sim
+
+    mission = load_mission(args.mission)
+    validate_feasibility(mission)
+    out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-sim"
+    result = run_sim(mission, out)
+    s = result.summary
+    print(
+        f"{s['status']}: arrival spread {s['arrival_spread_s']} s, progress spread max "
+        f"{s['progress_spread_max_s']:.3f} s, min separation {s['min_separation_m']:.3f} m, "
+        f"gamma spread {s['gamma_spread_final']:.2e} s, {s['real_time_factor']:.1f}x real time"
+    )
+    print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}")
+    if args.plot:
+        from gcs.plot import plot_run
+
+        for p in plot_run(out):
+            print(f"wrote {p}")
+    return 0 if s["status"] == "completed" else 1
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from gcs.plot import plot_run
+
+    run_dir = Path(args.dir)
+    if not (run_dir / "log.csv").is_file():
+        print(f"gcs plot: {run_dir}: no log.csv in this folder", file=sys.stderr)
+        return EXIT_INVALID
+    for p in plot_run(run_dir):
+        print(f"wrote {p}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from gcs.bench import run_benchmarks
+
+    return run_benchmarks(Path(args.mission), quick=args.quick)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="gcs", description="TCPF ground control for quadrotor fleets")
+    sub = p.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("check", help="validate a mission and print the Lemma 1 quantities")
+    c.add_argument("mission")
+    c.add_argument("--json", action="store_true", help="print the report as JSON")
+    c.set_defaults(func=_cmd_check)
+    s = sub.add_parser("sim", help="fly a mission in a deterministic in-process simulation")
+    s.add_argument("mission")
+    s.add_argument("--out", help="output folder (default runs/<name>-sim)")
+    s.add_argument("--plot", action="store_true", help="also write the figures")
+    s.set_defaults(func=_cmd_sim)
+    pl = sub.add_parser("plot", help="write PNG figures from a run folder's log.csv")
+    pl.add_argument("dir")
+    pl.set_defaults(func=_cmd_plot)
+    b = sub.add_parser("bench", help="print the benchmark figures")
+    b.add_argument("--mission", default="configs/square_swap.toml")
+    b.add_argument("--quick", action="store_true", help="fewer repetitions")
+    b.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except MissionError as exc:
+        print(f"gcs {args.command}: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print(f"gcs {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""Quantities of the paper's analysis, computed for a given mission (``gcs check``).
+
+* persistency of excitation (eq 19): mu(T) = min over windows [t, t+T] of the smallest eigenvalue
+  of the integral of L_bar = Q L Q^T, with Q (n-1 x n) orthonormal rows orthogonal to 1;
+* the rate bound lambda_TC < mu / (T (1 + n^2 T)^2) (eq 33);
+* path bounds b1,i = max |x_d'|, b2,i = max |x_d''| (eqs 5, 6) and the thrust that the path
+  needs, |m g e3 + m x_d''| < f_max (eq 9);
+* the attitude domain Psi(R~(0)) < 1 (eq 34) for a vehicle hovering level at its take-off point;
+* the closest approach of two paths at equal gamma.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.control.coordination import laplacian
+from gcs.control.path_following import GRAVITY, desired_frame
+from gcs.control.paths import PathSet
+from gcs.control.so3 import Array, psi, rotation_z
+
+__all__ = [
+    "consensus_basis",
+    "PEResult",
+    "persistency_of_excitation",
+    "lambda_tc_bound",
+    "PathBounds",
+    "path_bounds",
+    "closest_approach",
+    "initial_attitude_psi",
+]
+
+
+def consensus_basis(n: int) -> Array:
+    """Q in R^{(n-1) x n} with Q 1 = 0 and Q Q^T = I (an orthonormal complement of 1)."""
+    M = np.eye(n) - np.full((n, n), 1.0 / n)
+    u, _, _ = np.linalg.svd(M)
+    return u[:, : n - 1].T
+
+
+@dataclass(frozen=True)
+class PEResult:
+    T_s: float
+    mu: float
+    """min over windows of lambda_min(integral of L_bar over the window)."""
+    worst_window_start_s: float
+    lambda_tc_bound: float
+    """mu / (T (1 + n^2 T)^2), eq 33."""
+
+
+def lambda_tc_bound(mu: float, T: float, n: int) -> float:
+    return mu / (T * (1.0 + n**2 * T) ** 2)
+
+
+def persistency_of_excitation(
+    adjacency: Callable[[float], NDArray[np.bool_]],
+    n: int,
+    horizon_s: float,
+    windows_s: list[float],
+    dt: float = 0.01,
+) -> list[PEResult]:
+    """mu(T) of eq 19 for each window length T, over windows starting in [0, horizon - T]."""
+    if n < 2:
+        return [PEResult(T, np.inf, 0.0, np.inf) for T in windows_s]
+    Q = consensus_basis(n)
+    times = np.arange(0.0, horizon_s, dt)
+    Lbar = np.stack([Q @ laplacian(adjacency(float(t))) @ Q.T for t in times]) * dt
+    cum = np.concatenate([np.zeros((1, n - 1, n - 1)), np.cumsum(Lbar, axis=0)])
+    out = []
+    for T in windows_s:
+        w = int(round(T / dt))
+        if w < 1 or w > len(times):
+            continue
+        integrals = cum[w:] - cum[:-w]
+        eig = np.linalg.eigvalsh(integrals)[:, 0]
+        k = int(np.argmin(eig))
+        mu = max(float(eig[k]), 0.0)
+        out.append(PEResult(T, mu, float(times[k]), lambda_tc_bound(mu, T, n)))
+    return out
+
+
+@dataclass(frozen=True)
+class PathBounds:
+    b1: Array
+    """max |x_d'| per path (eq 5), m/s."""
+    b2: Array
+    """max |x_d''| per path (eq 6), m/s^2."""
+    thrust_needed_n: Array
+    """max |m g e3 + m x_d''| per path (eq 9), N."""
+    thrust_needed_at_gamma: Array
+    length_m: Array
+    """Arc length of each path, m."""
+
+
+def path_bounds(paths: PathSet, mass: Array, samples: int = 2001) -> PathBounds:
+    grid = np.linspace(0.0, paths.duration_s, samples)
+    d = paths.sample_derivatives(grid)
+    speed = np.linalg.norm(d.x_d1, axis=2)
+    acc = np.linalg.norm(d.x_d2, axis=2)
+    need = np.linalg.norm(mass[:, None, None] * (d.x_d2 + GRAVITY * np.array([0, 0, 1.0])), axis=2)
+    k = np.argmax(need, axis=1)
+    length = np.linalg.norm(np.diff(d.x_d, axis=1), axis=2).sum(axis=1)
+    return PathBounds(speed.max(axis=1), acc.max(axis=1), need.max(axis=1), grid[k], length)
+
+
+def closest_approach(paths: PathSet, samples: int = 2001) -> tuple[float, int, int, float]:
+    """Smallest |x_d,i(gamma) - x_d,j(gamma)| over gamma and pairs: (distance, i, j, gamma)."""
+    grid = np.linspace(0.0, paths.duration_s, samples)
+    P = paths.sample(grid)
+    n = len(paths)
+    best = (np.inf, -1, -1, 0.0)
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = np.linalg.norm(P[i] - P[j], axis=1)
+            k = int(np.argmin(d))
+            if d[k] < best[0]:
+                best = (float(d[k]), i, j, float(grid[k]))
+    return best
+
+
+def initial_attitude_psi(
+    paths: PathSet, start_enu: Array, k_x: Array, mass: Array, psi_d: Array
+) -> Array:
+    """Psi(R~(0)) (eq 34) for vehicles hovering level (heading psi_d) at ``start_enu`` at t = 0."""
+    e_x = paths.start_points() - start_enu
+    A = k_x[:, None] * e_x + (mass * GRAVITY)[:, None] * np.array([0.0, 0.0, 1.0])
+    R_c, _ = desired_frame(A, psi_d)
+    R = rotation_z(psi_d)
+    return psi(np.swapaxes(R_c, -1, -2) @ R)

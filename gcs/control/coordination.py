@@ -1,0 +1,134 @@
+"""Time-coordination law (eq 29) on a time-varying graph, batched over vehicles.
+
+    gamma_ddot_i = -b (gamma_dot_i - 1) - a (L gamma)_i - s_alpha alpha_bar_i
+    alpha_bar_i  = alpha_1,i . e_x,i + alpha_2,i . e_v,i
+    alpha_1 = k_x x_d' + c1 x_d'',   alpha_2 = c1 x_d' + m x_d''
+
+Slips in the paper's text that are settled here: its second alpha row prints e_v,1 where e_v,i
+is meant; the underbrace "= -alpha_bar" is garbled, and the sign used (a vehicle behind its path
+slows its own gamma) is the one consistent with the Lyapunov function (40). ``s_alpha`` (default
+1, the paper) is an added scale on alpha_bar: in the fleet's mean gamma_ddot one vehicle's
+alpha_bar is divided by n and fought by b, so a larger scale is offered as a documented option.
+
+Each agent only knows its neighbours' gamma through messages, so (L gamma)_i is formed from its
+own estimates gamma_hat_ij (see :func:`laplacian_term`), and links are whatever is up now.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control.paths import PathDerivatives
+from gcs.control.so3 import AnyArray, Array, BoolArray
+
+__all__ = [
+    "TCParams",
+    "laplacian",
+    "laplacian_term",
+    "alpha_vectors",
+    "alpha_bar",
+    "alpha_bar_rate",
+    "gamma_ddot",
+    "bound_gamma_ddot",
+    "integrate_gamma",
+]
+
+
+@dataclass(frozen=True)
+class TCParams:
+    """Gains of eq 29 and the documented remedies around it."""
+
+    a: float = 1.0
+    """Consensus gain on (L gamma)_i, 1/s^2."""
+    b: float = 2.0
+    """Damping of z = gamma_dot - 1, 1/s."""
+    c1: float = 0.5
+    """Cross-term constant of the Lyapunov function (40), used in alpha_1, alpha_2."""
+    alpha_scale: float = 1.0
+    """s_alpha: scale on alpha_bar (1 is the paper's law)."""
+    gamma_dot_min: float = -np.inf
+    """Lower bound on gamma_dot (the paper has none; gamma_dot < 0 runs the path backwards)."""
+    gamma_dot_max: float = np.inf
+    """Upper bound on gamma_dot."""
+
+
+def laplacian(adjacency: AnyArray) -> Array:
+    """L = D - Adj of an undirected graph given as a symmetric boolean/0-1 matrix."""
+    adj = np.asarray(adjacency, dtype=float)
+    adj = adj * (1.0 - np.eye(adj.shape[0]))
+    return np.diag(adj.sum(axis=1)) - adj
+
+
+def laplacian_term(gamma: Array, gamma_hat: Array, linked: AnyArray) -> Array:
+    """(L gamma)_i = sum_j linked_ij (gamma_i - gamma_hat_ij), from agent i's own view.
+
+    ``gamma_hat[i, j]`` is agent i's latest estimate of gamma_j; ``linked[i, j]`` says whether
+    that information is usable now (link up and fresh). With perfect information this is L gamma.
+    """
+    w = np.asarray(linked, dtype=float)
+    np.fill_diagonal(w, 0.0)
+    known = np.where(w > 0, gamma_hat, 0.0)
+    return w.sum(axis=1) * gamma - (w * known).sum(axis=1)
+
+
+def alpha_vectors(ref: PathDerivatives, k_x: Array, mass: Array, c1: float) -> tuple[Array, Array]:
+    """alpha_1,i and alpha_2,i of eq 29, each (N, 3)."""
+    a1 = k_x[:, None] * ref.x_d1 + c1 * ref.x_d2
+    a2 = c1 * ref.x_d1 + mass[:, None] * ref.x_d2
+    return a1, a2
+
+
+def alpha_bar(
+    ref: PathDerivatives, e_x: Array, e_v: Array, k_x: Array, mass: Array, c1: float
+) -> Array:
+    """alpha_bar_i = alpha_1,i . e_x,i + alpha_2,i . e_v,i; shape (N,)."""
+    a1, a2 = alpha_vectors(ref, k_x, mass, c1)
+    return np.einsum("ni,ni->n", a1, e_x) + np.einsum("ni,ni->n", a2, e_v)
+
+
+def alpha_bar_rate(
+    ref: PathDerivatives,
+    gamma_dot: Array,
+    e_x: Array,
+    e_v: Array,
+    e_x_dot: Array,
+    e_v_dot: Array,
+    k_x: Array,
+    mass: Array,
+    c1: float,
+) -> Array:
+    """d alpha_bar / dt, with d alpha / dt = alpha(gamma)' gamma_dot."""
+    a1, a2 = alpha_vectors(ref, k_x, mass, c1)
+    gd = gamma_dot[:, None]
+    a1_dot = (k_x[:, None] * ref.x_d2 + c1 * ref.x_d3) * gd
+    a2_dot = (c1 * ref.x_d2 + mass[:, None] * ref.x_d3) * gd
+    return (
+        np.einsum("ni,ni->n", a1_dot, e_x)
+        + np.einsum("ni,ni->n", a1, e_x_dot)
+        + np.einsum("ni,ni->n", a2_dot, e_v)
+        + np.einsum("ni,ni->n", a2, e_v_dot)
+    )
+
+
+def gamma_ddot(gamma_dot: Array, L_gamma: Array, a_bar: Array, p: TCParams) -> Array:
+    """Eq 29: gamma_ddot = -b z - a (L gamma) - s_alpha alpha_bar, with z = gamma_dot - 1."""
+    return -p.b * (gamma_dot - 1.0) - p.a * L_gamma - p.alpha_scale * a_bar
+
+
+def bound_gamma_ddot(gamma_dot: Array, g_ddot: Array, p: TCParams) -> tuple[Array, BoolArray]:
+    """Zero gamma_ddot where gamma_dot sits on a bound and would leave it; mask of bounded rows."""
+    at_low = (gamma_dot <= p.gamma_dot_min) & (g_ddot < 0.0)
+    at_high = (gamma_dot >= p.gamma_dot_max) & (g_ddot > 0.0)
+    bounded = at_low | at_high
+    return np.where(bounded, 0.0, g_ddot), bounded
+
+
+def integrate_gamma(
+    gamma: Array, gamma_dot: Array, g_ddot: Array, dt: float, p: TCParams
+) -> tuple[Array, Array]:
+    """Advance (gamma, gamma_dot) over dt with constant gamma_ddot; gamma_dot kept in bounds."""
+    new_gd = np.clip(gamma_dot + g_ddot * dt, p.gamma_dot_min, p.gamma_dot_max)
+    new_g = gamma + 0.5 * (gamma_dot + new_gd) * dt
+    return new_g, new_gd

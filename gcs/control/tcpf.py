@@ -1,0 +1,138 @@
+"""One TCPF control step for a whole fleet: eqs 27, 28 and 29 composed, batched.
+
+The order of computation makes every term analytic:
+
+1. tracking errors e_x, e_v from the reference at gamma (eqs 2, 3);
+2. gamma_ddot from eq 29 (needs e_x, e_v only), bounded if gamma_dot sits on a bound;
+3. the reference acceleration a_r (uses gamma_ddot for the chain-rule reference), A (eq 7),
+   the thrust f (eq 27, clipped) and the predicted acceleration v_dot = (f/m) b3 - g e3;
+4. e_x_dot, e_v_dot and gamma_dddot (time derivative of eq 29 along the closed loop);
+5. A_dot, omega_D and the rate command omega_c (eq 28).
+
+Vehicles not in the coordinated phase (``coordinated`` False) keep gamma_ddot = 0: their gamma
+runs as a clock, as during take-off and landing or in the ``clock`` baseline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control.coordination import (
+    TCParams,
+    alpha_bar,
+    alpha_bar_rate,
+    bound_gamma_ddot,
+    gamma_ddot,
+)
+from gcs.control.path_following import (
+    E3,
+    GRAVITY,
+    PFOutput,
+    Reference,
+    attitude_and_rates,
+    desired_frame_rate,
+    reference_jerk,
+    reference_motion,
+    thrust_vector,
+)
+from gcs.control.paths import PathDerivatives
+from gcs.control.so3 import Array
+
+__all__ = ["FleetParams", "TCPFOutput", "tcpf_step"]
+
+
+@dataclass(frozen=True)
+class FleetParams:
+    """Per-vehicle constants of the laws, each of shape (N,)."""
+
+    mass: Array
+    """m, kg."""
+    f_max: Array
+    """Largest total thrust, N."""
+    k_x: Array
+    """Position gain, N/m."""
+    k_v: Array
+    """Velocity gain, N s/m."""
+    k_R: Array
+    """Attitude gain of eq 28, 1/s."""
+    psi_d: Array
+    """Desired heading, rad, ENU (from +x towards +y)."""
+    reference: Reference = "chain_rule"
+    tc: TCParams = TCParams()
+
+
+@dataclass(frozen=True)
+class TCPFOutput:
+    pf: PFOutput
+    gamma_ddot: Array
+    """Eq 29 (after bounds), 1/s; zero for uncoordinated vehicles."""
+    gamma_dddot: Array
+    """Its time derivative along the closed loop, used for the chain-rule feedforward."""
+    alpha_bar: Array
+    """alpha_bar_i of eq 29 (before the scale s_alpha)."""
+
+
+def tcpf_step(
+    ref: PathDerivatives,
+    p: FleetParams,
+    x: Array,
+    v: Array,
+    R: Array,
+    gamma_dot: Array,
+    L_gamma: Array,
+    L_gamma_dot: Array,
+    coordinated: Array,
+) -> TCPFOutput:
+    """Thrust and body-rate commands and gamma_ddot for N vehicles (ENU / FLU).
+
+    ``L_gamma`` and ``L_gamma_dot`` are (L gamma)_i and (L gamma_dot)_i from each agent's view
+    (:func:`gcs.control.coordination.laplacian_term`).
+    """
+    tc = p.tc
+    coord = np.asarray(coordinated, dtype=bool)
+    zeros = np.zeros_like(gamma_dot)
+    # 1. tracking errors (the velocity error needs only gamma_dot)
+    v_r, _ = reference_motion(ref, gamma_dot, zeros, p.reference)
+    e_x = ref.x_d - x
+    e_v = v_r - v
+    # 2. eq 29
+    a_bar = alpha_bar(ref, e_x, e_v, p.k_x, p.mass, tc.c1)
+    g_dd = np.where(coord, gamma_ddot(gamma_dot, L_gamma, a_bar, tc), 0.0)
+    g_dd, bounded = bound_gamma_ddot(gamma_dot, g_dd, tc)
+    # 3. eq 7 and eq 27
+    _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
+    A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v)
+    b3 = R[:, :, 2]
+    f_raw = np.einsum("ni,ni->n", A, b3)
+    f = np.clip(f_raw, 0.0, p.f_max)
+    clipped = (f_raw < 0.0) | (f_raw > p.f_max)
+    v_dot = (f / p.mass)[:, None] * b3 - GRAVITY * E3
+    # 4. error rates and the rate of eq 29
+    e_x_dot = ref.x_d1 * gamma_dot[:, None] - v
+    if p.reference == "literal":
+        e_v_dot = ref.x_d2 * gamma_dot[:, None] - v_dot
+    else:
+        e_v_dot = a_r - v_dot
+    a_bar_dot = alpha_bar_rate(ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1)
+    g_ddd = -tc.b * g_dd - tc.a * L_gamma_dot - tc.alpha_scale * a_bar_dot
+    g_ddd = np.where(coord & ~bounded, g_ddd, 0.0)
+    # 5. eq 28
+    a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)
+    A_dot = p.k_x[:, None] * e_x_dot + p.k_v[:, None] * e_v_dot + p.mass[:, None] * a_r_dot
+    R_c, omega_D, guarded = desired_frame_rate(A, A_dot, p.psi_d, np.zeros_like(p.psi_d))
+    e_R, psi_val, omega_c = attitude_and_rates(R, R_c, omega_D, p.k_R)
+    pf = PFOutput(
+        f=f,
+        omega_c=omega_c,
+        e_x=e_x,
+        e_v=e_v,
+        e_R=e_R,
+        psi=psi_val,
+        A=A,
+        omega_D=omega_D,
+        thrust_clipped=clipped,
+        a_guarded=guarded,
+    )
+    return TCPFOutput(pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=a_bar)

@@ -1,0 +1,117 @@
+"""A mission turned into what the controller needs: paths, phase timing and per-vehicle gains.
+
+Timeline in mission time t (the same in ``gcs sim`` and ``gcs run``):
+
+* t in [-T_pre, 0): take-off. Each vehicle follows a vertical line from where it stands to the
+  altitude of its path start (rest-to-rest over T_takeoff), then hovers ``settle_s``.
+* t >= 0: coordinated phase, gamma by eq 29 (or gamma = t for ``clock``), until every gamma
+  reached duration_s; then hover ``hold_s`` at the end points.
+* land (``end = "land"``): a vertical line to LAND_DEPTH_M below the ground, so that the
+  vehicle presses on the ground and is detected landed; then thrust zero and disarm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control.coordination import TCParams
+from gcs.control.paths import Curve, PathSet, bezier_curve, line_curve, waypoints_curve
+from gcs.control.so3 import Array
+from gcs.control.tcpf import FleetParams
+from gcs.frames import GRAVITY
+from gcs.mission.schema import Mission, PathConfig
+
+__all__ = ["FlightPlan", "build_plan", "curve_from_config", "LAND_DEPTH_M"]
+
+LAND_DEPTH_M = 0.3  # the landing reference ends this far below the ground, m
+
+
+def curve_from_config(p: PathConfig) -> Curve:
+    pts = np.asarray(p.points_m, dtype=float)
+    if p.kind == "line":
+        return line_curve(pts[0], pts[1])
+    if p.kind == "bezier":
+        return bezier_curve(pts)
+    return waypoints_curve(pts)
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    mission: Mission
+    names: list[str]
+    paths: PathSet
+    """The coordinated paths x_d,i(gamma), gamma in [0, duration_s]."""
+    takeoff: PathSet
+    """Vertical take-off lines, parameter t + T_pre in [0, takeoff_s]."""
+    takeoff_s: float
+    pre_s: float
+    """T_pre = takeoff_s + settle_s: mission time starts at -pre_s."""
+    land_s: float
+    params: FleetParams
+    mass: Array
+    hover_throttle: Array
+    """Normalized hover thrust of each vehicle as the plan assumes it (m g / f_max)."""
+    initial_enu: Array
+    """(N, 3) where each vehicle stands at the start."""
+
+    def land_paths(self, from_enu: Array) -> PathSet:
+        """Vertical landing lines from the given points (ENU) to below the ground."""
+        curves = [
+            line_curve(p, np.array([p[0], p[1], -LAND_DEPTH_M])) for p in np.asarray(from_enu)
+        ]
+        return PathSet(curves, self.land_s, "septic")
+
+
+def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
+    """Build the plan; ``hover_throttle`` overrides the model's m g / f_max (e.g. read from
+    each vehicle's MPC_THR_HOVER by ``gcs run``)."""
+    sec = m.mission
+    names = [v.name for v in m.vehicles]
+    curves = [curve_from_config(v.path) for v in m.vehicles]
+    paths = PathSet(curves, sec.duration_s, sec.timing)
+    starts = paths.start_points()
+    init = np.array([v.initial_position_m for v in m.vehicles], dtype=float)
+    top = np.column_stack([init[:, 0], init[:, 1], starts[:, 2]])
+    climb = float(np.max(top[:, 2] - init[:, 2]))
+    takeoff_s = max(2.0, climb / sec.takeoff_speed_mps)
+    takeoff = PathSet([line_curve(a, b) for a, b in zip(init, top, strict=True)], takeoff_s)
+    ends = paths.end_points()
+    land_s = max(2.0, float(np.max(ends[:, 2] + LAND_DEPTH_M)) / sec.land_speed_mps)
+    n = len(names)
+    mass = np.array([v.params.mass_kg for v in m.vehicles])
+    f_max = np.array([v.params.max_thrust_n for v in m.vehicles])
+    c = m.coordination
+    g = m.gains
+    params = FleetParams(
+        mass=mass,
+        f_max=f_max,
+        k_x=np.full(n, g.k_x),
+        k_v=np.full(n, g.k_v),
+        k_R=np.full(n, g.k_R),
+        psi_d=np.full(n, np.deg2rad(sec.heading_deg)),
+        reference=c.reference,
+        tc=TCParams(
+            a=c.a,
+            b=c.b,
+            c1=c.c1,
+            alpha_scale=c.alpha_scale,
+            gamma_dot_min=c.gamma_dot_min,
+            gamma_dot_max=c.gamma_dot_max,
+        ),
+    )
+    hover = mass * GRAVITY / f_max if hover_throttle is None else np.asarray(hover_throttle)
+    return FlightPlan(
+        mission=m,
+        names=names,
+        paths=paths,
+        takeoff=takeoff,
+        takeoff_s=takeoff_s,
+        pre_s=takeoff_s + sec.settle_s,
+        land_s=land_s,
+        params=params,
+        mass=mass,
+        hover_throttle=hover,
+        initial_enu=init,
+    )

@@ -1,0 +1,202 @@
+"""The per-step flight log: one CSV file, one row per (control step, vehicle).
+
+The format (``log.csv`` in a run's output folder) is plain CSV with a header row, so that a
+spreadsheet, pandas (``pd.read_csv``) or numpy can read it; a crash leaves every flushed row
+readable (rows are flushed at least once a second). Columns, all SI, frames as named:
+
+=================  ===========================================================================
+t                  mission time, s (t = 0 starts the coordinated phase)
+vehicle            vehicle name
+phase              takeoff | coordinated | hold | land | done | lost
+gamma, gamma_dot   virtual time gamma_i (s) and its rate; gamma_ddot (1/s) from eq 29
+alpha_bar          alpha_bar_i of eq 29; L_gamma: (L gamma)_i as this agent saw it, s
+x, y, z            position, ENU m; vx, vy, vz velocity, ENU m/s
+xd_x, xd_y, xd_z   reference x_d(gamma) (or the take-off / landing line), ENU m
+ex_*, ev_*, eR_*   e_x (m), e_v (m/s) and e_R of eqs 2, 3 and 12, ENU / body FLU
+psi                Psi(R~) of eq 11
+f_n                thrust command of eq 27 (after clipping), N
+wx, wy, wz         body-rate command of eq 28, rad/s, body FLU
+thrust_norm        normalized thrust sent (0..1); rate_x, rate_y, rate_z the rates sent, FRD
+clipped            1 if eq 27 was clipped to [0, f_max]
+links_up           neighbours whose link the schedule has up now, '+'-separated
+neighbours         neighbours used in eq 29 now (heard from recently), '+'-separated
+=================  ===========================================================================
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.control.so3 import Array
+from gcs.fleet.controller import ControlStep, Phase
+
+__all__ = ["COLUMNS", "FlightLogWriter", "FlightLog", "read_log"]
+
+PHASE_NAMES = {p.value: p.name.lower() for p in Phase}
+_VEC = {
+    "pos": ("x", "y", "z"),
+    "vel": ("vx", "vy", "vz"),
+    "xd": ("xd_x", "xd_y", "xd_z"),
+    "ex": ("ex_x", "ex_y", "ex_z"),
+    "ev": ("ev_x", "ev_y", "ev_z"),
+    "eR": ("eR_x", "eR_y", "eR_z"),
+    "w": ("wx", "wy", "wz"),
+    "rate": ("rate_x", "rate_y", "rate_z"),
+}
+COLUMNS = (
+    ["t", "vehicle", "phase", "gamma", "gamma_dot", "gamma_ddot", "alpha_bar", "L_gamma"]
+    + list(_VEC["pos"] + _VEC["vel"] + _VEC["xd"] + _VEC["ex"] + _VEC["ev"] + _VEC["eR"])
+    + ["psi", "f_n"]
+    + list(_VEC["w"])
+    + ["thrust_norm"]
+    + list(_VEC["rate"])
+    + ["clipped", "links_up", "neighbours"]
+)
+
+
+_N_NUMERIC = len(COLUMNS) - 6  # all but t, vehicle, phase, clipped, links_up, neighbours
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.10g}"
+
+
+class FlightLogWriter:
+    """Appends rows; flushes at least every ``flush_s`` of wall time and on close."""
+
+    def __init__(
+        self,
+        path: Path,
+        names: list[str],
+        flush_s: float = 1.0,
+        wall_clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.path = path
+        self.names = names
+        self._fh: IO[str] = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+        self._fh.write(",".join(COLUMNS) + "\n")
+        self._num_fmt = ",".join(["%.10g"] * _N_NUMERIC)
+        self._flush_s = flush_s
+        self._clock = wall_clock
+        self._last_flush = wall_clock()
+        self.rows = 0
+
+    def _names(self, mask: NDArray[np.bool_]) -> str:
+        return "+".join(self.names[j] for j in np.flatnonzero(mask))
+
+    def write(
+        self,
+        step: ControlStep,
+        x: Array,
+        v: Array,
+        rates_frd: Array,
+        thrust_norm: Array,
+        links_up: NDArray[np.bool_],
+        rows: NDArray[np.bool_] | None = None,
+    ) -> None:
+        """Rows for every vehicle (or those in ``rows``) at one control step."""
+        pf = step.out.pf
+        t = _fmt(step.t)
+        cols = np.column_stack(
+            [
+                step.gamma,
+                step.gamma_dot,
+                step.out.gamma_ddot,
+                step.out.alpha_bar,
+                step.L_gamma,
+                x,
+                v,
+                step.x_d,
+                pf.e_x,
+                pf.e_v,
+                pf.e_R,
+                pf.psi,
+                pf.f,
+                pf.omega_c,
+                thrust_norm,
+                rates_frd,
+            ]
+        ).tolist()
+        lines = []
+        for i, name in enumerate(self.names):
+            if rows is not None and not rows[i]:
+                continue
+            lines.append(
+                f"{t},{name},{PHASE_NAMES[int(step.phase[i])]},"
+                + (self._num_fmt % tuple(cols[i]))
+                + f",{int(bool(pf.thrust_clipped[i]))},{self._names(links_up[i])},"
+                + f"{self._names(step.linked[i])}\n"
+            )
+        self._fh.write("".join(lines))
+        self.rows += len(lines)
+        now = self._clock()
+        if now - self._last_flush >= self._flush_s:
+            self.flush()
+            self._last_flush = now
+
+    def flush(self) -> None:
+        self._fh.flush()
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.flush()
+            self._fh.close()
+
+
+@dataclass(frozen=True)
+class FlightLog:
+    """A log read back: per-vehicle arrays on a common time grid (T steps x N vehicles)."""
+
+    names: list[str]
+    t: Array
+    """(T,) mission times."""
+    phase: NDArray[np.str_]
+    """(T, N) phase names."""
+    num: dict[str, Array]
+    """Numeric column -> (T, N) array (NaN where a vehicle has no row at that step)."""
+    links_up: list[list[str]]
+    """links_up strings per step, per vehicle."""
+    neighbours: list[list[str]]
+
+    def vec(self, key: str) -> Array:
+        """(T, N, 3) for one of pos, vel, xd, ex, ev, eR, w, rate."""
+        return np.stack([self.num[c] for c in _VEC[key]], axis=-1)
+
+
+def read_log(path: Path) -> FlightLog:
+    """Read a log (tolerates a truncated last line, as a crash may leave)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        rows = [r for r in reader if len(r) == len(header)]
+    col = {c: k for k, c in enumerate(header)}
+    names: list[str] = []
+    for r in rows:
+        if r[col["vehicle"]] not in names:
+            names.append(r[col["vehicle"]])
+    times = sorted({float(r[col["t"]]) for r in rows})
+    t_index = {t: k for k, t in enumerate(times)}
+    v_index = {n: k for k, n in enumerate(names)}
+    T, N = len(times), len(names)
+    numeric = [c for c in header if c not in ("vehicle", "phase", "links_up", "neighbours", "t")]
+    num = {c: np.full((T, N), np.nan) for c in numeric}
+    phase = np.full((T, N), "", dtype=object)
+    links = [["" for _ in range(N)] for _ in range(T)]
+    neigh = [["" for _ in range(N)] for _ in range(T)]
+    for r in rows:
+        k = t_index[float(r[col["t"]])]
+        i = v_index[r[col["vehicle"]]]
+        for c in numeric:
+            num[c][k, i] = float(r[col[c]])
+        phase[k, i] = r[col["phase"]]
+        links[k][i] = r[col["links_up"]]
+        neigh[k][i] = r[col["neighbours"]]
+    return FlightLog(names, np.array(times), phase.astype(str), num, links, neigh)

@@ -1,0 +1,374 @@
+"""TOML mission file -> :class:`Mission`, every error naming the file, the key path and value.
+
+Defaults for ``[vehicle]`` apply to every ``[[vehicles]]`` entry, each of which may override any
+of those keys. Unknown keys are refused (a typo should fail at once, not be ignored).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from gcs.mission.errors import MissionError
+from gcs.mission.schema import (
+    CoordinationConfig,
+    DisturbanceConfig,
+    DropoutConfig,
+    GainsConfig,
+    Mission,
+    MissionSection,
+    NetworkConfig,
+    PathConfig,
+    Vec3,
+    VehicleConfig,
+    VehicleParamsConfig,
+)
+
+__all__ = ["load_mission", "parse_mission"]
+
+_TOP_KEYS = {"mission", "coordination", "gains", "vehicle", "vehicles", "network", "disturbances"}
+
+
+class _Table:
+    """A TOML table being read: typed getters that name the key path in every error."""
+
+    def __init__(self, file: str, path: str, data: Any) -> None:
+        if not isinstance(data, dict):
+            raise MissionError(file, path, "must be a table", data)
+        self.file, self.path, self.data = file, path, data
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def error(self, name: str, problem: str, value: Any = ...) -> MissionError:
+        return MissionError(self.file, self.key(name), problem, value)
+
+    def check_keys(self, allowed: set[str]) -> None:
+        for k in self.data:
+            if k not in allowed:
+                raise self.error(k, "unknown key; expected one of " + ", ".join(sorted(allowed)))
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def number(
+        self,
+        name: str,
+        default: float | None = None,
+        *,
+        minimum: float | None = None,
+        maximum: float | None = None,
+        strict_min: bool = False,
+    ) -> float:
+        if name not in self.data:
+            if default is None:
+                raise self.error(name, "is required")
+            return default
+        v = self.data[name]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise self.error(name, "must be a number", v)
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.error(name, "must be finite", v)
+        if minimum is not None and (v < minimum or (strict_min and v <= minimum)):
+            raise self.error(name, f"must be {'>' if strict_min else '>='} {minimum:g}", v)
+        if maximum is not None and v > maximum:
+            raise self.error(name, f"must be <= {maximum:g}", v)
+        return v
+
+    def integer(self, name: str, default: int | None = None, *, minimum: int = 0) -> int:
+        if name not in self.data:
+            if default is None:
+                raise self.error(name, "is required")
+            return default
+        v = self.data[name]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(name, "must be an integer", v)
+        if v < minimum:
+            raise self.error(name, f"must be >= {minimum}", v)
+        return v
+
+    def string(self, name: str, default: str | None = None, choices: tuple[str, ...] = ()) -> str:
+        if name not in self.data:
+            if default is None:
+                raise self.error(name, "is required")
+            return default
+        v = self.data[name]
+        if not isinstance(v, str) or not v:
+            raise self.error(name, "must be a non-empty string", v)
+        if choices and v not in choices:
+            raise self.error(name, "must be one of " + ", ".join(repr(c) for c in choices), v)
+        return v
+
+    def boolean(self, name: str, default: bool) -> bool:
+        v = self.data.get(name, default)
+        if not isinstance(v, bool):
+            raise self.error(name, "must be true or false", v)
+        return v
+
+    def vec3(self, name: str, value: Any = ..., key: str | None = None) -> Vec3:
+        v = self.data.get(name) if value is ... else value
+        k = key or name
+        if not isinstance(v, list) or len(v) != 3:
+            raise self.error(k, "must be a list of 3 numbers [x, y, z]", v)
+        out = []
+        for c in v:
+            if isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c):
+                raise self.error(k, "must be a list of 3 finite numbers [x, y, z]", v)
+            out.append(float(c))
+        return (out[0], out[1], out[2])
+
+    def sub(self, name: str, required: bool = False) -> _Table:
+        if name not in self.data:
+            if required:
+                raise self.error(name, "is required")
+            return _Table(self.file, self.key(name), {})
+        return _Table(self.file, self.key(name), self.data[name])
+
+    def array_of_tables(self, name: str) -> list[_Table]:
+        v = self.data.get(name, [])
+        if not isinstance(v, list):
+            raise self.error(name, "must be an array of tables ([[...]])", v)
+        return [_Table(self.file, f"{self.key(name)}[{i}]", t) for i, t in enumerate(v)]
+
+
+def _mission_section(t: _Table) -> MissionSection:
+    d = MissionSection
+    t.check_keys({f.name for f in fields(d)})
+    name = t.string("name")
+    if not all(c.isalnum() or c in "-_" for c in name):
+        raise t.error("name", "may contain only letters, digits, '-' and '_'", name)
+    rate = t.number("control_rate_hz", 100.0, minimum=10.0, maximum=1000.0)
+    return MissionSection(
+        name=name,
+        duration_s=t.number("duration_s", minimum=0.0, strict_min=True),
+        control_rate_hz=rate,
+        arrival_radius_m=t.number("arrival_radius_m", 0.15, minimum=0.0, strict_min=True),
+        hold_s=t.number("hold_s", 2.0, minimum=0.0),
+        heading_deg=t.number("heading_deg", 0.0, minimum=-360.0, maximum=360.0),
+        end=t.string("end", "land", ("land", "hover")),  # type: ignore[arg-type]
+        timing=t.string("timing", "septic", ("quintic", "septic")),  # type: ignore[arg-type]
+        takeoff_speed_mps=t.number("takeoff_speed_mps", 0.8, minimum=0.05, maximum=5.0),
+        settle_s=t.number("settle_s", 1.5, minimum=0.0),
+        land_speed_mps=t.number("land_speed_mps", 0.5, minimum=0.05, maximum=3.0),
+    )
+
+
+def _coordination(t: _Table) -> CoordinationConfig:
+    d = CoordinationConfig()
+    t.check_keys({f.name for f in fields(CoordinationConfig)})
+    cfg = CoordinationConfig(
+        mode=t.string("mode", d.mode, ("tcpf", "clock")),  # type: ignore[arg-type]
+        a=t.number("a", d.a, minimum=0.0),
+        b=t.number("b", d.b, minimum=0.0),
+        c1=t.number("c1", d.c1, minimum=0.0),
+        gamma_rate_hz=t.number("gamma_rate_hz", d.gamma_rate_hz, minimum=0.1, maximum=1000.0),
+        reference=t.string("reference", d.reference, ("literal", "chain_rule")),  # type: ignore[arg-type]
+        alpha_scale=t.number("alpha_scale", d.alpha_scale, minimum=0.0),
+        gamma_dot_min=t.number("gamma_dot_min", d.gamma_dot_min, minimum=-10.0, maximum=1.0),
+        gamma_dot_max=t.number("gamma_dot_max", d.gamma_dot_max, minimum=1.0, maximum=10.0),
+        extrapolate=t.boolean("extrapolate", d.extrapolate),
+        stale_after_s=t.number("stale_after_s", d.stale_after_s, minimum=0.0, strict_min=True),
+    )
+    return cfg
+
+
+def _gains(t: _Table) -> GainsConfig:
+    d = GainsConfig()
+    t.check_keys({"k_x", "k_v", "k_R"})
+    return GainsConfig(
+        k_x=t.number("k_x", d.k_x, minimum=0.0, strict_min=True),
+        k_v=t.number("k_v", d.k_v, minimum=0.0, strict_min=True),
+        k_R=t.number("k_R", d.k_R, minimum=0.0, strict_min=True),
+    )
+
+
+_PARAM_KEYS = {f.name for f in fields(VehicleParamsConfig)}
+
+
+def _params(t: _Table, base: VehicleParamsConfig) -> VehicleParamsConfig:
+    return VehicleParamsConfig(
+        mass_kg=t.number("mass_kg", base.mass_kg, minimum=0.0, strict_min=True),
+        max_thrust_n=t.number("max_thrust_n", base.max_thrust_n, minimum=0.0, strict_min=True),
+        autopilot=t.string(  # type: ignore[arg-type]
+            "autopilot", base.autopilot, ("ideal", "first_order", "rate_loop")
+        ),
+        autopilot_tau_s=t.number(
+            "autopilot_tau_s", base.autopilot_tau_s, minimum=0.0, strict_min=True, maximum=2.0
+        ),
+        command_delay_s=t.number("command_delay_s", base.command_delay_s, minimum=0.0, maximum=2.0),
+    )
+
+
+def _points(t: _Table, name: str, minimum: int, maximum: int | None = None) -> tuple[Vec3, ...]:
+    v = t.data.get(name)
+    if v is None:
+        raise t.error(name, "is required")
+    if not isinstance(v, list):
+        raise t.error(name, "must be a list of [x, y, z] points", v)
+    if len(v) < minimum:
+        raise t.error(name, f"needs at least {minimum} points", v)
+    if maximum is not None and len(v) > maximum:
+        raise t.error(name, f"takes at most {maximum} points", v)
+    pts = tuple(t.vec3(name, p, key=f"{name}[{i}]") for i, p in enumerate(v))
+    return pts
+
+
+def _path(t: _Table) -> PathConfig:
+    kind = t.string("kind", choices=("line", "bezier", "waypoints"))
+    pts: tuple[Vec3, ...]
+    if kind == "line":
+        t.check_keys({"kind", "from_m", "to_m"})
+        for k in ("from_m", "to_m"):
+            if not t.has(k):
+                raise t.error(k, "is required")
+        pts = (t.vec3("from_m"), t.vec3("to_m"))
+        if math.dist(*pts) < 1e-6:
+            raise t.error("to_m", "must differ from from_m", list(pts[1]))
+    elif kind == "bezier":
+        t.check_keys({"kind", "control_points_m"})
+        pts = _points(t, "control_points_m", 2, 8)
+    else:
+        t.check_keys({"kind", "points_m"})
+        pts = _points(t, "points_m", 2)
+        for i in range(1, len(pts)):
+            if math.dist(pts[i - 1], pts[i]) < 1e-6:
+                raise t.error(f"points_m[{i}]", "repeats the previous point", list(pts[i]))
+    return PathConfig(kind=kind, points_m=pts)  # type: ignore[arg-type]
+
+
+def _pair(t: _Table, key: str, v: Any, names: set[str]) -> tuple[str, str]:
+    if not (isinstance(v, list) and len(v) == 2 and all(isinstance(s, str) for s in v)):
+        raise t.error(key, 'must be a pair of vehicle names ["A", "B"]', v)
+    for s in v:
+        if s not in names:
+            raise t.error(key, f"names an unknown vehicle {s!r}", v)
+    if v[0] == v[1]:
+        raise t.error(key, "links a vehicle to itself", v)
+    return (v[0], v[1])
+
+
+def _network(t: _Table, names: list[str]) -> NetworkConfig:
+    t.check_keys({"links", "loss_probability", "delay_s", "seed", "dropouts"})
+    known = set(names)
+    if t.has("links"):
+        raw = t.data["links"]
+        if not isinstance(raw, list):
+            raise t.error("links", "must be a list of vehicle-name pairs", raw)
+        links = tuple(_pair(t, f"links[{i}]", v, known) for i, v in enumerate(raw))
+    else:
+        links = tuple((a, b) for i, a in enumerate(names) for b in names[i + 1 :])
+    dropouts = []
+    for d in t.array_of_tables("dropouts"):
+        d.check_keys({"link", "start_s", "end_s", "every_s"})
+        raw = d.data.get("link")
+        link = None if raw == "*" else _pair(d, "link", raw, known)
+        start = d.number("start_s")
+        end = d.number("end_s")
+        if end <= start:
+            raise d.error("end_s", f"must be after start_s ({start:g})", end)
+        every = d.number("every_s", minimum=0.0, strict_min=True) if d.has("every_s") else None
+        if every is not None and every <= end - start:
+            raise d.error("every_s", f"must exceed the window length ({end - start:g} s)", every)
+        dropouts.append(DropoutConfig(link, start, end, every))
+    return NetworkConfig(
+        links=links,
+        loss_probability=t.number("loss_probability", 0.0, minimum=0.0, maximum=0.99),
+        delay_s=t.number("delay_s", 0.0, minimum=0.0, maximum=5.0),
+        seed=t.integer("seed", 0),
+        dropouts=tuple(dropouts),
+    )
+
+
+def _disturbances(tables: list[_Table], names: list[str]) -> tuple[DisturbanceConfig, ...]:
+    out = []
+    for t in tables:
+        kind = t.string("kind", choices=("wind", "hold"))
+        t.check_keys(
+            {"vehicle", "kind", "start_s", "end_s"} | ({"force_n"} if kind == "wind" else set())
+        )
+        vehicle = t.string("vehicle")
+        if vehicle not in names:
+            raise t.error("vehicle", "names an unknown vehicle", vehicle)
+        start = t.number("start_s")
+        end = t.number("end_s")
+        if end <= start:
+            raise t.error("end_s", f"must be after start_s ({start:g})", end)
+        force = t.vec3("force_n") if kind == "wind" else (0.0, 0.0, 0.0)
+        out.append(DisturbanceConfig(vehicle, kind, start, end, force))  # type: ignore[arg-type]
+    return tuple(out)
+
+
+def parse_mission(data: dict[str, Any], file: str = "mission.toml") -> Mission:
+    """Validate a decoded TOML document into a :class:`Mission`."""
+    top = _Table(file, "", data)
+    top.check_keys(_TOP_KEYS)
+    section = _mission_section(top.sub("mission", required=True))
+    coordination = _coordination(top.sub("coordination"))
+    gains = _gains(top.sub("gains"))
+    vt = top.sub("vehicle")
+    vt.check_keys(_PARAM_KEYS)
+    base = _params(vt, VehicleParamsConfig())
+    entries = top.array_of_tables("vehicles")
+    if not entries:
+        raise MissionError(file, "vehicles", "needs at least one [[vehicles]] entry")
+    vehicles: list[VehicleConfig] = []
+    seen_names: dict[str, int] = {}
+    seen_inst: dict[int, int] = {}
+    for i, e in enumerate(entries):
+        e.check_keys({"name", "instance", "initial_position_m", "path"} | _PARAM_KEYS)
+        name = e.string("name")
+        if not all(c.isalnum() or c in "-_" for c in name):
+            raise e.error("name", "may contain only letters, digits, '-' and '_'", name)
+        if name in seen_names:
+            raise e.error("name", f"duplicates vehicles[{seen_names[name]}].name", name)
+        seen_names[name] = i
+        inst = e.integer("instance", i)
+        if inst > 999:
+            raise e.error("instance", "must be <= 999", inst)
+        if inst in seen_inst:
+            raise e.error("instance", f"duplicates vehicles[{seen_inst[inst]}].instance", inst)
+        seen_inst[inst] = i
+        path = _path(e.sub("path", required=True))
+        start = path.points_m[0]
+        if e.has("initial_position_m"):
+            init = e.vec3("initial_position_m")
+            if init[2] < 0.0:
+                raise e.error(
+                    "initial_position_m", "must not be below the ground (z >= 0)", list(init)
+                )
+        else:
+            init = (start[0], start[1], 0.0)
+        if start[2] <= init[2]:
+            raise e.error(
+                "path",
+                f"must start above the vehicle's initial position (z > {init[2]:g})",
+                start[2],
+            )
+        vehicles.append(VehicleConfig(name, inst, path, init, _params(e, base)))
+    names = [v.name for v in vehicles]
+    network = _network(top.sub("network"), names)
+    disturbances = _disturbances(top.array_of_tables("disturbances"), names)
+    return Mission(file, section, coordination, gains, tuple(vehicles), network, disturbances)
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file; every problem is a :class:`MissionError`."""
+    p = Path(path)
+    file = str(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise MissionError(file, "", "no such file") from None
+    except OSError as exc:
+        raise MissionError(file, "", f"cannot be read: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise MissionError(file, "", "is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionError(file, "", f"is not valid TOML: {exc}") from None
+    return parse_mission(data, file)

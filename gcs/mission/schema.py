@@ -1,0 +1,155 @@
+"""Typed, frozen configuration of a mission. Frames: ENU metres; times in mission seconds.
+
+Mission time t = 0 is the start of the coordinated phase; before it every vehicle arms, takes
+off vertically from ``initial_position_m`` to the altitude of its path start and hovers there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class MissionSection:
+    name: str
+    """Mission name (used in zenoh key expressions and output folders)."""
+    duration_s: float
+    """Nominal t_f: every path is parameterized by gamma in [0, duration_s], s."""
+    control_rate_hz: float = 100.0
+    """Rate of the TCPF control step, Hz."""
+    arrival_radius_m: float = 0.15
+    """A vehicle has arrived when first within this distance of its end point, m."""
+    hold_s: float = 2.0
+    """Hover at the end point after every gamma reached duration_s, s."""
+    heading_deg: float = 0.0
+    """psi_d, ENU, from +x towards +y, degrees."""
+    end: Literal["land", "hover"] = "land"
+    """What the fleet does after the hold."""
+    timing: Literal["quintic", "septic"] = "septic"
+    """Rest-to-rest timing law composed with every path (see gcs.control.paths)."""
+    takeoff_speed_mps: float = 0.8
+    """Mean climb rate of the take-off before t = 0, m/s."""
+    settle_s: float = 1.5
+    """Hover between the end of the take-off and t = 0, s."""
+    land_speed_mps: float = 0.5
+    """Mean descent rate of the landing, m/s."""
+
+
+@dataclass(frozen=True)
+class CoordinationConfig:
+    mode: Literal["tcpf", "clock"] = "tcpf"
+    """``tcpf``: eq 29; ``clock``: gamma = t for every vehicle (the clock baseline)."""
+    a: float = 1.0
+    """Consensus gain of eq 29, 1/s^2."""
+    b: float = 2.0
+    """Damping of gamma_dot - 1 in eq 29, 1/s."""
+    c1: float = 0.5
+    """c1 of alpha_1, alpha_2 in eq 29."""
+    gamma_rate_hz: float = 20.0
+    """How often each vehicle shares gamma, Hz."""
+    reference: Literal["literal", "chain_rule"] = "literal"
+    """Velocity reference: the paper's e_v = x_d' - v, or e_v = x_d' gamma_dot - v."""
+    alpha_scale: float = 1.0
+    """Scale on alpha_bar in eq 29 (1 is the paper's law)."""
+    gamma_dot_min: float = 0.0
+    """Lower bound on gamma_dot (the paper has none)."""
+    gamma_dot_max: float = 2.0
+    """Upper bound on gamma_dot."""
+    extrapolate: bool = True
+    """Estimate a neighbour's gamma now as gamma_j + gamma_dot_j (t - t_sent)."""
+    stale_after_s: float = 0.5
+    """A neighbour heard from longer ago than this counts as disconnected, s."""
+
+
+@dataclass(frozen=True)
+class GainsConfig:
+    k_x: float = 6.0
+    """Position gain, N/m (1 kg vehicle)."""
+    k_v: float = 4.5
+    """Velocity gain, N s/m."""
+    k_R: float = 4.0
+    """Attitude gain of eq 28, 1/s."""
+
+
+@dataclass(frozen=True)
+class VehicleParamsConfig:
+    mass_kg: float = 1.0
+    """Vehicle mass, kg (PX4 SIH quadx)."""
+    max_thrust_n: float = 20.0
+    """Total thrust at full command, N (4 x 5 N)."""
+    autopilot: Literal["ideal", "first_order", "rate_loop"] = "ideal"
+    """Inner-loop model of the simulated vehicle."""
+    autopilot_tau_s: float = 0.05
+    """first_order: time constant of rates and thrust, s."""
+    command_delay_s: float = 0.0
+    """Pure delay of every command before the inner loop, s."""
+
+
+@dataclass(frozen=True)
+class PathConfig:
+    kind: Literal["line", "bezier", "waypoints"]
+    points_m: tuple[Vec3, ...]
+    """line: (from, to); bezier: control points; waypoints: points passed through; ENU m."""
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    name: str
+    instance: int
+    """PX4 SITL instance: sysid instance+1, UDP ports 14540+instance / 14580+instance."""
+    path: PathConfig
+    initial_position_m: Vec3
+    """Where it stands on the ground at the start, ENU m (default: below its path start)."""
+    params: VehicleParamsConfig
+
+
+@dataclass(frozen=True)
+class DropoutConfig:
+    link: tuple[str, str] | None
+    """The undirected link that drops, or None for every link ("*")."""
+    start_s: float
+    end_s: float
+    """Down over [start_s, end_s) in mission time."""
+    every_s: float | None = None
+    """Repeat period, s (None: once)."""
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    links: tuple[tuple[str, str], ...]
+    """Undirected base graph (every pair when the file names none)."""
+    loss_probability: float = 0.0
+    """Probability that one gamma message is lost on one link."""
+    delay_s: float = 0.0
+    """Delivery delay of every gamma message, s."""
+    seed: int = 0
+    """Seed of the loss draws."""
+    dropouts: tuple[DropoutConfig, ...] = ()
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    vehicle: str
+    kind: Literal["wind", "hold"]
+    start_s: float
+    end_s: float
+    force_n: Vec3 = (0.0, 0.0, 0.0)
+    """wind: force on the body, ENU newtons."""
+
+
+@dataclass(frozen=True)
+class Mission:
+    file: str
+    mission: MissionSection
+    coordination: CoordinationConfig
+    gains: GainsConfig
+    vehicles: tuple[VehicleConfig, ...]
+    network: NetworkConfig
+    disturbances: tuple[DisturbanceConfig, ...] = field(default=())
+
+    @property
+    def names(self) -> list[str]:
+        return [v.name for v in self.vehicles]

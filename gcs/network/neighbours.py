@@ -1,0 +1,120 @@
+"""What each agent last heard from each other agent, and the receive-side link emulation.
+
+:class:`ReceiveFilter` applies, on receipt, the scripted link schedule (a message over a link
+that is down is dropped), the seeded random loss and the delivery delay, as ``gcs sim`` and
+``gcs run`` both do. :class:`NeighbourTable` keeps the newest message per (receiver, sender)
+and turns it into the estimates that eq 29 needs: gamma_hat_ij extrapolated to now by
+gamma_dot_j (the paper assumes no delay; without this, a message's age biases L gamma), and a
+``linked`` mask of neighbours heard from within ``stale_after_s``.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.network.payload import GammaMessage
+from gcs.network.schedule import LinkSchedule
+
+__all__ = ["NeighbourTable", "ReceiveFilter", "Estimates"]
+
+
+@dataclass(frozen=True)
+class Estimates:
+    gamma_hat: NDArray[np.float64]
+    """(N, N): agent i's estimate of gamma_j now."""
+    gamma_dot_hat: NDArray[np.float64]
+    """(N, N): agent i's latest gamma_dot_j."""
+    linked: NDArray[np.bool_]
+    """(N, N): j fresh in i's table (usable in eq 29)."""
+
+
+class NeighbourTable:
+    """Newest gamma message per (receiver i, sender j) for the agents hosted here."""
+
+    def __init__(self, names: list[str], extrapolate: bool, stale_after_s: float) -> None:
+        n = len(names)
+        self.index = {s: k for k, s in enumerate(names)}
+        self.extrapolate = extrapolate
+        self.stale_after_s = stale_after_s
+        self.gamma = np.zeros((n, n))
+        self.gamma_dot = np.zeros((n, n))
+        self.t_sent = np.full((n, n), -np.inf)
+        self.t_recv = np.full((n, n), -np.inf)
+        self.seq = np.full((n, n), -1, dtype=np.int64)
+
+    def receive(self, receiver: int, msg: GammaMessage, t_now: float) -> bool:
+        """Store msg if it is newer than what receiver has from that sender."""
+        j = self.index.get(msg.sender)
+        if j is None or j == receiver or msg.seq <= self.seq[receiver, j]:
+            return False
+        self.seq[receiver, j] = msg.seq
+        self.gamma[receiver, j] = msg.gamma
+        self.gamma_dot[receiver, j] = msg.gamma_dot
+        self.t_sent[receiver, j] = msg.t_sent
+        self.t_recv[receiver, j] = t_now
+        return True
+
+    def forget(self, sender: int) -> None:
+        """Drop everything heard from ``sender`` (a vehicle declared lost)."""
+        self.t_recv[:, sender] = -np.inf
+
+    def estimates(self, t: float) -> Estimates:
+        linked = (t - self.t_recv) <= self.stale_after_s
+        np.fill_diagonal(linked, False)
+        age = np.where(linked, t - self.t_sent, 0.0)
+        g = self.gamma + self.gamma_dot * age if self.extrapolate else self.gamma
+        return Estimates(g, self.gamma_dot, linked)
+
+
+@dataclass(order=True)
+class _Pending:
+    t_deliver: float
+    order: int
+    receiver: int = field(compare=False)
+    msg: GammaMessage = field(compare=False)
+
+
+class ReceiveFilter:
+    """Receive-side emulation of the mission's network: schedule, loss and delay."""
+
+    def __init__(
+        self, schedule: LinkSchedule, loss_probability: float, delay_s: float, seed: int
+    ) -> None:
+        self.schedule = schedule
+        self.loss = loss_probability
+        self.delay_s = delay_s
+        self._rng = np.random.default_rng(seed)
+        self._queue: list[_Pending] = []
+        self._order = 0
+        self.accepted = 0
+        self.dropped_link = 0
+        self.dropped_loss = 0
+
+    def offer(self, receiver: int, msg: GammaMessage, t_now: float) -> None:
+        """A message for ``receiver`` has arrived at t_now; keep it (delayed) or drop it."""
+        sender = self.schedule.index.get(msg.sender)
+        if sender is None or not self.schedule.up(t_now, receiver, sender):
+            self.dropped_link += 1
+            return
+        if self.loss > 0.0 and self._rng.random() < self.loss:
+            self.dropped_loss += 1
+            return
+        self.accepted += 1
+        self._order += 1
+        heapq.heappush(self._queue, _Pending(t_now + self.delay_s, self._order, receiver, msg))
+
+    def due(self, t_now: float) -> list[tuple[int, GammaMessage]]:
+        """Messages whose delay has elapsed, oldest first."""
+        out = []
+        while self._queue and self._queue[0].t_deliver <= t_now + 1e-9:
+            p = heapq.heappop(self._queue)
+            out.append((p.receiver, p.msg))
+        return out
+
+    @property
+    def dropped(self) -> int:
+        return self.dropped_link + self.dropped_loss

@@ -1,0 +1,143 @@
+"""``summary.json``: the figures of one flight, computed from its log (the same for sim and run).
+
+* ``arrival_time_s``: first t >= 0 at which a vehicle is within ``arrival_radius_m`` of its end
+  point; ``arrival_spread_s``: the largest difference between those times.
+* ``progress_spread_max_s``: over the coordinated phase, the largest gap between the vehicles'
+  physical progress along their paths, where progress is the gamma of the point of the path
+  closest to the vehicle (in seconds of path time).
+* ``min_separation_m``: smallest distance between any two vehicles in the coordinated phase.
+* ``gamma_spread_final``: max - min gamma when the last gamma reached duration_s.
+* ``final_position_error_m``: distance from the end point when ``hold_s`` is over (before any
+  landing); ``rms_position_error_m``: RMS of |e_x| over the coordinated phase.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.control.paths import PathSet
+from gcs.control.so3 import Array
+from gcs.flightlog import FlightLog
+
+__all__ = ["progress_along", "build_summary", "write_summary"]
+
+
+def progress_along(paths: PathSet, pos: Array, samples: int = 1501) -> Array:
+    """gamma of the closest path point for each (step, vehicle) position (T, N, 3) -> (T, N)."""
+    grid = np.linspace(0.0, paths.duration_s, samples)
+    pts = paths.sample(grid)  # (N, G, 3)
+    T, N, _ = pos.shape
+    out = np.full((T, N), np.nan)
+    for i in range(N):
+        P = pts[i]
+        seg = P[1:] - P[:-1]
+        seg_len2 = np.maximum((seg**2).sum(axis=1), 1e-12)
+        for start in range(0, T, 512):
+            X = pos[start : start + 512, i]
+            ok = np.all(np.isfinite(X), axis=1)
+            if not ok.any():
+                continue
+            # projection of every position on every segment, then the nearest one
+            rel = X[ok, None, :] - P[None, :-1, :]
+            s = np.clip((rel * seg[None]).sum(axis=2) / seg_len2[None], 0.0, 1.0)
+            d2 = ((rel - s[..., None] * seg[None]) ** 2).sum(axis=2)
+            k = np.argmin(d2, axis=1)
+            g = grid[k] + s[np.arange(len(k)), k] * (grid[1] - grid[0])
+            block = out[start : start + 512, i]
+            block[ok] = g
+    return out
+
+
+def _none_if_nan(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def build_summary(
+    log: FlightLog,
+    paths: PathSet,
+    *,
+    status: str,
+    mode: str,
+    coordination: str,
+    arrival_radius_m: float,
+    sim_time_s: float,
+    wall_time_s: float,
+    extra: dict[str, Any] | None = None,
+    vehicle_extra: dict[str, dict[str, Any]] | None = None,
+) -> dict[str, Any]:
+    names = log.names
+    pos = log.vec("pos")
+    ends = paths.end_points()
+    t = log.t
+    coord_rows = np.any(log.phase == "coordinated", axis=1)
+    hold_rows = np.all((log.phase == "hold") | (log.phase == "lost"), axis=1) & ~coord_rows
+    after0 = t >= 0.0
+    dist_end = np.linalg.norm(pos - ends[None], axis=2)
+    arrivals = []
+    for i in range(len(names)):
+        hit = np.flatnonzero(after0 & (dist_end[:, i] <= arrival_radius_m))
+        arrivals.append(float(t[hit[0]]) if hit.size else math.nan)
+    arr = np.array(arrivals)
+    arrival_spread = (
+        float(np.nanmax(arr) - np.nanmin(arr)) if np.all(np.isfinite(arr)) else math.nan
+    )
+    # progress and separation over the coordinated phase
+    if coord_rows.any():
+        prog = progress_along(paths, pos[coord_rows])
+        spread = np.nanmax(prog, axis=1) - np.nanmin(prog, axis=1)
+        progress_spread_max = float(np.nanmax(spread))
+        P = pos[coord_rows]
+        d = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=3)
+        iu = np.triu_indices(len(names), 1)
+        min_sep = float(np.nanmin(d[:, iu[0], iu[1]])) if iu[0].size else math.nan
+        ex = np.linalg.norm(log.vec("ex")[coord_rows], axis=2)
+        rms_ex = np.sqrt(np.nanmean(ex**2, axis=0))
+    else:
+        progress_spread_max = min_sep = math.nan
+        rms_ex = np.full(len(names), np.nan)
+    gamma = log.num["gamma"]
+    if hold_rows.any():
+        k_first_hold = int(np.flatnonzero(hold_rows)[0])
+        k_last_hold = int(np.flatnonzero(hold_rows)[-1])
+        g = gamma[k_first_hold]
+        gamma_spread_final = float(np.nanmax(g) - np.nanmin(g))
+        final_err = dist_end[k_last_hold]
+    else:
+        g = gamma[-1]
+        gamma_spread_final = float(np.nanmax(g) - np.nanmin(g)) if len(g) else math.nan
+        final_err = np.full(len(names), np.nan)
+    vehicles: dict[str, Any] = {}
+    for i, n in enumerate(names):
+        vehicles[n] = {
+            "arrival_time_s": _none_if_nan(arrivals[i]),
+            "final_position_error_m": _none_if_nan(float(final_err[i])),
+            "rms_position_error_m": _none_if_nan(float(rms_ex[i])),
+        }
+        if vehicle_extra and n in vehicle_extra:
+            vehicles[n].update(vehicle_extra[n])
+    out: dict[str, Any] = {
+        "status": status,
+        "mode": mode,
+        "coordination": coordination,
+        "arrival_spread_s": _none_if_nan(arrival_spread),
+        "progress_spread_max_s": _none_if_nan(progress_spread_max),
+        "min_separation_m": _none_if_nan(min_sep),
+        "gamma_spread_final": _none_if_nan(gamma_spread_final),
+        "sim_time_s": float(sim_time_s),
+        "wall_time_s": float(wall_time_s),
+        "vehicles": vehicles,
+    }
+    if extra:
+        out.update(extra)
+    return out
+
+
+def write_summary(path: Path, summary: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(summary, indent=2, sort_keys=False) + "\n", encoding="utf-8")
+    tmp.replace(path)

@@ -1,0 +1,48 @@
+"""Mission vehicles -> the simulator's model parameters and disturbances (NED), via gcs.frames.
+
+Used by ``gcs sim`` (in process) and by ``gcs run`` when it starts ``vehicle-sim`` processes,
+so that both fly the same vehicle model with the same disturbances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gcs.frames import enu_to_ned
+from gcs.mission.schema import Mission
+from vehicle_sim.model import DisturbanceWindow, QuadParams
+
+__all__ = ["quad_params", "disturbance_windows"]
+
+
+def quad_params(m: Mission) -> list[QuadParams]:
+    """One :class:`QuadParams` per mission vehicle (PX4 SIH quadx, scaled to max_thrust_n)."""
+    out = []
+    for v in m.vehicles:
+        p = v.params
+        out.append(
+            QuadParams(
+                mass_kg=p.mass_kg,
+                motor_max_thrust_n=p.max_thrust_n / 4.0,
+                autopilot=p.autopilot,
+                autopilot_tau_s=p.autopilot_tau_s,
+                command_delay_s=p.command_delay_s,
+            )
+        )
+    return out
+
+
+def disturbance_windows(m: Mission, only: str | None = None) -> list[DisturbanceWindow]:
+    """Disturbances in mission time with forces in NED newtons, rows by mission order.
+
+    With ``only`` set to a vehicle name, its windows with row 0 (for a single-vehicle sim).
+    """
+    index = {v.name: k for k, v in enumerate(m.vehicles)}
+    out = []
+    for d in m.disturbances:
+        if only is not None and d.vehicle != only:
+            continue
+        row = 0 if only is not None else index[d.vehicle]
+        force = tuple(float(c) for c in enu_to_ned(np.array(d.force_n)))
+        out.append(DisturbanceWindow(row, d.kind, d.start_s, d.end_s, force))  # type: ignore[arg-type]
+    return out

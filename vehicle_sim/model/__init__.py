@@ -1,0 +1,11 @@
+"""Pure vehicle model (numpy only, batched over vehicles), in local NED and body FRD as PX4 uses.
+
+``QuadParams`` holds one vehicle's constants (PX4 SIH quadx defaults); ``QuadrotorFleet`` steps
+N rigid bodies with their autopilot inner loops, motors, ground contact and disturbances.
+"""
+
+from vehicle_sim.model.disturbances import DisturbanceWindow
+from vehicle_sim.model.params import AUTOPILOTS, QuadParams
+from vehicle_sim.model.quadrotor import QuadrotorFleet, TrackingBounds
+
+__all__ = ["AUTOPILOTS", "DisturbanceWindow", "QuadParams", "QuadrotorFleet", "TrackingBounds"]

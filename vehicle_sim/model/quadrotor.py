@@ -1,0 +1,410 @@
+"""N rigid-body quadrotors with their autopilot inner loops (eq 1 of the paper, in NED/FRD).
+
+State per vehicle (one column of a (17, N) array, integrated by RK4 with commands held over a
+step; one row per component keeps every numpy operation on a contiguous vector of N):
+
+    pos_ned (3) | vel_ned (3) | q = (w, x, y, z), body FRD -> NED (4) | omega_frd (3) | act (4)
+
+    # m dv/dt = m g e3_ned - f R e3_frd + F_ext      (thrust along -z of FRD)
+    # dq/dt   = 1/2 q * (0, omega)
+    # J domega/dt = tau - omega x J omega             (rate_loop only)
+
+Inner loops (the paper's autopilot, Section II-B), chosen per vehicle:
+
+* ``ideal``: omega = omega_c and f = f_c at once (``act[0]`` holds f).
+* ``first_order``: domega/dt = (omega_c - omega)/tau and df/dt = (f_c - f)/tau (``act[0]`` is f).
+* ``rate_loop``: a PX4-style rate PID (D on the measurement, clamped integral) gives the angular
+  acceleration, times J plus the gyroscopic term gives torques; an X mixer turns collective thrust
+  and torques into rotor thrusts (roll/pitch kept over collective when saturated, as PX4's mixer
+  does), each rotor with a first-order lag (``act`` holds the four rotor thrusts, N).
+
+Commands pass through an optional pure delay. Normalized thrust u maps to f_c = u f_max.
+Ground contact: the vehicle cannot sink below z = 0; it stays landed (at rest, level) until its
+thrust exceeds its weight. The measured tracking bounds delta_p, delta_q, delta_r, delta_f
+(eqs 15-18) are accumulated while airborne.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vehicle_sim.model.disturbances import DisturbanceWindow, external_forces, held
+from vehicle_sim.model.params import AUTOPILOTS, GRAVITY, QuadParams
+
+Array = NDArray[np.float64]
+
+__all__ = ["QuadrotorFleet", "TrackingBounds", "quat_to_rot", "STATE_SIZE"]
+
+STATE_SIZE = 17
+POS, VEL, QUAT, OMEGA, ACT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
+IDEAL, FIRST_ORDER, RATE_LOOP = (AUTOPILOTS.index(k) for k in AUTOPILOTS)
+# dq/dt = 1/2 Xi(q) omega, Xi[k, j] = _QS[k, j] q[_QI[k, j]] (rows w, x, y, z; columns p, q, r)
+_QI = np.array([[1, 2, 3], [0, 3, 2], [3, 0, 1], [2, 1, 0]])
+_QS = np.array([[-1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]])[
+    :, :, None
+]
+
+
+def quat_to_rot(q: Array) -> Array:
+    """(N, 4) quaternions (w, x, y, z) to (N, 3, 3) rotation matrices."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    R = np.empty((q.shape[0], 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+@dataclass(frozen=True)
+class TrackingBounds:
+    """Measured inner-loop tracking (eqs 15-18): max and RMS of |command - actual|."""
+
+    delta_p: float
+    delta_q: float
+    delta_r: float
+    delta_f: float
+    rms_p: float
+    rms_q: float
+    rms_r: float
+    rms_f: float
+    samples: int
+
+
+class QuadrotorFleet:
+    """N simulated quadrotors stepped together. I/O-free: time is passed in.
+
+    Public arrays are (N, 3) views in NED / FRD; commands are body rates (rad/s, FRD) and
+    normalized thrust (0..1).
+    """
+
+    def __init__(
+        self,
+        params: list[QuadParams],
+        pos_ned: Array,
+        yaw_ned_rad: Array,
+        disturbances: list[DisturbanceWindow] | None = None,
+    ) -> None:
+        n = len(params)
+        self.n = n
+        self.params = list(params)
+        self.kind = np.array([AUTOPILOTS.index(p.autopilot) for p in params])
+        self.mass = np.array([p.mass_kg for p in params])
+        self.f_max = np.array([p.max_thrust_n for p in params])
+        self.delay = np.array([p.command_delay_s for p in params])
+        self._inv_mass = 1.0 / self.mass
+        self._Jt = np.array([p.inertia_kg_m2 for p in params]).T  # (3, N)
+        self._t_rotor_max = np.array([p.motor_max_thrust_n for p in params])
+        self._inv_tau_motor = 1.0 / np.array([p.motor_tau_s for p in params])
+        self._inv_tau_ap = 1.0 / np.array([p.autopilot_tau_s for p in params])
+        self._kp = np.array([p.rate_p for p in params]).T
+        self._ki = np.array([p.rate_i for p in params]).T
+        self._kd = np.array([p.rate_d for p in params]).T
+        self._i_lim = np.array([p.rate_i_limit for p in params]).T
+        alloc = np.stack([_allocation(p) for p in params])  # (N, 4, 4)
+        self._alloc_t = np.ascontiguousarray(alloc[:, 1:, :].transpose(1, 2, 0))  # (3, 4, N)
+        self._mix_t = np.ascontiguousarray(np.linalg.inv(alloc)[:, :, 1:].transpose(1, 2, 0))
+        self._is_rate = self.kind == RATE_LOOP
+        self._is_first = self.kind == FIRST_ORDER
+        self._is_ideal = self.kind == IDEAL
+        self._any_rate = bool(self._is_rate.any())
+        self._all_rate = bool(self._is_rate.all())
+        self._any_first = bool(self._is_first.any())
+        self._any_ideal = bool(self._is_ideal.any())
+        self.disturbances = list(disturbances or [])
+        self._s = np.zeros((STATE_SIZE, n))
+        self._s[POS] = np.asarray(pos_ned, dtype=float).T
+        half = 0.5 * np.asarray(yaw_ned_rad, dtype=float)
+        self._s[6] = np.cos(half)
+        self._s[9] = np.sin(half)
+        self.landed = self._s[2] >= -1e-6
+        self._s[2, self.landed] = 0.0
+        self.armed = np.zeros(n, dtype=bool)
+        # commands as last received (before the delay) and as applied by the inner loop
+        self._cmd_rates = np.zeros((3, n))
+        self._cmd_thrust = np.zeros(n)
+        self._applied_rates = np.zeros((3, n))
+        self._applied_thrust = np.zeros(n)
+        self._pending: deque[tuple[float, NDArray[np.bool_], Array, Array]] = deque()
+        self._rate_int = np.zeros((3, n))
+        self._omega_prev = np.zeros((3, n))
+        self._hold_pos: dict[int, Array] = {}
+        self._ext_acc = np.zeros((3, n))
+        self._ext_up_n = np.zeros(n)
+        self._dmax = np.zeros((4, n))
+        self._dsq = np.zeros((4, n))
+        self._dcount = np.zeros(n, dtype=int)
+
+    # ----------------------------------------------------------------- inputs
+    def set_armed(self, armed: NDArray[np.bool_] | bool) -> None:
+        """Arm or disarm; a disarmed vehicle's rotors get no command."""
+        self.armed = np.broadcast_to(np.asarray(armed, dtype=bool), (self.n,)).copy()
+
+    def command(
+        self, t: float, rates_frd: Array, thrust_norm: Array, mask: NDArray[np.bool_] | None = None
+    ) -> None:
+        """Body rates (N, 3; rad/s, FRD) and normalized thrust (N,; 0..1) received at time t."""
+        m = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        rates = np.asarray(rates_frd, dtype=float).T
+        thrust = np.clip(np.asarray(thrust_norm, dtype=float), 0.0, 1.0)
+        self._cmd_rates = np.where(m, rates, self._cmd_rates)
+        self._cmd_thrust = np.where(m, thrust, self._cmd_thrust)
+        now = m & (self.delay <= 0.0)
+        self._applied_rates[:, now] = self._cmd_rates[:, now]
+        self._applied_thrust[now] = self._cmd_thrust[now]
+        later = m & ~now
+        if later.any():
+            self._pending.append((t, later, self._cmd_rates.copy(), self._cmd_thrust.copy()))
+
+    def _release_delayed(self, t: float) -> None:
+        while self._pending:
+            t_cmd, mask, rates, thrust = self._pending[0]
+            due = mask & (t_cmd + self.delay <= t + 1e-12)
+            if due.any():
+                self._applied_rates[:, due] = rates[:, due]
+                self._applied_thrust[due] = thrust[due]
+                mask &= ~due
+            if mask.any():
+                break  # the oldest entry still has vehicles waiting; newer ones wait longer
+            self._pending.popleft()
+
+    # ---------------------------------------------------------------- outputs
+    @property
+    def pos_ned(self) -> Array:
+        """Position, m, local NED; (N, 3)."""
+        return self._s[POS].T
+
+    @property
+    def vel_ned(self) -> Array:
+        """Velocity, m/s, local NED; (N, 3)."""
+        return self._s[VEL].T
+
+    @property
+    def quat_ned_frd(self) -> Array:
+        """Attitude (w, x, y, z), body FRD to NED; (N, 4)."""
+        return self._s[QUAT].T
+
+    @property
+    def rates_frd(self) -> Array:
+        """Body rates, rad/s, FRD; (N, 3)."""
+        return self._s[OMEGA].T
+
+    @property
+    def cmd_rates_frd(self) -> Array:
+        """Last body-rate command received (before any delay); (N, 3)."""
+        return self._cmd_rates.T
+
+    @property
+    def cmd_thrust(self) -> Array:
+        """Last normalized thrust command received; (N,)."""
+        return self._cmd_thrust
+
+    def thrust_n(self) -> Array:
+        """Total thrust produced now, N; (N,)."""
+        act = self._s[ACT]
+        return np.where(self._is_rate, act.sum(axis=0), act[0])
+
+    def accel_ned(self) -> Array:
+        """dv/dt now, m/s^2, NED; (N, 3)."""
+        rates_c, f_c = self._targets()
+        return self._derivative(self._s, rates_c, f_c, self._s[ACT])[VEL].T
+
+    def tracking_bounds(self) -> list[TrackingBounds]:
+        """Measured delta_p, delta_q, delta_r (rad/s) and delta_f (N) of eqs 15-18, per vehicle."""
+        out = []
+        for i in range(self.n):
+            c = max(int(self._dcount[i]), 1)
+            rms = np.sqrt(self._dsq[:, i] / c)
+            dm = self._dmax[:, i]
+            out.append(
+                TrackingBounds(
+                    delta_p=float(dm[0]),
+                    delta_q=float(dm[1]),
+                    delta_r=float(dm[2]),
+                    delta_f=float(dm[3]),
+                    rms_p=float(rms[0]),
+                    rms_q=float(rms[1]),
+                    rms_r=float(rms[2]),
+                    rms_f=float(rms[3]),
+                    samples=int(self._dcount[i]),
+                )
+            )
+        return out
+
+    # ----------------------------------------------------------------- stepping
+    def _targets(self) -> tuple[Array, Array]:
+        """Rates (3, N; rad/s, FRD) and total thrust (N,; newtons) the inner loop acts on."""
+        rates = self._applied_rates * self.armed
+        f_c = self._applied_thrust * self.armed * self.f_max
+        return rates, f_c
+
+    def _derivative(self, s: Array, rates_c: Array, f_c: Array, rotors_c: Array) -> Array:
+        """ds/dt for the state laid out as (STATE_SIZE, N) (one row per component)."""
+        d = np.empty_like(s)
+        q = s[6:10]
+        qq = q[:, None, :] * q[None, :, :]  # q_i q_j
+        omega = s[10:13]
+        act = s[13:17]
+        f = (
+            act.sum(axis=0)
+            if self._all_rate
+            else (np.where(self._is_rate, act.sum(axis=0), act[0]) if self._any_rate else act[0])
+        )
+        fm = f * self._inv_mass
+        d[0:3] = s[3:6]
+        # m dv/dt = m g e3 - f R e3_frd + F_ext, with R e3 = (2(xz+wy), 2(yz-wx), 1-2(x^2+y^2))
+        d[3] = self._ext_acc[0] - 2.0 * fm * (qq[1, 3] + qq[0, 2])
+        d[4] = self._ext_acc[1] - 2.0 * fm * (qq[2, 3] - qq[0, 1])
+        d[5] = self._ext_acc[2] + GRAVITY - fm * (1.0 - 2.0 * (qq[1, 1] + qq[2, 2]))
+        # dq/dt = 1/2 q * (0, omega)
+        d[6:10] = 0.5 * (q[_QI] * _QS * omega[None, :, :]).sum(axis=1)
+        # inner loops
+        if self._any_rate:
+            tau = (self._alloc_t * act[None]).sum(axis=1)
+            gyro = _cross_rows(omega, self._Jt * omega)
+            d[10:13] = (tau - gyro) / self._Jt
+            d[13:17] = (rotors_c - act) * self._inv_tau_motor
+        else:
+            d[10:13] = 0.0
+            d[13:17] = 0.0
+        if self._any_first:
+            fo = self._is_first
+            d[10:13] = np.where(fo, (rates_c - omega) * self._inv_tau_ap, d[10:13])
+            d[13] = np.where(fo, (f_c - act[0]) * self._inv_tau_ap, d[13])
+        return d
+
+    def step(self, t: float, dt: float) -> None:
+        """Advance the fleet from time t to t + dt (RK4, commands held over the step)."""
+        if self._pending:
+            self._release_delayed(t)
+        pinned = None
+        if self.disturbances:
+            ext = external_forces(self.disturbances, self.n, t).T
+            self._ext_acc = ext * self._inv_mass
+            self._ext_up_n = -ext[2]
+            pinned = held(self.disturbances, self.n, t)
+        rates_c, f_c = self._targets()
+        s0 = self._s
+        rotors_c = _mix(self, rates_c, f_c, s0[OMEGA], dt) if self._any_rate else s0[ACT]
+        if self._any_ideal:
+            ideal = self._is_ideal
+            s0[OMEGA] = np.where(ideal, rates_c, s0[OMEGA])
+            s0[13] = np.where(ideal, f_c, s0[13])
+        h = 0.5 * dt
+        k1 = self._derivative(s0, rates_c, f_c, rotors_c)
+        k2 = self._derivative(s0 + h * k1, rates_c, f_c, rotors_c)
+        k3 = self._derivative(s0 + h * k2, rates_c, f_c, rotors_c)
+        k4 = self._derivative(s0 + dt * k3, rates_c, f_c, rotors_c)
+        s_new = s0 + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        s_new[QUAT] /= np.sqrt((s_new[QUAT] ** 2).sum(axis=0))
+        self._omega_prev = s0[OMEGA]
+        self._ground_contact(s0, s_new)
+        if pinned is not None and pinned.any():
+            self._pin(s_new, pinned)
+        elif self._hold_pos:
+            self._hold_pos.clear()
+        self._s = s_new
+        self._record_tracking()
+
+    def _ground_contact(self, s0: Array, s: Array) -> None:
+        """z = 0 is solid: touch down at rest, stay landed until thrust exceeds the weight."""
+        act = s[ACT]
+        f = np.where(self._is_rate, act.sum(axis=0), act[0])
+        q = s[QUAT]
+        up = f * (1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)) + self._ext_up_n  # upward force, N
+        lifts = up > self.mass * GRAVITY
+        rest = (self.landed & ~lifts) | (~self.landed & (s[2] >= 0.0))
+        if rest.any():
+            s[2, rest] = 0.0
+            s[VEL.start : VEL.stop, rest] = 0.0
+            s[OMEGA.start : OMEGA.stop, rest] = 0.0
+            qr = q[:, rest]
+            yaw = np.arctan2(
+                2.0 * (qr[0] * qr[3] + qr[1] * qr[2]), 1.0 - 2.0 * (qr[2] ** 2 + qr[3] ** 2)
+            )
+            s[6, rest] = np.cos(0.5 * yaw)
+            s[7, rest] = 0.0
+            s[8, rest] = 0.0
+            s[9, rest] = np.sin(0.5 * yaw)
+            s[0:2, rest] = s0[0:2, rest]
+            self._rate_int[:, rest] = 0.0
+        self.landed = rest
+
+    def _pin(self, s: Array, pinned: NDArray[np.bool_]) -> None:
+        """Hold disturbance: pinned vehicles keep the position they had when the hold began."""
+        for i in (int(k) for k in np.flatnonzero(pinned)):
+            if i not in self._hold_pos:
+                self._hold_pos[i] = s[POS, i].copy()
+            s[POS, i] = self._hold_pos[i]
+            s[VEL, i] = 0.0
+        for i in [k for k in self._hold_pos if not pinned[k]]:
+            del self._hold_pos[i]
+
+    def _record_tracking(self) -> None:
+        flying = self.armed & ~self.landed
+        if not flying.any():
+            return
+        err = np.empty((4, self.n))
+        err[:3] = np.abs(self._cmd_rates - self._s[OMEGA])
+        err[3] = np.abs(self._cmd_thrust * self.f_max - self.thrust_n())
+        self._dmax = np.where(flying, np.maximum(self._dmax, err), self._dmax)
+        self._dsq += err**2 * flying
+        self._dcount += flying
+
+
+def _cross_rows(a: Array, b: Array) -> Array:
+    """a x b for (3, N) arrays (np.cross with axis=0 is several times slower)."""
+    out = np.empty_like(a)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+def _allocation(p: QuadParams) -> Array:
+    """[T, tau_x, tau_y, tau_z] = B [T1..T4] for PX4's quadx order (FRD body).
+
+    Rotor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW.
+    """
+    a = p.arm_length_m / np.sqrt(2.0)
+    rx = np.array([a, -a, a, -a])
+    ry = np.array([a, -a, -a, a])
+    spin = np.array([1.0, 1.0, -1.0, -1.0])  # CCW rotors push the body to +yaw (FRD)
+    return np.stack([np.ones(4), -ry, rx, p.yaw_moment_coeff_m * spin])
+
+
+def _mix(fleet: QuadrotorFleet, rates_c: Array, f_c: Array, omega: Array, dt: float) -> Array:
+    """PX4-style rate PID and quadx mixer: rotor thrust targets (4, N), newtons.
+
+    alpha = P e + I int(e) - D domega/dt (D on the measurement), tau = J alpha + omega x J omega.
+    When the rotors saturate, torque is scaled down to fit and collective thrust gives way first.
+    """
+    err = rates_c - omega
+    flying = ~fleet.landed
+    fleet._rate_int = np.where(
+        flying, np.clip(fleet._rate_int + err * dt, -fleet._i_lim, fleet._i_lim), 0.0
+    )
+    omega_dot_meas = (omega - fleet._omega_prev) / dt
+    alpha = fleet._kp * err + fleet._ki * fleet._rate_int - fleet._kd * omega_dot_meas
+    Jw = fleet._Jt * omega
+    tau = fleet._Jt * alpha + _cross_rows(omega, Jw)
+    diff = np.einsum("ijn,jn->in", fleet._mix_t, tau)  # (4, N) torque part of the rotors
+    t_max = fleet._t_rotor_max
+    lo, hi = diff.min(axis=0), diff.max(axis=0)
+    span = hi - lo
+    scale = np.where(span > t_max, t_max / np.maximum(span, 1e-9), 1.0)
+    diff *= scale
+    lo, hi = lo * scale, hi * scale
+    base = np.clip(f_c / 4.0, -lo, t_max - hi)
+    base = np.where(f_c <= 0.0, 0.0, base)
+    rotors = np.clip(base + diff, 0.0, t_max)
+    return np.where(fleet._is_rate, rotors, 0.0)
