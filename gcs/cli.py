@@ -60,6 +60,16 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_variants(args: argparse.Namespace) -> int:
+    from gcs.check import validate_feasibility
+    from gcs.variants import format_table, run_variants
+
+    mission = load_mission(args.mission)
+    validate_feasibility(mission)
+    print(format_table(run_variants(mission)))
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from gcs.bench import run_benchmarks
 
@@ -81,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="write PNG figures from a run folder's log.csv")
     pl.add_argument("dir")
     pl.set_defaults(func=_cmd_plot)
+    va = sub.add_parser("variants", help="fly a mission under every coordination variant")
+    va.add_argument("mission")
+    va.set_defaults(func=_cmd_variants)
     b = sub.add_parser("bench", help="print the benchmark figures")
     b.add_argument("--mission", default="configs/square_swap.toml")
     b.add_argument("--quick", action="store_true", help="fewer repetitions")

@@ -33,6 +33,7 @@ __all__ = [
     "gamma_ddot",
     "bound_gamma_ddot",
     "integrate_gamma",
+    "filter_alpha",
 ]
 
 
@@ -44,6 +45,8 @@ class TCParams:
     """Consensus gain on (L gamma)_i, 1/s^2."""
     b: float = 2.0
     """Damping of z = gamma_dot - 1, 1/s."""
+    d: float = 0.0
+    """Consensus damping on (L gamma_dot)_i, 1/s (0: the paper's law)."""
     c1: float = 0.5
     """Cross-term constant of the Lyapunov function (40), used in alpha_1, alpha_2."""
     alpha_scale: float = 1.0
@@ -52,6 +55,8 @@ class TCParams:
     """Lower bound on gamma_dot (the paper has none; gamma_dot < 0 runs the path backwards)."""
     gamma_dot_max: float = np.inf
     """Upper bound on gamma_dot."""
+    alpha_filter_s: float = 0.0
+    """Time constant of a first-order low-pass on alpha_bar, s (0: none, the paper's law)."""
 
 
 def laplacian(adjacency: AnyArray) -> Array:
@@ -112,9 +117,17 @@ def alpha_bar_rate(
     )
 
 
-def gamma_ddot(gamma_dot: Array, L_gamma: Array, a_bar: Array, p: TCParams) -> Array:
-    """Eq 29: gamma_ddot = -b z - a (L gamma) - s_alpha alpha_bar, with z = gamma_dot - 1."""
-    return -p.b * (gamma_dot - 1.0) - p.a * L_gamma - p.alpha_scale * a_bar
+def gamma_ddot(
+    gamma_dot: Array, L_gamma: Array, L_gamma_dot: Array, a_bar: Array, p: TCParams
+) -> Array:
+    """Eq 29, gamma_ddot = -b z - a (L gamma) - s_alpha alpha_bar with z = gamma_dot - 1, plus
+    the optional consensus damping -d (L gamma_dot).
+
+    Per eigenvalue lambda of L the consensus modes obey s^2 + (b + d lambda) s + a lambda = 0:
+    with d = 0 a strong consensus (large a) is poorly damped unless b is large too, and a large
+    b both fights alpha_bar and leaves a gap b / a between a stopped vehicle and the others.
+    """
+    return -p.b * (gamma_dot - 1.0) - p.a * L_gamma - p.d * L_gamma_dot - p.alpha_scale * a_bar
 
 
 def bound_gamma_ddot(gamma_dot: Array, g_ddot: Array, p: TCParams) -> tuple[Array, BoolArray]:
@@ -123,6 +136,13 @@ def bound_gamma_ddot(gamma_dot: Array, g_ddot: Array, p: TCParams) -> tuple[Arra
     at_high = (gamma_dot >= p.gamma_dot_max) & (g_ddot > 0.0)
     bounded = at_low | at_high
     return np.where(bounded, 0.0, g_ddot), bounded
+
+
+def filter_alpha(alpha_f: Array, a_bar: Array, dt: float, tau_s: float) -> Array:
+    """One exact step of d alpha_f / dt = (alpha_bar - alpha_f) / tau over dt."""
+    if tau_s <= 0.0:
+        return a_bar
+    return alpha_f + (1.0 - np.exp(-dt / tau_s)) * (a_bar - alpha_f)
 
 
 def integrate_gamma(

@@ -84,11 +84,14 @@ def tcpf_step(
     L_gamma: Array,
     L_gamma_dot: Array,
     coordinated: Array,
+    alpha_filtered: Array | None = None,
 ) -> TCPFOutput:
     """Thrust and body-rate commands and gamma_ddot for N vehicles (ENU / FLU).
 
     ``L_gamma`` and ``L_gamma_dot`` are (L gamma)_i and (L gamma_dot)_i from each agent's view
-    (:func:`gcs.control.coordination.laplacian_term`).
+    (:func:`gcs.control.coordination.laplacian_term`). With ``tc.alpha_filter_s`` > 0,
+    ``alpha_filtered`` is the low-passed alpha_bar that eq 29 uses (state kept by the caller,
+    advanced with :func:`gcs.control.coordination.filter_alpha`).
     """
     tc = p.tc
     coord = np.asarray(coordinated, dtype=bool)
@@ -99,7 +102,9 @@ def tcpf_step(
     e_v = v_r - v
     # 2. eq 29
     a_bar = alpha_bar(ref, e_x, e_v, p.k_x, p.mass, tc.c1)
-    g_dd = np.where(coord, gamma_ddot(gamma_dot, L_gamma, a_bar, tc), 0.0)
+    filtered = tc.alpha_filter_s > 0.0 and alpha_filtered is not None
+    a_used = alpha_filtered if filtered and alpha_filtered is not None else a_bar
+    g_dd = np.where(coord, gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc), 0.0)
     g_dd, bounded = bound_gamma_ddot(gamma_dot, g_dd, tc)
     # 3. eq 7 and eq 27
     _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
@@ -115,7 +120,11 @@ def tcpf_step(
         e_v_dot = ref.x_d2 * gamma_dot[:, None] - v_dot
     else:
         e_v_dot = a_r - v_dot
-    a_bar_dot = alpha_bar_rate(ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1)
+    if filtered:
+        a_bar_dot = (a_bar - a_used) / tc.alpha_filter_s  # d/dt of the low-passed alpha_bar
+    else:
+        a_bar_dot = alpha_bar_rate(ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1)
+    # the -d (L gamma_ddot) part is left out: neighbours do not share their gamma_ddot
     g_ddd = -tc.b * g_dd - tc.a * L_gamma_dot - tc.alpha_scale * a_bar_dot
     g_ddd = np.where(coord & ~bounded, g_ddd, 0.0)
     # 5. eq 28

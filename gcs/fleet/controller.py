@@ -13,7 +13,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.coordination import integrate_gamma, laplacian_term
+from gcs.control.coordination import filter_alpha, integrate_gamma, laplacian_term
 from gcs.control.paths import PathDerivatives, PathSet
 from gcs.control.so3 import Array
 from gcs.control.tcpf import TCPFOutput, tcpf_step
@@ -72,6 +72,8 @@ class FleetController:
         self._land: PathSet | None = None
         self._t_prev: float | None = None
         self._g_ddot = np.zeros(n)
+        self._alpha_f = np.zeros(n)
+        self._alpha_bar = np.zeros(n)
         self._clock = plan.mission.coordination.mode == "clock"
         self.arrival_s = np.full(n, np.nan)
 
@@ -139,6 +141,8 @@ class FleetController:
             g, gd = integrate_gamma(self.gamma, self.gamma_dot, self._g_ddot, dt, plan.params.tc)
             self.gamma = np.where(moving, g, self.gamma)
             self.gamma_dot = np.where(moving, gd, self.gamma_dot)
+            tau = plan.params.tc.alpha_filter_s
+            self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt, tau)
         self._advance_phases(t)
         ph = self.phase
         # landing detected: done, disarm
@@ -161,7 +165,16 @@ class FleetController:
         # the TC law keeps gamma_dot = 1 outside the coordinated phase
         gamma_dot_used = np.where(coordinated | (ph <= Phase.HOLD), self.gamma_dot, 1.0)
         out = tcpf_step(
-            ref, plan.params, x, v, R, gamma_dot_used, L_gamma, L_gamma_dot, coordinated
+            ref,
+            plan.params,
+            x,
+            v,
+            R,
+            gamma_dot_used,
+            L_gamma,
+            L_gamma_dot,
+            coordinated,
+            self._alpha_f,
         )
         armed = self.active & (self.phase != Phase.DONE)
         step = ControlStep(
@@ -176,4 +189,5 @@ class FleetController:
             armed=armed,
         )
         self._g_ddot = out.gamma_ddot
+        self._alpha_bar = np.where(coordinated, out.alpha_bar, 0.0)
         return step

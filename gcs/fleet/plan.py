@@ -95,10 +95,12 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
         tc=TCParams(
             a=c.a,
             b=c.b,
+            d=c.d,
             c1=c.c1,
             alpha_scale=c.alpha_scale,
             gamma_dot_min=c.gamma_dot_min,
             gamma_dot_max=c.gamma_dot_max,
+            alpha_filter_s=c.alpha_filter_s,
         ),
     )
     hover = mass * GRAVITY / f_max if hover_throttle is None else np.asarray(hover_throttle)

@@ -164,12 +164,14 @@ def _coordination(t: _Table) -> CoordinationConfig:
         mode=t.string("mode", d.mode, ("tcpf", "clock")),  # type: ignore[arg-type]
         a=t.number("a", d.a, minimum=0.0),
         b=t.number("b", d.b, minimum=0.0),
+        d=t.number("d", d.d, minimum=0.0),
         c1=t.number("c1", d.c1, minimum=0.0),
         gamma_rate_hz=t.number("gamma_rate_hz", d.gamma_rate_hz, minimum=0.1, maximum=1000.0),
         reference=t.string("reference", d.reference, ("literal", "chain_rule")),  # type: ignore[arg-type]
         alpha_scale=t.number("alpha_scale", d.alpha_scale, minimum=0.0),
         gamma_dot_min=t.number("gamma_dot_min", d.gamma_dot_min, minimum=-10.0, maximum=1.0),
         gamma_dot_max=t.number("gamma_dot_max", d.gamma_dot_max, minimum=1.0, maximum=10.0),
+        alpha_filter_s=t.number("alpha_filter_s", d.alpha_filter_s, minimum=0.0, maximum=10.0),
         extrapolate=t.boolean("extrapolate", d.extrapolate),
         stale_after_s=t.number("stale_after_s", d.stale_after_s, minimum=0.0, strict_min=True),
     )

@@ -42,22 +42,27 @@ class MissionSection:
 class CoordinationConfig:
     mode: Literal["tcpf", "clock"] = "tcpf"
     """``tcpf``: eq 29; ``clock``: gamma = t for every vehicle (the clock baseline)."""
-    a: float = 1.0
-    """Consensus gain of eq 29, 1/s^2."""
+    a: float = 20.0
+    """Consensus gain of eq 29, 1/s^2 (the paper's example: 1)."""
     b: float = 2.0
     """Damping of gamma_dot - 1 in eq 29, 1/s."""
+    d: float = 4.0
+    """Consensus damping on (L gamma_dot)_i, 1/s (0: the paper's law)."""
     c1: float = 0.5
     """c1 of alpha_1, alpha_2 in eq 29."""
     gamma_rate_hz: float = 20.0
     """How often each vehicle shares gamma, Hz."""
-    reference: Literal["literal", "chain_rule"] = "literal"
-    """Velocity reference: the paper's e_v = x_d' - v, or e_v = x_d' gamma_dot - v."""
-    alpha_scale: float = 1.0
+    reference: Literal["literal", "chain_rule"] = "chain_rule"
+    """Velocity reference: the paper's e_v = x_d' - v ("literal"), or e_v = x_d' gamma_dot - v
+    with the feedforward x_d'' gamma_dot^2 + x_d' gamma_ddot ("chain_rule")."""
+    alpha_scale: float = 3.0
     """Scale on alpha_bar in eq 29 (1 is the paper's law)."""
     gamma_dot_min: float = 0.0
     """Lower bound on gamma_dot (the paper has none)."""
     gamma_dot_max: float = 2.0
     """Upper bound on gamma_dot."""
+    alpha_filter_s: float = 0.0
+    """Low-pass time constant on alpha_bar in eq 29, s (0: none, the paper's law)."""
     extrapolate: bool = True
     """Estimate a neighbour's gamma now as gamma_j + gamma_dot_j (t - t_sent)."""
     stale_after_s: float = 0.5

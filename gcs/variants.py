@@ -1,0 +1,95 @@
+"""``gcs variants MISSION``: the same mission under each coordination variant, side by side.
+
+The paper's literal law, the clock baseline and the documented remedies (chain-rule reference,
+bounds on gamma_dot, scale on alpha_bar, the a/b balance, consensus damping d, a low-pass on
+alpha_bar), each run by ``gcs sim`` with everything else in the file unchanged. The README's
+tables are this command's output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from gcs.mission.schema import Mission
+from gcs.sim.runner import run_sim
+
+__all__ = ["VARIANTS", "run_variants", "format_table"]
+
+_UNBOUNDED = {"gamma_dot_min": -10.0, "gamma_dot_max": 10.0}
+_PAPER = {"reference": "literal", "a": 1.0, "b": 2.0, "d": 0.0, "alpha_scale": 1.0}
+
+VARIANTS: list[tuple[str, dict[str, Any]]] = [
+    ("clock baseline (gamma = t)", {"mode": "clock"}),
+    ("paper, literal law (a 1, b 2)", {**_PAPER, **_UNBOUNDED}),
+    ("literal + gamma_dot in [0, 2]", dict(_PAPER)),
+    ("chain rule, a 1, b 2", {**_PAPER, "reference": "chain_rule"}),
+    (
+        "chain rule, a 20, b 1, s 5",
+        {**_PAPER, "reference": "chain_rule", "a": 20.0, "b": 1.0, "alpha_scale": 5.0},
+    ),
+    (
+        "chain rule, a 20, b 2, s 3, d 0",
+        {**_PAPER, "reference": "chain_rule", "a": 20.0, "alpha_scale": 3.0},
+    ),
+    (
+        "chain rule, a 20, b 2, s 3, d 0, filter 0.3 s",
+        {
+            **_PAPER,
+            "reference": "chain_rule",
+            "a": 20.0,
+            "alpha_scale": 3.0,
+            "alpha_filter_s": 0.3,
+        },
+    ),
+    ("chain rule, a 20, b 2, d 4, s 1", {"reference": "chain_rule", "alpha_scale": 1.0}),
+    ("literal, a 20, b 2, d 4, s 3", {"reference": "literal"}),
+    ("default: chain rule, a 20, b 2, d 4, s 3", {}),
+]
+
+_DEFAULTS = {
+    "mode": "tcpf",
+    "a": 20.0,
+    "b": 2.0,
+    "d": 4.0,
+    "alpha_scale": 3.0,
+    "reference": "chain_rule",
+    "alpha_filter_s": 0.0,
+    "gamma_dot_min": 0.0,
+    "gamma_dot_max": 2.0,
+}
+
+
+def run_variants(m: Mission, out_root: Path | None = None) -> list[tuple[str, dict[str, Any]]]:
+    """Fly ``m`` under every variant; returns (name, summary) pairs."""
+    results = []
+    root = out_root or Path(tempfile.mkdtemp(prefix="gcs-variants-"))
+    for k, (name, overrides) in enumerate(VARIANTS):
+        coord = dataclasses.replace(m.coordination, **{**_DEFAULTS, **overrides})
+        mm = dataclasses.replace(m, coordination=coord)
+        results.append((name, run_sim(mm, root / f"v{k:02d}").summary))
+    return results
+
+
+def _f(x: float | None, fmt: str) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else format(x, fmt)
+
+
+def format_table(results: list[tuple[str, dict[str, Any]]]) -> str:
+    lines = [
+        "| variant | status | progress spread max [s] | min separation [m] | "
+        "arrival spread [s] | final gamma spread [s] | max final error [m] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, s in results:
+        errs = [v["final_position_error_m"] for v in s["vehicles"].values()]
+        err = max(errs) if all(e is not None for e in errs) else None
+        lines.append(
+            f"| {name} | {s['status']} | {_f(s['progress_spread_max_s'], '.3f')} | "
+            f"{_f(s['min_separation_m'], '.3f')} | {_f(s['arrival_spread_s'], '.2f')} | "
+            f"{_f(s['gamma_spread_final'], '.1e')} | {_f(err, '.4f')} |"
+        )
+    return "\n".join(lines)
