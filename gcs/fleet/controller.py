@@ -141,8 +141,8 @@ class FleetController:
             g, gd = integrate_gamma(self.gamma, self.gamma_dot, self._g_ddot, dt, plan.params.tc)
             self.gamma = np.where(moving, g, self.gamma)
             self.gamma_dot = np.where(moving, gd, self.gamma_dot)
-            tau = plan.params.tc.alpha_filter_s
-            self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt, tau)
+            tau_f = plan.params.tc.alpha_filter_s
+            self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt, tau_f)
         self._advance_phases(t)
         ph = self.phase
         # landing detected: done, disarm
