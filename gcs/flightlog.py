@@ -66,7 +66,7 @@ _N_NUMERIC = len(COLUMNS) - 6  # all but t, vehicle, phase, clipped, links_up, n
 
 
 def _fmt(v: float) -> str:
-    return f"{v:.10g}"
+    return f"{v:.12g}"
 
 
 class FlightLogWriter:
@@ -83,7 +83,7 @@ class FlightLogWriter:
         self.names = names
         self._fh: IO[str] = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
         self._fh.write(",".join(COLUMNS) + "\n")
-        self._num_fmt = ",".join(["%.10g"] * _N_NUMERIC)
+        self._num_fmt = ",".join(["%.12g"] * _N_NUMERIC)
         self._flush_s = flush_s
         self._clock = wall_clock
         self._last_flush = wall_clock()

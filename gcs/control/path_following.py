@@ -147,6 +147,8 @@ class PFOutput:
     """Psi(R~) (eq 11); shape (N,)."""
     A: Array
     """Thrust vector of eq 7 before normalization, N."""
+    A_dot: Array
+    """Its time derivative along the closed loop (used for omega_D), N/s."""
     omega_D: Array
     """Angular velocity of the desired frame in D (eq 28), rad/s."""
     thrust_clipped: BoolArray

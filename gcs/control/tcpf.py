@@ -140,6 +140,7 @@ def tcpf_step(
         e_R=e_R,
         psi=psi_val,
         A=A,
+        A_dot=A_dot,
         omega_D=omega_D,
         thrust_clipped=clipped,
         a_guarded=guarded,

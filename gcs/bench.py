@@ -1,0 +1,158 @@
+"""``gcs bench``: figures, not assertions (these machines are shared and noisy).
+
+1. Real-time factor of ``gcs sim`` on a mission (default ``configs/square_swap.toml``).
+2. Cost per vehicle of one batched TCPF control step (path evaluation + eqs 27-29) for
+   N = 1, 4, 16, 64, 256, side by side with rotorpy's ``SE3Control.update`` (a per-vehicle
+   geometric controller) called on the same states, as a ratio. rotorpy is a benchmark-only
+   extra: ``pip install .[bench]``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from gcs.control.coordination import TCParams
+from gcs.control.paths import PathSet, waypoints_curve
+from gcs.control.so3 import Array, expm_so3, rot_to_quat
+from gcs.control.tcpf import FleetParams, tcpf_step
+from gcs.mission import load_mission
+from gcs.sim.runner import run_sim
+
+__all__ = ["run_benchmarks"]
+
+SIZES = (1, 4, 16, 64, 256)
+
+
+def _best_of(fn: Callable[[], None], repeats: int, inner: int) -> float:
+    """Best per-call wall time over ``repeats`` batches of ``inner`` calls, seconds."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / inner)
+    return float(best)
+
+
+def _fleet(n: int, rng: np.random.Generator) -> tuple[PathSet, FleetParams, dict[str, Array]]:
+    curves = []
+    for _ in range(n):
+        pts = rng.uniform(-3, 3, size=(5, 3))
+        pts[:, 2] = rng.uniform(1, 2, size=5)
+        curves.append(waypoints_curve(pts))
+    paths = PathSet(curves, 12.0)
+    one = np.ones(n)
+    params = FleetParams(
+        mass=one,
+        f_max=20 * one,
+        k_x=6 * one,
+        k_v=4.5 * one,
+        k_R=4 * one,
+        psi_d=0 * one,
+        reference="chain_rule",
+        tc=TCParams(a=20, b=2, d=4, c1=0.5, alpha_scale=3),
+    )
+    gamma = rng.uniform(1, 11, size=n)
+    ref = paths.evaluate(gamma)
+    state = {
+        "gamma": gamma,
+        "x": ref.x_d + rng.normal(scale=0.1, size=(n, 3)),
+        "v": ref.x_d1 + rng.normal(scale=0.1, size=(n, 3)),
+        "R": expm_so3(rng.normal(scale=0.1, size=(n, 3))),
+        "w": rng.normal(scale=0.1, size=(n, 3)),
+    }
+    return paths, params, state
+
+
+def control_step_costs(repeats: int) -> list[tuple[int, float, float | None]]:
+    """(N, our us per vehicle, rotorpy us per vehicle or None)."""
+    try:
+        from rotorpy.controllers.quadrotor_control import SE3Control
+        from rotorpy.vehicles.px4_sihsim_quadx_params import quad_params
+    except ImportError:
+        SE3Control = None
+    rng = np.random.default_rng(0)
+    rows = []
+    for n in SIZES:
+        paths, params, st = _fleet(n, rng)
+        ones, zeros = np.ones(n), np.zeros(n)
+        coord = np.ones(n, dtype=bool)
+
+        def ours(
+            paths: PathSet = paths,
+            params: FleetParams = params,
+            st: dict[str, Array] = st,
+            ones: Array = ones,
+            zeros: Array = zeros,
+            coord: Array = coord,
+        ) -> None:
+            ref = paths.evaluate(st["gamma"])
+            tcpf_step(ref, params, st["x"], st["v"], st["R"], ones, zeros, zeros, coord)
+
+        inner = max(1, 2000 // n)
+        t_ours = _best_of(ours, repeats, inner) / n * 1e6
+        t_peer = None
+        if SE3Control is not None:
+            ctrl = SE3Control(quad_params)
+            ref = paths.evaluate(st["gamma"])
+            q_xyzw = rot_to_quat(st["R"])[:, [1, 2, 3, 0]]
+            states = [
+                {"x": st["x"][i], "v": st["v"][i], "q": q_xyzw[i], "w": st["w"][i]}
+                for i in range(n)
+            ]
+            flats = [
+                {
+                    "x": ref.x_d[i],
+                    "x_dot": ref.x_d1[i],
+                    "x_ddot": ref.x_d2[i],
+                    "x_dddot": ref.x_d3[i],
+                    "x_ddddot": np.zeros(3),
+                    "yaw": 0.0,
+                    "yaw_dot": 0.0,
+                }
+                for i in range(n)
+            ]
+
+            def peer(states: list = states, flats: list = flats, ctrl: object = ctrl) -> None:
+                for s, f in zip(states, flats, strict=True):
+                    ctrl.update(0.0, s, f)  # type: ignore[attr-defined]
+
+            t_peer = _best_of(peer, repeats, max(1, inner // 4)) / n * 1e6
+        rows.append((n, t_ours, t_peer))
+    return rows
+
+
+def real_time_factor(mission_path: Path, runs: int) -> list[float]:
+    m = load_mission(mission_path)
+    out = []
+    with tempfile.TemporaryDirectory() as d:
+        for k in range(runs):
+            s = run_sim(m, Path(d) / f"r{k}").summary
+            out.append(float(s["real_time_factor"]))
+    return out
+
+
+def run_benchmarks(mission_path: Path, quick: bool = False) -> int:
+    runs = 1 if quick else 3
+    rtf = real_time_factor(mission_path, runs)
+    print(
+        f"gcs sim {mission_path}: real-time factor {statistics.median(rtf):.1f}x "
+        f"(median of {runs}; runs: {', '.join(f'{r:.1f}' for r in rtf)}; target >= 20x)"
+    )
+    rows = control_step_costs(repeats=3 if quick else 7)
+    print("\none control step, cost per vehicle (best of repeats):")
+    print(f"{'N':>5}  {'tcpf_step [us]':>15}  {'rotorpy SE3Control [us]':>24}  {'ratio':>7}")
+    for n, ours, peer in rows:
+        if peer is None:
+            print(f"{n:>5}  {ours:>15.1f}  {'(rotorpy not installed)':>24}  {'':>7}")
+        else:
+            print(f"{n:>5}  {ours:>15.1f}  {peer:>24.1f}  {peer / ours:>6.1f}x")
+    if rows and rows[0][2] is not None:
+        print("ratio = rotorpy time / ours (> 1: the batched step is cheaper per vehicle)")
+    return 0

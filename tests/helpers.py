@@ -1,0 +1,32 @@
+"""Helpers shared by the tests: the shipped configs and flying a mission in process."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from gcs.mission import Mission, load_mission
+from gcs.sim.runner import run_sim
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = ROOT / "configs"
+
+
+def mission(name: str) -> Mission:
+    return load_mission(CONFIGS / f"{name}.toml")
+
+
+def with_coordination(m: Mission, **kw: Any) -> Mission:
+    return dataclasses.replace(m, coordination=dataclasses.replace(m.coordination, **kw))
+
+
+def with_vehicle_params(m: Mission, **kw: Any) -> Mission:
+    vs = tuple(
+        dataclasses.replace(v, params=dataclasses.replace(v.params, **kw)) for v in m.vehicles
+    )
+    return dataclasses.replace(m, vehicles=vs)
+
+
+def fly(m: Mission, out: Path) -> dict[str, Any]:
+    return run_sim(m, out).summary

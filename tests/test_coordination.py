@@ -1,0 +1,83 @@
+"""Coordination law (eq 29): Laplacian, per-agent (L gamma)_i, bounds, and consensus on a
+switching graph that satisfies the persistency-of-excitation condition (eq 19)."""
+
+import numpy as np
+
+from gcs.control.analysis import consensus_basis, persistency_of_excitation
+from gcs.control.coordination import (
+    TCParams,
+    bound_gamma_ddot,
+    gamma_ddot,
+    integrate_gamma,
+    laplacian,
+    laplacian_term,
+)
+
+RING = np.array([[0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0]], dtype=bool)
+
+
+def test_laplacian_properties():
+    L = laplacian(RING)
+    assert np.allclose(L @ np.ones(4), 0)
+    assert np.allclose(L, L.T)
+    assert np.allclose(np.sort(np.linalg.eigvalsh(L)), [0, 2, 2, 4])
+    Q = consensus_basis(4)
+    assert np.allclose(Q @ np.ones(4), 0) and np.allclose(Q @ Q.T, np.eye(3))
+    assert np.allclose(np.sort(np.linalg.eigvalsh(Q @ L @ Q.T)), [2, 2, 4])
+
+
+def test_laplacian_term_with_perfect_information_is_L_gamma():
+    g = np.array([0.1, 0.5, -0.2, 0.3])
+    gamma_hat = np.tile(g, (4, 1))
+    assert np.allclose(laplacian_term(g, gamma_hat, RING), laplacian(RING) @ g)
+    # an agent that hears nobody has no consensus term
+    assert np.allclose(laplacian_term(g, gamma_hat, np.zeros((4, 4), bool)), 0)
+
+
+def test_bounds_on_gamma_dot():
+    p = TCParams(gamma_dot_min=0.0, gamma_dot_max=2.0)
+    gd = np.array([0.0, 2.0, 1.0])
+    g_dd, bounded = bound_gamma_ddot(gd, np.array([-1.0, 1.0, -1.0]), p)
+    assert np.array_equal(bounded, [True, True, False])
+    assert np.allclose(g_dd, [0, 0, -1])
+    g, gd2 = integrate_gamma(
+        np.zeros(3), np.array([0.05, 1.95, 1.0]), np.array([-10, 10, 0]), 0.1, p
+    )
+    assert np.allclose(gd2, [0.0, 2.0, 1.0])
+
+
+def switching_adjacency(t: float) -> np.ndarray:
+    """Only one ring link up at a time, each for 0.25 s: never connected at any instant."""
+    links = [(0, 1), (1, 2), (2, 3), (3, 0)]
+    i, j = links[int(t / 0.25) % 4]
+    adj = np.zeros((4, 4), dtype=bool)
+    adj[i, j] = adj[j, i] = True
+    return adj
+
+
+def test_consensus_on_a_switching_graph_converges_exponentially():
+    pe = persistency_of_excitation(switching_adjacency, 4, 10.0, [0.5, 1.0, 2.0])
+    mu = {r.T_s: r.mu for r in pe}
+    assert mu[0.5] == 0.0 and mu[1.0] > 0.0  # PE holds over 1 s windows only
+    p = TCParams(a=4.0, b=2.0, d=2.0)
+    gamma = np.array([0.0, 0.8, -0.6, 0.3])
+    gd = np.ones(4)
+    dt = 0.005
+    spreads = []
+    for k in range(int(20.0 / dt)):
+        adj = switching_adjacency(k * dt)
+        est = np.tile(gamma, (4, 1))
+        est_d = np.tile(gd, (4, 1))
+        g_dd = gamma_ddot(
+            gd, laplacian_term(gamma, est, adj), laplacian_term(gd, est_d, adj), np.zeros(4), p
+        )
+        gamma, gd = integrate_gamma(gamma, gd, g_dd, dt, p)
+        spreads.append(gamma.max() - gamma.min())
+    s = np.array(spreads)
+    assert s[-1] < 1e-3 * s[0]
+    assert np.allclose(gd, 1.0, atol=1e-3)
+    # exponential: log spread falls roughly linearly (fit over the first 12 s)
+    t = np.arange(len(s)) * dt
+    k = t < 12.0
+    rate = -np.polyfit(t[k], np.log(s[k]), 1)[0]
+    assert rate > 0.3

@@ -1,0 +1,140 @@
+"""Mission files: the shipped configs parse; broken files are refused with the key path named,
+by the parser and by the command line alike (exit code 2, one line, nothing written)."""
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from gcs.cli import main
+from gcs.mission import MissionError, load_mission, parse_mission
+from tests.helpers import CONFIGS
+
+GOOD = """
+[mission]
+name = "t"
+duration_s = 10.0
+
+[[vehicles]]
+name = "A"
+path = { kind = "line", from_m = [0, 0, 1], to_m = [3, 0, 1] }
+
+[[vehicles]]
+name = "B"
+path = { kind = "bezier", control_points_m = [[0, 2, 1], [2, 2, 2], [3, 2, 1]] }
+"""
+
+
+def test_shipped_configs_parse():
+    for f in sorted(CONFIGS.glob("*.toml")):
+        m = load_mission(f)
+        assert len(m.vehicles) >= 1 and m.mission.duration_s > 0
+
+
+def test_defaults_and_overrides():
+    m = parse_mission(tomllib.loads(GOOD + "\n[vehicle]\nmass_kg = 1.5\n"), "t.toml")
+    assert [v.instance for v in m.vehicles] == [0, 1]
+    assert m.vehicles[0].params.mass_kg == 1.5
+    assert m.vehicles[0].initial_position_m == (0.0, 0.0, 0.0)  # below the path start
+    assert m.network.links == (("A", "B"),)  # complete graph by default
+    assert m.coordination.mode == "tcpf" and m.mission.control_rate_hz == 100
+
+
+# (what is changed, expected fragment of the one-line message)
+BROKEN = [
+    ("[mission]\nduration_s = 1.0\n", "t.toml: mission.name: is required"),
+    (GOOD.replace("duration_s = 10.0", "duration_s = -1.0"), "mission.duration_s: must be > 0"),
+    (
+        GOOD.replace("duration_s = 10.0", 'duration_s = "ten"'),
+        "mission.duration_s: must be a number",
+    ),
+    (GOOD.replace("duration_s = 10.0", "duration_s = nan"), "mission.duration_s: must be finite"),
+    (
+        GOOD.replace("duration_s = 10.0", "duration_s = 10.0\nspeed = 1"),
+        "mission.speed: unknown key",
+    ),
+    (GOOD + "\n[gains]\nk_x = 0\n", "gains.k_x: must be > 0"),
+    (GOOD + '\n[coordination]\nmode = "magic"\n', "coordination.mode: must be one of"),
+    (GOOD.replace('name = "B"', 'name = "A"'), "vehicles[1].name: duplicates vehicles[0].name"),
+    (GOOD.replace('name = "B"', 'name = "B"\ninstance = 0'), "vehicles[1].instance: duplicates"),
+    (GOOD.replace('kind = "line"', 'kind = "spiral"'), "vehicles[0].path.kind: must be one of"),
+    (
+        GOOD.replace("to_m = [3, 0, 1]", "to_m = [3, 0]"),
+        "vehicles[0].path.to_m: must be a list of 3",
+    ),
+    (GOOD.replace("to_m = [3, 0, 1]", "to_m = [0, 0, 1]"), "vehicles[0].path.to_m: must differ"),
+    (
+        GOOD.replace("[[0, 2, 1], [2, 2, 2], [3, 2, 1]]", "[[0, 2, 1]]"),
+        "vehicles[1].path.control_points_m: needs at least 2 points",
+    ),
+    (
+        GOOD + '\n[network]\nlinks = [["A", "Z"]]\n',
+        "network.links[0]: names an unknown vehicle 'Z'",
+    ),
+    (GOOD + '\n[network]\nlinks = [["A", "A"]]\n', "network.links[0]: links a vehicle to itself"),
+    (GOOD + "\n[network]\nloss_probability = 1.5\n", "network.loss_probability: must be <= 0.99"),
+    (
+        GOOD + '\n[[network.dropouts]]\nlink = "*"\nstart_s = 3.0\nend_s = 2.0\n',
+        "network.dropouts[0].end_s: must be after start_s",
+    ),
+    (
+        GOOD + '\n[[disturbances]]\nvehicle = "Q"\nkind = "wind"\nstart_s = 1\nend_s = 2\n'
+        "force_n = [1, 0, 0]\n",
+        "disturbances[0].vehicle: names an unknown vehicle",
+    ),
+    (
+        GOOD.replace('name = "A"', 'name = "A"\ninitial_position_m = [0, 0, 2]'),
+        "vehicles[0].path: must start above the vehicle's initial position",
+    ),
+    (GOOD + '\n[vehicle]\nautopilot = "px5"\n', "vehicle.autopilot: must be one of"),
+    (GOOD.replace("[mission]", "[mision]"), "t.toml: mision: unknown key"),
+    ("[mission\nname=", "t.toml: is not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text,expected", BROKEN, ids=[e for _, e in BROKEN])
+def test_broken_mission_is_refused_with_its_key_path(tmp_path: Path, text, expected):
+    f = tmp_path / "t.toml"
+    f.write_text(text)
+    with pytest.raises(MissionError) as exc:
+        load_mission(f)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert expected.replace("t.toml", str(f)) in msg
+
+
+def test_missing_file(tmp_path: Path):
+    with pytest.raises(MissionError, match="no such file"):
+        load_mission(tmp_path / "nope.toml")
+
+
+def test_infeasible_thrust_and_disconnected_schedule_refused(tmp_path, capsys):
+    slow = GOOD.replace("duration_s = 10.0", "duration_s = 0.5")  # 3 m in 0.5 s
+    f = tmp_path / "fast.toml"
+    f.write_text(slow)
+    for cmd in ("check", "sim"):
+        assert main([cmd, str(f), *(["--out", str(tmp_path / "o")] if cmd == "sim" else [])]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "vehicles[0].path: needs" in err and "more than" in err
+    assert not (tmp_path / "o").exists()  # nothing half-started
+    cut = GOOD + '\n[[network.dropouts]]\nlink = ["A", "B"]\nstart_s = 0.0\nend_s = 11.0\n'
+    g = tmp_path / "cut.toml"
+    g.write_text(cut)
+    assert main(["check", str(g)]) == 2
+    assert "network: the link schedule never connects the graph" in capsys.readouterr().err
+
+
+def test_cli_subprocess_exit_code_and_single_line(tmp_path: Path):
+    f = tmp_path / "bad.toml"
+    f.write_text(GOOD.replace("duration_s = 10.0", "duration_s = 0"))
+    r = subprocess.run(
+        [sys.executable, "-m", "gcs", "sim", str(f), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2
+    assert r.stdout == ""
+    assert r.stderr.strip() == f"gcs sim: {f}: mission.duration_s: must be > 0 (got 0.0)"
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,183 @@
+"""The paper's scenario flown by ``gcs sim``: the figures the issue asks for, measured.
+
+square_swap (Figs. 4-6), the dropout / loss / rate-loop / gust variant, the held-back vehicle
+with TCPF against the clock baseline, exponential decay of the PF errors with an ideal inner
+loop (Lemma 1) and the ultimate error shrinking with the autopilot lag (Lemma 2, Remark 2).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+import pytest
+
+from gcs.cli import main
+from gcs.flightlog import FlightLog, read_log
+from tests.helpers import fly, mission, with_coordination, with_vehicle_params
+
+
+def coordinated(log: FlightLog) -> np.ndarray:
+    return np.any(log.phase == "coordinated", axis=1)
+
+
+def check_paper_figures(s: dict[str, Any], log: FlightLog, settle_s: float) -> None:
+    assert s["status"] == "completed"
+    assert s["arrival_spread_s"] < 0.1
+    assert s["gamma_spread_final"] < 1e-3
+    assert s["min_separation_m"] > 0.5
+    for v in s["vehicles"].values():
+        assert v["final_position_error_m"] < 0.05
+    c = coordinated(log)
+    late = c & (log.t >= settle_s)
+    dev = np.abs(log.num["gamma_dot"][late] - 1.0)
+    assert dev.max() < 0.01, f"gamma_dot off by {dev.max():.4f} after t = {settle_s} s"
+
+
+@pytest.fixture(scope="module")
+def square_swap(tmp_path_factory) -> tuple[dict[str, Any], FlightLog]:
+    out = tmp_path_factory.mktemp("square_swap")
+    s = fly(mission("square_swap"), out)
+    return s, read_log(out / "log.csv")
+
+
+def test_square_swap_meets_the_paper_figures(square_swap):
+    s, log = square_swap
+    check_paper_figures(s, log, settle_s=5.0)
+    # vehicle A's initial error makes its gamma_dot leave 1 at first (Fig. 4); only a little,
+    # since every path starts at rest, where alpha_1 and alpha_2 of eq 29 vanish
+    c = coordinated(log)
+    a = log.names.index("A")
+    early = c & (log.t < 5.0)
+    assert np.abs(log.num["gamma_dot"][early, a] - 1.0).max() > 0.005
+
+
+def test_dropout_loss_lag_gust_mission_meets_them_too(tmp_path):
+    s = fly(mission("square_swap_dropouts"), tmp_path)
+    log = read_log(tmp_path / "log.csv")
+    # after the gust (5-7 s) and the last dropout have been absorbed
+    c = np.flatnonzero(coordinated(log))
+    check_paper_figures(s, log, settle_s=float(log.t[c[-1]]) - 0.5)
+    assert s["network"]["gamma_dropped_by_loss"] > 0
+    assert s["network"]["gamma_dropped_by_schedule"] > 0
+    # the rate loop has real tracking errors (eqs 15-18), measured by the simulator
+    assert all(v["tracking_bounds"]["delta_p_rad_s"] > 0 for v in s["vehicles"].values())
+
+
+def test_tcpf_keeps_a_held_back_fleet_together(tmp_path):
+    m = mission("square_swap_held")
+    tcpf = fly(m, tmp_path / "tcpf")
+    clock = fly(with_coordination(m, mode="clock"), tmp_path / "clock")
+    assert tcpf["status"] == clock["status"] == "completed"
+    assert tcpf["progress_spread_max_s"] < 0.5 * clock["progress_spread_max_s"]
+    assert tcpf["min_separation_m"] > clock["min_separation_m"] + 0.5
+    # the paper's literal law does not (DESIGN section 2): measured, not assumed
+    literal = fly(
+        with_coordination(m, reference="literal", a=1.0, b=2.0, d=0.0, alpha_scale=1.0),
+        tmp_path / "literal",
+    )
+    assert literal["progress_spread_max_s"] > 0.8 * clock["progress_spread_max_s"]
+
+
+def test_sim_is_deterministic(tmp_path):
+    m = mission("square_swap_dropouts")
+    a = fly(m, tmp_path / "a")
+    b = fly(m, tmp_path / "b")
+    for k in (
+        "arrival_spread_s",
+        "progress_spread_max_s",
+        "min_separation_m",
+        "gamma_spread_final",
+    ):
+        assert a[k] == b[k]
+    assert a["network"] == b["network"]
+    assert (tmp_path / "a" / "log.csv").read_bytes() == (tmp_path / "b" / "log.csv").read_bytes()
+
+
+def v_pf(log: FlightLog, i: int, k_x: float, mass: float, c1: float) -> np.ndarray:
+    from gcs.control.so3 import psi  # noqa: F401  (Psi is logged)
+
+    ex, ev = log.vec("ex")[:, i], log.vec("ev")[:, i]
+    return (
+        0.5 * k_x * (ex**2).sum(1)
+        + 0.5 * mass * (ev**2).sum(1)
+        + log.num["psi"][:, i]
+        + c1 * (ex * ev).sum(1)
+    )
+
+
+def test_pf_errors_decay_exponentially_with_ideal_tracking(square_swap):
+    """V_PF of eq 40 for vehicle A (2 m initial error) falls exponentially (Lemma 1)."""
+    _, log = square_swap
+    m = mission("square_swap")
+    a = log.names.index("A")
+    V = v_pf(log, a, m.gains.k_x, 1.0, m.coordination.c1)
+    c = coordinated(log)
+    t, Vc = log.t[c], V[c]
+    V0 = Vc[0]
+    k = (Vc < 0.5 * V0) & (Vc > 1e-4 * V0) & (t < 4.0)
+    rate, _ = np.polyfit(t[k], np.log(Vc[k]), 1)
+    fit = np.exp(np.polyval([rate, np.log(Vc[k][0]) - rate * t[k][0]], t[k]))
+    assert -rate > 1.0, f"decay rate {-rate:.2f} 1/s"
+    # log-linear: the fit explains the decay to within a factor of 3 everywhere on the window
+    assert np.all(np.abs(np.log(Vc[k] / fit)) < np.log(3.0))
+
+
+def test_ultimate_error_shrinks_with_the_autopilot_lag(tmp_path):
+    """Lemma 2 / Remark 2: the PF error bound is proportional to the tracking bounds delta."""
+    base = mission("square_swap")
+    rms, delta = [], []
+    for tau in (0.08, 0.04, 0.02, 0.01):
+        m = with_vehicle_params(base, autopilot="first_order", autopilot_tau_s=tau)
+        s = fly(m, tmp_path / f"tau{tau}")
+        log = read_log(tmp_path / f"tau{tau}" / "log.csv")
+        b = log.names.index("B")
+        k = coordinated(log) & (log.t > 3.0)
+        rms.append(float(np.sqrt(np.mean((log.vec("ex")[k, b] ** 2).sum(1)))))
+        delta.append(s["vehicles"]["B"]["tracking_bounds"]["rms_p_rad_s"])
+    assert all(x > y for x, y in zip(rms, rms[1:], strict=False)), rms
+    assert all(x > y for x, y in zip(delta, delta[1:], strict=False)), delta
+    assert rms[-1] < 0.35 * rms[0]
+
+
+def test_cli_sim_and_plot(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["sim", "configs/square_swap.toml", "--out", str(out), "--plot"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in (
+        "status",
+        "mode",
+        "coordination",
+        "arrival_spread_s",
+        "progress_spread_max_s",
+        "min_separation_m",
+        "gamma_spread_final",
+        "sim_time_s",
+        "wall_time_s",
+        "vehicles",
+    ):
+        assert key in summary
+    assert summary["mode"] == "sim" and summary["coordination"] == "tcpf"
+    for name in (
+        "fig3_paths_3d",
+        "fig4_gamma_dot",
+        "fig5_gamma",
+        "fig6_pf_errors",
+        "links",
+        "separation",
+    ):
+        png = out / f"{name}.png"
+        assert png.stat().st_size > 10_000
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "completed" in capsys.readouterr().out
+
+
+def test_cli_check_prints_lemma_quantities(capsys):
+    assert main(["check", "configs/square_swap_dropouts.toml", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    pe = {p["T_s"]: p for p in r["persistency_of_excitation"]}
+    assert pe[0.5]["mu"] == 0.0  # every link is down for 0.5 s at a time
+    assert pe[3.0]["mu"] > 0.0 and pe[3.0]["lambda_tc_bound"] > 0.0
+    assert r["attitude_domain_ok"] and r["closest_approach"]["distance_m"] > 2.0
+    assert all(p["thrust_needed_n"] < p["max_thrust_n"] for p in r["paths"].values())

@@ -1,0 +1,109 @@
+"""The vehicle model (NED/FRD): hover, ground contact, inner loops, delay, disturbances."""
+
+import numpy as np
+import pytest
+
+from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
+from vehicle_sim.model.params import GRAVITY
+
+DT = 0.002
+
+
+def fleet(autopilot: str, n: int = 1, disturbances=None, **kw) -> QuadrotorFleet:
+    p = QuadParams(autopilot=autopilot, **kw)  # type: ignore[arg-type]
+    return QuadrotorFleet([p] * n, np.zeros((n, 3)), np.zeros(n), disturbances)
+
+
+def run(f: QuadrotorFleet, seconds: float, t0: float = 0.0) -> float:
+    t = t0
+    for _ in range(int(round(seconds / DT))):
+        f.step(t, DT)
+        t += DT
+    return t
+
+
+@pytest.mark.parametrize("autopilot", ["ideal", "first_order", "rate_loop"])
+def test_hover_throttle_holds_the_weight(autopilot):
+    f = fleet(autopilot)
+    f.set_armed(True)
+    hover = f.params[0].hover_throttle
+    assert np.isclose(hover * f.params[0].max_thrust_n, GRAVITY * f.params[0].mass_kg)
+    f.command(0.0, np.zeros((1, 3)), np.array([hover * 1.3]))
+    t = run(f, 1.0)  # climb off the ground
+    assert f.pos_ned[0, 2] < -0.2 and not f.landed[0]
+    f.command(t, np.zeros((1, 3)), np.array([hover]))
+    t = run(f, 0.5, t)  # let the thrust settle
+    v0 = f.vel_ned[0, 2]
+    run(f, 1.0, t)
+    assert abs(f.vel_ned[0, 2] - v0) < 0.02  # no vertical acceleration at hover throttle
+
+
+def test_ground_contact():
+    f = fleet("first_order")
+    assert f.landed[0]
+    run(f, 1.0)  # disarmed
+    assert f.pos_ned[0, 2] == 0.0 and f.landed[0]
+    f.set_armed(True)
+    f.command(0.0, np.zeros((1, 3)), np.array([0.4]))  # below the weight
+    run(f, 1.0)
+    assert f.pos_ned[0, 2] == 0.0 and f.landed[0]
+    f.command(0.0, np.zeros((1, 3)), np.array([0.7]))
+    t = run(f, 1.0)
+    assert f.pos_ned[0, 2] < -0.1 and not f.landed[0]
+    f.command(t, np.zeros((1, 3)), np.array([0.0]))
+    run(f, 2.0, t)
+    assert f.pos_ned[0, 2] == 0.0 and f.landed[0] and np.allclose(f.vel_ned, 0)
+
+
+def airborne(autopilot: str, **kw) -> tuple[QuadrotorFleet, float]:
+    f = fleet(autopilot, **kw)
+    f.set_armed(True)
+    f.command(0.0, np.zeros((1, 3)), np.array([0.6]))
+    return f, run(f, 0.5)
+
+
+def test_rate_loop_tracks_a_rate_step_and_reports_tracking_bounds():
+    f, t = airborne("rate_loop")
+    hover = f.params[0].hover_throttle
+    f.command(t, np.array([[0.5, -0.3, 0.2]]), np.array([hover]))
+    run(f, 0.6, t)
+    assert np.allclose(f.rates_frd[0], [0.5, -0.3, 0.2], atol=0.03)
+    b = f.tracking_bounds()[0]
+    assert 0.45 < b.delta_p <= 0.6  # the step itself is the largest tracking error
+    assert b.samples > 0
+
+
+def test_first_order_lag_and_command_delay():
+    tau, delay = 0.05, 0.02
+    f, t = airborne("first_order", autopilot_tau_s=tau, command_delay_s=delay)
+    f.command(t, np.array([[1.0, 0.0, 0.0]]), np.array([0.6]))
+    t1 = run(f, delay - DT, t)
+    assert abs(f.rates_frd[0, 0]) < 1e-9  # nothing yet: the command is still in the delay line
+    run(f, tau + DT, t1)
+    # one time constant after the delay: 1 - 1/e of the step
+    assert np.isclose(f.rates_frd[0, 0], 1 - np.exp(-1), atol=0.03)
+
+
+def test_ideal_inner_loop_follows_at_once():
+    f, t = airborne("ideal")
+    f.command(t, np.array([[0.0, 0.0, 0.7]]), np.array([0.6]))
+    run(f, DT, t)
+    assert np.allclose(f.rates_frd[0], [0, 0, 0.7])
+    assert np.isclose(f.thrust_n()[0], 0.6 * f.params[0].max_thrust_n)
+
+
+def test_wind_pushes_and_hold_pins():
+    wind = DisturbanceWindow(0, "wind", 0.5, 1.5, (2.0, 0.0, 0.0))
+    f, t = airborne("ideal", disturbances=[wind])
+    f.command(t, np.zeros((1, 3)), np.array([f.params[0].hover_throttle]))
+    run(f, 1.0, t)  # 0.5..1.5 s: 1 s of 2 N on 1 kg
+    assert np.isclose(f.vel_ned[0, 0], 2.0, atol=1e-6)
+    hold = DisturbanceWindow(0, "hold", 0.5, 1.0)
+    g, t = airborne("ideal", disturbances=[hold])
+    g.command(t, np.zeros((1, 3)), np.array([0.9]))
+    t = run(g, DT, t)  # the hold takes the position it has at the window's first step
+    p0 = g.pos_ned[0].copy()
+    t = run(g, 0.45, t)
+    assert np.allclose(g.pos_ned[0], p0) and np.allclose(g.vel_ned[0], 0)
+    run(g, 0.2, t)
+    assert g.pos_ned[0, 2] < p0[2]  # released: it climbs
