@@ -123,13 +123,21 @@ def thrust_normalized_to_newtons(u: Array, mass_kg: Array, hover_throttle: Array
     return np.asarray(u, dtype=float) * np.asarray(mass_kg) * GRAVITY / hover_throttle
 
 
+_R_SIGNS = _NEG_Z[:, None] * _FLIP_YZ[None, :]  # (M R D)_ij = s_i t_j R_{swap(i), j}
+
+
 def state_ned_to_enu(
     pos_ned: Array, vel_ned: Array, q_ned_frd: Array
 ) -> tuple[Array, Array, Array]:
-    """ODOMETRY-like state (NED / FRD) to the controller's x, v (ENU) and R (ENU <- FLU)."""
+    """ODOMETRY-like state (NED / FRD) to the controller's x, v (ENU) and R (ENU <- FLU).
+
+    R_enu<-flu = M R_ned<-frd D, done as a row swap and a sign pattern (M and D are signed
+    permutations), which is the same as :func:`rot_ned_frd_to_enu_flu` but cheaper.
+    """
     from gcs.control.so3 import quat_to_rot
 
-    return ned_to_enu(pos_ned), ned_to_enu(vel_ned), quat_to_rot(quat_ned_frd_to_enu_flu(q_ned_frd))
+    R_ned = quat_to_rot(q_ned_frd)
+    return ned_to_enu(pos_ned), ned_to_enu(vel_ned), R_ned[..., _SWAP, :] * _R_SIGNS
 
 
 def command_enu_to_mavlink(

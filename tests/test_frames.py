@@ -66,3 +66,14 @@ def test_hover_thrust_is_mg():
     assert np.isclose(thrust_normalized_to_newtons(hover, m, hover), m * GRAVITY)
     assert thrust_newtons_to_normalized(1e3, m, hover) == 1.0
     assert thrust_newtons_to_normalized(-1.0, m, hover) == 0.0
+
+
+@given(rotvec, vec, vec)
+def test_state_conversion_matches_the_general_maps(w, p, v):
+    from gcs.frames import state_ned_to_enu
+
+    R = expm_so3(w)
+    q_ned = quat_enu_flu_to_ned_frd(rot_to_quat(R))
+    x, vel, R_enu = state_ned_to_enu(enu_to_ned(p)[None], enu_to_ned(v)[None], q_ned[None])
+    assert np.allclose(x[0], p) and np.allclose(vel[0], v)
+    assert np.allclose(R_enu[0], R, atol=1e-12)

@@ -47,7 +47,13 @@ class ControlStep:
     """False once a vehicle has landed and is to be disarmed."""
 
 
+_TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST = (int(p) for p in Phase)
+
+
 def _select(masks: list[tuple[NDArray[np.bool_], PathDerivatives]], n: int) -> PathDerivatives:
+    """Row-wise choice among references; the last mask that holds wins."""
+    if len(masks) == 1 or masks[-1][0].all():
+        return masks[-1][1]
     parts = {k: np.zeros((n, 3)) for k in ("x_d", "x_d1", "x_d2", "x_d3")}
     for mask, ref in masks:
         for k in parts:
@@ -64,7 +70,7 @@ class FleetController:
         self.n = n
         self.gamma = np.zeros(n)
         self.gamma_dot = np.ones(n)
-        self.phase = np.full(n, Phase.TAKEOFF, dtype=np.int64)
+        self.phase = np.full(n, int(Phase.TAKEOFF), dtype=np.int64)
         self.active = np.ones(n, dtype=bool)
         """False for vehicles declared lost: they leave the graph and get no commands."""
         self.coordination_end_s: float | None = None
@@ -88,18 +94,18 @@ class FleetController:
     def _advance_phases(self, t: float) -> None:
         sec = self.plan.mission.mission
         act = self.active
-        live = act & (self.phase != Phase.DONE)
+        live = act & (self.phase != _DONE)
         if t >= 0.0:
-            self.phase[live & (self.phase == Phase.TAKEOFF)] = Phase.COORDINATED
+            self.phase[live & (self.phase == _TAKEOFF)] = _COORDINATED
         if self.coordination_end_s is None and t >= 0.0:
             if np.all(self.gamma[act] >= self.duration_s) and act.any():
                 self.coordination_end_s = t
-                self.phase[act & (self.phase == Phase.COORDINATED)] = Phase.HOLD
+                self.phase[act & (self.phase == _COORDINATED)] = _HOLD
         if self.coordination_end_s is not None and self.land_start_s is None:
             if t >= self.coordination_end_s + sec.hold_s and sec.end == "land":
                 self.land_start_s = t
                 self._land = self.plan.land_paths(self.plan.paths.end_points())
-                self.phase[act & (self.phase == Phase.HOLD)] = Phase.LAND
+                self.phase[act & (self.phase == _HOLD)] = _LAND
 
     @property
     def finished(self) -> bool:
@@ -114,7 +120,7 @@ class FleetController:
                 and self._t_prev is not None
                 and (self._t_prev >= self.coordination_end_s + sec.hold_s)
             )
-        return bool(np.all(self.phase[act] == Phase.DONE))
+        return bool(np.all(self.phase[act] == _DONE))
 
     def step(
         self,
@@ -137,7 +143,7 @@ class FleetController:
             self.gamma_dot = np.ones(n)
         else:
             dt = min(max(t - t_prev, 0.0), 0.1)
-            moving = self.phase <= Phase.HOLD
+            moving = self.phase <= _HOLD
             g, gd = integrate_gamma(self.gamma, self.gamma_dot, self._g_ddot, dt, plan.params.tc)
             self.gamma = np.where(moving, g, self.gamma)
             self.gamma_dot = np.where(moving, gd, self.gamma_dot)
@@ -146,16 +152,16 @@ class FleetController:
         self._advance_phases(t)
         ph = self.phase
         # landing detected: done, disarm
-        self.phase[(ph == Phase.LAND) & landed & (t - (self.land_start_s or t) > 0.5)] = Phase.DONE
-        coordinated = (ph == Phase.COORDINATED) & self.active & (not self._clock)
+        self.phase[(ph == _LAND) & landed & (t - (self.land_start_s or t) > 0.5)] = _DONE
+        coordinated = (ph == _COORDINATED) & self.active & (not self._clock)
         # references per phase
-        refs = [(ph <= Phase.HOLD, plan.paths.evaluate(self.gamma))]
-        if np.any(ph == Phase.TAKEOFF):
+        refs = [(ph <= _HOLD, plan.paths.evaluate(self.gamma))]
+        if np.any(ph == _TAKEOFF):
             tau = np.full(n, t + plan.pre_s)
-            refs.append((ph == Phase.TAKEOFF, plan.takeoff.evaluate(tau)))
-        if np.any(ph >= Phase.LAND) and self._land is not None:
+            refs.append((ph == _TAKEOFF, plan.takeoff.evaluate(tau)))
+        if np.any(ph >= _LAND) and self._land is not None:
             tau = np.full(n, t - (self.land_start_s or t))
-            refs.append((ph >= Phase.LAND, self._land.evaluate(tau)))
+            refs.append((ph >= _LAND, self._land.evaluate(tau)))
         ref = _select(refs, n)
         # what each agent knows of the others, restricted to live vehicles
         linked = est.linked & self.active[None, :] & self.active[:, None]
@@ -163,7 +169,7 @@ class FleetController:
         L_gamma = laplacian_term(self.gamma, est.gamma_hat, linked)
         L_gamma_dot = laplacian_term(self.gamma_dot, est.gamma_dot_hat, linked)
         # the TC law keeps gamma_dot = 1 outside the coordinated phase
-        gamma_dot_used = np.where(coordinated | (ph <= Phase.HOLD), self.gamma_dot, 1.0)
+        gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
         out = tcpf_step(
             ref,
             plan.params,
@@ -176,7 +182,7 @@ class FleetController:
             coordinated,
             self._alpha_f,
         )
-        armed = self.active & (self.phase != Phase.DONE)
+        armed = self.active & (self.phase != _DONE)
         step = ControlStep(
             t=t,
             phase=self.phase.copy(),

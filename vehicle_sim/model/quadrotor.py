@@ -42,11 +42,23 @@ __all__ = ["QuadrotorFleet", "TrackingBounds", "quat_to_rot", "STATE_SIZE"]
 STATE_SIZE = 17
 POS, VEL, QUAT, OMEGA, ACT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
 IDEAL, FIRST_ORDER, RATE_LOOP = (AUTOPILOTS.index(k) for k in AUTOPILOTS)
-# dq/dt = 1/2 Xi(q) omega, Xi[k, j] = _QS[k, j] q[_QI[k, j]] (rows w, x, y, z; columns p, q, r)
+# dq/dt = 1/2 Xi(q) omega with Xi[k, j] = sign * q[index] (rows w, x, y, z; columns p, q, r);
+# as a bilinear form: dq_k/dt = sum_ij _QW[4k+i, j] q_i omega_j
 _QI = np.array([[1, 2, 3], [0, 3, 2], [3, 0, 1], [2, 1, 0]])
-_QS = np.array([[-1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]])[
-    :, :, None
-]
+_QS = np.array([[-1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]])
+_QW3 = np.zeros((4, 4, 3))
+for _k in range(4):
+    for _j in range(3):
+        _QW3[_k, _QI[_k, _j], _j] = 0.5 * _QS[_k, _j]
+_QW: Array = _QW3.reshape(16, 3)
+# third column of R(q) = (2(xz + wy), 2(yz - wx), w^2 - x^2 - y^2 + z^2) from q q^T (w, x, y, z)
+_ZB3 = np.zeros((3, 4, 4))
+_ZB3[0, 1, 3] = _ZB3[0, 3, 1] = _ZB3[0, 0, 2] = _ZB3[0, 2, 0] = 1.0
+_ZB3[1, 2, 3] = _ZB3[1, 3, 2] = 1.0
+_ZB3[1, 0, 1] = _ZB3[1, 1, 0] = -1.0
+_ZB3[2, 0, 0] = _ZB3[2, 3, 3] = 1.0
+_ZB3[2, 1, 1] = _ZB3[2, 2, 2] = -1.0
+_ZB: Array = _ZB3.reshape(3, 16)
 
 
 def quat_to_rot(q: Array) -> Array:
@@ -251,31 +263,35 @@ class QuadrotorFleet:
         """ds/dt for the state laid out as (STATE_SIZE, N) (one row per component)."""
         d = np.empty_like(s)
         q = s[6:10]
-        qq = q[:, None, :] * q[None, :, :]  # q_i q_j
         omega = s[10:13]
         act = s[13:17]
-        f = (
-            act.sum(axis=0)
-            if self._all_rate
-            else (np.where(self._is_rate, act.sum(axis=0), act[0]) if self._any_rate else act[0])
-        )
-        fm = f * self._inv_mass
+        if self._all_rate:
+            f = act.sum(axis=0)
+        elif self._any_rate:
+            f = np.where(self._is_rate, act.sum(axis=0), act[0])
+        else:
+            f = act[0]
         d[0:3] = s[3:6]
-        # m dv/dt = m g e3 - f R e3_frd + F_ext, with R e3 = (2(xz+wy), 2(yz-wx), 1-2(x^2+y^2))
-        d[3] = self._ext_acc[0] - 2.0 * fm * (qq[1, 3] + qq[0, 2])
-        d[4] = self._ext_acc[1] - 2.0 * fm * (qq[2, 3] - qq[0, 1])
-        d[5] = self._ext_acc[2] + GRAVITY - fm * (1.0 - 2.0 * (qq[1, 1] + qq[2, 2]))
-        # dq/dt = 1/2 q * (0, omega)
-        d[6:10] = 0.5 * (q[_QI] * _QS * omega[None, :, :]).sum(axis=1)
+        # m dv/dt = m g e3 - f R e3_frd + F_ext; R e3 is quadratic in q: _ZB @ (q q^T)
+        zb = _ZB @ (q[:, None, :] * q[None, :, :]).reshape(16, -1)
+        d[3:6] = self._ext_acc - (f * self._inv_mass) * zb
+        d[5] += GRAVITY
+        # dq/dt = 1/2 q * (0, omega), bilinear: ((_QW @ omega) reshaped) . q
+        d[6:10] = ((_QW @ omega).reshape(4, 4, -1) * q[None, :, :]).sum(axis=1)
         # inner loops
         if self._any_rate:
             tau = (self._alloc_t * act[None]).sum(axis=1)
             gyro = _cross_rows(omega, self._Jt * omega)
-            d[10:13] = (tau - gyro) / self._Jt
-            d[13:17] = (rotors_c - act) * self._inv_tau_motor
+            omega_dot = (tau - gyro) / self._Jt
+            act_dot = (rotors_c - act) * self._inv_tau_motor
+            if self._all_rate:
+                d[10:13] = omega_dot
+                d[13:17] = act_dot
+            else:
+                d[10:13] = np.where(self._is_rate, omega_dot, 0.0)
+                d[13:17] = np.where(self._is_rate, act_dot, 0.0)
         else:
-            d[10:13] = 0.0
-            d[13:17] = 0.0
+            d[10:17] = 0.0
         if self._any_first:
             fo = self._is_first
             d[10:13] = np.where(fo, (rates_c - omega) * self._inv_tau_ap, d[10:13])
