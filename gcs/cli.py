@@ -111,6 +111,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"gcs {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into head & co: not an error of ours
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

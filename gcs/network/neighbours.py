@@ -91,13 +91,20 @@ class ReceiveFilter:
         self._queue: list[_Pending] = []
         self._order = 0
         self.accepted = 0
+        self.ignored = 0
+        """Messages from vehicles that are not neighbours in the base graph (not a loss)."""
         self.dropped_link = 0
+        """Messages over a link that the schedule has down."""
         self.dropped_loss = 0
+        """Messages lost to the random loss."""
 
     def offer(self, receiver: int, msg: GammaMessage, t_now: float) -> None:
         """A message for ``receiver`` has arrived at t_now; keep it (delayed) or drop it."""
         sender = self.schedule.index.get(msg.sender)
-        if sender is None or not self.schedule.up(t_now, receiver, sender):
+        if sender is None or not self.schedule.base[receiver, sender]:
+            self.ignored += 1
+            return
+        if not self.schedule.up(t_now, receiver, sender):
             self.dropped_link += 1
             return
         if self.loss > 0.0 and self._rng.random() < self.loss:

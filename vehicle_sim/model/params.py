@@ -40,9 +40,3 @@ class QuadParams:
     def hover_throttle(self) -> float:
         """Normalized thrust that holds the weight (PX4's MPC_THR_HOVER); thrust is linear in u."""
         return self.mass_kg * GRAVITY / self.max_thrust_n
-
-    def with_max_thrust(self, max_thrust_n: float) -> QuadParams:
-        """The same vehicle with rotors scaled to a total of ``max_thrust_n``."""
-        from dataclasses import replace
-
-        return replace(self, motor_max_thrust_n=max_thrust_n / 4.0)
