@@ -1,0 +1,124 @@
+"""A small ground-side MAVLink client for the tests (plain sockets, pymavlink codec), and a
+helper that starts ``vehicle-sim`` as a real separate process on free loopback ports."""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class GroundLink:
+    """Binds the ground port; talks to one vehicle at 127.0.0.1:vehicle_port."""
+
+    def __init__(self, ground_port: int, vehicle_port: int, sysid: int = 255) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", ground_port))
+        self.sock.settimeout(0.05)
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=190)
+        self.mav.robust_parsing = True
+        self.parser = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=190)
+        self.parser.robust_parsing = True
+        self.last: dict[str, Any] = {}
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def send(self, msg: Any) -> None:
+        self.sock.sendto(msg.pack(self.mav), self.vehicle)
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.vehicle)
+
+    def poll(self, duration: float) -> list[Any]:
+        """Receive for ``duration`` seconds; keep the newest message of each type."""
+        end = time.monotonic() + duration
+        out = []
+        while time.monotonic() < end:
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except TimeoutError:
+                continue
+            for m in self.parser.parse_buffer(data) or []:
+                if isinstance(m, mavlink2.MAVLink_bad_data):
+                    continue
+                self.last[m.get_type()] = m
+                out.append(m)
+        return out
+
+    def wait_for(self, mtype: str, timeout: float = 5.0, cond: Any = None) -> Any:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            for m in self.poll(0.05):
+                if m.get_type() == mtype and (cond is None or cond(m)):
+                    return m
+        raise AssertionError(f"no {mtype} within {timeout} s")
+
+    def command(self, command: int, *params: float, target: int = 1, timeout: float = 3.0) -> int:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(self.mav.command_long_encode(target, 1, command, 0, *p))
+        ack = self.wait_for("COMMAND_ACK", timeout, lambda m: m.command == command)
+        return int(ack.result)
+
+    def rates(self, roll: float, pitch: float, yaw: float, thrust: float, target: int = 1) -> None:
+        self.send(
+            self.mav.set_attitude_target_encode(
+                0, target, 1, 128, [1.0, 0.0, 0.0, 0.0], roll, pitch, yaw, thrust
+            )
+        )
+
+
+@contextlib.contextmanager
+def vehicle_sim(
+    *extra: str, count: int = 1
+) -> Iterator[tuple[subprocess.Popen[str], list[int], list[int]]]:
+    """Start ``vehicle-sim`` on free ports; yields (process, vehicle ports, ground ports)."""
+    while True:
+        vports = [free_udp_port() for _ in range(count)]
+        gports = [free_udp_port() for _ in range(count)]
+        if count == 1 or (
+            all(b - a == 1 for a, b in zip(vports, vports[1:], strict=False))
+            and all(b - a == 1 for a, b in zip(gports, gports[1:], strict=False))
+        ):
+            break
+        # consecutive free ports are needed for --count: try a block above a free port
+        base = free_udp_port()
+        vports = list(range(base, base + count))
+        gports = list(range(base + count, base + 2 * count))
+        break
+    cmd = [
+        sys.executable,
+        "-m",
+        "vehicle_sim",
+        "--bind-port",
+        str(vports[0]),
+        "--remote-port",
+        str(gports[0]),
+        "--count",
+        str(count),
+        *extra,
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield proc, vports, gports
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()

@@ -1,0 +1,236 @@
+"""``vehicle-sim``: simulated PX4-like vehicles as a separate process, speaking MAVLink 2 on UDP.
+
+    vehicle-sim --instance 0            # one disarmed, landed vehicle at the origin, in Hold
+    vehicle-sim --instance 0 --count 8  # instances 0..7 in one process, each with its sockets
+
+Ports follow PX4's multi-vehicle SITL: instance i is sysid i+1, binds 14580+i and sends to
+14540+i (until it hears from the ground program, whose address it then uses). A bad flag or
+file is one line on stderr and exit code 2. SIGINT/SIGTERM shut it down cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import math
+import signal
+import sys
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from vehicle_sim.host import InstanceConfig, VehicleHost
+from vehicle_sim.instance import Ports
+from vehicle_sim.model import AUTOPILOTS, DisturbanceWindow, QuadParams
+
+EXIT_INVALID = 2
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def _num(where: str, key: str, v: Any, lo: float | None = None) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ConfigError(f"{where}: {key}: must be a finite number (got {v!r})")
+    if lo is not None and v < lo:
+        raise ConfigError(f"{where}: {key}: must be >= {lo:g} (got {v!r})")
+    return float(v)
+
+
+def _vec(where: str, key: str, v: Any) -> tuple[float, float, float]:
+    if not isinstance(v, list) or len(v) != 3:
+        raise ConfigError(f"{where}: {key}: must be a list of 3 numbers (got {v!r})")
+    a, b, c = (_num(where, key, x) for x in v)
+    return (a, b, c)
+
+
+def load_config(path: Path) -> dict[str, Any]:
+    """A small TOML file: [vehicle] parameters, [[instances]] positions, [[disturbances]]."""
+    where = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{where}: no such file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{where}: is not valid TOML: {exc}") from None
+    unknown = set(data) - {"vehicle", "instances", "disturbances"}
+    if unknown:
+        raise ConfigError(f"{where}: {sorted(unknown)[0]}: unknown key")
+    return data
+
+
+def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
+    allowed = {"mass_kg", "max_thrust_n", "autopilot", "autopilot_tau_s", "command_delay_s"}
+    for k in table:
+        if k not in allowed:
+            raise ConfigError(f"{where}: vehicle.{k}: unknown key")
+    kw: dict[str, Any] = {}
+    if "mass_kg" in table:
+        kw["mass_kg"] = _num(where, "vehicle.mass_kg", table["mass_kg"], 0.01)
+    if "max_thrust_n" in table:
+        kw["motor_max_thrust_n"] = (
+            _num(where, "vehicle.max_thrust_n", table["max_thrust_n"], 0.01) / 4
+        )
+    if "autopilot" in table:
+        if table["autopilot"] not in AUTOPILOTS:
+            raise ConfigError(
+                f"{where}: vehicle.autopilot: must be one of {', '.join(AUTOPILOTS)}"
+                f" (got {table['autopilot']!r})"
+            )
+        kw["autopilot"] = table["autopilot"]
+    if "autopilot_tau_s" in table:
+        kw["autopilot_tau_s"] = _num(
+            where, "vehicle.autopilot_tau_s", table["autopilot_tau_s"], 1e-3
+        )
+    if "command_delay_s" in table:
+        kw["command_delay_s"] = _num(where, "vehicle.command_delay_s", table["command_delay_s"], 0)
+    from dataclasses import replace
+
+    return replace(base, **kw)
+
+
+def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
+    base = QuadParams(
+        autopilot=args.autopilot,
+        autopilot_tau_s=args.autopilot_tau_s,
+        command_delay_s=args.command_delay_s,
+        mass_kg=args.mass_kg,
+        motor_max_thrust_n=args.max_thrust_n / 4.0,
+    )
+    positions: dict[int, tuple[float, float, float]] = {}
+    yaws: dict[int, float] = {}
+    windows: dict[int | None, list[DisturbanceWindow]] = {}
+    if args.config:
+        path = Path(args.config)
+        where = str(path)
+        data = load_config(path)
+        base = _params(where, data.get("vehicle", {}), base)
+        for k, e in enumerate(data.get("instances", [])):
+            w = f"{where}: instances[{k}]"
+            inst = e.get("instance")
+            if not isinstance(inst, int) or isinstance(inst, bool):
+                raise ConfigError(f"{w}.instance: must be an integer (got {inst!r})")
+            if "initial_ned_m" in e:
+                positions[inst] = _vec(w, "initial_ned_m", e["initial_ned_m"])
+            if "yaw_deg" in e:
+                yaws[inst] = math.radians(_num(w, "yaw_deg", e["yaw_deg"]))
+        for k, d in enumerate(data.get("disturbances", [])):
+            w = f"{where}: disturbances[{k}]"
+            kind = d.get("kind")
+            if kind not in ("wind", "hold"):
+                raise ConfigError(f"{w}.kind: must be 'wind' or 'hold' (got {kind!r})")
+            start, end = _num(w, "start_s", d.get("start_s")), _num(w, "end_s", d.get("end_s"))
+            if end <= start:
+                raise ConfigError(f"{w}.end_s: must be after start_s (got {end!r})")
+            force = _vec(w, "force_ned_n", d["force_ned_n"]) if kind == "wind" else (0.0, 0.0, 0.0)
+            target = d.get("instance")
+            windows.setdefault(target, []).append(DisturbanceWindow(0, kind, start, end, force))
+    out = []
+    for k in range(args.count):
+        i = args.instance + k
+        sysid = (args.sysid if args.sysid is not None else i + 1) + (k if args.sysid else 0)
+        if not 1 <= sysid <= 254:
+            raise ConfigError(f"--sysid: {sysid} is outside 1..254")
+        ports = Ports(
+            args.bind_host,
+            (args.bind_port if args.bind_port is not None else 14580 + args.instance) + k,
+            args.remote_host,
+            (args.remote_port if args.remote_port is not None else 14540 + args.instance) + k,
+        )
+        if not (1 <= ports.bind_port <= 65535 and 1 <= ports.remote_port <= 65535):
+            raise ConfigError(
+                f"--instance {i}: ports {ports.bind_port}/{ports.remote_port} invalid"
+            )
+        init = positions.get(i, tuple(args.initial_ned))
+        if init[2] > 0:
+            raise ConfigError(f"instance {i}: initial position below the ground (down = {init[2]})")
+        out.append(
+            InstanceConfig(
+                instance=i,
+                sysid=sysid,
+                ports=ports,
+                params=base,
+                initial_ned=init,
+                yaw_ned_rad=yaws.get(i, math.radians(args.yaw_deg)),
+                disturbances=tuple(windows.get(None, []) + windows.get(i, [])),
+            )
+        )
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="vehicle-sim", description=__doc__.split("\n")[0])
+    p.add_argument("--instance", type=int, default=0, help="first instance number (default 0)")
+    p.add_argument("--count", type=int, default=1, help="instances hosted by this process")
+    p.add_argument("--sysid", type=int, help="MAVLink system id of the first instance (instance+1)")
+    p.add_argument("--bind-host", default="127.0.0.1")
+    p.add_argument("--bind-port", type=int, help="UDP port of the first instance (14580+instance)")
+    p.add_argument("--remote-host", default="127.0.0.1")
+    p.add_argument("--remote-port", type=int, help="ground port of the first instance (14540+i)")
+    p.add_argument("--config", help="TOML file: [vehicle], [[instances]], [[disturbances]]")
+    p.add_argument("--autopilot", choices=AUTOPILOTS, default="rate_loop")
+    p.add_argument("--autopilot-tau-s", type=float, default=0.05)
+    p.add_argument("--command-delay-s", type=float, default=0.0)
+    p.add_argument("--mass-kg", type=float, default=1.0)
+    p.add_argument("--max-thrust-n", type=float, default=20.0)
+    p.add_argument(
+        "--initial-ned",
+        type=float,
+        nargs=3,
+        default=(0.0, 0.0, 0.0),
+        metavar=("N", "E", "D"),
+        help="initial position, local NED metres",
+    )
+    p.add_argument("--yaw-deg", type=float, default=0.0, help="initial heading from north")
+    p.add_argument("--physics-hz", type=float, default=500.0)
+    p.add_argument("--log-level", default="WARNING")
+    return p
+
+
+def _validate(args: argparse.Namespace) -> None:
+    if args.count < 1 or args.count > 254:
+        raise ConfigError(f"--count: must be 1..254 (got {args.count})")
+    if args.instance < 0:
+        raise ConfigError(f"--instance: must be >= 0 (got {args.instance})")
+    if args.physics_hz < 500.0 or args.physics_hz > 5000.0:
+        raise ConfigError(f"--physics-hz: must be 500..5000 (got {args.physics_hz:g})")
+    for name in ("mass_kg", "max_thrust_n", "autopilot_tau_s"):
+        v = getattr(args, name)
+        if not math.isfinite(v) or v <= 0:
+            raise ConfigError(f"--{name.replace('_', '-')}: must be > 0 (got {v:g})")
+    if not math.isfinite(args.command_delay_s) or args.command_delay_s < 0:
+        raise ConfigError(f"--command-delay-s: must be >= 0 (got {args.command_delay_s:g})")
+
+
+async def _serve(host: VehicleHost) -> None:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    await host.run(stop)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="%(message)s", stream=sys.stderr)
+    try:
+        _validate(args)
+        configs = build_configs(args)
+        host = VehicleHost(configs, physics_hz=args.physics_hz)
+    except ConfigError as exc:
+        print(f"vehicle-sim: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        asyncio.run(_serve(host))
+    except OSError as exc:
+        print(f"vehicle-sim: cannot open UDP sockets: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    print(host.report(), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,286 @@
+"""Hosting K simulated vehicles in one process: batched physics on the wall clock, one UDP
+endpoint per vehicle, telemetry streams, and the commander's 100 Hz tick.
+
+Everything runs on one asyncio loop and nothing blocks it: the physics task steps the batched
+model to catch up with the wall clock (500 Hz by default) and then sleeps; datagrams are
+handled as they arrive; telemetry is sent when each stream is due.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from vehicle_sim.instance import Ports, VehicleInstance
+from vehicle_sim.mavlink.telemetry import Snapshot
+from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
+from vehicle_sim.model.quadrotor import quat_to_rot
+from vehicle_sim.px4.commander import Commander
+from vehicle_sim.px4.modes import TAKEOFF
+from vehicle_sim.px4.params import ParamTable
+from vehicle_sim.px4.position_control import attitude_rates, position_control
+
+__all__ = ["InstanceConfig", "VehicleHost", "HostStats"]
+
+log = logging.getLogger("vehicle_sim")
+
+COMMANDER_HZ = 100.0
+MAX_CATCH_UP_STEPS = 50
+
+
+@dataclass(frozen=True)
+class InstanceConfig:
+    instance: int
+    sysid: int
+    ports: Ports
+    params: QuadParams = QuadParams()
+    initial_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_ned_rad: float = 0.0
+    disturbances: tuple[DisturbanceWindow, ...] = ()
+    """Windows in the simulator's mission clock (t = 0 at start); ``vehicle`` is ignored."""
+
+
+@dataclass
+class HostStats:
+    steps: int = 0
+    late_steps: int = 0
+    """Steps that ran more than one physics period behind the wall clock."""
+    skipped_steps: int = 0
+    """Steps dropped because the host fell more than MAX_CATCH_UP_STEPS behind."""
+    max_lag_s: float = 0.0
+    datagrams_in: int = 0
+    datagrams_out: int = 0
+    send_errors: int = 0
+    events: list[str] = field(default_factory=list)
+
+
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, host: VehicleHost, inst: VehicleInstance) -> None:
+        self.host, self.inst = host, inst
+
+    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.host.on_datagram(self.inst, data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        self.host.stats.send_errors += 1
+
+
+class VehicleHost:
+    def __init__(
+        self,
+        configs: list[InstanceConfig],
+        physics_hz: float = 500.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.configs = configs
+        self.clock = clock
+        self.dt = 1.0 / physics_hz
+        self.tick_every = max(1, round(physics_hz / COMMANDER_HZ))
+        windows = [replace(w, vehicle=row) for row, c in enumerate(configs) for w in c.disturbances]
+        self.fleet = QuadrotorFleet(
+            [c.params for c in configs],
+            np.array([c.initial_ned for c in configs], dtype=float),
+            np.array([c.yaw_ned_rad for c in configs]),
+            windows,
+        )
+        self.instances: list[VehicleInstance] = []
+        for row, c in enumerate(configs):
+            params = ParamTable(c.params)
+            cm = Commander(params, np.array(c.initial_ned, dtype=float))
+            self.instances.append(VehicleInstance(row, c.instance, c.sysid, params, cm))
+        self.transports: list[asyncio.DatagramTransport] = []
+        self.stats = HostStats()
+        self.t = 0.0
+        """Simulator time since start, s (the physics clock, following the wall clock)."""
+        self._update_views()
+
+    # ------------------------------------------------------------------ views
+    def _update_views(self) -> None:
+        f = self.fleet
+        pos, vel, q, w = f.pos_ned, f.vel_ned, f.quat_ned_frd, f.rates_frd
+        boot_us = int(self.t * 1e6)
+        for inst in self.instances:
+            r = inst.row
+            inst.now = self.t
+            inst.boot_us = boot_us
+            inst.pos_ned = pos[r].copy()
+            qr = q[r]
+            inst.yaw = float(
+                np.arctan2(2 * (qr[0] * qr[3] + qr[1] * qr[2]), 1 - 2 * (qr[2] ** 2 + qr[3] ** 2))
+            )
+            inst.landed = bool(f.landed[r])
+            cm = inst.commander
+            inst.set_snapshot(
+                Snapshot(
+                    boot_us,
+                    pos[r].copy(),
+                    vel[r].copy(),
+                    qr.copy(),
+                    w[r].copy(),
+                    cm.armed,
+                    inst.landed,
+                    cm.mode,
+                    cm.home_ned,
+                )
+            )
+
+    # --------------------------------------------------------------- inbound
+    def on_datagram(self, inst: VehicleInstance, data: bytes, addr: tuple[str, int]) -> None:
+        self.stats.datagrams_in += 1
+        self._update_views_one(inst)
+        replies = inst.handle_datagram(data, addr)
+        cm = inst.commander
+        sp = cm.setpoint
+        if cm.offboard and sp is not None and sp.t == self.t and sp.attitude_q is None:
+            mask = np.zeros(self.fleet.n, dtype=bool)
+            mask[inst.row] = True
+            rates = np.zeros((self.fleet.n, 3))
+            rates[inst.row] = sp.rates_frd
+            thrust = np.zeros(self.fleet.n)
+            thrust[inst.row] = sp.thrust
+            self.fleet.command(self.t, rates, thrust, mask)
+        for r in replies:
+            self._send(inst, r)
+
+    def _update_views_one(self, inst: VehicleInstance) -> None:
+        inst.now = self.t
+        inst.boot_us = int(self.t * 1e6)
+
+    def _send(self, inst: VehicleInstance, data: bytes) -> None:
+        cfg = self.configs[inst.row]
+        addr = inst.peer or (cfg.ports.remote_host, cfg.ports.remote_port)
+        try:
+            self.transports[inst.row].sendto(data, addr)
+            self.stats.datagrams_out += 1
+        except OSError:
+            self.stats.send_errors += 1
+
+    # --------------------------------------------------------------- physics
+    def _commander_tick(self) -> None:
+        f = self.fleet
+        n = f.n
+        pos, vel = f.pos_ned, f.vel_ned
+        R = quat_to_rot(f.quat_ned_frd)
+        armed = np.zeros(n, dtype=bool)
+        pc = np.zeros(n, dtype=bool)
+        idle = np.zeros(n, dtype=bool)
+        att = np.zeros(n, dtype=bool)
+        targets = np.zeros((n, 3))
+        tvel = np.zeros((n, 3))
+        yaw = np.zeros(n)
+        hover = np.zeros(n)
+        R_des = np.tile(np.eye(3), (n, 1, 1))
+        thrust_att = np.zeros(n)
+        for inst in self.instances:
+            r, cm = inst.row, inst.commander
+            cm.update(self.t, pos[r], inst.yaw, bool(f.landed[r]))
+            armed[r] = cm.armed
+            hover[r] = inst.params["MPC_THR_HOVER"]
+            if cm.position_controlled:
+                if f.landed[r] and cm.mode != TAKEOFF:
+                    idle[r] = True
+                else:
+                    pc[r] = True
+                    targets[r], tvel[r], yaw[r] = cm.target_ned, cm.target_vel_ned, cm.yaw_target
+            elif cm.offboard and cm.setpoint is not None and cm.setpoint.attitude_q is not None:
+                att[r] = True
+                R_des[r] = quat_to_rot(cm.setpoint.attitude_q[None])[0]
+                thrust_att[r] = cm.setpoint.thrust
+        f.set_armed(armed)
+        rates = np.zeros((n, 3))
+        thrust = np.zeros(n)
+        if pc.any():
+            rr, tt = position_control(
+                pos[pc], vel[pc], R[pc], targets[pc], tvel[pc], yaw[pc], hover[pc]
+            )
+            rates[pc], thrust[pc] = rr, tt
+        if att.any():
+            rates[att] = attitude_rates(R[att], R_des[att])
+            thrust[att] = thrust_att[att]
+        mask = pc | idle | att
+        if mask.any():
+            f.command(self.t, rates, thrust, mask)
+
+    def step_physics(self) -> None:
+        """One physics step (and, every tick_every steps, the commander tick)."""
+        if self.stats.steps % self.tick_every == 0:
+            self._commander_tick()
+        self.fleet.step(self.t, self.dt)
+        self.stats.steps += 1
+        self.t = self.stats.steps * self.dt
+
+    async def _physics(self, t0: float) -> None:
+        while True:
+            behind = (self.clock() - t0) - self.t
+            self.stats.max_lag_s = max(self.stats.max_lag_s, behind)
+            n_due = int(behind / self.dt)
+            if n_due > MAX_CATCH_UP_STEPS:
+                self.stats.skipped_steps += n_due - MAX_CATCH_UP_STEPS
+                # give up on the lost wall time: keep the physics clock but shift the origin
+                t0 += (n_due - MAX_CATCH_UP_STEPS) * self.dt
+                n_due = MAX_CATCH_UP_STEPS
+            if n_due > 1:
+                self.stats.late_steps += n_due - 1
+            for _ in range(n_due):
+                self.step_physics()
+            if n_due:
+                self._update_views()
+            await asyncio.sleep(max(0.0, self.t + self.dt - (self.clock() - t0)))
+
+    async def _telemetry(self) -> None:
+        while True:
+            for inst in self.instances:
+                for data in inst.due_telemetry(self.t):
+                    self._send(inst, data)
+            await asyncio.sleep(0.002)
+
+    async def run(self, stop: asyncio.Event) -> None:
+        loop = asyncio.get_running_loop()
+        for inst in self.instances:
+            p = self.configs[inst.row].ports
+            transport, _ = await loop.create_datagram_endpoint(
+                lambda inst=inst: _Protocol(self, inst),  # type: ignore[misc]
+                local_addr=(p.bind_host, p.bind_port),
+            )
+            self.transports.append(transport)
+            log.info(
+                "vehicle-sim[%d]: sysid %d on udp %s:%d -> %s:%d",
+                inst.instance,
+                inst.sysid,
+                p.bind_host,
+                p.bind_port,
+                p.remote_host,
+                p.remote_port,
+            )
+        try:
+            async with asyncio.TaskGroup() as tg:
+                tasks = [
+                    tg.create_task(self._physics(self.clock())),
+                    tg.create_task(self._telemetry()),
+                ]
+                await stop.wait()
+                for task in tasks:
+                    task.cancel()
+        finally:
+            for tr in self.transports:
+                tr.close()
+
+    def report(self) -> str:
+        lines = [
+            f"physics: {self.stats.steps} steps at {1 / self.dt:.0f} Hz, "
+            f"{self.stats.late_steps} late, {self.stats.skipped_steps} skipped, "
+            f"max lag {self.stats.max_lag_s * 1e3:.1f} ms; datagrams in {self.stats.datagrams_in}, "
+            f"out {self.stats.datagrams_out}"
+        ]
+        for inst in self.instances:
+            c = dict(inst.errors.counts)
+            lines.append(
+                f"instance {inst.instance} (sysid {inst.sysid}): {inst.received} messages,"
+                f" rejected {sum(c.values())} {c if c else ''}".rstrip()
+            )
+        return "\n".join(lines)

@@ -1,0 +1,308 @@
+"""One simulated vehicle on the wire: inbound MAVLink by a dict of handlers, PX4's answers.
+
+No sockets here: :meth:`VehicleInstance.handle_datagram` takes bytes and returns what to send
+back; the host owns the UDP endpoints, the clock and the physics.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vehicle_sim.mavlink import telemetry
+from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from vehicle_sim.px4.commander import FORCE_DISARM, Commander, Result, Setpoint
+from vehicle_sim.px4.modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
+from vehicle_sim.px4.params import INT32, ParamTable
+
+__all__ = ["VehicleInstance", "Ports"]
+
+log = logging.getLogger("vehicle_sim")
+
+ATTITUDE_IGNORE = 128
+THROTTLE_IGNORE = 64
+ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE = 1, 2, 4
+MAX_RATE = 20.0  # rad/s: larger body-rate setpoints are clamped (and counted)
+
+
+@dataclass(frozen=True)
+class Ports:
+    """PX4 multi-vehicle SITL scheme: instance i binds 14580+i and sends to 14540+i."""
+
+    bind_host: str
+    bind_port: int
+    remote_host: str
+    remote_port: int
+
+    @staticmethod
+    def for_instance(i: int, host: str = "127.0.0.1") -> Ports:
+        return Ports(host, 14580 + i, host, 14540 + i)
+
+
+@dataclass
+class Stream:
+    interval_s: float
+    next_due: float = 0.0
+
+
+@dataclass
+class VehicleInstance:
+    row: int
+    """Row of this vehicle in the host's batched model."""
+    instance: int
+    sysid: int
+    params: ParamTable
+    commander: Commander
+    compid: int = 1
+    streams: dict[int, Stream] = field(default_factory=dict)
+    peer: tuple[str, int] | None = None
+    """The ground program's address, learned from its first valid packet."""
+
+    def __post_init__(self) -> None:
+        self.mav = new_mav(self.sysid, self.compid)
+        self.errors = ErrorCounter(f"vehicle-sim[{self.instance}] sysid {self.sysid}")
+        self.parser = DatagramParser(new_mav(self.sysid, self.compid), self.errors)
+        self.received = 0
+        for msg_id, hz in telemetry.DEFAULT_RATES_HZ.items():
+            self.streams[msg_id] = Stream(1.0 / hz)
+        self._handlers: dict[str, Callable[[Any, float], list[bytes]]] = {
+            "HEARTBEAT": self._ignore,
+            "COMMAND_LONG": self._command_long,
+            "SET_ATTITUDE_TARGET": self._set_attitude_target,
+            "PARAM_REQUEST_LIST": self._param_request_list,
+            "PARAM_REQUEST_READ": self._param_request_read,
+            "PARAM_SET": self._param_set,
+            "TIMESYNC": self._timesync,
+            "SYSTEM_TIME": self._ignore,
+            "RADIO_STATUS": self._ignore,
+            "PING": self._ignore,
+        }
+        self._unhandled_logged: set[str] = set()
+        self._announced: tuple[bool, FlightMode] = (False, self.commander.mode)
+        # set by the host before each datagram: the state the handlers may need
+        self.now = 0.0
+        self.boot_us = 0
+        self.pos_ned = np.zeros(3)
+        self.yaw = 0.0
+        self.landed = True
+        self.rates_out: tuple[NDArray[np.float64], float] | None = None
+        """A new OFFBOARD rate/thrust command for the inner loop, picked up by the host."""
+
+    # --------------------------------------------------------------- inbound
+    def handle_datagram(self, data: bytes, addr: tuple[str, int]) -> list[bytes]:
+        out: list[bytes] = []
+        for msg in self.parser.parse(data):
+            self.received += 1
+            if self.peer is None:
+                self.peer = addr
+            name = msg.get_type()
+            handler = self._handlers.get(name)
+            if handler is None:
+                if name not in self._unhandled_logged:
+                    self._unhandled_logged.add(name)
+                    log.info("vehicle-sim[%d]: ignoring %s messages", self.instance, name)
+                self.errors.counts["ignored message"] += 1
+                continue
+            out.extend(handler(msg, self.now))
+        return out
+
+    def _ignore(self, msg: Any, t: float) -> list[bytes]:
+        return []
+
+    def _for_me(self, target_system: int, target_component: int | None = None) -> bool:
+        ok = target_system in (0, self.sysid) and (
+            target_component is None or target_component in (0, self.compid)
+        )
+        if not ok:
+            self.errors("message for another system", f"target {target_system}")
+        return ok
+
+    def _ack(self, msg: Any, command: int, result: int) -> list[bytes]:
+        ack = self.mav.command_ack_encode(
+            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+        return [ack.pack(self.mav)]
+
+    def _command_long(self, msg: Any, t: float) -> list[bytes]:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return []
+        c = msg.command
+        params = [
+            msg.param1,
+            msg.param2,
+            msg.param3,
+            msg.param4,
+            msg.param5,
+            msg.param6,
+            msg.param7,
+        ]
+        if not all(math.isfinite(p) for p in params[:4]):
+            self.errors("non-finite command parameter", f"command {c}")
+            return self._ack(msg, c, Result.DENIED)
+        cm = self.commander
+        extra: list[bytes] = []
+        if c == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
+            result = cm.arm(msg.param1 >= 0.5, msg.param2 == FORCE_DISARM, self.landed, t)
+        elif c == mavlink2.MAV_CMD_DO_SET_MODE:
+            if not int(msg.param1) & BASE_CUSTOM_ENABLED:
+                result = Result.UNSUPPORTED
+            else:
+                mode = FlightMode(int(msg.param2), int(msg.param3))
+                result = cm.set_mode(mode, t, self.pos_ned, self.yaw)
+        elif c == mavlink2.MAV_CMD_NAV_TAKEOFF:
+            result = cm.set_mode(TAKEOFF, t, self.pos_ned, self.yaw)
+        elif c == mavlink2.MAV_CMD_NAV_LAND:
+            result = cm.set_mode(LAND, t, self.pos_ned, self.yaw)
+        elif c == mavlink2.MAV_CMD_REQUEST_MESSAGE:
+            msg_id = int(msg.param1)
+            if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+                extra = [telemetry.autopilot_version(self.mav, self.sysid).pack(self.mav)]
+                result = Result.ACCEPTED
+            elif msg_id in telemetry.BUILDERS:
+                extra = [telemetry.BUILDERS[msg_id](self.mav, self.snapshot()).pack(self.mav)]
+                result = Result.ACCEPTED
+            else:
+                result = Result.UNSUPPORTED
+        elif c == mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            extra = [telemetry.autopilot_version(self.mav, self.sysid).pack(self.mav)]
+            result = Result.ACCEPTED
+        elif c == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_interval(int(msg.param1), msg.param2, t)
+        else:
+            result = Result.UNSUPPORTED
+        return self._ack(msg, c, result) + extra
+
+    def _set_interval(self, msg_id: int, interval_us: float, t: float) -> int:
+        if msg_id not in telemetry.BUILDERS:
+            return Result.UNSUPPORTED
+        if interval_us == 0:
+            self.streams[msg_id] = Stream(1.0 / telemetry.DEFAULT_RATES_HZ[msg_id], t)
+        elif interval_us < 0:
+            self.streams.pop(msg_id, None)
+        elif interval_us < 1000:  # faster than 1 kHz: refused as PX4 limits stream rates
+            return Result.DENIED
+        else:
+            self.streams[msg_id] = Stream(interval_us * 1e-6, t)
+        return Result.ACCEPTED
+
+    def _set_attitude_target(self, msg: Any, t: float) -> list[bytes]:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return []
+        mask = msg.type_mask
+        values = [msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust, *msg.q]
+        if not all(math.isfinite(v) for v in values):
+            self.errors("non-finite setpoint", "NaN or inf in SET_ATTITUDE_TARGET")
+            return []
+        if not mask & ATTITUDE_IGNORE:
+            q = np.array(msg.q, dtype=float)
+            n = np.linalg.norm(q)
+            if n < 1e-6:
+                self.errors("invalid attitude setpoint", "zero quaternion")
+                return []
+            attitude_q: NDArray[np.float64] | None = q / n
+        else:
+            attitude_q = None
+            if mask & (ROLL_RATE_IGNORE | PITCH_RATE_IGNORE):
+                # PX4 needs both roll and pitch rates when the attitude is ignored
+                self.errors("unsupported type_mask", f"{mask}")
+                return []
+        rates = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate])
+        if mask & YAW_RATE_IGNORE:
+            rates[2] = 0.0
+        if np.any(np.abs(rates) > MAX_RATE):
+            self.errors("body rate clamped", f"|rate| > {MAX_RATE} rad/s")
+            rates = np.clip(rates, -MAX_RATE, MAX_RATE)
+        prev = self.commander.setpoint
+        if mask & THROTTLE_IGNORE:
+            thrust = prev.thrust if prev else 0.0
+        else:
+            thrust = float(msg.thrust)
+            if not 0.0 <= thrust <= 1.0:
+                self.errors("thrust clamped", f"{thrust:g} outside 0..1")
+                thrust = min(max(thrust, 0.0), 1.0)
+        self.commander.on_setpoint(Setpoint(t, rates, thrust, attitude_q))
+        return []
+
+    # ------------------------------------------------------------ parameters
+    def _param_value(self, name: str) -> bytes:
+        spec = self.params.specs[name]
+        value = self.params[name]
+        if spec.type == INT32:
+            # MAVLink's bytewise encoding of an int32 inside the float field (PARAM_ENCODE_BYTEWISE)
+            value = float(np.frombuffer(np.int32(int(value)).tobytes(), dtype=np.float32)[0])
+        m = self.mav.param_value_encode(
+            name.encode(), value, spec.type, len(self.params.names), self.params.index(name)
+        )
+        return bytes(m.pack(self.mav))
+
+    def _param_request_list(self, msg: Any, t: float) -> list[bytes]:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return []
+        return [self._param_value(n) for n in self.params.names]
+
+    def _param_id(self, raw: Any) -> str:
+        return raw.decode(errors="replace") if isinstance(raw, bytes) else str(raw)
+
+    def _param_request_read(self, msg: Any, t: float) -> list[bytes]:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return []
+        name = self._param_id(msg.param_id).rstrip("\x00")
+        if msg.param_index >= 0:
+            if msg.param_index >= len(self.params.names):
+                self.errors("unknown parameter", f"index {msg.param_index}")
+                return []
+            name = self.params.names[msg.param_index]
+        if name not in self.params.specs:
+            self.errors("unknown parameter", name)
+            return []
+        return [self._param_value(name)]
+
+    def _param_set(self, msg: Any, t: float) -> list[bytes]:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return []
+        name = self._param_id(msg.param_id).rstrip("\x00")
+        spec = self.params.specs.get(name)
+        if spec is None:
+            self.errors("unknown parameter", name)
+            return []
+        value = float(msg.param_value)
+        if spec.type == INT32:
+            value = float(np.frombuffer(np.float32(msg.param_value).tobytes(), dtype=np.int32)[0])
+        if not math.isfinite(value) or not self.params.set(name, value):
+            self.errors("parameter set refused", f"{name} = {value!r}")
+        return [self._param_value(name)]
+
+    def _timesync(self, msg: Any, t: float) -> list[bytes]:
+        if msg.tc1 != 0:
+            return []  # a reply to someone else's request
+        now_ns = self.boot_us * 1000
+        return [self.mav.timesync_encode(now_ns, msg.ts1).pack(self.mav)]
+
+    # --------------------------------------------------------------- outbound
+    def snapshot(self) -> telemetry.Snapshot:
+        return self._snapshot
+
+    def set_snapshot(self, s: telemetry.Snapshot) -> None:
+        self._snapshot = s
+
+    def due_telemetry(self, t: float) -> list[bytes]:
+        out = []
+        # a change of mode or arming state is announced at once, not at the next 1 Hz beat
+        state = (self.commander.armed, self.commander.mode)
+        hb = self.streams.get(mavlink2.MAVLINK_MSG_ID_HEARTBEAT)
+        if state != self._announced and hb is not None:
+            hb.next_due = t
+        self._announced = state
+        for msg_id, st in self.streams.items():
+            if t + 1e-9 >= st.next_due:
+                out.append(
+                    bytes(telemetry.BUILDERS[msg_id](self.mav, self._snapshot).pack(self.mav))
+                )
+                st.next_due = max(st.next_due + st.interval_s, t - st.interval_s)
+        return out

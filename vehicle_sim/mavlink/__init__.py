@@ -1,0 +1,1 @@
+"""The vehicle's MAVLink side: datagram parsing with error accounting, telemetry builders."""

@@ -1,0 +1,164 @@
+"""Telemetry messages built from one consistent snapshot of a vehicle (NED / FRD, SI units).
+
+Times: ``time_boot_ms`` and ``time_usec`` both count from the instance's boot on the same clock,
+so every message of one snapshot carries the same instant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vehicle_sim.mavlink.codec import mavlink2
+from vehicle_sim.model.quadrotor import quat_to_rot
+from vehicle_sim.px4.modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
+
+__all__ = ["Snapshot", "BUILDERS", "DEFAULT_RATES_HZ", "heartbeat", "autopilot_version"]
+
+NAN21 = [math.nan] * 21
+MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_BODY_FRD = 12
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    boot_us: int
+    pos_ned: NDArray[np.float64]
+    vel_ned: NDArray[np.float64]
+    q: NDArray[np.float64]
+    """(w, x, y, z), body FRD to NED."""
+    rates_frd: NDArray[np.float64]
+    armed: bool
+    landed: bool
+    mode: FlightMode
+    home_ned: NDArray[np.float64]
+
+
+def _ms(s: Snapshot) -> int:
+    return (s.boot_us // 1000) & 0xFFFFFFFF
+
+
+def heartbeat(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    base = BASE_CUSTOM_ENABLED | (BASE_SAFETY_ARMED if s.armed else 0)
+    status = mavlink2.MAV_STATE_ACTIVE if s.armed else mavlink2.MAV_STATE_STANDBY
+    return mav.heartbeat_encode(
+        mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, base, s.mode.custom_mode, status
+    )
+
+
+def odometry(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    """As PX4 sends it: pose in LOCAL_NED, velocity and rates in the child frame BODY_FRD."""
+    p, q, w = s.pos_ned, s.q, s.rates_frd
+    v = quat_to_rot(q[None])[0].T @ s.vel_ned
+    return mav.odometry_encode(
+        s.boot_us,
+        MAV_FRAME_LOCAL_NED,
+        MAV_FRAME_BODY_FRD,
+        float(p[0]),
+        float(p[1]),
+        float(p[2]),
+        [float(c) for c in q],
+        float(v[0]),
+        float(v[1]),
+        float(v[2]),
+        float(w[0]),
+        float(w[1]),
+        float(w[2]),
+        NAN21,
+        NAN21,
+        0,
+        mavlink2.MAV_ESTIMATOR_TYPE_NAIVE,
+        100,
+    )
+
+
+def attitude_quaternion(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    q, w = s.q, s.rates_frd
+    return mav.attitude_quaternion_encode(
+        _ms(s),
+        float(q[0]),
+        float(q[1]),
+        float(q[2]),
+        float(q[3]),
+        float(w[0]),
+        float(w[1]),
+        float(w[2]),
+        [0.0, 0.0, 0.0, 0.0],
+    )
+
+
+def local_position_ned(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    p, v = s.pos_ned, s.vel_ned
+    return mav.local_position_ned_encode(
+        _ms(s), float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2])
+    )
+
+
+def extended_sys_state(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    landed = mavlink2.MAV_LANDED_STATE_ON_GROUND if s.landed else mavlink2.MAV_LANDED_STATE_IN_AIR
+    return mav.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_UNDEFINED, landed)
+
+
+_SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000  # gyro, accel, mag, baro, ... rate control
+
+
+def sys_status(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    return mav.sys_status_encode(
+        _SENSORS, _SENSORS, _SENSORS, 100, 16000, -1, 100, 0, 0, 0, 0, 0, 0
+    )
+
+
+def home_position(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    h = s.home_ned
+    return mav.home_position_encode(
+        0,
+        0,
+        0,
+        float(h[0]),
+        float(h[1]),
+        float(h[2]),
+        [1.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+        s.boot_us,
+    )
+
+
+def autopilot_version(mav: mavlink2.MAVLink, sysid: int) -> Any:
+    caps = (
+        mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+        | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    )
+    version = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reported as PX4 1.15.0 (release)
+    return mav.autopilot_version_encode(
+        caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, sysid, [0] * 18
+    )
+
+
+# message id -> builder, for streams and REQUEST_MESSAGE
+BUILDERS = {
+    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    mavlink2.MAVLINK_MSG_ID_ODOMETRY: odometry,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
+    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
+    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: home_position,
+}
+
+DEFAULT_RATES_HZ = {
+    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink2.MAVLINK_MSG_ID_ODOMETRY: 100.0,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 100.0,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
+    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+}
