@@ -33,6 +33,8 @@ class GroundLink:
         self.parser = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=190)
         self.parser.robust_parsing = True
         self.last: dict[str, Any] = {}
+        self.pending: list[Any] = []
+        """Messages received and not yet consumed by wait_for (bounded)."""
 
     def close(self) -> None:
         self.sock.close()
@@ -57,18 +59,25 @@ class GroundLink:
                     continue
                 self.last[m.get_type()] = m
                 out.append(m)
+        self.pending = (self.pending + out)[-5000:]
         return out
 
     def wait_for(self, mtype: str, timeout: float = 5.0, cond: Any = None) -> Any:
+        """The first message of that type (and condition) not yet consumed, waiting for it."""
         end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            for m in self.poll(0.05):
+        while True:
+            for k, m in enumerate(self.pending):
                 if m.get_type() == mtype and (cond is None or cond(m)):
+                    del self.pending[: k + 1]
                     return m
-        raise AssertionError(f"no {mtype} within {timeout} s")
+            self.pending.clear()
+            if time.monotonic() >= end:
+                raise AssertionError(f"no {mtype} within {timeout} s")
+            self.poll(0.05)
 
     def command(self, command: int, *params: float, target: int = 1, timeout: float = 3.0) -> int:
         p = list(params) + [0.0] * (7 - len(params))
+        self.pending.clear()
         self.send(self.mav.command_long_encode(target, 1, command, 0, *p))
         ack = self.wait_for("COMMAND_ACK", timeout, lambda m: m.command == command)
         return int(ack.result)

@@ -133,27 +133,29 @@ class VehicleInstance:
         if not self._for_me(msg.target_system, msg.target_component):
             return []
         c = msg.command
-        params = [
-            msg.param1,
-            msg.param2,
-            msg.param3,
-            msg.param4,
-            msg.param5,
-            msg.param6,
-            msg.param7,
-        ]
-        if not all(math.isfinite(p) for p in params[:4]):
+        # unused parameters may be NaN (MAVSDK sends them so); the ones a command needs must not
+        needed = {
+            mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: (msg.param1,),
+            mavlink2.MAV_CMD_DO_SET_MODE: (msg.param1, msg.param2),
+            mavlink2.MAV_CMD_REQUEST_MESSAGE: (msg.param1,),
+            mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: (msg.param1, msg.param2),
+        }.get(c, ())
+        if not all(math.isfinite(p) for p in needed):
             self.errors("non-finite command parameter", f"command {c}")
             return self._ack(msg, c, Result.DENIED)
+
+        def finite(v: float) -> float:
+            return v if math.isfinite(v) else 0.0
+
         cm = self.commander
         extra: list[bytes] = []
         if c == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
-            result = cm.arm(msg.param1 >= 0.5, msg.param2 == FORCE_DISARM, self.landed, t)
+            result = cm.arm(msg.param1 >= 0.5, finite(msg.param2) == FORCE_DISARM, self.landed, t)
         elif c == mavlink2.MAV_CMD_DO_SET_MODE:
             if not int(msg.param1) & BASE_CUSTOM_ENABLED:
                 result = Result.UNSUPPORTED
             else:
-                mode = FlightMode(int(msg.param2), int(msg.param3))
+                mode = FlightMode(int(msg.param2), int(finite(msg.param3)))
                 result = cm.set_mode(mode, t, self.pos_ned, self.yaw)
         elif c == mavlink2.MAV_CMD_NAV_TAKEOFF:
             result = cm.set_mode(TAKEOFF, t, self.pos_ned, self.yaw)

@@ -3,8 +3,9 @@
 Pure logic with time passed in. Command results are MAV_RESULT values. Semantics follow PX4:
 
 * arming is accepted on the ground; disarming in the air is denied unless forced (21196);
-* OFFBOARD is entered only while a setpoint stream is running (two or more setpoints in the last
-  second, the newest under 0.5 s old), else TEMPORARILY_REJECTED;
+* OFFBOARD is entered only while a setpoint stream is running (the newest setpoint under 0.5 s
+  old, as a > 2 Hz stream keeps it; PX4 checks the age of the last setpoint), else
+  TEMPORARILY_REJECTED;
 * every SET_ATTITUDE_TARGET counts as proof of life, but acts only in OFFBOARD;
 * setpoints absent for COM_OF_LOSS_T in OFFBOARD: failsafe to Hold (COM_OBL_ACT = 1; then Land
   after SIM_OBL_LAND_T) or straight to Land (COM_OBL_ACT = 0);
@@ -113,8 +114,7 @@ class Commander:
         self._recent.append(sp.t)
 
     def stream_running(self, t: float) -> bool:
-        recent = [s for s in self._recent if t - s <= 1.0]
-        return len(recent) >= 2 and t - recent[-1] <= 0.5
+        return bool(self._recent) and t - self._recent[-1] <= 0.5
 
     # ---------------------------------------------------------------- the clock
     def update(self, t: float, pos_ned: NDArray[np.float64], yaw: float, landed: bool) -> None:

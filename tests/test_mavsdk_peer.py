@@ -1,0 +1,74 @@
+"""MAVSDK, a MAVLink client we did not write, flies a vehicle-sim instance the way it flies PX4:
+it sees a PX4 autopilot, reads position and attitude, arms, starts offboard with an attitude
+rate and a climbing thrust, sees the vehicle climb, stops offboard and sees it hold."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from tests.mavclient import vehicle_sim
+
+mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
+
+
+async def _first(gen, timeout: float = 5.0):
+    async def get():
+        async for item in gen:
+            return item
+        return None
+
+    return await asyncio.wait_for(get(), timeout)
+
+
+async def fly(ground_port: int) -> dict:
+    from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.offboard import OffboardAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from mavsdk.plugins.offboard import AttitudeRate
+
+    out: dict = {}
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as mavsdk:
+        await mavsdk.add_any_connection(f"udpin://127.0.0.1:{ground_port}")
+        system = await mavsdk.first_autopilot(timeout_s=15.0)
+        assert system is not None, "MAVSDK found no autopilot"
+        out["autopilot"] = await system.autopilot_type()
+        out["autopilot_is_px4"] = out["autopilot"] == Autopilot.PX4
+        telemetry = TelemetryAsync(system)
+        action = ActionAsync(system)
+        offboard = OffboardAsync(system)
+        pv = await _first(telemetry.subscribe_position_velocity_ned())
+        att = await _first(telemetry.subscribe_attitude_quaternion())
+        out["start_down_m"] = pv.position.down_m
+        out["attitude_w"] = att.w
+        await action.arm()
+        out["armed"] = await _first(telemetry.subscribe_armed())
+        await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.56))
+        await offboard.start()
+        await asyncio.sleep(2.5)
+        pv = await _first(telemetry.subscribe_position_velocity_ned())
+        out["climb_down_m"] = pv.position.down_m
+        out["climb_vel_down"] = pv.velocity.down_m_s
+        out["mode_in_offboard"] = (await _first(telemetry.subscribe_flight_mode())).name
+        await offboard.stop()
+        await asyncio.sleep(3.0)
+        out["mode_after_stop"] = (await _first(telemetry.subscribe_flight_mode())).name
+        pv = await _first(telemetry.subscribe_position_velocity_ned())
+        out["hold_vel_down"] = pv.velocity.down_m_s
+    return out
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_arms_flies_offboard_and_sees_hold():
+    with vehicle_sim() as (proc, vp, gp):
+        r = asyncio.run(fly(gp[0]))
+    assert r["autopilot_is_px4"], r
+    assert abs(r["start_down_m"]) < 0.01 and abs(r["attitude_w"] - 1.0) < 1e-3
+    assert r["armed"] is True
+    assert r["mode_in_offboard"] == "OFFBOARD", r
+    assert r["climb_down_m"] < -0.5 and r["climb_vel_down"] < 0.0, r  # climbing: down < 0
+    assert r["mode_after_stop"] == "HOLD", r
+    assert abs(r["hold_vel_down"]) < 1.5, r

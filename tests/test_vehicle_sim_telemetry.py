@@ -1,0 +1,114 @@
+"""vehicle-sim telemetry against its own model, through the NED/FRD conversions (in process),
+and the commander's PX4 semantics without sockets."""
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from gcs.frames import ned_to_enu, rot_ned_frd_to_enu_flu, state_ned_to_enu
+from gcs.control.so3 import quat_to_rot
+from vehicle_sim.host import InstanceConfig, VehicleHost
+from vehicle_sim.instance import Ports
+from vehicle_sim.mavlink import telemetry
+from vehicle_sim.mavlink.codec import new_mav
+from vehicle_sim.model import QuadParams
+from vehicle_sim.px4.commander import Commander, Result, Setpoint
+from vehicle_sim.px4.modes import HOLD, LAND, OFFBOARD
+from vehicle_sim.px4.params import ParamTable
+
+
+def host(**kw) -> VehicleHost:
+    cfg = InstanceConfig(0, 1, Ports.for_instance(0), QuadParams(**kw), (1.0, -2.0, 0.0), 0.4)
+    return VehicleHost([cfg])
+
+
+def decode(msg) -> object:
+    mav = new_mav(255, 190)
+    return mav.parse_buffer(msg.pack(new_mav(1, 1)))[0]
+
+
+def fly_offboard(h: VehicleHost, rates, thrust, seconds: float) -> None:
+    inst = h.instances[0]
+    cm = inst.commander
+    for _ in range(int(seconds / h.dt)):
+        if h.stats.steps % 5 == 0:
+            cm.on_setpoint(Setpoint(h.t, np.array(rates, dtype=float), thrust))
+            h.fleet.command(h.t, np.array([rates], dtype=float), np.array([thrust]))
+        h.step_physics()
+    h._update_views()
+
+
+def test_telemetry_agrees_with_the_model_state():
+    h = host(autopilot="rate_loop")
+    cm = h.instances[0].commander
+    assert cm.arm(True, False, True, 0.0) == Result.ACCEPTED
+    fly_offboard(h, [0.0, 0.0, 0.0], 0.62, 0.5)
+    cm.on_setpoint(Setpoint(h.t, np.zeros(3), 0.62))
+    cm.on_setpoint(Setpoint(h.t, np.zeros(3), 0.62))
+    assert cm.set_mode(OFFBOARD, h.t, h.fleet.pos_ned[0], 0.0) == Result.ACCEPTED
+    fly_offboard(h, [0.3, -0.2, 0.5], 0.6, 0.4)
+    s = h.instances[0].snapshot()
+    mav = new_mav(1, 1)
+    odo = decode(telemetry.odometry(mav, s))
+    lpn = decode(telemetry.local_position_ned(mav, s))
+    att = decode(telemetry.attitude_quaternion(mav, s))
+    f = h.fleet
+    # positions and attitude: same instant, same numbers (float32 on the wire)
+    assert np.allclose([odo.x, odo.y, odo.z], f.pos_ned[0], atol=1e-5)
+    assert np.allclose([lpn.x, lpn.y, lpn.z], f.pos_ned[0], atol=1e-5)
+    assert np.allclose(odo.q, f.quat_ned_frd[0], atol=1e-6)
+    assert np.allclose([att.q1, att.q2, att.q3, att.q4], f.quat_ned_frd[0], atol=1e-6)
+    assert np.allclose([att.rollspeed, att.pitchspeed, att.yawspeed], f.rates_frd[0], atol=1e-6)
+    assert odo.time_usec == s.boot_us and lpn.time_boot_ms == s.boot_us // 1000
+    # ODOMETRY velocity is in BODY_FRD as PX4 sends it: rotate back to NED
+    assert odo.child_frame_id == mavlink2.MAV_FRAME_BODY_FRD
+    R = quat_to_rot(np.array(odo.q))
+    assert np.allclose(R @ [odo.vx, odo.vy, odo.vz], f.vel_ned[0], atol=1e-4)
+    assert np.allclose([lpn.vx, lpn.vy, lpn.vz], f.vel_ned[0], atol=1e-5)
+    # and through gcs.frames into the controller's ENU / FLU
+    x, v, R_enu = state_ned_to_enu(f.pos_ned, f.vel_ned, f.quat_ned_frd)
+    assert np.allclose(x[0], ned_to_enu(np.array([odo.x, odo.y, odo.z])), atol=1e-5)
+    assert np.allclose(R_enu[0], rot_ned_frd_to_enu_flu(R), atol=1e-6)
+    assert np.allclose(v[0], ned_to_enu(R @ [odo.vx, odo.vy, odo.vz]), atol=1e-4)
+
+
+@pytest.mark.parametrize("autopilot", ["ideal", "first_order", "rate_loop"])
+def test_hover_needs_the_thrust_that_MPC_THR_HOVER_reports(autopilot):
+    h = host(autopilot=autopilot, mass_kg=1.3)
+    hover = h.instances[0].params["MPC_THR_HOVER"]
+    assert np.isclose(hover, 1.3 * 9.80665 / 20.0)
+    h.instances[0].commander.arm(True, False, True, 0.0)
+    h.fleet.set_armed(np.array([True]))
+    fly_offboard(h, [0, 0, 0], hover + 0.1, 1.0)  # climb off the ground
+    fly_offboard(h, [0, 0, 0], hover, 0.5)  # settle the thrust
+    v0 = h.fleet.vel_ned[0, 2]
+    fly_offboard(h, [0, 0, 0], hover, 1.0)
+    assert abs(h.fleet.vel_ned[0, 2] - v0) < 0.02
+
+
+def test_commander_px4_semantics():
+    params = ParamTable(QuadParams())
+    cm = Commander(params, np.zeros(3))
+    p0 = np.zeros(3)
+    assert cm.mode == HOLD and not cm.armed
+    assert cm.set_mode(OFFBOARD, 0.0, p0, 0.0) == Result.TEMPORARILY_REJECTED
+    assert cm.arm(True, False, landed=True, t=0.0) == Result.ACCEPTED
+    cm.on_setpoint(Setpoint(-0.5, np.zeros(3), 0.5))
+    assert cm.set_mode(OFFBOARD, 0.05, p0, 0.0) == Result.TEMPORARILY_REJECTED  # 0.55 s old
+    cm.on_setpoint(Setpoint(0.1, np.zeros(3), 0.5))
+    cm.on_setpoint(Setpoint(0.2, np.zeros(3), 0.5))
+    assert cm.set_mode(OFFBOARD, 0.25, p0, 0.0) == Result.ACCEPTED
+    air = np.array([0.0, 0.0, -2.0])
+    cm.update(1.1, air, 0.0, landed=False)
+    assert cm.offboard  # 0.9 s since the last setpoint
+    assert cm.arm(False, False, landed=False, t=1.1) == Result.DENIED  # not in the air
+    cm.update(1.25, air, 0.0, landed=False)
+    assert cm.mode == HOLD and cm.failsafe  # COM_OF_LOSS_T = 1 s passed
+    assert np.allclose(cm.target_ned, air)
+    cm.update(1.25 + params["SIM_OBL_LAND_T"], air, 0.0, landed=False)
+    assert cm.mode == LAND
+    cm.update(20.0, np.zeros(3), 0.0, landed=True)
+    cm.update(20.0 + params["COM_DISARM_LAND"], np.zeros(3), 0.0, landed=True)
+    assert not cm.armed
+    assert params.set("COM_OF_LOSS_T", 0.5) and params["COM_OF_LOSS_T"] == 0.5
+    assert not params.set("SIH_MASS", 2.0) and not params.set("COM_OF_LOSS_T", -1.0)

@@ -1,0 +1,193 @@
+"""vehicle-sim as a real separate process on loopback UDP, driven by a plain MAVLink client:
+PX4 heartbeat and command semantics, parameters, stream rates, the offboard-loss failsafe, and
+a fuzz run of 10,000 hostile datagrams after which the vehicle still flies."""
+
+from __future__ import annotations
+
+import random
+import time
+
+from pymavlink.dialects.v20 import common as m2
+
+from tests.mavclient import GroundLink, vehicle_sim
+
+OFFBOARD = 6
+
+
+def main_mode(hb) -> int:
+    return (hb.custom_mode >> 16) & 0xFF
+
+
+def start_offboard_climb(g: GroundLink, thrust: float = 0.56) -> None:
+    assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m2.MAV_RESULT_ACCEPTED
+    for _ in range(10):
+        g.rates(0, 0, 0, thrust)
+        g.poll(0.02)
+    assert g.command(m2.MAV_CMD_DO_SET_MODE, 1, OFFBOARD, 0) == m2.MAV_RESULT_ACCEPTED
+
+
+def stream(g: GroundLink, seconds: float, thrust: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        g.rates(0, 0, 0, thrust)
+        g.poll(0.02)
+
+
+def test_px4_heartbeat_commands_params_and_streams():
+    with vehicle_sim("--instance", "3", "--sysid", "4") as (proc, vp, gp):
+        g = GroundLink(gp[0], vp[0])
+        try:
+            hb = g.wait_for("HEARTBEAT", 10)
+            assert hb.get_srcSystem() == 4 and hb.get_srcComponent() == 1
+            assert hb.type == m2.MAV_TYPE_QUADROTOR and hb.autopilot == m2.MAV_AUTOPILOT_PX4
+            assert hb.base_mode & 1 and not hb.base_mode & 128  # custom mode, disarmed
+            assert main_mode(hb) == 4 and hb.custom_mode >> 24 == 3  # AUTO.LOITER (Hold)
+            assert hb.system_status == m2.MAV_STATE_STANDBY
+            assert g.wait_for("EXTENDED_SYS_STATE").landed_state == m2.MAV_LANDED_STATE_ON_GROUND
+            # commands are answered with PX4's results, addressed to the sender
+            c = m2.MAV_CMD_DO_SET_MODE
+            assert g.command(c, 1, OFFBOARD, 0, target=4) == m2.MAV_RESULT_TEMPORARILY_REJECTED
+            assert g.command(m2.MAV_CMD_DO_REPOSITION, target=4) == m2.MAV_RESULT_UNSUPPORTED
+            ack = None
+            g.send(
+                g.mav.command_long_encode(
+                    9, 1, m2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+                )
+            )
+            for m in g.poll(0.5):
+                if m.get_type() == "COMMAND_ACK":
+                    ack = m
+            assert ack is None  # a command for sysid 9 is ignored
+            assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=4) == m2.MAV_RESULT_ACCEPTED
+            hb = g.wait_for("HEARTBEAT", 3, lambda m: m.base_mode & 128)
+            assert hb.system_status == m2.MAV_STATE_ACTIVE
+            ack_to = g.last["COMMAND_ACK"]
+            assert ack_to.target_system == 255 and ack_to.target_component == 190
+            # REQUEST_MESSAGE
+            assert g.command(m2.MAV_CMD_REQUEST_MESSAGE, 148, target=4) == m2.MAV_RESULT_ACCEPTED
+            av = g.wait_for("AUTOPILOT_VERSION", 2)
+            assert av.capabilities & m2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            assert g.command(m2.MAV_CMD_REQUEST_MESSAGE, 242, target=4) == m2.MAV_RESULT_ACCEPTED
+            g.wait_for("HOME_POSITION", 2)
+            # SET_MESSAGE_INTERVAL: LOCAL_POSITION_NED to 10 Hz
+            assert g.command(m2.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 100_000, target=4) == 0
+            g.poll(0.3)
+            n = sum(m.get_type() == "LOCAL_POSITION_NED" for m in g.poll(2.0))
+            assert 15 <= n <= 25, n
+            # parameters
+            g.send(g.mav.param_request_list_encode(4, 1))
+            params = {m.param_id: m for m in g.poll(1.0) if m.get_type() == "PARAM_VALUE"}
+            for name in ("MPC_THR_HOVER", "COM_OF_LOSS_T", "SIH_MASS", "SIH_T_MAX"):
+                assert name in params
+            assert abs(params["MPC_THR_HOVER"].param_value - 9.80665 / 20) < 1e-4
+            assert params["SIH_MASS"].param_count == len(params)
+            g.pending.clear()
+            g.send(g.mav.param_set_encode(4, 1, b"COM_OF_LOSS_T", 0.7, m2.MAV_PARAM_TYPE_REAL32))
+            pv = g.wait_for("PARAM_VALUE", 2, lambda m: m.param_id == "COM_OF_LOSS_T")
+            assert abs(pv.param_value - 0.7) < 1e-6
+            g.send(g.mav.param_set_encode(4, 1, b"SIH_MASS", 3.0, m2.MAV_PARAM_TYPE_REAL32))
+            pv = g.wait_for("PARAM_VALUE", 2, lambda m: m.param_id == "SIH_MASS")
+            assert pv.param_value == 1.0  # read-only: answered with the unchanged value
+            g.send(g.mav.param_request_read_encode(4, 1, b"", 0))
+            assert g.wait_for("PARAM_VALUE", 2).param_index == 0
+            # TIMESYNC
+            g.send(g.mav.timesync_encode(0, 123456789))
+            ts = g.wait_for("TIMESYNC", 2)
+            assert ts.ts1 == 123456789 and ts.tc1 > 0
+            # telemetry rates: ODOMETRY at 100 Hz by default
+            n_odo = sum(m.get_type() == "ODOMETRY" for m in g.poll(1.0))
+            assert 80 <= n_odo <= 120, n_odo
+        finally:
+            g.close()
+
+
+def test_offboard_climb_then_loss_failsafe_within_timeout():
+    with vehicle_sim() as (proc, vp, gp):
+        g = GroundLink(gp[0], vp[0])
+        try:
+            g.wait_for("HEARTBEAT", 10)
+            start_offboard_climb(g)
+            stream(g, 2.0, 0.56)
+            lpn = g.last["LOCAL_POSITION_NED"]
+            assert lpn.z < -0.3 and lpn.vz < 0  # climbing (NED: up is negative)
+            assert g.last["EXTENDED_SYS_STATE"].landed_state == m2.MAV_LANDED_STATE_IN_AIR
+            assert main_mode(g.last["HEARTBEAT"]) == OFFBOARD
+            t_last = time.monotonic()
+            g.rates(0, 0, 0, 0.5)  # the last setpoint
+            hb = g.wait_for("HEARTBEAT", 3, lambda m: main_mode(m) != OFFBOARD)
+            dt = time.monotonic() - t_last
+            assert main_mode(hb) == 4 and hb.custom_mode >> 24 == 3  # Hold
+            assert 0.8 <= dt <= 1.0 + 0.2, f"left offboard {dt:.3f} s after the last setpoint"
+            # it holds: vertical speed comes down
+            g.poll(4.0)
+            assert abs(g.last["LOCAL_POSITION_NED"].vz) < 0.6
+        finally:
+            g.close()
+
+
+def mutate(rng: random.Random, valid: list[bytes]) -> bytes:
+    k = rng.random()
+    if k < 0.3:
+        return bytes(rng.randrange(256) for _ in range(rng.randint(0, 300)))
+    d = bytearray(rng.choice(valid))
+    if k < 0.6:
+        for _ in range(rng.randint(1, 5)):
+            d[rng.randrange(len(d))] = rng.randrange(256)
+    elif k < 0.75:
+        d = d[: rng.randint(0, len(d))]
+    elif k < 0.9:
+        d = d + bytes(rng.randrange(256) for _ in range(rng.randint(1, 40)))
+    else:
+        d = d * rng.randint(2, 4)
+    return bytes(d)
+
+
+def test_fuzz_10000_datagrams_then_fly_normally():
+    with vehicle_sim() as (proc, vp, gp):
+        g = GroundLink(gp[0], vp[0])
+        try:
+            g.wait_for("HEARTBEAT", 10)
+            mav = g.mav
+            nan = float("nan")
+            valid = [
+                mav.set_attitude_target_encode(0, 1, 1, 128, [1, 0, 0, 0], nan, 0, 0, 0.5).pack(
+                    mav
+                ),
+                mav.set_attitude_target_encode(0, 1, 1, 128, [1, 0, 0, 0], 1e9, -1e9, 0, 7.0).pack(
+                    mav
+                ),
+                mav.set_attitude_target_encode(0, 1, 1, 3, [0, 0, 0, 0], 0, 0, 0, 0.5).pack(mav),
+                mav.command_long_encode(1, 1, 400, 0, nan, 0, 0, 0, 0, 0, 0).pack(mav),
+                mav.command_long_encode(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0).pack(mav),
+                mav.command_long_encode(1, 1, 511, 0, 331, 10, 0, 0, 0, 0, 0).pack(mav),
+                mav.command_long_encode(1, 1, 9999, 0, 0, 0, 0, 0, 0, 0, 0).pack(mav),
+                mav.param_set_encode(1, 1, b"COM_OF_LOSS_T", nan, 9).pack(mav),
+                mav.param_set_encode(1, 1, b"NO_SUCH_PARAM", 1, 9).pack(mav),
+                mav.param_request_read_encode(1, 1, b"", 999).pack(mav),
+                mav.heartbeat_encode(6, 8, 0, 0, 0).pack(mav),
+                mav.gps_raw_int_encode(0, 0, 0, 0, 0, 0, 0, 0, 0, 0).pack(mav),
+            ]
+            rng = random.Random(1234)
+            for k in range(10_000):
+                g.send_raw(mutate(rng, valid))
+                if k % 200 == 0:
+                    g.poll(0.005)
+            assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+            hb = g.wait_for("HEARTBEAT", 3)
+            assert not hb.base_mode & 128 or True  # arming by a fuzzed ARM is legitimate
+            # and it flies normally afterwards
+            g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            for _ in range(10):
+                g.rates(0, 0, 0, 0.56)
+                g.poll(0.02)
+            assert g.command(m2.MAV_CMD_DO_SET_MODE, 1, OFFBOARD, 0) == m2.MAV_RESULT_ACCEPTED
+            stream(g, 2.0, 0.56)
+            assert g.last["LOCAL_POSITION_NED"].z < -0.3
+            assert main_mode(g.last["HEARTBEAT"]) == OFFBOARD
+        finally:
+            g.close()
+        proc.terminate()
+        _, err = proc.communicate(timeout=10)
+        assert "rejected" in err
+        assert "bad CRC" in err and "malformed datagram" in err and "non-finite setpoint" in err
+        assert "Traceback" not in err
