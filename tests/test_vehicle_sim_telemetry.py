@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.frames import ned_to_enu, rot_ned_frd_to_enu_flu, state_ned_to_enu
 from gcs.control.so3 import quat_to_rot
+from gcs.frames import ned_to_enu, rot_ned_frd_to_enu_flu, state_ned_to_enu
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.mavlink import telemetry
