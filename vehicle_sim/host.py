@@ -30,7 +30,7 @@ __all__ = ["InstanceConfig", "VehicleHost", "HostStats"]
 log = logging.getLogger("vehicle_sim")
 
 COMMANDER_HZ = 100.0
-MAX_CATCH_UP_STEPS = 50
+MAX_CATCH_UP_STEPS = 250  # 0.5 s at 500 Hz: VM scheduling stalls of ~0.1 s are absorbed
 
 
 @dataclass(frozen=True)
