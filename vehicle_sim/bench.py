@@ -6,8 +6,9 @@ streams), run for a few seconds of wall time and print the physics clock against
 clock, late and skipped steps, and the telemetry a separate sink process actually received.
 An instance count is sustained when no step was skipped, the physics clock kept within 1 % of
 the wall clock, the process used under 90 % of one core and the sink got at least 90 % of the
-expected telemetry (a stall of the machine itself loses the messages that fell due during it). The largest stall of a bare asyncio loop on
-the same machine is printed first, as the baseline. Figures, not a test.
+expected telemetry (a stall of the machine itself loses the messages that fell due during it).
+The largest stall of a bare asyncio loop on the same machine is printed first, as the baseline.
+Figures, not a test.
 """
 
 from __future__ import annotations
