@@ -191,3 +191,63 @@ def test_fuzz_10000_datagrams_then_fly_normally():
         assert "rejected" in err
         assert "bad CRC" in err and "malformed datagram" in err and "non-finite setpoint" in err
         assert "Traceback" not in err
+
+
+def test_takeoff_hold_and_land_work_on_their_own():
+    with vehicle_sim("--autopilot", "first_order") as (proc, vp, gp):
+        g = GroundLink(gp[0], vp[0])
+        try:
+            g.wait_for("HEARTBEAT", 10)
+            assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+            assert g.command(m2.MAV_CMD_DO_SET_MODE, 1, 4, 2) == 0  # AUTO.TAKEOFF
+            # climbs to MIS_TAKEOFF_ALT (2.5 m) and switches to Hold by itself
+            hb = g.wait_for(
+                "HEARTBEAT", 15, lambda m: m.custom_mode >> 24 == 3 and m.base_mode & 128
+            )
+            assert main_mode(hb) == 4
+            g.poll(1.0)
+            assert abs(g.last["LOCAL_POSITION_NED"].z + 2.5) < 0.2
+            assert g.command(m2.MAV_CMD_NAV_LAND) == 0
+            g.wait_for(
+                "EXTENDED_SYS_STATE", 15, lambda m: m.landed_state == m2.MAV_LANDED_STATE_ON_GROUND
+            )
+            hb = g.wait_for("HEARTBEAT", 5, lambda m: not m.base_mode & 128)  # auto-disarmed
+            assert abs(g.last["LOCAL_POSITION_NED"].z) < 0.05
+        finally:
+            g.close()
+
+
+def test_sigint_shuts_down_cleanly_with_a_report():
+    import signal
+
+    with vehicle_sim() as (proc, vp, gp):
+        g = GroundLink(gp[0], vp[0])
+        try:
+            g.wait_for("HEARTBEAT", 10)
+            g.send_raw(b"not mavlink")
+            g.poll(0.2)
+        finally:
+            g.close()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+        assert proc.returncode == 0
+        assert "physics:" in err and "malformed datagram" in err and "Traceback" not in err
+
+
+def test_bad_flags_and_files_exit_2_with_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "v.toml"
+    bad.write_text('[vehicle]\nautopilot = "px5"\n')
+    for args, expected in [
+        (["--count", "0"], "vehicle-sim: --count: must be 1..254 (got 0)"),
+        (["--physics-hz", "100"], "vehicle-sim: --physics-hz: must be 500..5000 (got 100)"),
+        (["--config", str(bad)], f"vehicle-sim: {bad}: vehicle.autopilot: must be one of"),
+        (["--config", str(tmp_path / "none.toml")], "no such file"),
+    ]:
+        r = subprocess.run(
+            [sys.executable, "-m", "vehicle_sim", *args], capture_output=True, text=True, timeout=30
+        )
+        assert r.returncode == 2, (args, r.stderr)
+        assert expected in r.stderr and r.stderr.count("\n") == 1, r.stderr
