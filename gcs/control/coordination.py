@@ -71,9 +71,12 @@ def laplacian_term(gamma: Array, gamma_hat: Array, linked: AnyArray) -> Array:
 
     ``gamma_hat[i, j]`` is agent i's latest estimate of gamma_j; ``linked[i, j]`` says whether
     that information is usable now (link up and fresh). With perfect information this is L gamma.
+    For a shard of a fleet the arrays are (hosted agents x all vehicles); the caller keeps an
+    agent's own column unlinked.
     """
     w = np.asarray(linked, dtype=float)
-    np.fill_diagonal(w, 0.0)
+    if w.shape[0] == w.shape[1]:
+        np.fill_diagonal(w, 0.0)
     known = np.where(w > 0, gamma_hat, 0.0)
     return w.sum(axis=1) * gamma - (w * known).sum(axis=1)
 

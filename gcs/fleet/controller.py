@@ -164,8 +164,7 @@ class FleetController:
             refs.append((ph >= _LAND, self._land.evaluate(tau)))
         ref = _select(refs, n)
         # what each agent knows of the others, restricted to live vehicles
-        linked = est.linked & self.active[None, :] & self.active[:, None]
-        linked &= coordinated[:, None]
+        linked = est.linked & (self.active & coordinated)[:, None]
         L_gamma = laplacian_term(self.gamma, est.gamma_hat, linked)
         L_gamma_dot = laplacian_term(self.gamma_dot, est.gamma_dot_hat, linked)
         # the TC law keeps gamma_dot = 1 outside the coordinated phase

@@ -33,23 +33,35 @@ class Estimates:
 
 
 class NeighbourTable:
-    """Newest gamma message per (receiver i, sender j) for the agents hosted here."""
+    """Newest gamma message per (receiver i, sender j) for the agents hosted here.
 
-    def __init__(self, names: list[str], extrapolate: bool, stale_after_s: float) -> None:
-        n = len(names)
+    Rows are the agents hosted in this process (``receivers``, all of ``names`` by default),
+    columns are every vehicle of the mission (``names``), so a shard of a fleet sees all of it.
+    """
+
+    def __init__(
+        self,
+        names: list[str],
+        extrapolate: bool,
+        stale_after_s: float,
+        receivers: list[str] | None = None,
+    ) -> None:
+        rows = list(names) if receivers is None else list(receivers)
+        n, m = len(rows), len(names)
         self.index = {s: k for k, s in enumerate(names)}
+        self.self_col = np.array([self.index[r] for r in rows])
         self.extrapolate = extrapolate
         self.stale_after_s = stale_after_s
-        self.gamma = np.zeros((n, n))
-        self.gamma_dot = np.zeros((n, n))
-        self.t_sent = np.full((n, n), -np.inf)
-        self.t_recv = np.full((n, n), -np.inf)
-        self.seq = np.full((n, n), -1, dtype=np.int64)
+        self.gamma = np.zeros((n, m))
+        self.gamma_dot = np.zeros((n, m))
+        self.t_sent = np.full((n, m), -np.inf)
+        self.t_recv = np.full((n, m), -np.inf)
+        self.seq = np.full((n, m), -1, dtype=np.int64)
 
     def receive(self, receiver: int, msg: GammaMessage, t_now: float) -> bool:
-        """Store msg if it is newer than what receiver has from that sender."""
+        """Store msg (for the hosted agent in row ``receiver``) if newer than what it has."""
         j = self.index.get(msg.sender)
-        if j is None or j == receiver or msg.seq <= self.seq[receiver, j]:
+        if j is None or j == self.self_col[receiver] or msg.seq <= self.seq[receiver, j]:
             return False
         self.seq[receiver, j] = msg.seq
         self.gamma[receiver, j] = msg.gamma
@@ -59,12 +71,13 @@ class NeighbourTable:
         return True
 
     def forget(self, sender: int) -> None:
-        """Drop everything heard from ``sender`` (a vehicle declared lost)."""
+        """Drop everything heard from ``sender`` (a vehicle declared lost): it stays unlinked
+        until it is heard from again."""
         self.t_recv[:, sender] = -np.inf
 
     def estimates(self, t: float) -> Estimates:
         linked = (t - self.t_recv) <= self.stale_after_s
-        np.fill_diagonal(linked, False)
+        linked[np.arange(len(self.self_col)), self.self_col] = False
         age = np.where(linked, t - self.t_sent, 0.0)
         g = self.gamma + self.gamma_dot * age if self.extrapolate else self.gamma
         return Estimates(g, self.gamma_dot, linked)
