@@ -134,6 +134,8 @@ class VehicleHost:
         self.stats.datagrams_in += 1
         self._update_views_one(inst)
         replies = inst.handle_datagram(data, addr)
+        if inst.mission_t0 is not None:
+            self.fleet.disturbance_t0 = inst.mission_t0  # one mission clock for the process
         cm = inst.commander
         sp = cm.setpoint
         if cm.offboard and sp is not None and sp.t == self.t and sp.attitude_q is None:

@@ -29,6 +29,7 @@ ATTITUDE_IGNORE = 128
 THROTTLE_IGNORE = 64
 ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE = 1, 2, 4
 MAX_RATE = 20.0  # rad/s: larger body-rate setpoints are clamped (and counted)
+MISSION_START_COMMAND = 31010  # MAV_CMD_USER_1: "mission t = 0 is param1 s from now"
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,8 @@ class VehicleInstance:
         self._announced: tuple[bool, FlightMode] = (False, self.commander.mode)
         # set by the host before each datagram: the state the handlers may need
         self.now = 0.0
+        self.mission_t0: float | None = None
+        """Simulator time of mission t = 0, once the ground service has said it."""
         self.boot_us = 0
         self.pos_ned = np.zeros(3)
         self.yaw = 0.0
@@ -139,6 +142,7 @@ class VehicleInstance:
             mavlink2.MAV_CMD_DO_SET_MODE: (msg.param1, msg.param2),
             mavlink2.MAV_CMD_REQUEST_MESSAGE: (msg.param1,),
             mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: (msg.param1, msg.param2),
+            MISSION_START_COMMAND: (msg.param1,),
         }.get(c, ())
         if not all(math.isfinite(p) for p in needed):
             self.errors("non-finite command parameter", f"command {c}")
@@ -176,6 +180,11 @@ class VehicleInstance:
             result = Result.ACCEPTED
         elif c == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._set_interval(int(msg.param1), msg.param2, t)
+        elif c == MISSION_START_COMMAND:
+            # this simulator's extension: mission time t = 0 falls param1 seconds from now;
+            # the disturbance windows are in mission time
+            self.mission_t0 = t + msg.param1
+            result = Result.ACCEPTED
         else:
             result = Result.UNSUPPORTED
         return self._ack(msg, c, result) + extra

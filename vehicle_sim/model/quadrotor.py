@@ -133,6 +133,8 @@ class QuadrotorFleet:
         self._any_first = bool(self._is_first.any())
         self._any_ideal = bool(self._is_ideal.any())
         self.disturbances = list(disturbances or [])
+        self.disturbance_t0 = 0.0
+        """Time (in the step clock) at which the disturbance windows' t = 0 falls."""
         self._s = np.zeros((STATE_SIZE, n))
         self._s[POS] = np.asarray(pos_ned, dtype=float).T
         half = 0.5 * np.asarray(yaw_ned_rad, dtype=float)
@@ -304,10 +306,11 @@ class QuadrotorFleet:
             self._release_delayed(t)
         pinned = None
         if self.disturbances:
-            ext = external_forces(self.disturbances, self.n, t).T
+            td = t - self.disturbance_t0
+            ext = external_forces(self.disturbances, self.n, td).T
             self._ext_acc = ext * self._inv_mass
             self._ext_up_n = -ext[2]
-            pinned = held(self.disturbances, self.n, t)
+            pinned = held(self.disturbances, self.n, td)
         rates_c, f_c = self._targets()
         s0 = self._s
         rotors_c = _mix(self, rates_c, f_c, s0[OMEGA], dt) if self._any_rate else s0[ACT]
