@@ -1,4 +1,4 @@
-"""The ``gcs`` command: ``check``, ``sim``, ``plot`` and ``bench``.
+"""The ``gcs`` command: ``check``, ``sim``, ``run``, ``plot``, ``variants`` and ``bench``.
 
 A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
 nothing is started before the mission has been validated.
@@ -48,6 +48,70 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return 0 if s["status"] == "completed" else 1
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    import asyncio
+    import signal
+
+    from gcs.check import validate_feasibility
+    from gcs.run.service import RunOptions, StartupError, run_mission
+    from gcs.run.spawn import Ports
+
+    mission = load_mission(args.mission)
+    validate_feasibility(mission)
+    names = [v.name for v in mission.vehicles]
+    shard = None
+    if args.vehicles:
+        shard = tuple(x.strip() for x in args.vehicles.split(",") if x.strip())
+        unknown = [x for x in shard if x not in names]
+        if unknown or not shard:
+            raise MissionError(
+                args.mission,
+                "--vehicles",
+                f"names no vehicle of the mission ({', '.join(names)})",
+                args.vehicles,
+            )
+    out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
+    opt = RunOptions(
+        out_dir=out,
+        vehicles=shard,
+        spawn=not args.no_spawn,
+        count=args.count,
+        ports=Ports(args.ground_port_base, args.vehicle_port_base, args.host),
+        zenoh_host=args.zenoh_host,
+        zenoh_base_port=args.zenoh_base_port,
+        vehicle_timeout_s=args.vehicle_timeout_s,
+        heartbeat_timeout_s=args.heartbeat_timeout_s,
+        progress=None if args.quiet else sys.stdout,
+    )
+
+    async def main_task() -> dict:
+        loop = asyncio.get_running_loop()
+        task = asyncio.current_task()
+        assert task is not None
+        loop.add_signal_handler(signal.SIGINT, task.cancel)
+        loop.add_signal_handler(signal.SIGTERM, task.cancel)
+        return await run_mission(mission, opt)
+
+    try:
+        s = asyncio.run(main_task())
+    except StartupError as exc:
+        print(f"gcs run: {exc}", file=sys.stderr)
+        return 3
+    except OSError as exc:
+        print(f"gcs run: cannot open sockets: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    if not args.quiet and sys.stdout.isatty():
+        print()
+    lat = s["control"]["latency_ms"]
+    print(
+        f"{s['status']}: arrival spread {s.get('arrival_spread_s')} s, min separation "
+        f"{s.get('min_separation_m')} m, latency p50 {lat['p50']} ms p99 {lat['p99']} ms, "
+        f"deadline misses {s['control']['deadline_misses']}, lost {list(s['vehicles_lost'])}"
+    )
+    print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}")
+    return 0 if s["status"] == "completed" else 1
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from gcs.plot import plot_run
 
@@ -88,6 +152,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="output folder (default runs/<name>-sim)")
     s.add_argument("--plot", action="store_true", help="also write the figures")
     s.set_defaults(func=_cmd_sim)
+    r = sub.add_parser("run", help="fly a mission: vehicles over MAVLink, gamma over zenoh")
+    r.add_argument("mission")
+    r.add_argument("--out", help="output folder (default runs/<name>-run)")
+    r.add_argument("--vehicles", help="comma-separated shard of the mission flown here")
+    r.add_argument(
+        "--no-spawn",
+        action="store_true",
+        help="fly vehicles that already run (vehicle-sim or PX4 SITL instances)",
+    )
+    r.add_argument("--count", type=int, default=1, help="vehicles per vehicle-sim process")
+    r.add_argument("--host", default="127.0.0.1", help="address of the vehicles' MAVLink ports")
+    r.add_argument("--ground-port-base", type=int, default=14540)
+    r.add_argument("--vehicle-port-base", type=int, default=14580)
+    r.add_argument("--zenoh-host", default="127.0.0.1")
+    r.add_argument("--zenoh-base-port", type=int, default=7447)
+    r.add_argument("--vehicle-timeout-s", type=float, default=1.5)
+    r.add_argument("--heartbeat-timeout-s", type=float, default=15.0)
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.set_defaults(func=_cmd_run)
     pl = sub.add_parser("plot", help="write PNG figures from a run folder's log.csv")
     pl.add_argument("dir")
     pl.set_defaults(func=_cmd_plot)

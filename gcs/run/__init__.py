@@ -1,0 +1,1 @@
+"""``gcs run``: the ground service over MAVLink (vehicles) and zenoh (gamma between agents)."""

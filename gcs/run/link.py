@@ -1,0 +1,240 @@
+"""One vehicle's MAVLink 2 connection from the ground: asyncio UDP, handlers by message type.
+
+The link keeps the newest ODOMETRY (converted to NED velocity when it arrives in BODY_FRD, as
+PX4 sends it) with the arrival time of its datagram, the newest HEARTBEAT and landed state, and
+resolves COMMAND_ACK and PARAM_VALUE replies for the service's awaited requests.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.control.so3 import quat_to_rot
+from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+
+__all__ = ["VehicleLink", "Odometry", "LinkError"]
+
+GCS_SYSID = 255
+GCS_COMPID = 190
+MAV_FRAME_BODY_FRD = 12
+
+
+class LinkError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class Odometry:
+    pos_ned: NDArray[np.float64]
+    vel_ned: NDArray[np.float64]
+    q_ned_frd: NDArray[np.float64]
+    rates_frd: NDArray[np.float64]
+    time_usec: int
+    arrival: float
+    """Local clock when its datagram arrived, s."""
+
+
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, link: VehicleLink) -> None:
+        self.link = link
+
+    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.link.on_datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        self.link.errors("send error", type(exc).__name__)
+
+
+class VehicleLink:
+    def __init__(
+        self,
+        name: str,
+        sysid: int,
+        ground_port: int,
+        vehicle_addr: tuple[str, int],
+        clock: Callable[[], float] = time.perf_counter,
+        bind_host: str = "127.0.0.1",
+    ) -> None:
+        self.name = name
+        self.sysid = sysid
+        self.ground_port = ground_port
+        self.vehicle_addr = vehicle_addr
+        self.bind_host = bind_host
+        self.clock = clock
+        self.mav = new_mav(GCS_SYSID, GCS_COMPID)
+        self.errors = ErrorCounter(f"gcs link {name}")
+        self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors)
+        self.transport: asyncio.DatagramTransport | None = None
+        self.odometry: Odometry | None = None
+        self.heartbeat: Any = None
+        self.heartbeat_at = -math.inf
+        self.landed_state = 0
+        self.commands_sent = 0
+        self.datagrams_in = 0
+        self._acks: dict[int, asyncio.Future[int]] = {}
+        self._params: dict[str, asyncio.Future[float]] = {}
+        self._handlers: dict[str, Callable[[Any, float], None]] = {
+            "ODOMETRY": self._odometry,
+            "HEARTBEAT": self._heartbeat,
+            "EXTENDED_SYS_STATE": self._extended_sys_state,
+            "COMMAND_ACK": self._command_ack,
+            "PARAM_VALUE": self._param_value,
+        }
+        self._known_ignored = {
+            "ATTITUDE_QUATERNION",
+            "LOCAL_POSITION_NED",
+            "SYS_STATUS",
+            "HOME_POSITION",
+            "TIMESYNC",
+            "AUTOPILOT_VERSION",
+            "ATTITUDE",
+            "STATUSTEXT",
+        }
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        tr, _ = await loop.create_datagram_endpoint(
+            lambda: _Protocol(self), local_addr=(self.bind_host, self.ground_port)
+        )
+        self.transport = tr
+
+    def close(self) -> None:
+        if self.transport is not None:
+            self.transport.close()
+        futures: list[asyncio.Future[Any]] = [*self._acks.values(), *self._params.values()]
+        for f in futures:
+            if not f.done():
+                f.cancel()
+
+    # ---------------------------------------------------------------- inbound
+    def on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        now = self.clock()
+        self.datagrams_in += 1
+        for msg in self.parser.parse(data):
+            if msg.get_srcSystem() != self.sysid:
+                self.errors("message from another system", f"sysid {msg.get_srcSystem()}")
+                continue
+            h = self._handlers.get(msg.get_type())
+            if h is not None:
+                h(msg, now)
+            elif msg.get_type() not in self._known_ignored:
+                self.errors("unhandled message", msg.get_type())
+
+    def _odometry(self, m: Any, now: float) -> None:
+        q = np.array(m.q, dtype=float)
+        v = np.array([m.vx, m.vy, m.vz], dtype=float)
+        if m.child_frame_id == MAV_FRAME_BODY_FRD:
+            v = quat_to_rot(q) @ v
+        vals = np.array([m.x, m.y, m.z, *q, *v, m.rollspeed, m.pitchspeed, m.yawspeed])
+        if not np.all(np.isfinite(vals)) or np.linalg.norm(q) < 0.5:
+            self.errors("invalid odometry", "non-finite or zero quaternion")
+            return
+        self.odometry = Odometry(
+            np.array([m.x, m.y, m.z], dtype=float),
+            v,
+            q / np.linalg.norm(q),
+            np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float),
+            m.time_usec,
+            now,
+        )
+
+    def _heartbeat(self, m: Any, now: float) -> None:
+        self.heartbeat = m
+        self.heartbeat_at = now
+
+    def _extended_sys_state(self, m: Any, now: float) -> None:
+        self.landed_state = m.landed_state
+
+    def _command_ack(self, m: Any, now: float) -> None:
+        f = self._acks.get(m.command)
+        if f is not None and not f.done():
+            f.set_result(int(m.result))
+
+    def _param_value(self, m: Any, now: float) -> None:
+        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
+        f = self._params.get(name.rstrip("\x00"))
+        if f is not None and not f.done():
+            f.set_result(float(m.param_value))
+
+    # --------------------------------------------------------------- outbound
+    def _send(self, msg: Any) -> None:
+        if self.transport is not None:
+            self.transport.sendto(msg.pack(self.mav), self.vehicle_addr)
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.heartbeat is not None and self.heartbeat.base_mode & 128)
+
+    @property
+    def main_mode(self) -> int:
+        return 0 if self.heartbeat is None else (self.heartbeat.custom_mode >> 16) & 0xFF
+
+    @property
+    def landed(self) -> bool:
+        return self.landed_state == mavlink2.MAV_LANDED_STATE_ON_GROUND
+
+    def send_heartbeat(self) -> None:
+        self._send(
+            self.mav.heartbeat_encode(
+                mavlink2.MAV_TYPE_GCS,
+                mavlink2.MAV_AUTOPILOT_INVALID,
+                0,
+                0,
+                mavlink2.MAV_STATE_ACTIVE,
+            )
+        )
+
+    def send_rates(self, rates_frd: NDArray[np.float64], thrust: float) -> None:
+        """SET_ATTITUDE_TARGET, type_mask ATTITUDE_IGNORE: body rates (FRD) and thrust 0..1."""
+        ms = int(self.clock() * 1000) & 0xFFFFFFFF
+        self._send(
+            self.mav.set_attitude_target_encode(
+                ms,
+                self.sysid,
+                1,
+                128,
+                [1.0, 0.0, 0.0, 0.0],
+                float(rates_frd[0]),
+                float(rates_frd[1]),
+                float(rates_frd[2]),
+                float(thrust),
+            )
+        )
+        self.commands_sent += 1
+
+    async def command(
+        self, command: int, *params: float, timeout: float = 1.0, retries: int = 3
+    ) -> int:
+        p = [*params] + [0.0] * (7 - len(params))
+        for attempt in range(retries):
+            fut: asyncio.Future[int] = asyncio.get_running_loop().create_future()
+            self._acks[command] = fut
+            self._send(self.mav.command_long_encode(self.sysid, 1, command, attempt, *p))
+            try:
+                return await asyncio.wait_for(fut, timeout)
+            except TimeoutError:
+                continue
+            finally:
+                self._acks.pop(command, None)
+        raise LinkError(f"{self.name}: no COMMAND_ACK for command {command}")
+
+    async def read_param(self, name: str, timeout: float = 1.0, retries: int = 3) -> float:
+        for _ in range(retries):
+            fut: asyncio.Future[float] = asyncio.get_running_loop().create_future()
+            self._params[name] = fut
+            self._send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
+            try:
+                return await asyncio.wait_for(fut, timeout)
+            except TimeoutError:
+                continue
+            finally:
+                self._params.pop(name, None)
+        raise LinkError(f"{self.name}: parameter {name} not answered")

@@ -1,0 +1,489 @@
+"""The ground service: fly a mission's vehicles (all, or a shard) over MAVLink, exchange gamma
+over zenoh, and write the same log and summary as ``gcs sim``.
+
+Sequence: (spawn the simulators) -> wait for every heartbeat -> read MPC_THR_HOVER and
+COM_OF_LOSS_T -> stream idle setpoints -> arm -> OFFBOARD (ACK and heartbeat checked) -> start
+barrier over zenoh (every vehicle of the mission ready; start = the latest ready time + 0.5 s)
+-> take-off, coordinated phase, hold, landing, all by :class:`gcs.fleet.controller.FleetController`
+at ``control_rate_hz`` on the wall clock -> disarm -> summary. Mission time t = 0 is told to
+each simulator with MAV_CMD_USER_1 (param1 = seconds until t = 0) so that disturbance windows
+match.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from gcs.fleet.controller import FleetController, Phase
+from gcs.fleet.plan import build_plan
+from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
+from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
+from gcs.mission.schema import Mission
+from gcs.network.neighbours import NeighbourTable, ReceiveFilter
+from gcs.network.payload import GammaMessage, PayloadError, decode, encode
+from gcs.network.schedule import LinkSchedule
+from gcs.run.gamma_zenoh import AgentSession, endpoint
+from gcs.run.link import LinkError, VehicleLink
+from gcs.run.spawn import Ports, spawn_vehicles
+from gcs.summary import build_summary, write_summary
+from vehicle_sim.mavlink.codec import mavlink2
+
+__all__ = ["RunOptions", "run_mission", "StartupError"]
+
+MISSION_START_COMMAND = 31010  # vehicle-sim's MAV_CMD_USER_1 extension
+OFFBOARD, AUTO, AUTO_LAND = 6, 4, 6
+ODOMETRY_PER_CONTROL = 4  # ODOMETRY is requested at 4x the control rate (400 Hz at 100 Hz)
+
+
+class StartupError(RuntimeError):
+    """The fleet could not be brought to the start (missing heartbeats, refused commands)."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    out_dir: Path
+    vehicles: tuple[str, ...] | None = None
+    """The shard this process flies (None: the whole mission)."""
+    spawn: bool = True
+    count: int = 1
+    ports: Ports = Ports()
+    zenoh_host: str = "127.0.0.1"
+    zenoh_base_port: int = 7447
+    heartbeat_timeout_s: float = 15.0
+    vehicle_timeout_s: float = 1.5
+    """A vehicle whose heartbeat or telemetry stops for longer is marked lost."""
+    start_timeout_s: float = 30.0
+    progress: TextIO | None = None
+
+
+@dataclass
+class _Stats:
+    latencies_ms: list[float] = field(default_factory=list)
+    deadline_misses: int = 0
+    steps: int = 0
+    gamma_received: int = 0
+    gamma_rejected: int = 0
+
+
+def _pct(xs: list[float], q: float) -> float | None:
+    return float(np.percentile(xs, q)) if xs else None
+
+
+class FleetService:
+    def __init__(self, m: Mission, opt: RunOptions, clock: Callable[[], float] = time.perf_counter):
+        self.m, self.opt, self.clock = m, opt, clock
+        names = [v.name for v in m.vehicles]
+        local = list(opt.vehicles) if opt.vehicles else names
+        self.all_names = names
+        self.local = [v for v in m.vehicles if v.name in local]
+        self.local_names = [v.name for v in self.local]
+        self.gidx = {n: k for k, n in enumerate(names)}
+        self.links = [
+            VehicleLink(
+                v.name,
+                v.instance + 1,
+                opt.ports.ground(v.instance),
+                (opt.ports.host, opt.ports.vehicle(v.instance)),
+                clock,
+            )
+            for v in self.local
+        ]
+        self.procs: list[asyncio.subprocess.Process] = []
+        self.sessions: list[AgentSession] = []
+        self.ready: dict[str, float] = {}
+        sub = dataclasses.replace(m, vehicles=tuple(self.local))
+        self.sub_mission = sub
+        c = m.coordination
+        self.schedule = LinkSchedule(names, m.network)
+        seed = m.network.seed * 1000 + sum(self.gidx[n] for n in self.local_names)
+        self.filter = ReceiveFilter(
+            self.schedule, m.network.loss_probability, m.network.delay_s, seed
+        )
+        self.table = NeighbourTable(names, c.extrapolate, c.stale_after_s, self.local_names)
+        self.stats = _Stats()
+        self.lost: dict[str, str] = {}
+        self.t0_wall: float | None = None
+        self.t_start_local: float | None = None
+        self.aborting = False
+
+    # ------------------------------------------------------------ start-up
+    async def _open(self) -> None:
+        for link in self.links:
+            await link.open()
+        if self.opt.spawn:
+            self.procs = await spawn_vehicles(
+                self.m, self.local, self.opt.out_dir, self.opt.ports, self.opt.count
+            )
+        zb, zh = self.opt.zenoh_base_port, self.opt.zenoh_host
+        for v in self.local:
+            others = [endpoint(zh, zb, w.instance) for w in self.m.vehicles if w.name != v.name]
+            s = AgentSession(
+                self.m.mission.name,
+                v.name,
+                endpoint(zh, zb, v.instance),
+                others,
+                self._on_gamma,
+                self._on_ready,
+                self.clock,
+            )
+            await s.open()
+            self.sessions.append(s)
+
+    async def _wait_heartbeats(self) -> None:
+        end = self.clock() + self.opt.heartbeat_timeout_s
+        while self.clock() < end:
+            for link in self.links:
+                link.send_heartbeat()
+            if all(link.heartbeat is not None and link.odometry is not None for link in self.links):
+                return
+            await asyncio.sleep(0.1)
+        missing = [lk.name for lk in self.links if lk.heartbeat is None or lk.odometry is None]
+        raise StartupError(
+            f"no heartbeat/telemetry within {self.opt.heartbeat_timeout_s:g} s from "
+            + ", ".join(
+                f"{n} (udp {self.opt.ports.ground(self.local[self.local_names.index(n)].instance)})"
+                for n in missing
+            )
+        )
+
+    async def _stream_idle(self, seconds: float) -> None:
+        end = self.clock() + seconds
+        while self.clock() < end:
+            for link in self.links:
+                link.send_rates(np.zeros(3), 0.0)
+            await asyncio.sleep(0.02)
+
+    async def _arm_and_offboard(self) -> None:
+        await self._stream_idle(0.3)
+        for link in self.links:
+            r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            if r != mavlink2.MAV_RESULT_ACCEPTED:
+                raise StartupError(f"{link.name}: arming refused (MAV_RESULT {r})")
+        for link in self.links:
+            link.send_rates(np.zeros(3), 0.0)
+            r = await link.command(mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(OFFBOARD), 0.0)
+            if r != mavlink2.MAV_RESULT_ACCEPTED:
+                raise StartupError(f"{link.name}: OFFBOARD refused (MAV_RESULT {r})")
+        end = self.clock() + 3.0
+        while self.clock() < end:
+            await self._stream_idle(0.1)
+            if all(lk.main_mode == OFFBOARD and lk.armed for lk in self.links):
+                return
+        bad = [lk.name for lk in self.links if not (lk.main_mode == OFFBOARD and lk.armed)]
+        raise StartupError(f"heartbeat does not show OFFBOARD and armed for {', '.join(bad)}")
+
+    def _on_ready(self, who: str, wall: float) -> None:
+        if who in self.gidx:
+            self.ready[who] = wall
+
+    async def _start_barrier(self) -> float:
+        now_wall = time.time()
+        for n in self.local_names:
+            self.ready[n] = now_wall
+        end = self.clock() + self.opt.start_timeout_s
+        while True:
+            for s in self.sessions:
+                s.announce_ready(self.ready[s.vehicle])
+            if all(n in self.ready for n in self.all_names):
+                # a few more announcements so that late peers see ours, then a common start
+                for _ in range(3):
+                    await self._stream_idle(0.1)
+                    for s in self.sessions:
+                        s.announce_ready(self.ready[s.vehicle])
+                return max(self.ready.values()) + 0.5
+            if self.clock() > end:
+                missing = [n for n in self.all_names if n not in self.ready]
+                raise StartupError(f"no start: vehicles not ready over zenoh: {', '.join(missing)}")
+            await self._stream_idle(0.1)
+
+    # ------------------------------------------------------------- gamma
+    def _on_gamma(self, receiver: str, data: bytes, arrival: float) -> None:
+        try:
+            msg = decode(data)
+        except PayloadError:
+            self.stats.gamma_rejected += 1
+            return
+        if self.t0_wall is None or msg.sender not in self.gidx:
+            return
+        self.filter.offer(self.gidx[receiver], msg, self._mission_time())
+
+    def _mission_time(self) -> float:
+        """Mission time t (0 = start of the coordinated phase) from the shared wall clock."""
+        assert self.t0_wall is not None
+        return time.time() - self.t0_wall
+
+    # ----------------------------------------------------------- the loop
+    async def _fly(self, pre_s: float) -> tuple[str, float]:
+        plan = build_plan(self.sub_mission, self.hover)
+        ctrl = FleetController(plan)
+        self.ctrl = ctrl
+        sec = self.m.mission
+        dt = 1.0 / sec.control_rate_hz
+        gamma_every = max(1, round(sec.control_rate_hz / self.m.coordination.gamma_rate_hz))
+        log = FlightLogWriter(self.opt.out_dir / "log.csv", self.local_names)
+        seq = 0
+        k = 0
+        status = "aborted"
+        limit = 3.0 * sec.duration_s + sec.hold_s + plan.land_s + 30.0
+        last_progress = -math.inf
+        local_cols = [self.gidx[nm] for nm in self.local_names]
+        try:
+            while True:
+                target = self.t_start_local + k * dt  # type: ignore[operator]
+                await asyncio.sleep(max(0.0, target - self.clock()))
+                now = self.clock()
+                if now - target > dt:
+                    self.stats.deadline_misses += 1
+                t = self._mission_time()
+                for receiver, msg in self.filter.due(t):
+                    row = self.local_names.index(self.all_names[receiver])
+                    if self.table.receive(row, msg, t):
+                        self.stats.gamma_received += 1
+                self._check_lost(ctrl, now)
+                odo = [lk.odometry for lk in self.links]
+                pos = np.array([o.pos_ned for o in odo])  # type: ignore[union-attr]
+                vel = np.array([o.vel_ned for o in odo])  # type: ignore[union-attr]
+                q = np.array([o.q_ned_frd for o in odo])  # type: ignore[union-attr]
+                x, v, R = state_ned_to_enu(pos, vel, q)
+                landed = np.array([lk.landed for lk in self.links])
+                est = self.table.estimates(t)
+                step = ctrl.step(t, x, v, R, landed, est)
+                pf = step.out.pf
+                rates, thrust = command_enu_to_mavlink(
+                    pf.f, pf.omega_c, plan.mass, plan.hover_throttle
+                )
+                sent_at = self.clock()
+                for i, lk in enumerate(self.links):
+                    if ctrl.active[i] and step.armed[i]:
+                        lk.send_rates(rates[i], float(thrust[i]))
+                        self.stats.latencies_ms.append((sent_at - odo[i].arrival) * 1e3)  # type: ignore[union-attr]
+                if k % gamma_every == 0 and t >= 0.0:
+                    seq += 1
+                    for i, s in enumerate(self.sessions):
+                        if ctrl.active[i]:
+                            s.publish(
+                                encode(
+                                    GammaMessage(
+                                        s.vehicle,
+                                        seq,
+                                        t,
+                                        float(step.gamma[i]),
+                                        float(step.gamma_dot[i]),
+                                    )
+                                )
+                            )
+                adj = self.schedule.adjacency(t)[local_cols]
+                log.write(step, x, v, rates, thrust, adj)
+                self.stats.steps += 1
+                if now - last_progress >= 0.5:
+                    self._progress(step, x, est.linked)
+                    last_progress = now
+                if ctrl.finished:
+                    status = "completed"
+                    break
+                if self.aborting:
+                    break
+                if t > limit:
+                    break
+                k += 1
+        finally:
+            log.close()
+        return status, t
+
+    def _check_lost(self, ctrl: FleetController, now: float) -> None:
+        for i, lk in enumerate(self.links):
+            if not ctrl.active[i]:
+                continue
+            age_hb = now - lk.heartbeat_at
+            age_odo = now - (lk.odometry.arrival if lk.odometry else -math.inf)
+            if max(age_hb, age_odo) > self.opt.vehicle_timeout_s:
+                ctrl.mark_lost(i)
+                self.table.forget(self.gidx[lk.name])
+                t = self._mission_time()
+                self.lost[lk.name] = (
+                    f"no heartbeat for {age_hb:.2f} s / telemetry for {age_odo:.2f} s "
+                    f"at wall t0 + {t:.2f} s"
+                )
+                self._say(f"vehicle {lk.name} lost: {self.lost[lk.name]}")
+
+    def _say(self, line: str) -> None:
+        out = self.opt.progress
+        if out is not None:
+            print(line, file=out, flush=True)
+
+    def _progress(self, step: Any, x: Any, linked: Any) -> None:
+        out = self.opt.progress
+        if out is None:
+            return
+        parts = []
+        for i, nm in enumerate(self.local_names):
+            ex = float(np.linalg.norm(step.out.pf.e_x[i]))
+            parts.append(
+                f"{nm}: {PHASE_NAMES[int(step.phase[i])]} gamma {step.gamma[i]:6.2f} "
+                f"gd {step.gamma_dot[i]:4.2f} |e_x| {ex:5.2f} links {int(linked[i].sum())}"
+            )
+        tty = hasattr(out, "isatty") and out.isatty()
+        line = f"t {step.t:6.2f}  " + "  ".join(parts)
+        print(("\r\x1b[2K" + line) if tty else line, end="" if tty else "\n", file=out, flush=True)
+
+    async def _land_all(self) -> None:
+        for lk in self.links:
+            with contextlib.suppress(LinkError):
+                await lk.command(
+                    mavlink2.MAV_CMD_DO_SET_MODE,
+                    1.0,
+                    float(AUTO),
+                    float(AUTO_LAND),
+                    timeout=0.5,
+                    retries=2,
+                )
+        end = self.clock() + 20.0
+        while self.clock() < end and not all(
+            lk.landed or lk.heartbeat_at < self.clock() - 2 for lk in self.links
+        ):
+            await asyncio.sleep(0.1)
+
+    async def _disarm_all(self) -> None:
+        for lk in self.links:
+            if lk.armed:
+                with contextlib.suppress(LinkError):
+                    await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, timeout=0.5)
+
+    async def run(self) -> dict[str, Any]:
+        wall0 = self.clock()
+        status, t_end = "aborted", 0.0
+        reason = ""
+        self.opt.out_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            await self._open()
+            await self._wait_heartbeats()
+            self.hover = np.array([await lk.read_param("MPC_THR_HOVER") for lk in self.links])
+            self.loss_t = [await lk.read_param("COM_OF_LOSS_T") for lk in self.links]
+            await self._arm_and_offboard()
+            start_wall = await self._start_barrier()
+            plan_pre = build_plan(self.sub_mission, self.hover).pre_s
+            self.t0_wall = start_wall + plan_pre  # mission t = 0, on the shared wall clock
+            # tell the simulators when t = 0 is; and ask for ODOMETRY fast enough that the
+            # newest sample is never much older than a fraction of a control period
+            odo_us = 1e6 / (ODOMETRY_PER_CONTROL * self.m.mission.control_rate_hz)
+            for lk in self.links:
+                await lk.command(MISSION_START_COMMAND, self.t0_wall - time.time(), timeout=0.5)
+                await lk.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, odo_us, timeout=0.5)
+            while time.time() < start_wall:
+                await self._stream_idle(0.01)
+            self.t_start_local = self.clock()
+            status, t_end = await self._fly(plan_pre)
+            t_end += plan_pre  # simulated time counts from the take-off
+            if status == "completed":
+                await self._disarm_all()
+            else:
+                await self._land_all()
+        except asyncio.CancelledError:
+            reason = "interrupted"
+            await self._land_all()
+        except (StartupError, LinkError) as exc:
+            reason = str(exc)
+            raise
+        finally:
+            await self._close()
+        wall = self.clock() - wall0
+        return self._summary(status, t_end, wall, reason)
+
+    async def _close(self) -> None:
+        for s in self.sessions:
+            await s.close()
+        for lk in self.links:
+            lk.close()
+        for p in self.procs:
+            if p.returncode is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                await asyncio.wait_for(p.wait(), 10)
+            except TimeoutError:
+                p.kill()
+                await p.wait()
+
+    def _summary(self, status: str, sim_time: float, wall: float, reason: str) -> dict[str, Any]:
+        log_path = self.opt.out_dir / "log.csv"
+        plan = build_plan(self.sub_mission)
+        lat = self.stats.latencies_ms
+        extra = {
+            "control": {
+                "latency_ms": {
+                    "p50": _pct(lat, 50),
+                    "p99": _pct(lat, 99),
+                    "max": max(lat, default=None),
+                },
+                "commands_sent": sum(lk.commands_sent for lk in self.links),
+                "deadline_misses": self.stats.deadline_misses,
+                "steps": self.stats.steps,
+                "rate_hz": self.m.mission.control_rate_hz,
+            },
+            "network": {
+                "gamma_sent": sum(s.sent for s in self.sessions),
+                "gamma_received": self.stats.gamma_received,
+                "gamma_dropped": self.filter.dropped,
+                "gamma_dropped_by_schedule": self.filter.dropped_link,
+                "gamma_dropped_by_loss": self.filter.dropped_loss,
+                "gamma_rejected": self.stats.gamma_rejected,
+            },
+            "vehicles_lost": dict(self.lost),
+            "shard": self.local_names,
+        }
+        if reason:
+            extra["reason"] = reason
+        vextra: dict[str, dict[str, Any]] = {
+            lk.name: {"mavlink_rejected": dict(lk.errors.counts)} for lk in self.links
+        }
+        for n, why in self.lost.items():
+            vextra[n]["lost"] = why
+        if log_path.exists() and log_path.stat().st_size > 0:
+            summary = build_summary(
+                read_log(log_path),
+                plan.paths,
+                status=status,
+                mode="run",
+                coordination=self.m.coordination.mode,
+                arrival_radius_m=self.m.mission.arrival_radius_m,
+                sim_time_s=sim_time,
+                wall_time_s=wall,
+                extra=extra,
+                vehicle_extra=vextra,
+            )
+        else:
+            summary = {
+                "status": status,
+                "mode": "run",
+                "coordination": self.m.coordination.mode,
+                "sim_time_s": sim_time,
+                "wall_time_s": wall,
+                **extra,
+                "vehicles": vextra,
+            }
+        if self.lost and summary["status"] == "completed":
+            summary["status"] = "completed"  # the rest finished; the loss is recorded
+        write_summary(self.opt.out_dir / "summary.json", summary)
+        return summary
+
+
+async def run_mission(m: Mission, opt: RunOptions) -> dict[str, Any]:
+    return await FleetService(m, opt).run()
+
+
+def default_progress() -> TextIO:
+    return sys.stdout
+
+
+_ = Phase  # phases are named in the log through PHASE_NAMES

@@ -1,0 +1,132 @@
+"""Starting ``vehicle-sim`` processes for a mission's vehicles (one per vehicle, or groups of
+``count`` consecutive instances per process), with the mission's vehicle parameters, initial
+positions and disturbances converted to the simulator's NED frame by gcs.frames."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gcs.frames import enu_to_ned, yaw_enu_to_ned
+from gcs.mission.schema import Mission, VehicleConfig
+
+__all__ = ["Ports", "group_vehicles", "config_toml", "spawn_vehicles"]
+
+
+@dataclass(frozen=True)
+class Ports:
+    """UDP ports: vehicle instance i binds vehicle_base + i, the ground binds ground_base + i."""
+
+    ground_base: int = 14540
+    vehicle_base: int = 14580
+    host: str = "127.0.0.1"
+
+    def ground(self, instance: int) -> int:
+        return self.ground_base + instance
+
+    def vehicle(self, instance: int) -> int:
+        return self.vehicle_base + instance
+
+
+def group_vehicles(vehicles: list[VehicleConfig], count: int) -> list[list[VehicleConfig]]:
+    """Consecutive instances in groups of at most ``count`` (one process per group)."""
+    groups: list[list[VehicleConfig]] = []
+    for v in sorted(vehicles, key=lambda v: v.instance):
+        g = groups[-1] if groups else None
+        if g and len(g) < count and v.instance == g[-1].instance + 1 and v.params == g[0].params:
+            g.append(v)
+        else:
+            groups.append([v])
+    return groups
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
+    p = group[0].params
+    heading = float(yaw_enu_to_ned(math.radians(m.mission.heading_deg)))
+    lines = [
+        "# written by gcs run: this process's vehicles, in the simulator's NED frame",
+        "[vehicle]",
+        f"mass_kg = {_f(p.mass_kg)}",
+        f"max_thrust_n = {_f(p.max_thrust_n)}",
+        f'autopilot = "{p.autopilot}"',
+        f"autopilot_tau_s = {_f(p.autopilot_tau_s)}",
+        f"command_delay_s = {_f(p.command_delay_s)}",
+    ]
+    for v in group:
+        ned = enu_to_ned(np.array(v.initial_position_m))
+        lines += [
+            "",
+            "[[instances]]",
+            f"instance = {v.instance}",
+            f"initial_ned_m = [{', '.join(_f(c) for c in ned)}]",
+            f"yaw_deg = {_f(math.degrees(heading))}",
+        ]
+    names = {v.name: v.instance for v in group}
+    for d in m.disturbances:
+        if d.vehicle not in names:
+            continue
+        force = enu_to_ned(np.array(d.force_n))
+        lines += [
+            "",
+            "[[disturbances]]",
+            f"instance = {names[d.vehicle]}",
+            f'kind = "{d.kind}"',
+            f"start_s = {_f(d.start_s)}",
+            f"end_s = {_f(d.end_s)}",
+        ]
+        if d.kind == "wind":
+            lines.append(f"force_ned_n = [{', '.join(_f(c) for c in force)}]")
+    return "\n".join(lines) + "\n"
+
+
+async def spawn_vehicles(
+    m: Mission, vehicles: list[VehicleConfig], out_dir: Path, ports: Ports, count: int
+) -> list[asyncio.subprocess.Process]:
+    """One ``vehicle-sim`` per group; stderr goes to out_dir/vehicles/<first instance>.log."""
+    vdir = out_dir / "vehicles"
+    vdir.mkdir(parents=True, exist_ok=True)
+    procs = []
+    for group in group_vehicles(vehicles, max(1, count)):
+        first = group[0].instance
+        cfg = vdir / f"instance{first}.toml"
+        cfg.write_text(config_toml(m, group), encoding="utf-8")
+        log = open(vdir / f"instance{first}.log", "wb")  # noqa: SIM115 (owned by the process)
+        procs.append(
+            await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "vehicle_sim",
+                "--instance",
+                str(first),
+                "--count",
+                str(len(group)),
+                "--sysid",
+                str(first + 1),
+                "--bind-host",
+                ports.host,
+                "--remote-host",
+                ports.host,
+                "--bind-port",
+                str(ports.vehicle(first)),
+                "--remote-port",
+                str(ports.ground(first)),
+                "--config",
+                str(cfg),
+                "--log-level",
+                "WARNING",
+                stdin=asyncio.subprocess.DEVNULL,
+                stdout=asyncio.subprocess.DEVNULL,
+                stderr=log,
+            )
+        )
+        log.close()
+    return procs
