@@ -78,9 +78,12 @@ class FlightLogWriter:
         names: list[str],
         flush_s: float = 1.0,
         wall_clock: Callable[[], float] = time.monotonic,
+        fleet_names: list[str] | None = None,
     ) -> None:
         self.path = path
         self.names = names
+        self.fleet_names = list(names) if fleet_names is None else list(fleet_names)
+        """Names of the columns of the link masks (the whole fleet, for a shard)."""
         self._fh: IO[str] = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
         self._fh.write(",".join(COLUMNS) + "\n")
         self._num_fmt = ",".join(["%.12g"] * _N_NUMERIC)
@@ -90,7 +93,7 @@ class FlightLogWriter:
         self.rows = 0
 
     def _names(self, mask: NDArray[np.bool_]) -> str:
-        return "+".join(self.names[j] for j in np.flatnonzero(mask))
+        return "+".join(self.fleet_names[j] for j in np.flatnonzero(mask))
 
     def write(
         self,

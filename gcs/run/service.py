@@ -43,6 +43,7 @@ __all__ = ["RunOptions", "run_mission", "StartupError"]
 
 MISSION_START_COMMAND = 31010  # vehicle-sim's MAV_CMD_USER_1 extension
 OFFBOARD, AUTO, AUTO_LAND = 6, 4, 6
+HEARTBEAT_TIMEOUT_MIN_S = 2.5  # 2.5 heartbeat periods
 ODOMETRY_PER_CONTROL = 4  # ODOMETRY is requested at 4x the control rate (400 Hz at 100 Hz)
 
 
@@ -70,6 +71,10 @@ class RunOptions:
 @dataclass
 class _Stats:
     latencies_ms: list[float] = field(default_factory=list)
+    step_ms: list[float] = field(default_factory=list)
+    """Time from waking up at a tick to the last command sent."""
+    lateness_ms: list[float] = field(default_factory=list)
+    """How late each tick woke up."""
     deadline_misses: int = 0
     steps: int = 0
     gamma_received: int = 0
@@ -231,7 +236,9 @@ class FleetService:
         sec = self.m.mission
         dt = 1.0 / sec.control_rate_hz
         gamma_every = max(1, round(sec.control_rate_hz / self.m.coordination.gamma_rate_hz))
-        log = FlightLogWriter(self.opt.out_dir / "log.csv", self.local_names)
+        log = FlightLogWriter(
+            self.opt.out_dir / "log.csv", self.local_names, fleet_names=self.all_names
+        )
         seq = 0
         k = 0
         status = "aborted"
@@ -243,6 +250,7 @@ class FleetService:
                 target = self.t_start_local + k * dt  # type: ignore[operator]
                 await asyncio.sleep(max(0.0, target - self.clock()))
                 now = self.clock()
+                self.stats.lateness_ms.append((now - target) * 1e3)
                 if now - target > dt:
                     self.stats.deadline_misses += 1
                 t = self._mission_time()
@@ -268,6 +276,7 @@ class FleetService:
                     if ctrl.active[i] and step.armed[i]:
                         lk.send_rates(rates[i], float(thrust[i]))
                         self.stats.latencies_ms.append((sent_at - odo[i].arrival) * 1e3)  # type: ignore[union-attr]
+                self.stats.step_ms.append((self.clock() - now) * 1e3)
                 if k % gamma_every == 0 and t >= 0.0:
                     seq += 1
                     for i, s in enumerate(self.sessions):
@@ -307,13 +316,15 @@ class FleetService:
                 continue
             age_hb = now - lk.heartbeat_at
             age_odo = now - (lk.odometry.arrival if lk.odometry else -math.inf)
-            if max(age_hb, age_odo) > self.opt.vehicle_timeout_s:
+            # telemetry streams at 100+ Hz; heartbeats at 1 Hz, so they get 2.5 periods at least
+            hb_limit = max(self.opt.vehicle_timeout_s, HEARTBEAT_TIMEOUT_MIN_S)
+            if age_odo > self.opt.vehicle_timeout_s or age_hb > hb_limit:
                 ctrl.mark_lost(i)
                 self.table.forget(self.gidx[lk.name])
                 t = self._mission_time()
                 self.lost[lk.name] = (
                     f"no heartbeat for {age_hb:.2f} s / telemetry for {age_odo:.2f} s "
-                    f"at wall t0 + {t:.2f} s"
+                    f"at mission t = {t:.2f} s"
                 )
                 self._say(f"vehicle {lk.name} lost: {self.lost[lk.name]}")
 
@@ -428,6 +439,14 @@ class FleetService:
                 },
                 "commands_sent": sum(lk.commands_sent for lk in self.links),
                 "deadline_misses": self.stats.deadline_misses,
+                "step_ms": {
+                    "p50": _pct(self.stats.step_ms, 50),
+                    "p99": _pct(self.stats.step_ms, 99),
+                },
+                "tick_lateness_ms": {
+                    "p50": _pct(self.stats.lateness_ms, 50),
+                    "p99": _pct(self.stats.lateness_ms, 99),
+                },
                 "steps": self.stats.steps,
                 "rate_hz": self.m.mission.control_rate_hz,
             },

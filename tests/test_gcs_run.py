@@ -1,0 +1,214 @@
+"""``gcs run`` end to end on loopback: real vehicle-sim processes, real UDP MAVLink, real zenoh
+sessions. Timing figures (latency, deadline misses) are reported in the summary, not asserted:
+these machines are shared and noisy."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gcs.mission import load_mission
+from gcs.run.spawn import config_toml
+from tests.helpers import CONFIGS
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def free_block(n: int, kind: int = socket.SOCK_DGRAM) -> int:
+    """A base port with n consecutive ports free for this kind of socket."""
+    for _ in range(100):
+        with socket.socket(socket.AF_INET, kind) as s:
+            s.bind(("127.0.0.1", 0))
+            base = s.getsockname()[1]
+        if base + n >= 65000:
+            continue
+        socks = []
+        try:
+            for p in range(base, base + n):
+                t = socket.socket(socket.AF_INET, kind)
+                socks.append(t)
+                t.bind(("127.0.0.1", p))
+            return base
+        except OSError:
+            continue
+        finally:
+            for t in socks:
+                t.close()
+    raise RuntimeError("no free port block")
+
+
+def port_args(n: int = 8) -> list[str]:
+    return [
+        "--ground-port-base",
+        str(free_block(n)),
+        "--vehicle-port-base",
+        str(free_block(n)),
+        "--zenoh-base-port",
+        str(free_block(n, socket.SOCK_STREAM)),
+    ]
+
+
+def gcs_run(mission: Path, out: Path, *extra: str, timeout: float = 200) -> dict[str, Any]:
+    r = subprocess.run(
+        [sys.executable, "-m", "gcs", "run", str(mission), "--out", str(out), "--quiet", *extra],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert (out / "summary.json").exists(), r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    s["_rc"], s["_stderr"] = r.returncode, r.stderr
+    return s
+
+
+def check_figures(s: dict[str, Any]) -> None:
+    assert s["status"] == "completed", s
+    assert s["mode"] == "run"
+    assert s["arrival_spread_s"] < 0.1
+    assert s["min_separation_m"] > 0.5
+    assert s["gamma_spread_final"] < 1e-3
+    for v in s["vehicles"].values():
+        assert v["final_position_error_m"] < 0.05
+    c = s["control"]
+    assert c["commands_sent"] > 1000 and c["latency_ms"]["p50"] is not None
+    n = s["network"]
+    assert n["gamma_sent"] > 0 and n["gamma_received"] > 0
+
+
+def test_run_square_swap(tmp_path):
+    s = gcs_run(CONFIGS / "square_swap.toml", tmp_path / "run", "--count", "4", *port_args())
+    assert s["_rc"] == 0, s["_stderr"][-2000:]
+    check_figures(s)
+    assert s["vehicles_lost"] == {}
+    assert (tmp_path / "run" / "log.csv").stat().st_size > 100_000
+
+
+def test_run_dropouts_loss_lag_gust(tmp_path):
+    s = gcs_run(
+        CONFIGS / "square_swap_dropouts.toml", tmp_path / "run", "--count", "4", *port_args()
+    )
+    assert s["_rc"] == 0, s["_stderr"][-2000:]
+    check_figures(s)
+    assert s["network"]["gamma_dropped_by_schedule"] > 0
+    assert s["network"]["gamma_dropped_by_loss"] > 0
+
+
+def test_two_shards_coordinate_over_zenoh_only(tmp_path):
+    ports = port_args()
+    cmd = [
+        sys.executable,
+        "-m",
+        "gcs",
+        "run",
+        str(CONFIGS / "square_swap_held.toml"),
+        "--quiet",
+        "--count",
+        "2",
+        *ports,
+    ]
+    a = subprocess.Popen(
+        [*cmd, "--vehicles", "A,B", "--out", str(tmp_path / "ab")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    b = subprocess.Popen(
+        [*cmd, "--vehicles", "C,D", "--out", str(tmp_path / "cd")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        ra, rb = a.wait(timeout=200), b.wait(timeout=200)
+    finally:
+        for p in (a, b):
+            if p.poll() is None:
+                p.kill()
+    sa = json.loads((tmp_path / "ab" / "summary.json").read_text())
+    sb = json.loads((tmp_path / "cd" / "summary.json").read_text())
+    assert ra == 0 and rb == 0, (a.stderr.read() if a.stderr else "")[-2000:]
+    assert sa["shard"] == ["A", "B"] and sb["shard"] == ["C", "D"]
+    # gamma crossed between the shards: each received more than its own pair exchanges
+    assert sa["network"]["gamma_received"] > 0 and sb["network"]["gamma_received"] > 0
+    # B is held back 3 s in shard AB; C and D (the other process) waited for it
+    gamma_end = {**{k: v for k, v in sa["vehicles"].items()}, **sb["vehicles"]}
+    arrivals = [v["arrival_time_s"] for v in gamma_end.values()]
+    assert max(arrivals) - min(arrivals) < 0.3, arrivals
+    assert min(arrivals) > 11.0  # everyone slowed down: the clock would arrive at about 10 s
+
+
+def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
+    m = load_mission(CONFIGS / "square_swap.toml")
+    ports = port_args()
+    gbase, vbase = int(ports[1]), int(ports[3])
+    vdir = tmp_path / "vehicles"
+    vdir.mkdir()
+    procs = {}
+    for v in m.vehicles:
+        cfg = vdir / f"{v.name}.toml"
+        cfg.write_text(config_toml(m, [v]))
+        procs[v.name] = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "vehicle_sim",
+                "--instance",
+                str(v.instance),
+                "--bind-port",
+                str(vbase + v.instance),
+                "--remote-port",
+                str(gbase + v.instance),
+                "--config",
+                str(cfg),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    run = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs",
+            "run",
+            str(CONFIGS / "square_swap.toml"),
+            "--no-spawn",
+            "--out",
+            str(tmp_path / "run"),
+            "--vehicle-timeout-s",
+            "1.0",
+            *ports,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        # wait until the coordinated phase runs, then kill C's process
+        deadline = time.monotonic() + 90
+        log = tmp_path / "run" / "log.csv"
+        while time.monotonic() < deadline:
+            if log.exists() and ",coordinated," in log.read_text()[-20000:]:
+                break
+            time.sleep(0.5)
+        time.sleep(3.0)
+        procs["C"].send_signal(signal.SIGKILL)
+        out, err = run.communicate(timeout=150)
+    finally:
+        for p in [run, *procs.values()]:
+            if p.poll() is None:
+                p.kill()
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert "C" in s["vehicles_lost"] and list(s["vehicles_lost"]) == ["C"], s["vehicles_lost"]
+    assert s["status"] == "completed", err[-2000:]
+    assert "lost" in s["vehicles"]["C"]
+    for name in ("A", "B", "D"):
+        assert s["vehicles"][name]["final_position_error_m"] < 0.05
+    assert "vehicle C lost" in out
