@@ -212,3 +212,42 @@ def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
     for name in ("A", "B", "D"):
         assert s["vehicles"][name]["final_position_error_m"] < 0.05
     assert "vehicle C lost" in out
+
+
+def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
+    out = tmp_path / "run"
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs",
+            "run",
+            str(CONFIGS / "square_swap.toml"),
+            "--out",
+            str(out),
+            "--quiet",
+            "--count",
+            "4",
+            *port_args(),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        log = out / "log.csv"
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            if log.exists() and ",coordinated," in log.read_text()[-20000:]:
+                break
+            time.sleep(0.5)
+        time.sleep(2.0)
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    s = json.loads((out / "summary.json").read_text())
+    assert p.returncode == 1
+    assert s["status"] == "aborted" and s["reason"] == "interrupted"
+    assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}

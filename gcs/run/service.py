@@ -249,6 +249,7 @@ class FleetService:
             while True:
                 target = self.t_start_local + k * dt  # type: ignore[operator]
                 await asyncio.sleep(max(0.0, target - self.clock()))
+                await asyncio.sleep(0)  # let datagrams that queued up meanwhile be read first
                 now = self.clock()
                 self.stats.lateness_ms.append((now - target) * 1e3)
                 if now - target > dt:
@@ -363,7 +364,10 @@ class FleetService:
         while self.clock() < end and not all(
             lk.landed or lk.heartbeat_at < self.clock() - 2 for lk in self.links
         ):
+            for lk in self.links:
+                lk.send_heartbeat()
             await asyncio.sleep(0.1)
+        self.landed_at_exit = {lk.name: lk.landed for lk in self.links}
 
     async def _disarm_all(self) -> None:
         for lk in self.links:
@@ -398,6 +402,7 @@ class FleetService:
             t_end += plan_pre  # simulated time counts from the take-off
             if status == "completed":
                 await self._disarm_all()
+                self.landed_at_exit = {lk.name: lk.landed for lk in self.links}
             else:
                 await self._land_all()
         except asyncio.CancelledError:
@@ -459,6 +464,7 @@ class FleetService:
                 "gamma_rejected": self.stats.gamma_rejected,
             },
             "vehicles_lost": dict(self.lost),
+            "landed_at_exit": getattr(self, "landed_at_exit", None),
             "shard": self.local_names,
         }
         if reason:
