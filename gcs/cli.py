@@ -81,6 +81,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         zenoh_base_port=args.zenoh_base_port,
         vehicle_timeout_s=args.vehicle_timeout_s,
         heartbeat_timeout_s=args.heartbeat_timeout_s,
+        align_origins=args.align_origins,
         progress=None if args.quiet else sys.stdout,
     )
 
@@ -169,6 +170,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--zenoh-base-port", type=int, default=7447)
     r.add_argument("--vehicle-timeout-s", type=float, default=1.5)
     r.add_argument("--heartbeat-timeout-s", type=float, default=15.0)
+    r.add_argument(
+        "--align-origins",
+        action="store_true",
+        help="each vehicle's local frame starts where the mission says it stands "
+        "(PX4 SITL); without it a vehicle elsewhere is refused",
+    )
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.set_defaults(func=_cmd_run)
     pl = sub.add_parser("plot", help="write PNG figures from a run folder's log.csv")

@@ -251,3 +251,80 @@ def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
     assert p.returncode == 1
     assert s["status"] == "aborted" and s["reason"] == "interrupted"
     assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
+
+
+TWO = """
+[mission]
+name = "two"
+duration_s = 5.0
+hold_s = 0.5
+
+[[vehicles]]
+name = "A"
+initial_position_m = [0.0, 0.0, 0.0]
+path = { kind = "line", from_m = [0, 0, 1.0], to_m = [3, 0, 1.0] }
+
+[[vehicles]]
+name = "B"
+initial_position_m = [0.0, 3.0, 0.0]
+path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
+"""
+
+
+def test_px4_style_local_frames_need_align_origins(tmp_path):
+    """PX4 SITL starts every instance's local frame at its spawn point: B reports (0, 0, 0)
+    although the mission has it 3 m north. gcs run refuses that unless told to align."""
+    mission = tmp_path / "two.toml"
+    mission.write_text(TWO)
+    ports = port_args()
+    gbase, vbase = int(ports[1]), int(ports[3])
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "vehicle_sim",
+                "--instance",
+                str(i),
+                "--autopilot",
+                "ideal",
+                "--bind-port",
+                str(vbase + i),
+                "--remote-port",
+                str(gbase + i),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for i in range(2)
+    ]
+    try:
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "gcs",
+                "run",
+                str(mission),
+                "--no-spawn",
+                "--quiet",
+                "--out",
+                str(tmp_path / "refused"),
+                *ports,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert r.returncode == 3
+        assert "B (3.00 m)" in r.stderr and "--align-origins" in r.stderr
+        assert r.stderr.strip().count("\n") == 0
+        s = gcs_run(mission, tmp_path / "aligned", "--no-spawn", "--align-origins", *ports)
+        assert s["_rc"] == 0, s["_stderr"][-2000:]
+        assert s["status"] == "completed"
+        assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
+        assert s["min_separation_m"] > 2.9  # flown in the mission frame: 3 m apart
+    finally:
+        for p in procs:
+            p.terminate()
+            p.wait(timeout=10)

@@ -44,6 +44,7 @@ __all__ = ["RunOptions", "run_mission", "StartupError"]
 MISSION_START_COMMAND = 31010  # vehicle-sim's MAV_CMD_USER_1 extension
 OFFBOARD, AUTO, AUTO_LAND = 6, 4, 6
 HEARTBEAT_TIMEOUT_MIN_S = 2.5  # 2.5 heartbeat periods
+ORIGIN_TOLERANCE_M = 0.5
 ODOMETRY_PER_CONTROL = 4  # ODOMETRY is requested at 4x the control rate (400 Hz at 100 Hz)
 
 
@@ -65,6 +66,8 @@ class RunOptions:
     vehicle_timeout_s: float = 1.5
     """A vehicle whose heartbeat or telemetry stops for longer is marked lost."""
     start_timeout_s: float = 30.0
+    align_origins: bool = False
+    """Take each vehicle's start position as the mission's initial position (PX4 SITL)."""
     progress: TextIO | None = None
 
 
@@ -121,6 +124,7 @@ class FleetService:
         self.t0_wall: float | None = None
         self.t_start_local: float | None = None
         self.aborting = False
+        self.origin_ned = np.zeros((len(self.local), 3))
 
     # ------------------------------------------------------------ start-up
     async def _open(self) -> None:
@@ -161,6 +165,35 @@ class FleetService:
                 for n in missing
             )
         )
+
+    def _align_origins(self) -> None:
+        """Where each vehicle says it stands against where the mission says it stands.
+
+        vehicle-sim shares the mission's local frame, so the two agree. PX4 SITL starts every
+        instance's local frame at its own spawn point: with ``align_origins`` the difference is
+        taken as that vehicle's frame offset (added to every position it reports); without it,
+        a vehicle more than ORIGIN_TOLERANCE_M away is refused, rather than flown from a wrong
+        position.
+        """
+        from gcs.frames import enu_to_ned
+
+        want = enu_to_ned(np.array([v.initial_position_m for v in self.local], dtype=float))
+        have = np.array([lk.odometry.pos_ned for lk in self.links])  # type: ignore[union-attr]
+        if self.opt.align_origins:
+            self.origin_ned = want - have
+            return
+        off = np.linalg.norm(want - have, axis=1)
+        bad = [
+            f"{v.name} ({d:.2f} m)"
+            for v, d in zip(self.local, off, strict=True)
+            if d > ORIGIN_TOLERANCE_M
+        ]
+        if bad:
+            raise StartupError(
+                "vehicles are not where the mission says they stand: "
+                + ", ".join(bad)
+                + "; for PX4 SITL (one local frame per vehicle) use --align-origins"
+            )
 
     async def _stream_idle(self, seconds: float) -> None:
         end = self.clock() + seconds
@@ -261,7 +294,7 @@ class FleetService:
                         self.stats.gamma_received += 1
                 self._check_lost(ctrl, now)
                 odo = [lk.odometry for lk in self.links]
-                pos = np.array([o.pos_ned for o in odo])  # type: ignore[union-attr]
+                pos = np.array([o.pos_ned for o in odo]) + self.origin_ned  # type: ignore[union-attr]
                 vel = np.array([o.vel_ned for o in odo])  # type: ignore[union-attr]
                 q = np.array([o.q_ned_frd for o in odo])  # type: ignore[union-attr]
                 x, v, R = state_ned_to_enu(pos, vel, q)
@@ -383,6 +416,7 @@ class FleetService:
         try:
             await self._open()
             await self._wait_heartbeats()
+            self._align_origins()
             self.hover = np.array([await lk.read_param("MPC_THR_HOVER") for lk in self.links])
             self.loss_t = [await lk.read_param("COM_OF_LOSS_T") for lk in self.links]
             await self._arm_and_offboard()
