@@ -13,11 +13,11 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from vehicle_sim.netutil import free_port_block
+
 
 def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    return free_port_block(1)
 
 
 class GroundLink:
@@ -95,19 +95,9 @@ def vehicle_sim(
     *extra: str, count: int = 1
 ) -> Iterator[tuple[subprocess.Popen[str], list[int], list[int]]]:
     """Start ``vehicle-sim`` on free ports; yields (process, vehicle ports, ground ports)."""
-    while True:
-        vports = [free_udp_port() for _ in range(count)]
-        gports = [free_udp_port() for _ in range(count)]
-        if count == 1 or (
-            all(b - a == 1 for a, b in zip(vports, vports[1:], strict=False))
-            and all(b - a == 1 for a, b in zip(gports, gports[1:], strict=False))
-        ):
-            break
-        # consecutive free ports are needed for --count: try a block above a free port
-        base = free_udp_port()
-        vports = list(range(base, base + count))
-        gports = list(range(base + count, base + 2 * count))
-        break
+    base = free_port_block(2 * count)  # --count needs consecutive ports
+    vports = list(range(base, base + count))
+    gports = list(range(base + count, base + 2 * count))
     cmd = [
         sys.executable,
         "-m",

@@ -18,41 +18,19 @@ import pytest
 from gcs.mission import load_mission
 from gcs.run.spawn import config_toml
 from tests.helpers import CONFIGS
+from vehicle_sim.netutil import free_port_block
 
 pytestmark = pytest.mark.timeout(240)
-
-
-def free_block(n: int, kind: int = socket.SOCK_DGRAM) -> int:
-    """A base port with n consecutive ports free for this kind of socket."""
-    for _ in range(100):
-        with socket.socket(socket.AF_INET, kind) as s:
-            s.bind(("127.0.0.1", 0))
-            base = s.getsockname()[1]
-        if base + n >= 65000:
-            continue
-        socks = []
-        try:
-            for p in range(base, base + n):
-                t = socket.socket(socket.AF_INET, kind)
-                socks.append(t)
-                t.bind(("127.0.0.1", p))
-            return base
-        except OSError:
-            continue
-        finally:
-            for t in socks:
-                t.close()
-    raise RuntimeError("no free port block")
 
 
 def port_args(n: int = 8) -> list[str]:
     return [
         "--ground-port-base",
-        str(free_block(n)),
+        str(free_port_block(n)),
         "--vehicle-port-base",
-        str(free_block(n)),
+        str(free_port_block(n)),
         "--zenoh-base-port",
-        str(free_block(n, socket.SOCK_STREAM)),
+        str(free_port_block(n, socket.SOCK_STREAM)),
     ]
 
 

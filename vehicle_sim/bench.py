@@ -24,31 +24,9 @@ import time
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.model import QuadParams
+from vehicle_sim.netutil import free_port_block
 
 TELEMETRY_HZ_PER_VEHICLE = 100 + 100 + 50 + 4  # ODOMETRY, ATTITUDE_QUATERNION, LPN, 1 Hz x 4
-
-
-def _free_block(n: int) -> int:
-    """A base port with n consecutive free UDP ports above it (best effort)."""
-    for _ in range(50):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind(("127.0.0.1", 0))
-            base = s.getsockname()[1]
-        if base + 2 * n >= 65535:
-            continue
-        try:
-            socks = []
-            for p in range(base, base + 2 * n):
-                t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(t)
-                t.bind(("127.0.0.1", p))
-            return base
-        except OSError:
-            continue
-        finally:
-            for t in socks:
-                t.close()
-    raise RuntimeError("no block of free UDP ports")
 
 
 def sink(ports: list[int], w0: float, w1: float) -> None:
@@ -97,7 +75,7 @@ async def _run_host(host: VehicleHost, w0: float, w1: float) -> dict[str, float]
 
 
 def measure(k: int, seconds: float) -> dict[str, float]:
-    base = _free_block(k)
+    base = free_port_block(2 * k)
     ground = list(range(base + k, base + 2 * k))
     configs = [
         InstanceConfig(

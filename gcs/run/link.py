@@ -210,31 +210,53 @@ class VehicleLink:
         )
         self.commands_sent += 1
 
+    async def _request(
+        self,
+        pending: dict[Any, asyncio.Future[Any]],
+        key: Any,
+        send: Callable[[int], Any],
+        timeout: float,
+        retries: int,
+        what: str,
+    ) -> Any:
+        """Send ``send(attempt)`` until the reply registered under ``key`` arrives."""
+        for attempt in range(retries):
+            fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+            pending[key] = fut
+            self._send(send(attempt))
+            try:
+                return await asyncio.wait_for(fut, timeout)
+            except TimeoutError:
+                continue
+            finally:
+                pending.pop(key, None)
+        raise LinkError(f"{self.name}: {what} not answered")
+
     async def command(
         self, command: int, *params: float, timeout: float = 1.0, retries: int = 3
     ) -> int:
+        """COMMAND_LONG to the vehicle; the MAV_RESULT of its COMMAND_ACK."""
         p = [*params] + [0.0] * (7 - len(params))
-        for attempt in range(retries):
-            fut: asyncio.Future[int] = asyncio.get_running_loop().create_future()
-            self._acks[command] = fut
-            self._send(self.mav.command_long_encode(self.sysid, 1, command, attempt, *p))
-            try:
-                return await asyncio.wait_for(fut, timeout)
-            except TimeoutError:
-                continue
-            finally:
-                self._acks.pop(command, None)
-        raise LinkError(f"{self.name}: no COMMAND_ACK for command {command}")
+        return int(
+            await self._request(
+                self._acks,
+                command,
+                lambda attempt: self.mav.command_long_encode(self.sysid, 1, command, attempt, *p),
+                timeout,
+                retries,
+                f"command {command}",
+            )
+        )
 
     async def read_param(self, name: str, timeout: float = 1.0, retries: int = 3) -> float:
-        for _ in range(retries):
-            fut: asyncio.Future[float] = asyncio.get_running_loop().create_future()
-            self._params[name] = fut
-            self._send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
-            try:
-                return await asyncio.wait_for(fut, timeout)
-            except TimeoutError:
-                continue
-            finally:
-                self._params.pop(name, None)
-        raise LinkError(f"{self.name}: parameter {name} not answered")
+        """PARAM_REQUEST_READ by name; the value of the PARAM_VALUE reply."""
+        return float(
+            await self._request(
+                self._params,
+                name,
+                lambda _: self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1),
+                timeout,
+                retries,
+                f"parameter {name}",
+            )
+        )
