@@ -40,8 +40,23 @@ def _connected(adj: np.ndarray) -> bool:
     return len(seen) == n
 
 
+def mission_signing_key(m: Mission) -> bytes | None:
+    """The mission's MAVLink signing key, or None; a MissionError if it cannot be loaded."""
+    from vehicle_sim.mavlink.signing import SigningKeyError, load_key
+
+    sec = m.security
+    if not sec.signing:
+        return None
+    key = "security.signing_key_file" if sec.signing_key_file else "security.signing_key_env"
+    try:
+        return load_key(sec.signing_key_file, sec.signing_key_env)
+    except SigningKeyError as exc:
+        raise MissionError(m.file, key, str(exc)) from None
+
+
 def validate_feasibility(m: Mission) -> FlightPlan:
     """Build the flight plan, refusing missions that cannot be flown. Returns the plan."""
+    mission_signing_key(m)
     plan = build_plan(m)
     bounds = path_bounds(plan.paths, plan.mass)
     f_max = plan.params.f_max

@@ -128,6 +128,14 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             force = _vec(w, "force_ned_n", d["force_ned_n"]) if kind == "wind" else (0.0, 0.0, 0.0)
             target = d.get("instance")
             windows.setdefault(target, []).append(DisturbanceWindow(0, kind, start, end, force))
+    key = None
+    if args.signing_key_file or args.signing_key_env:
+        from vehicle_sim.mavlink.signing import SigningKeyError, load_key
+
+        try:
+            key = load_key(args.signing_key_file, args.signing_key_env)
+        except SigningKeyError as exc:
+            raise ConfigError(str(exc)) from None
     out = []
     for k in range(args.count):
         i = args.instance + k
@@ -156,6 +164,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
                 initial_ned=init,
                 yaw_ned_rad=yaws.get(i, math.radians(args.yaw_deg)),
                 disturbances=tuple(windows.get(None, []) + windows.get(i, [])),
+                signing_key=key,
             )
         )
     return out
@@ -186,6 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--yaw-deg", type=float, default=0.0, help="initial heading from north")
     p.add_argument("--physics-hz", type=float, default=500.0)
+    p.add_argument("--signing-key-file", help="MAVLink 2 signing key: a file of 64 hex digits")
+    p.add_argument(
+        "--signing-key-env", help="... or the name of an environment variable holding it"
+    )
     p.add_argument("--log-level", default="WARNING")
     return p
 

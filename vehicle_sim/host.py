@@ -43,6 +43,7 @@ class InstanceConfig:
     yaw_ned_rad: float = 0.0
     disturbances: tuple[DisturbanceWindow, ...] = ()
     """Windows in the simulator's mission clock (t = 0 at start); ``vehicle`` is ignored."""
+    signing_key: bytes | None = field(default=None, repr=False)
 
 
 @dataclass
@@ -92,7 +93,9 @@ class VehicleHost:
         for row, c in enumerate(configs):
             params = ParamTable(c.params)
             cm = Commander(params, np.array(c.initial_ned, dtype=float))
-            self.instances.append(VehicleInstance(row, c.instance, c.sysid, params, cm))
+            self.instances.append(
+                VehicleInstance(row, c.instance, c.sysid, params, cm, signing_key=c.signing_key)
+            )
         self.transports: list[asyncio.DatagramTransport] = []
         self.stats = HostStats()
         self.t = 0.0

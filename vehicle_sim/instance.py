@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from vehicle_sim.mavlink import telemetry
 from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from vehicle_sim.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from vehicle_sim.px4.commander import FORCE_DISARM, Commander, Result, Setpoint
 from vehicle_sim.px4.modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
 from vehicle_sim.px4.params import INT32, ParamTable
@@ -64,11 +65,17 @@ class VehicleInstance:
     streams: dict[int, Stream] = field(default_factory=dict)
     peer: tuple[str, int] | None = None
     """The ground program's address, learned from its first valid packet."""
+    signing_key: bytes | None = field(default=None, repr=False)
+    """MAVLink 2 signing key: sign everything, accept unsigned HEARTBEAT/RADIO_STATUS only."""
 
     def __post_init__(self) -> None:
         self.mav = new_mav(self.sysid, self.compid)
         self.errors = ErrorCounter(f"vehicle-sim[{self.instance}] sysid {self.sysid}")
-        self.parser = DatagramParser(new_mav(self.sysid, self.compid), self.errors)
+        verifier = None
+        if self.signing_key is not None:
+            sign_outgoing(self.mav, self.signing_key, link_id=self.instance)
+            verifier = Verifier(self.signing_key)
+        self.parser = DatagramParser(new_mav(self.sysid, self.compid), self.errors, verifier)
         self.received = 0
         for msg_id, hz in telemetry.DEFAULT_RATES_HZ.items():
             self.streams[msg_id] = Stream(1.0 / hz)
@@ -303,6 +310,7 @@ class VehicleInstance:
         self._snapshot = s
 
     def due_telemetry(self, t: float) -> list[bytes]:
+        keep_up_with_wall_clock(self.mav)
         out = []
         # a change of mode or arming state is announced at once, not at the next 1 Hz beat
         state = (self.commander.armed, self.commander.mode)

@@ -22,6 +22,7 @@ from gcs.mission.schema import (
     MissionSection,
     NetworkConfig,
     PathConfig,
+    SecurityConfig,
     Vec3,
     VehicleConfig,
     VehicleParamsConfig,
@@ -29,7 +30,16 @@ from gcs.mission.schema import (
 
 __all__ = ["load_mission", "parse_mission"]
 
-_TOP_KEYS = {"mission", "coordination", "gains", "vehicle", "vehicles", "network", "disturbances"}
+_TOP_KEYS = {
+    "mission",
+    "coordination",
+    "gains",
+    "vehicle",
+    "vehicles",
+    "network",
+    "disturbances",
+    "security",
+}
 
 
 class _Table:
@@ -354,7 +364,21 @@ def parse_mission(data: dict[str, Any], file: str = "mission.toml") -> Mission:
     names = [v.name for v in vehicles]
     network = _network(top.sub("network"), names)
     disturbances = _disturbances(top.array_of_tables("disturbances"), names)
-    return Mission(file, section, coordination, gains, tuple(vehicles), network, disturbances)
+    security = _security(top.sub("security"), file)
+    return Mission(
+        file, section, coordination, gains, tuple(vehicles), network, disturbances, security
+    )
+
+
+def _security(t: _Table, file: str) -> SecurityConfig:
+    t.check_keys({"signing_key_file", "signing_key_env"})
+    key_file = t.string("signing_key_file", "") or None
+    key_env = t.string("signing_key_env", "") or None
+    if key_file and key_env:
+        raise t.error("signing_key_env", "give signing_key_file or signing_key_env, not both")
+    if key_file is not None and not Path(key_file).is_absolute():
+        key_file = str(Path(file).resolve().parent / key_file)
+    return SecurityConfig(key_file, key_env)
 
 
 def load_mission(path: str | Path) -> Mission:

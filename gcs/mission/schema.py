@@ -146,6 +146,19 @@ class DisturbanceConfig:
 
 
 @dataclass(frozen=True)
+class SecurityConfig:
+    signing_key_file: str | None = None
+    """File with the 32-byte MAVLink 2 signing key as 64 hex digits (relative to the mission
+    file). The key itself is never printed or logged."""
+    signing_key_env: str | None = None
+    """... or the name of an environment variable holding it."""
+
+    @property
+    def signing(self) -> bool:
+        return self.signing_key_file is not None or self.signing_key_env is not None
+
+
+@dataclass(frozen=True)
 class Mission:
     file: str
     mission: MissionSection
@@ -154,6 +167,7 @@ class Mission:
     vehicles: tuple[VehicleConfig, ...]
     network: NetworkConfig
     disturbances: tuple[DisturbanceConfig, ...] = field(default=())
+    security: SecurityConfig = field(default=SecurityConfig())
 
     @property
     def names(self) -> list[str]:

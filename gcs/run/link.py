@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from gcs.control.so3 import quat_to_rot
 from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from vehicle_sim.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 
 __all__ = ["VehicleLink", "Odometry", "LinkError"]
 
@@ -62,6 +63,7 @@ class VehicleLink:
         vehicle_addr: tuple[str, int],
         clock: Callable[[], float] = time.perf_counter,
         bind_host: str = "127.0.0.1",
+        signing_key: bytes | None = None,
     ) -> None:
         self.name = name
         self.sysid = sysid
@@ -71,7 +73,11 @@ class VehicleLink:
         self.clock = clock
         self.mav = new_mav(GCS_SYSID, GCS_COMPID)
         self.errors = ErrorCounter(f"gcs link {name}")
-        self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors)
+        verifier = None
+        if signing_key is not None:
+            sign_outgoing(self.mav, signing_key, link_id=0)
+            verifier = Verifier(signing_key)
+        self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, verifier)
         self.transport: asyncio.DatagramTransport | None = None
         self.odometry: Odometry | None = None
         self.heartbeat: Any = None
@@ -166,6 +172,7 @@ class VehicleLink:
 
     # --------------------------------------------------------------- outbound
     def _send(self, msg: Any) -> None:
+        keep_up_with_wall_clock(self.mav)
         if self.transport is not None:
             self.transport.sendto(msg.pack(self.mav), self.vehicle_addr)
 

@@ -25,6 +25,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from gcs.check import mission_signing_key
 from gcs.fleet.controller import FleetController, Phase
 from gcs.fleet.plan import build_plan
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
@@ -97,6 +98,7 @@ class FleetService:
         self.local = [v for v in m.vehicles if v.name in local]
         self.local_names = [v.name for v in self.local]
         self.gidx = {n: k for k, n in enumerate(names)}
+        self.signing_key = mission_signing_key(m)
         self.links = [
             VehicleLink(
                 v.name,
@@ -104,6 +106,7 @@ class FleetService:
                 opt.ports.ground(v.instance),
                 (opt.ports.host, opt.ports.vehicle(v.instance)),
                 clock,
+                signing_key=self.signing_key,
             )
             for v in self.local
         ]
@@ -132,7 +135,12 @@ class FleetService:
             await link.open()
         if self.opt.spawn:
             self.procs = await spawn_vehicles(
-                self.m, self.local, self.opt.out_dir, self.opt.ports, self.opt.count
+                self.m,
+                self.local,
+                self.opt.out_dir,
+                self.opt.ports,
+                self.opt.count,
+                self.signing_key,
             )
         zb, zh = self.opt.zenoh_base_port, self.opt.zenoh_host
         for v in self.local:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +15,7 @@ import numpy as np
 
 from gcs.frames import enu_to_ned, yaw_enu_to_ned
 from gcs.mission.schema import Mission, VehicleConfig
+from vehicle_sim.mavlink.signing import KEY_ENV
 
 __all__ = ["Ports", "group_vehicles", "config_toml", "spawn_vehicles"]
 
@@ -89,9 +91,23 @@ def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
 
 
 async def spawn_vehicles(
-    m: Mission, vehicles: list[VehicleConfig], out_dir: Path, ports: Ports, count: int
+    m: Mission,
+    vehicles: list[VehicleConfig],
+    out_dir: Path,
+    ports: Ports,
+    count: int,
+    signing_key: bytes | None = None,
 ) -> list[asyncio.subprocess.Process]:
-    """One ``vehicle-sim`` per group; stderr goes to out_dir/vehicles/<first instance>.log."""
+    """One ``vehicle-sim`` per group; stderr goes to out_dir/vehicles/<first instance>.log.
+
+    A signing key goes to the simulators through their environment, never on a command line
+    (which any local user can read) or into a file of the run folder.
+    """
+    env = dict(os.environ)
+    key_args: list[str] = []
+    if signing_key is not None:
+        env[KEY_ENV] = signing_key.hex()
+        key_args = ["--signing-key-env", KEY_ENV]
     vdir = out_dir / "vehicles"
     vdir.mkdir(parents=True, exist_ok=True)
     procs = []
@@ -123,9 +139,11 @@ async def spawn_vehicles(
                 str(cfg),
                 "--log-level",
                 "WARNING",
+                *key_args,
                 stdin=asyncio.subprocess.DEVNULL,
                 stdout=asyncio.subprocess.DEVNULL,
                 stderr=log,
+                env=env,
             )
         )
         log.close()

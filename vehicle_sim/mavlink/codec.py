@@ -52,9 +52,12 @@ def _classify(reason: str) -> str:
 class DatagramParser:
     """Turns one UDP payload into MAVLink messages; classifies and counts the rest."""
 
-    def __init__(self, mav: mavlink2.MAVLink, errors: ErrorCounter) -> None:
+    def __init__(self, mav: mavlink2.MAVLink, errors: ErrorCounter, verifier: Any = None) -> None:
         self.mav = mav
         self.errors = errors
+        self.verifier = verifier
+        """With a signing key: an object whose ``check(msg)`` returns None or a rejection kind
+        (:class:`vehicle_sim.mavlink.signing.Verifier`)."""
 
     def _reset(self) -> None:
         m = self.mav
@@ -74,7 +77,11 @@ class DatagramParser:
                 elif isinstance(m, mavlink2.MAVLink_unknown):
                     self.errors("unknown message", f"id {m.get_msgId()}")
                 else:
-                    out.append(m)
+                    bad = self.verifier.check(m) if self.verifier is not None else None
+                    if bad is None:
+                        out.append(m)
+                    else:
+                        self.errors(bad, m.get_type())
                 m = self.mav.parse_char(b"")
             if self.mav.buf_len() > 0 and not out:
                 self.errors("malformed datagram", f"{len(data)} bytes, incomplete frame")
