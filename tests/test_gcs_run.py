@@ -47,6 +47,27 @@ def gcs_run(mission: Path, out: Path, *extra: str, timeout: float = 200) -> dict
     return s
 
 
+def start_gcs_run(mission: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
+    """``gcs run`` in the background (quiet), for tests that act on it while it flies."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "gcs", "run", str(mission), "--out", str(out), "--quiet", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for_log(out: Path, marker: str = ",coordinated,", timeout: float = 90) -> None:
+    """Until the run's log shows ``marker`` (by default: the coordinated phase has begun)."""
+    log = out / "log.csv"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if log.exists() and marker in log.read_text()[-20000:]:
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
+
+
 def check_figures(s: dict[str, Any]) -> None:
     assert s["status"] == "completed", s
     assert s["mode"] == "run"
@@ -150,32 +171,16 @@ def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-    run = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "run",
-            str(CONFIGS / "square_swap.toml"),
-            "--no-spawn",
-            "--out",
-            str(tmp_path / "run"),
-            "--vehicle-timeout-s",
-            "1.0",
-            *ports,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    run = start_gcs_run(
+        CONFIGS / "square_swap.toml",
+        tmp_path / "run",
+        "--no-spawn",
+        "--vehicle-timeout-s",
+        "1.0",
+        *ports,
     )
     try:
-        # wait until the coordinated phase runs, then kill C's process
-        deadline = time.monotonic() + 90
-        log = tmp_path / "run" / "log.csv"
-        while time.monotonic() < deadline:
-            if log.exists() and ",coordinated," in log.read_text()[-20000:]:
-                break
-            time.sleep(0.5)
+        wait_for_log(tmp_path / "run")  # the coordinated phase runs: now kill C's process
         time.sleep(3.0)
         procs["C"].send_signal(signal.SIGKILL)
         out, err = run.communicate(timeout=150)
@@ -189,36 +194,14 @@ def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
     assert "lost" in s["vehicles"]["C"]
     for name in ("A", "B", "D"):
         assert s["vehicles"][name]["final_position_error_m"] < 0.05
-    assert "vehicle C lost" in out
+    assert "gcs run: vehicle C lost" in err
 
 
 def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
     out = tmp_path / "run"
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "run",
-            str(CONFIGS / "square_swap.toml"),
-            "--out",
-            str(out),
-            "--quiet",
-            "--count",
-            "4",
-            *port_args(),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *port_args())
     try:
-        log = out / "log.csv"
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
-            if log.exists() and ",coordinated," in log.read_text()[-20000:]:
-                break
-            time.sleep(0.5)
+        wait_for_log(out)
         time.sleep(2.0)
         p.send_signal(signal.SIGINT)
         p.communicate(timeout=60)

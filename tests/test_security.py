@@ -7,8 +7,6 @@ from __future__ import annotations
 import json
 import os
 import socket
-import subprocess
-import sys
 import threading
 import time
 
@@ -16,7 +14,7 @@ import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from tests.helpers import CONFIGS
-from tests.test_gcs_run import check_figures, port_args
+from tests.test_gcs_run import check_figures, port_args, start_gcs_run, wait_for_log
 from vehicle_sim.mavlink.signing import Verifier, sign_outgoing, signing_timestamp
 
 pytestmark = pytest.mark.timeout(240)
@@ -97,31 +95,11 @@ def test_signed_mission_survives_an_attacker(tmp_path):
     ports = port_args()
     vbase = int(ports[3])
     out = tmp_path / "run"
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "run",
-            str(mission),
-            "--out",
-            str(out),
-            "--quiet",
-            "--count",
-            "4",
-            *ports,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    p = start_gcs_run(mission, out, "--count", "4", *ports)
     stop, sent = threading.Event(), [0]
     t = threading.Thread(target=attacker, args=([vbase + i for i in range(4)], stop, sent))
     try:
-        log = out / "log.csv"
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and not (log.exists() and log.stat().st_size > 0):
-            time.sleep(0.2)
+        wait_for_log(out, marker=",takeoff,")
         t.start()
         _, err = p.communicate(timeout=200)
     finally:

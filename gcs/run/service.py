@@ -371,9 +371,8 @@ class FleetService:
                 self._say(f"vehicle {lk.name} lost: {self.lost[lk.name]}")
 
     def _say(self, line: str) -> None:
-        out = self.opt.progress
-        if out is not None:
-            print(line, file=out, flush=True)
+        """An event worth a line even with --quiet (a lost vehicle): on stderr."""
+        print(f"gcs run: {line}", file=sys.stderr, flush=True)
 
     def _progress(self, step: Any, x: Any, linked: Any) -> None:
         out = self.opt.progress
