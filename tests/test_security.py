@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import subprocess
 import threading
 import time
 
@@ -120,3 +121,92 @@ def test_signed_mission_survives_an_attacker(tmp_path):
             assert KEY.hex() not in f.read_text(errors="replace"), f
     assert KEY.hex() not in err
     assert os.environ.get("TCPF_MAVLINK_KEY") is None
+
+
+def test_ground_service_survives_10000_hostile_datagrams(tmp_path):
+    """Random and mutated datagrams at the ground service's MAVLink ports during a mission are
+    dropped and counted; the mission still completes with its figures."""
+    import random
+
+    from tests.test_vehicle_sim_wire import mutate
+
+    ports = port_args()
+    gbase = int(ports[1])
+    out = tmp_path / "run"
+    p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *ports)
+    rng = random.Random(99)
+    src = m2.MAVLink(None, 1, 1)  # pretending to be vehicle 1, and others
+    valid = [
+        src.heartbeat_encode(2, 12, 129, 6 << 16, 4).pack(src),
+        src.odometry_encode(
+            0, 1, 12, float("nan"), 0, 0, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, [0.0] * 21, [0.0] * 21
+        ).pack(src),
+        src.command_ack_encode(400, 0, 0, 0, 255, 190).pack(src),
+        src.param_value_encode(b"MPC_THR_HOVER", 0.9, 9, 1, 0).pack(src),
+        m2.MAVLink(None, 77, 1).heartbeat_encode(2, 12, 0, 0, 3).pack(m2.MAVLink(None, 77, 1)),
+    ]
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        wait_for_log(out, marker=",coordinated,")
+        for k in range(10_000):
+            s.sendto(mutate(rng, valid), ("127.0.0.1", gbase + k % 4))
+            if k % 100 == 0:
+                time.sleep(0.01)
+        p.communicate(timeout=200)
+    finally:
+        s.close()
+        if p.poll() is None:
+            p.kill()
+    summary = json.loads((out / "summary.json").read_text())
+    check_figures(summary)
+    rejected = sum(sum(v["mavlink_rejected"].values()) for v in summary["vehicles"].values())
+    assert rejected > 1000, summary["vehicles"]
+
+
+def test_kill_9_of_the_ground_service_leaves_vehicles_landing_and_a_readable_log(tmp_path):
+    """After kill -9 of gcs run every vehicle leaves OFFBOARD after COM_OF_LOSS_T, holds,
+    lands after SIM_OBL_LAND_T and disarms; the log written so far reads back."""
+    from gcs.flightlog import read_log
+    from tests.mavclient import GroundLink
+
+    ports = port_args()
+    gbase, vbase = int(ports[1]), int(ports[3])
+    out = tmp_path / "run"
+    p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *ports)
+    links: list[GroundLink] = []
+    try:
+        wait_for_log(out, marker=",coordinated,")
+        time.sleep(1.0)
+        p.kill()  # SIGKILL: no landing, no summary, no goodbye
+        p.wait(timeout=10)
+        t_kill = time.monotonic()
+        links = [GroundLink(gbase + i, vbase + i) for i in range(4)]  # the ports are free now
+        modes: list[list[tuple[float, int, bool]]] = [[] for _ in links]
+        landed = [False] * 4
+        deadline = t_kill + 40
+        while time.monotonic() < deadline and not all(landed):
+            for i, g in enumerate(links):
+                for m in g.poll(0.05):
+                    if m.get_type() == "HEARTBEAT":
+                        main = (m.custom_mode >> 16) & 0xFF
+                        sub = m.custom_mode >> 24
+                        modes[i].append(
+                            (time.monotonic() - t_kill, main * 10 + sub, bool(m.base_mode & 128))
+                        )
+                        if not m.base_mode & 128 and main == 4 and sub == 6:
+                            landed[i] = True
+        assert all(landed), modes
+        for seq in modes:
+            kinds = [k for _, k, _ in seq]
+            assert 43 in kinds and 46 in kinds  # AUTO.LOITER (Hold), then AUTO.LAND
+            first_hold = next(t for t, k, _ in seq if k == 43)
+            assert first_hold < 1.0 + 1.2  # COM_OF_LOSS_T = 1 s (+ heartbeat and poll slack)
+        log = read_log(out / "log.csv")
+        assert len(log.t) > 100 and "coordinated" in set(log.phase.ravel())
+        assert not (out / "summary.json").exists()
+    finally:
+        for g in links:
+            g.close()
+        if p.poll() is None:
+            p.kill()
+        subprocess.run(["pkill", "-f", "--", f"--bind-port {vbase} "], check=False)
