@@ -7,7 +7,7 @@ import pytest
 
 from gcs.mission.schema import DropoutConfig, NetworkConfig
 from gcs.network.neighbours import NeighbourTable, ReceiveFilter
-from gcs.network.payload import GammaMessage, PayloadError, decode, encode
+from gcs.network.payload import GammaMessage, PayloadError, decode, encode, gamma_key
 from gcs.network.schedule import LinkSchedule
 
 NAMES = ["A", "B", "C"]
@@ -63,3 +63,20 @@ def test_neighbour_table_extrapolates_and_goes_stale():
     assert not t.estimates(2.51).linked[0, 1]
     t.forget(1)
     assert not t.estimates(2.1).linked[0, 1]
+
+
+def test_authenticated_payloads():
+    key = gamma_key(bytes(range(32)))
+    m = GammaMessage("B", 12, 3.5, 3.4, 1.01)
+    wire = encode(m, key)
+    assert decode(wire, key) == m
+    for data, kind in [
+        (encode(m), "unauthenticated"),  # version 1 while a key is set
+        (encode(m, gamma_key(bytes(32))), "bad MAC"),  # another key
+        (wire[:-1] + bytes([wire[-1] ^ 1]), "bad MAC"),
+        (wire[:4] + bytes([wire[4] ^ 0x40]) + wire[5:], "bad MAC"),  # another sequence number
+        (wire[:-3], "malformed"),
+    ]:
+        with pytest.raises(PayloadError) as exc:
+            decode(data, key)
+        assert exc.value.kind == kind

@@ -32,7 +32,7 @@ from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
 from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import NeighbourTable, ReceiveFilter
-from gcs.network.payload import GammaMessage, PayloadError, decode, encode
+from gcs.network.payload import GammaMessage, PayloadError, decode, encode, gamma_key
 from gcs.network.schedule import LinkSchedule
 from gcs.run.gamma_zenoh import AgentSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
@@ -46,6 +46,7 @@ MISSION_START_COMMAND = 31010  # vehicle-sim's MAV_CMD_USER_1 extension
 OFFBOARD, AUTO, AUTO_LAND = 6, 4, 6
 HEARTBEAT_TIMEOUT_MIN_S = 2.5  # 2.5 heartbeat periods
 ORIGIN_TOLERANCE_M = 0.5
+GAMMA_FUTURE_TOLERANCE_S = 1.0  # clocks of shards on other hosts may differ a little
 ODOMETRY_PER_CONTROL = 4  # ODOMETRY is requested at 4x the control rate (400 Hz at 100 Hz)
 
 
@@ -83,6 +84,7 @@ class _Stats:
     steps: int = 0
     gamma_received: int = 0
     gamma_rejected: int = 0
+    gamma_rejected_by_kind: dict[str, int] = field(default_factory=dict)
 
 
 def _pct(xs: list[float], q: float) -> float | None:
@@ -99,6 +101,7 @@ class FleetService:
         self.local_names = [v.name for v in self.local]
         self.gidx = {n: k for k, n in enumerate(names)}
         self.signing_key = mission_signing_key(m)
+        self.gamma_key = gamma_key(self.signing_key) if self.signing_key is not None else None
         self.links = [
             VehicleLink(
                 v.name,
@@ -254,15 +257,29 @@ class FleetService:
             await self._stream_idle(0.1)
 
     # ------------------------------------------------------------- gamma
+    def _reject_gamma(self, kind: str) -> None:
+        self.stats.gamma_rejected += 1
+        self.stats.gamma_rejected_by_kind[kind] = self.stats.gamma_rejected_by_kind.get(kind, 0) + 1
+
     def _on_gamma(self, receiver: str, data: bytes, arrival: float) -> None:
+        """A zenoh sample for agent ``receiver``: authenticated, fresh and from the fleet, or
+        rejected and counted; then through the link schedule, loss and delay."""
         try:
-            msg = decode(data)
-        except PayloadError:
-            self.stats.gamma_rejected += 1
+            msg = decode(data, self.gamma_key)
+        except PayloadError as exc:
+            self._reject_gamma(exc.kind)
             return
-        if self.t0_wall is None or msg.sender not in self.gidx:
+        if self.t0_wall is None:
             return
-        self.filter.offer(self.gidx[receiver], msg, self._mission_time())
+        if msg.sender not in self.gidx:
+            self._reject_gamma("unknown sender")
+            return
+        now = self._mission_time()
+        age = now - msg.t_sent
+        if age > self.m.coordination.stale_after_s or age < -GAMMA_FUTURE_TOLERANCE_S:
+            self._reject_gamma("stale or future send time")
+            return
+        self.filter.offer(self.gidx[receiver], msg, now)
 
     def _mission_time(self) -> float:
         """Mission time t (0 = start of the coordinated phase) from the shared wall clock."""
@@ -300,6 +317,8 @@ class FleetService:
                     row = self.local_names.index(self.all_names[receiver])
                     if self.table.receive(row, msg, t):
                         self.stats.gamma_received += 1
+                    elif msg.sender != self.local_names[row]:
+                        self._reject_gamma("replayed or out of order")
                 self._check_lost(ctrl, now)
                 odo = [lk.odometry for lk in self.links]
                 pos = np.array([o.pos_ned for o in odo]) + self.origin_ned  # type: ignore[union-attr]
@@ -320,7 +339,9 @@ class FleetService:
                         self.stats.latencies_ms.append((sent_at - odo[i].arrival) * 1e3)  # type: ignore[union-attr]
                 self.stats.step_ms.append((self.clock() - now) * 1e3)
                 if k % gamma_every == 0 and t >= 0.0:
-                    seq += 1
+                    # sequence numbers follow mission time (ms), so a restarted shard goes on
+                    # where it was instead of being taken for a replay
+                    seq = max(seq + 1, int((t + 1000.0) * 1000.0))
                     for i, s in enumerate(self.sessions):
                         if ctrl.active[i]:
                             s.publish(
@@ -331,7 +352,8 @@ class FleetService:
                                         t,
                                         float(step.gamma[i]),
                                         float(step.gamma_dot[i]),
-                                    )
+                                    ),
+                                    self.gamma_key,
                                 )
                             )
                 adj = self.schedule.adjacency(t)[local_cols]
@@ -503,6 +525,8 @@ class FleetService:
                 "gamma_dropped_by_schedule": self.filter.dropped_link,
                 "gamma_dropped_by_loss": self.filter.dropped_loss,
                 "gamma_rejected": self.stats.gamma_rejected,
+                "gamma_rejected_by_kind": dict(self.stats.gamma_rejected_by_kind),
+                "gamma_authenticated": self.gamma_key is not None,
             },
             "vehicles_lost": dict(self.lost),
             "landed_at_exit": getattr(self, "landed_at_exit", None),
