@@ -26,7 +26,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from gcs.check import mission_signing_key
-from gcs.fleet.controller import FleetController, Phase
+from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import build_plan
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
 from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
@@ -537,6 +537,10 @@ class FleetService:
         vextra: dict[str, dict[str, Any]] = {
             lk.name: {"mavlink_rejected": dict(lk.errors.counts)} for lk in self.links
         }
+        for i, lk in enumerate(self.links):  # what the vehicles reported at start-up
+            if hasattr(self, "hover"):
+                vextra[lk.name]["mpc_thr_hover"] = float(self.hover[i])
+                vextra[lk.name]["com_of_loss_t_s"] = float(self.loss_t[i])
         for n, why in self.lost.items():
             vextra[n]["lost"] = why
         if log_path.exists() and log_path.stat().st_size > 0:
@@ -570,10 +574,3 @@ class FleetService:
 
 async def run_mission(m: Mission, opt: RunOptions) -> dict[str, Any]:
     return await FleetService(m, opt).run()
-
-
-def default_progress() -> TextIO:
-    return sys.stdout
-
-
-_ = Phase  # phases are named in the log through PHASE_NAMES
