@@ -138,3 +138,66 @@ def test_cli_subprocess_exit_code_and_single_line(tmp_path: Path):
     assert r.stdout == ""
     assert r.stderr.strip() == f"gcs sim: {f}: mission.duration_s: must be > 0 (got 0.0)"
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("text,expected", BROKEN[:12], ids=[e for _, e in BROKEN[:12]])
+def test_gcs_run_refuses_broken_missions_before_anything_starts(tmp_path: Path, text, expected):
+    f = tmp_path / "t.toml"
+    f.write_text(text)
+    out = tmp_path / "run"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gcs",
+            "run",
+            str(f),
+            "--out",
+            str(out),
+            "--quiet",
+            "--ground-port-base",
+            "1",
+            "--vehicle-port-base",
+            "1",
+            "--zenoh-base-port",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and expected.replace("t.toml", str(f)) in r.stderr
+    assert not out.exists()  # no folder, no simulator, no socket
+
+
+def test_gcs_run_refuses_a_missing_key_and_an_unknown_shard(tmp_path: Path):
+    f = tmp_path / "k.toml"
+    f.write_text(GOOD + '\n[security]\nsigning_key_file = "missing.key"\n')
+    r = subprocess.run(
+        [sys.executable, "-m", "gcs", "run", str(f), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert (
+        r.returncode == 2
+        and "security.signing_key_file" in r.stderr
+        and "no such key file" in r.stderr
+    )
+    bad_key = tmp_path / "short.key"
+    bad_key.write_text("abcd")
+    f.write_text(GOOD + '\n[security]\nsigning_key_file = "short.key"\n')
+    r = subprocess.run(
+        [sys.executable, "-m", "gcs", "check", str(f)], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2 and "32 bytes" in r.stderr and "abcd" not in r.stderr
+    g = tmp_path / "g.toml"
+    g.write_text(GOOD)
+    r = subprocess.run(
+        [sys.executable, "-m", "gcs", "run", str(g), "--vehicles", "A,Q", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "--vehicles" in r.stderr and "'A,Q'" in r.stderr
