@@ -10,6 +10,7 @@ import socket
 import subprocess
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import common as m2
@@ -85,7 +86,8 @@ def attacker(ports: list[int], stop: threading.Event, sent: list[int]) -> None:
         s.close()
 
 
-def test_signed_mission_survives_an_attacker(tmp_path):
+def signed_square_swap(tmp_path: Path) -> Path:
+    """square_swap.toml with a [security] section naming a key file beside it."""
     key_file = tmp_path / "key.hex"
     key_file.write_text(KEY.hex())
     mission = tmp_path / "signed.toml"
@@ -93,6 +95,11 @@ def test_signed_mission_survives_an_attacker(tmp_path):
         (CONFIGS / "square_swap.toml").read_text()
         + f'\n[security]\nsigning_key_file = "{key_file.name}"\n'
     )
+    return mission
+
+
+def test_signed_mission_survives_an_attacker(tmp_path):
+    mission = signed_square_swap(tmp_path)
     ports = port_args()
     vbase = int(ports[3])
     out = tmp_path / "run"
@@ -221,13 +228,7 @@ def test_forged_and_replayed_gamma_never_reach_the_law(tmp_path):
 
     from gcs.network.payload import GammaMessage, encode, gamma_key
 
-    key_file = tmp_path / "key.hex"
-    key_file.write_text(KEY.hex())
-    mission = tmp_path / "signed.toml"
-    mission.write_text(
-        (CONFIGS / "square_swap.toml").read_text()
-        + f'\n[security]\nsigning_key_file = "{key_file.name}"\n'
-    )
+    mission = signed_square_swap(tmp_path)
     ports = port_args()
     zbase = int(ports[5])
     out = tmp_path / "run"
