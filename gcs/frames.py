@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs.control.path_following import GRAVITY  # standard gravity, as PX4's CONSTANTS_ONE_G
 from gcs.control.so3 import Array
 
 __all__ = [
@@ -40,7 +41,6 @@ __all__ = [
     "command_enu_to_mavlink",
 ]
 
-GRAVITY = 9.80665  # standard gravity, m/s^2 (as PX4's CONSTANTS_ONE_G)
 
 M_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 D_FLU_FRD = np.diag([1.0, -1.0, -1.0])

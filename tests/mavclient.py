@@ -16,10 +16,6 @@ from pymavlink.dialects.v20 import common as mavlink2
 from vehicle_sim.netutil import free_port_block
 
 
-def free_udp_port() -> int:
-    return free_port_block(1)
-
-
 class GroundLink:
     """Binds the ground port; talks to one vehicle at 127.0.0.1:vehicle_port."""
 

@@ -38,12 +38,13 @@ from gcs.run.gamma_zenoh import AgentSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.spawn import Ports, spawn_vehicles
 from gcs.summary import build_summary, write_summary
+from vehicle_sim.instance import MISSION_START_COMMAND
 from vehicle_sim.mavlink.codec import mavlink2
+from vehicle_sim.px4.modes import AutoSubMode, MainMode
 
 __all__ = ["RunOptions", "run_mission", "StartupError"]
 
-MISSION_START_COMMAND = 31010  # vehicle-sim's MAV_CMD_USER_1 extension
-OFFBOARD, AUTO, AUTO_LAND = 6, 4, 6
+OFFBOARD, AUTO, AUTO_LAND = int(MainMode.OFFBOARD), int(MainMode.AUTO), int(AutoSubMode.LAND)
 HEARTBEAT_TIMEOUT_MIN_S = 2.5  # 2.5 heartbeat periods
 ORIGIN_TOLERANCE_M = 0.5
 GAMMA_FUTURE_TOLERANCE_S = 1.0  # clocks of shards on other hosts may differ a little
@@ -100,6 +101,8 @@ class FleetService:
         self.local = [v for v in m.vehicles if v.name in local]
         self.local_names = [v.name for v in self.local]
         self.gidx = {n: k for k, n in enumerate(names)}
+        self.row_of_global = {self.gidx[n]: r for r, n in enumerate(self.local_names)}
+        """Fleet index of a hosted vehicle -> its row in this process's arrays."""
         self.signing_key = mission_signing_key(m)
         self.gamma_key = gamma_key(self.signing_key) if self.signing_key is not None else None
         self.links = [
@@ -314,7 +317,7 @@ class FleetService:
                     self.stats.deadline_misses += 1
                 t = self._mission_time()
                 for receiver, msg in self.filter.due(t):
-                    row = self.local_names.index(self.all_names[receiver])
+                    row = self.row_of_global[receiver]
                     if self.table.receive(row, msg, t):
                         self.stats.gamma_received += 1
                     elif msg.sender != self.local_names[row]:
