@@ -22,6 +22,21 @@ async def _first(gen, timeout: float = 5.0):
     return await asyncio.wait_for(get(), timeout)
 
 
+async def _until(gen, pred, timeout: float = 5.0):
+    """The first item of a subscription that satisfies ``pred`` (the first one may be stale)."""
+
+    async def get():
+        async for item in gen:
+            if pred(item):
+                return item
+        return None
+
+    try:
+        return await asyncio.wait_for(get(), timeout)
+    except TimeoutError:
+        return None
+
+
 async def fly(ground_port: int) -> dict:
     from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
@@ -45,7 +60,7 @@ async def fly(ground_port: int) -> dict:
         out["start_down_m"] = pv.position.down_m
         out["attitude_w"] = att.w
         await action.arm()
-        out["armed"] = await _first(telemetry.subscribe_armed())
+        out["armed"] = await _until(telemetry.subscribe_armed(), lambda a: a is True)
         await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.56))
         await offboard.start()
         await asyncio.sleep(2.5)
