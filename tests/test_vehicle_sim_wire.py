@@ -112,6 +112,7 @@ def test_offboard_climb_then_loss_failsafe_within_timeout():
             assert lpn.z < -0.3 and lpn.vz < 0  # climbing (NED: up is negative)
             assert g.last["EXTENDED_SYS_STATE"].landed_state == m2.MAV_LANDED_STATE_IN_AIR
             assert main_mode(g.last["HEARTBEAT"]) == OFFBOARD
+            g.pending.clear()  # only heartbeats after the last setpoint count
             t_last = time.monotonic()
             g.rates(0, 0, 0, 0.5)  # the last setpoint
             hb = g.wait_for("HEARTBEAT", 3, lambda m: main_mode(m) != OFFBOARD)
