@@ -91,39 +91,52 @@ BROKEN = [
     (GOOD + '\n[vehicle]\nautopilot = "px5"\n', "vehicle.autopilot: must be one of"),
     (GOOD.replace("[mission]", "[mision]"), "t.toml: mision: unknown key"),
     ("[mission\nname=", "t.toml: is not valid TOML"),
+    (GOOD.replace('name = "t"', "name = 7"), "mission.name: must be a non-empty string (got 7)"),
+    (GOOD + "\n[vehicle]\nmass_kg = inf\n", "vehicle.mass_kg: must be finite"),
+    (
+        GOOD.replace("to_m = [3, 0, 1]", "to_m = [3, nan, 1]"),
+        "vehicles[0].path.to_m: must be a list of 3 finite numbers [x, y, z] (got [3, nan, 1])",
+    ),
+    (GOOD.replace('path = { kind = "line"', 'xpath = { kind = "line"'), "vehicles[0].xpath"),
+    (
+        GOOD.replace("duration_s = 10.0", "duration_s = 0.5"),  # 3 m in 0.5 s
+        "vehicles[0].path: needs",
+    ),
+    (
+        GOOD + '\n[[network.dropouts]]\nlink = ["A", "B"]\nstart_s = 0.0\nend_s = 11.0\n',
+        "network: the link schedule never connects the graph",
+    ),
+    (
+        GOOD + '\n[security]\nsigning_key_file = "missing.key"\n',
+        "security.signing_key_file",
+    ),
 ]
 
 
+@pytest.mark.parametrize("command", ["check", "sim", "run"])
 @pytest.mark.parametrize("text,expected", BROKEN, ids=[e for _, e in BROKEN])
-def test_broken_mission_is_refused_with_its_key_path(tmp_path: Path, text, expected):
+def test_broken_mission_is_refused_alike_by_check_sim_and_run(
+    tmp_path: Path, capsys, command, text, expected
+):
     f = tmp_path / "t.toml"
     f.write_text(text)
-    with pytest.raises(MissionError) as exc:
-        load_mission(f)
-    msg = str(exc.value)
-    assert "\n" not in msg
-    assert expected.replace("t.toml", str(f)) in msg
+    out = tmp_path / "out"
+    extra = [] if command == "check" else ["--out", str(out)]
+    # ports that nothing may open: a refusal must come before any socket
+    if command == "run":
+        extra += ["--quiet", "--ground-port-base", "1", "--vehicle-port-base", "1"]
+    assert main([command, str(f), *extra]) == 2
+    captured = capsys.readouterr()
+    err = captured.err
+    assert captured.out == ""
+    assert err.count("\n") == 1 and err.startswith(f"gcs {command}: ")
+    assert expected.replace("t.toml", str(f)) in err
+    assert not out.exists()  # nothing half-started
 
 
 def test_missing_file(tmp_path: Path):
     with pytest.raises(MissionError, match="no such file"):
         load_mission(tmp_path / "nope.toml")
-
-
-def test_infeasible_thrust_and_disconnected_schedule_refused(tmp_path, capsys):
-    slow = GOOD.replace("duration_s = 10.0", "duration_s = 0.5")  # 3 m in 0.5 s
-    f = tmp_path / "fast.toml"
-    f.write_text(slow)
-    for cmd in ("check", "sim"):
-        assert main([cmd, str(f), *(["--out", str(tmp_path / "o")] if cmd == "sim" else [])]) == 2
-        err = capsys.readouterr().err.strip()
-        assert err.count("\n") == 0 and "vehicles[0].path: needs" in err and "more than" in err
-    assert not (tmp_path / "o").exists()  # nothing half-started
-    cut = GOOD + '\n[[network.dropouts]]\nlink = ["A", "B"]\nstart_s = 0.0\nend_s = 11.0\n'
-    g = tmp_path / "cut.toml"
-    g.write_text(cut)
-    assert main(["check", str(g)]) == 2
-    assert "network: the link schedule never connects the graph" in capsys.readouterr().err
 
 
 def test_cli_subprocess_exit_code_and_single_line(tmp_path: Path):
@@ -140,7 +153,7 @@ def test_cli_subprocess_exit_code_and_single_line(tmp_path: Path):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("text,expected", BROKEN[:12], ids=[e for _, e in BROKEN[:12]])
+@pytest.mark.parametrize("text,expected", BROKEN[::6], ids=[e for _, e in BROKEN[::6]])
 def test_gcs_run_refuses_broken_missions_before_anything_starts(tmp_path: Path, text, expected):
     f = tmp_path / "t.toml"
     f.write_text(text)
