@@ -7,7 +7,7 @@ readable (rows are flushed at least once a second). Columns, all SI, frames as n
 =================  ===========================================================================
 t                  mission time, s (t = 0 starts the coordinated phase)
 vehicle            vehicle name
-phase              takeoff | coordinated | hold | land | done | lost
+phase              takeoff | coordinated | hold | land | done | lost | held
 gamma, gamma_dot   virtual time gamma_i (s) and its rate; gamma_ddot (1/s) from eq 29
 alpha_bar          alpha_bar_i of eq 29; L_gamma: (L gamma)_i as this agent saw it, s
 x, y, z            position, ENU m; vx, vy, vz velocity, ENU m/s

@@ -9,6 +9,9 @@
 * ``gamma_spread_final``: max - min gamma when the last gamma reached duration_s.
 * ``final_position_error_m``: distance from the end point when ``hold_s`` is over (before any
   landing); ``rms_position_error_m``: RMS of |e_x| over the coordinated phase.
+
+The spreads (arrival, progress, gamma) are over the vehicles that stayed in the graph; when a
+vehicle was lost or held, ``figures_over`` names the ones they cover. Separation covers all.
 """
 
 from __future__ import annotations
@@ -57,6 +60,13 @@ def _none_if_nan(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+def _spread(a: Array) -> Array:
+    """max - min over the last axis (vehicles); NaN where there is no vehicle."""
+    if a.shape[-1] == 0:
+        return np.full(a.shape[:-1], np.nan)
+    return np.asarray(np.nanmax(a, axis=-1) - np.nanmin(a, axis=-1))
+
+
 def build_summary(
     log: FlightLog,
     paths: PathSet,
@@ -75,21 +85,21 @@ def build_summary(
     ends = paths.end_points()
     t = log.t
     coord_rows = np.any(log.phase == "coordinated", axis=1)
-    hold_rows = np.all((log.phase == "hold") | (log.phase == "lost"), axis=1) & ~coord_rows
+    out_of_graph = np.isin(log.phase, ("lost", "held"))
+    hold_rows = np.all((log.phase == "hold") | out_of_graph, axis=1) & ~coord_rows
+    flown = ~np.any(out_of_graph, axis=0)
+    """Vehicles that stayed in the graph to the end: the arrival figures are theirs."""
     after0 = t >= 0.0
     dist_end = np.linalg.norm(pos - ends[None], axis=2)
     arrivals = []
     for i in range(len(names)):
         hit = np.flatnonzero(after0 & (dist_end[:, i] <= arrival_radius_m))
         arrivals.append(float(t[hit[0]]) if hit.size else math.nan)
-    arr = np.array(arrivals)
-    arrival_spread = (
-        float(np.nanmax(arr) - np.nanmin(arr)) if np.all(np.isfinite(arr)) else math.nan
-    )
+    arr = np.array(arrivals)[flown]
+    arrival_spread = float(_spread(arr)) if np.all(np.isfinite(arr)) else math.nan
     # progress and separation over the coordinated phase
     if coord_rows.any():
-        prog = progress_along(paths, pos[coord_rows])
-        spread = np.nanmax(prog, axis=1) - np.nanmin(prog, axis=1)
+        spread = _spread(progress_along(paths, pos[coord_rows])[:, flown])
         progress_spread_max = float(np.nanmax(spread))
         P = pos[coord_rows]
         d = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=3)
@@ -104,12 +114,10 @@ def build_summary(
     if hold_rows.any():
         k_first_hold = int(np.flatnonzero(hold_rows)[0])
         k_last_hold = int(np.flatnonzero(hold_rows)[-1])
-        g = gamma[k_first_hold]
-        gamma_spread_final = float(np.nanmax(g) - np.nanmin(g))
+        gamma_spread_final = float(_spread(gamma[k_first_hold][flown]))
         final_err = dist_end[k_last_hold]
     else:
-        g = gamma[-1]
-        gamma_spread_final = float(np.nanmax(g) - np.nanmin(g)) if len(g) else math.nan
+        gamma_spread_final = float(_spread(gamma[-1][flown])) if len(gamma) else math.nan
         final_err = np.full(len(names), np.nan)
     vehicles: dict[str, Any] = {}
     for i, n in enumerate(names):
@@ -132,6 +140,9 @@ def build_summary(
         "wall_time_s": float(wall_time_s),
         "vehicles": vehicles,
     }
+    if not flown.all():
+        out["figures_over"] = [n for n, f in zip(names, flown, strict=True) if f]
+        """Arrival, progress and gamma spreads leave out vehicles that were lost or held."""
     if extra:
         out.update(extra)
     return out

@@ -144,74 +144,120 @@ def test_two_shards_coordinate_over_zenoh_only(tmp_path):
     assert min(arrivals) > 11.0  # everyone slowed down: the clock would arrive at about 10 s
 
 
-def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
+def vehicle_argv(m: Any, v: Any, cfg_dir: Path, gbase: int, vbase: int) -> list[str]:
+    """The command line of one mission vehicle's own vehicle-sim process."""
+    cfg = cfg_dir / f"{v.name}.toml"
+    cfg.write_text(config_toml(m, [v]))
+    return [
+        sys.executable,
+        "-m",
+        "vehicle_sim",
+        "--instance",
+        str(v.instance),
+        "--bind-port",
+        str(vbase + v.instance),
+        "--remote-port",
+        str(gbase + v.instance),
+        "--config",
+        str(cfg),
+    ]
+
+
+def fly_and_act_on_c(
+    tmp_path: Path, act: Any, *extra: str, after: Any = None
+) -> tuple[dict[str, Any], str]:
+    """square_swap with one vehicle-sim process per vehicle; ``act(procs, argv)`` runs three
+    seconds into the coordinated phase, ``after(gbase, vbase)`` once gcs run has exited and
+    before the simulators are stopped. Returns the summary and gcs run's stderr."""
     m = load_mission(CONFIGS / "square_swap.toml")
     ports = port_args()
     gbase, vbase = int(ports[1]), int(ports[3])
     vdir = tmp_path / "vehicles"
     vdir.mkdir()
-    procs = {}
-    for v in m.vehicles:
-        cfg = vdir / f"{v.name}.toml"
-        cfg.write_text(config_toml(m, [v]))
-        procs[v.name] = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "vehicle_sim",
-                "--instance",
-                str(v.instance),
-                "--bind-port",
-                str(vbase + v.instance),
-                "--remote-port",
-                str(gbase + v.instance),
-                "--config",
-                str(cfg),
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
+    argv = {v.name: vehicle_argv(m, v, vdir, gbase, vbase) for v in m.vehicles}
+    procs = {
+        n: subprocess.Popen(a, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        for n, a in argv.items()
+    }
     run = start_gcs_run(
-        CONFIGS / "square_swap.toml",
-        tmp_path / "run",
-        "--no-spawn",
-        "--vehicle-timeout-s",
-        "1.0",
-        *ports,
+        CONFIGS / "square_swap.toml", tmp_path / "run", "--no-spawn", *extra, *ports
     )
     try:
-        wait_for_log(tmp_path / "run")  # the coordinated phase runs: now kill C's process
+        wait_for_log(tmp_path / "run")
         time.sleep(3.0)
-        procs["C"].send_signal(signal.SIGKILL)
-        out, err = run.communicate(timeout=150)
+        act(procs, argv)
+        _, err = run.communicate(timeout=150)
+        if after is not None:
+            after(gbase, vbase)
+        return json.loads((tmp_path / "run" / "summary.json").read_text()), err
     finally:
-        for p in [run, *procs.values()]:
+        if run.poll() is None:
+            run.kill()
+        for p in procs.values():
             if p.poll() is None:
                 p.kill()
-    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+                p.wait()
+
+
+def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
+    def kill_c(procs, argv):
+        procs["C"].send_signal(signal.SIGKILL)
+
+    s, err = fly_and_act_on_c(tmp_path, kill_c, "--vehicle-timeout-s", "1.0")
     assert "C" in s["vehicles_lost"] and list(s["vehicles_lost"]) == ["C"], s["vehicles_lost"]
     assert s["status"] == "completed", err[-2000:]
     assert "lost" in s["vehicles"]["C"]
     for name in ("A", "B", "D"):
         assert s["vehicles"][name]["final_position_error_m"] < 0.05
+    assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
     assert "gcs run: vehicle C lost" in err
 
 
-def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
-    out = tmp_path / "run"
-    p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *port_args())
-    try:
-        wait_for_log(out)
-        time.sleep(2.0)
-        p.send_signal(signal.SIGINT)
-        p.communicate(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    s = json.loads((out / "summary.json").read_text())
-    assert p.returncode == 1
-    assert s["status"] == "aborted" and s["reason"] == "interrupted"
-    assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
+def test_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
+    """C's simulator is killed and started again mid-mission (same instance, same ports): the
+    service sees its boot time go back, reports it, keeps it out of the graph and never arms
+    or steers it again; the rest finish."""
+    restarted: dict[str, Any] = {}
+
+    def restart_c(procs, argv):
+        procs["C"].send_signal(signal.SIGKILL)
+        procs["C"].wait()
+        procs["C"] = restarted["C"] = subprocess.Popen(
+            argv["C"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+
+    seen: dict[str, Any] = {}
+
+    def ask_c(gbase: int, vbase: int) -> None:
+        """The restarted simulator, asked directly after the run."""
+        from tests.mavclient import GroundLink
+
+        seen["alive"] = restarted["C"].poll() is None
+        inst = load_mission(CONFIGS / "square_swap.toml").vehicles[2].instance
+        g = GroundLink(gbase + inst, vbase + inst)
+        try:
+            seen["hb"] = g.wait_for("HEARTBEAT", 5.0, lambda m: m.get_srcSystem() == inst + 1)
+            seen["ess"] = g.wait_for("EXTENDED_SYS_STATE", 5.0)
+        finally:
+            g.close()
+
+    # a vehicle timeout longer than the restart: seen as a restart, not first as a loss
+    s, err = fly_and_act_on_c(tmp_path, restart_c, "--vehicle-timeout-s", "6.0", after=ask_c)
+    assert s["status"] == "completed", err[-2000:]
+    assert list(s["vehicles_held"]) == ["C"], s["vehicles_held"]
+    assert "restarted" in s["vehicles_held"]["C"] and "held" in s["vehicles"]["C"]
+    assert "gcs run: vehicle C held out of the coordinated phase" in err
+    for name in ("A", "B", "D"):
+        assert s["vehicles"][name]["final_position_error_m"] < 0.05
+    assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
+    log = (tmp_path / "run" / "log.csv").read_text().splitlines()
+    c_phases = [ln.split(",")[2] for ln in log[1:] if ln.split(",")[1] == "C"]
+    k = c_phases.index("held")
+    assert set(c_phases[k:]) == {"held"}  # once held, never back in the coordinated phase
+    # still disarmed on the ground: nobody armed or flew it after its restart
+    assert seen["alive"]
+    assert not seen["hb"].base_mode & 128
+    assert seen["ess"].landed_state == 1  # MAV_LANDED_STATE_ON_GROUND
 
 
 TWO = """

@@ -80,3 +80,22 @@ def test_authenticated_payloads():
         with pytest.raises(PayloadError) as exc:
             decode(data, key)
         assert exc.value.kind == kind
+
+
+def test_boot_watch_tells_a_restart_from_jitter_and_stray_datagrams():
+    from gcs.run.bootwatch import BootWatch
+
+    w = BootWatch(confirm=5, tolerance_s=2.0)
+    rng = np.random.default_rng(3)
+    local = 100.0
+    for k in range(2000):  # 400 Hz samples with up to 0.3 s of arrival jitter
+        assert not w.feed(k / 400, local + k / 400 + rng.uniform(0, 0.3))
+    t_end = local + 2000 / 400
+    # a stray or forged sample (boot time 0.1 s) between good ones changes nothing
+    for k in range(20):
+        assert not w.feed(0.1 if k % 2 else 5.0 + k / 400, t_end + k / 400)
+    assert w.restarts == 0
+    # the autopilot restarts: boot time starts again near 0; confirmed on the 5th sample
+    hits = [w.feed(0.5 + k / 400, t_end + 2.0 + k / 400) for k in range(10)]
+    assert hits == [False] * 4 + [True] + [False] * 5
+    assert w.restarts == 1 and w.last_jump_s == pytest.approx(6.5, abs=0.4)

@@ -30,6 +30,10 @@ class Phase(IntEnum):
     LAND = 3
     DONE = 4
     LOST = 5
+    """Stopped answering: out of the graph, no commands."""
+    HELD = 6
+    """Came back (restarted, or answering again after a loss): reported, kept out of the graph
+    and given no commands; never taken back into the coordinated phase silently."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class ControlStep:
     """False once a vehicle has landed and is to be disarmed."""
 
 
-_TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST = (int(p) for p in Phase)
+_TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST, _HELD = (int(p) for p in Phase)
 
 
 def _select(masks: list[tuple[NDArray[np.bool_], PathDerivatives]], n: int) -> PathDerivatives:
@@ -90,6 +94,10 @@ class FleetController:
     def mark_lost(self, i: int) -> None:
         self.active[i] = False
         self.phase[i] = Phase.LOST
+
+    def mark_held(self, i: int) -> None:
+        self.active[i] = False
+        self.phase[i] = Phase.HELD
 
     def _advance_phases(self, t: float) -> None:
         sec = self.plan.mission.mission

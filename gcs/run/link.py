@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.control.so3 import quat_to_rot
+from gcs.run.bootwatch import BootWatch
 from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from vehicle_sim.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 
@@ -83,6 +84,9 @@ class VehicleLink:
         self.heartbeat: Any = None
         self.heartbeat_at = -math.inf
         self.landed_state = 0
+        self.boot = BootWatch()
+        self.restarted_at: float | None = None
+        """Local time of the newest confirmed restart of the vehicle's autopilot."""
         self.commands_sent = 0
         self.datagrams_in = 0
         self._acks: dict[int, asyncio.Future[int]] = {}
@@ -151,6 +155,8 @@ class VehicleLink:
             m.time_usec,
             now,
         )
+        if self.boot.feed(m.time_usec * 1e-6, now):
+            self.restarted_at = now
 
     def _heartbeat(self, m: Any, now: float) -> None:
         self.heartbeat = m

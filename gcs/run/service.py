@@ -130,6 +130,9 @@ class FleetService:
         self.table = NeighbourTable(names, c.extrapolate, c.stale_after_s, self.local_names)
         self.stats = _Stats()
         self.lost: dict[str, str] = {}
+        self._lost_at: dict[str, float] = {}
+        self.held: dict[str, str] = {}
+        """Vehicles that came back (restarted, or answering after a loss): never flown again."""
         self.t0_wall: float | None = None
         self.t_start_local: float | None = None
         self.aborting = False
@@ -322,7 +325,7 @@ class FleetService:
                         self.stats.gamma_received += 1
                     elif msg.sender != self.local_names[row]:
                         self._reject_gamma("replayed or out of order")
-                self._check_lost(ctrl, now)
+                self._watch_vehicles(ctrl, now)
                 odo = [lk.odometry for lk in self.links]
                 pos = np.array([o.pos_ned for o in odo]) + self.origin_ned  # type: ignore[union-attr]
                 vel = np.array([o.vel_ned for o in odo])  # type: ignore[union-attr]
@@ -377,8 +380,28 @@ class FleetService:
             log.close()
         return status, t
 
-    def _check_lost(self, ctrl: FleetController, now: float) -> None:
+    def _watch_vehicles(self, ctrl: FleetController, now: float) -> None:
+        """Lost: heartbeat or telemetry stopped. Held: the autopilot restarted (its boot time
+        went back), or a lost vehicle answers again. Either way it leaves the graph; a held
+        vehicle is reported and gets no setpoints, so it is never flown again silently."""
+        t = self._mission_time()
+        start = self.t_start_local if self.t_start_local is not None else -math.inf
         for i, lk in enumerate(self.links):
+            if lk.name in self.held:
+                continue
+            if lk.restarted_at is not None and lk.restarted_at > start:
+                self._hold(
+                    ctrl,
+                    i,
+                    f"autopilot restarted: its boot time went back {lk.boot.last_jump_s:.1f} s "
+                    f"against the ground clock, at mission t = {t:.2f} s",
+                )
+                continue
+            if lk.name in self.lost:
+                odo, since = lk.odometry, self._lost_at[lk.name]
+                if lk.heartbeat_at > since and odo is not None and odo.arrival > since:
+                    self._hold(ctrl, i, f"answered again at mission t = {t:.2f} s after its loss")
+                continue
             if not ctrl.active[i]:
                 continue
             age_hb = now - lk.heartbeat_at
@@ -388,12 +411,19 @@ class FleetService:
             if age_odo > self.opt.vehicle_timeout_s or age_hb > hb_limit:
                 ctrl.mark_lost(i)
                 self.table.forget(self.gidx[lk.name])
-                t = self._mission_time()
+                self._lost_at[lk.name] = now
                 self.lost[lk.name] = (
                     f"no heartbeat for {age_hb:.2f} s / telemetry for {age_odo:.2f} s "
                     f"at mission t = {t:.2f} s"
                 )
                 self._say(f"vehicle {lk.name} lost: {self.lost[lk.name]}")
+
+    def _hold(self, ctrl: FleetController, i: int, why: str) -> None:
+        name = self.links[i].name
+        ctrl.mark_held(i)
+        self.table.forget(self.gidx[name])
+        self.held[name] = why
+        self._say(f"vehicle {name} held out of the coordinated phase: {why}")
 
     def _say(self, line: str) -> None:
         """An event worth a line even with --quiet (a lost vehicle): on stderr."""
@@ -532,6 +562,7 @@ class FleetService:
                 "gamma_authenticated": self.gamma_key is not None,
             },
             "vehicles_lost": dict(self.lost),
+            "vehicles_held": dict(self.held),
             "landed_at_exit": getattr(self, "landed_at_exit", None),
             "shard": self.local_names,
         }
@@ -546,6 +577,8 @@ class FleetService:
                 vextra[lk.name]["com_of_loss_t_s"] = float(self.loss_t[i])
         for n, why in self.lost.items():
             vextra[n]["lost"] = why
+        for n, why in self.held.items():
+            vextra[n]["held"] = why
         if log_path.exists() and log_path.stat().st_size > 0:
             summary = build_summary(
                 read_log(log_path),
@@ -569,8 +602,6 @@ class FleetService:
                 **extra,
                 "vehicles": vextra,
             }
-        if self.lost and summary["status"] == "completed":
-            summary["status"] = "completed"  # the rest finished; the loss is recorded
         write_summary(self.opt.out_dir / "summary.json", summary)
         return summary
 
