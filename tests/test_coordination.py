@@ -2,6 +2,7 @@
 switching graph that satisfies the persistency-of-excitation condition (eq 19)."""
 
 import numpy as np
+import pytest
 
 from gcs.control.analysis import consensus_basis, persistency_of_excitation
 from gcs.control.coordination import (
@@ -81,3 +82,21 @@ def test_consensus_on_a_switching_graph_converges_exponentially():
     k = t < 12.0
     rate = -np.polyfit(t[k], np.log(s[k]), 1)[0]
     assert rate > 0.3
+
+
+def test_delay_scale_keeps_the_consensus_mode_frequency_times_age_fixed():
+    from gcs.control.coordination import delay_scale, information_age
+
+    p = TCParams(a=20.0, d=4.0, delay_ref_s=0.2)
+    age = np.array([[0.0, 0.1, 0.3], [0.4, 0.0, 0.4], [0.9, 0.9, 0.0]])
+    linked = np.array([[False, True, True], [True, False, False], [False, False, False]])
+    tau = information_age(age, linked)
+    assert tau == pytest.approx([0.2, 0.4, 0.0])  # mean over linked only; 0 with none
+    s = delay_scale(tau, p)
+    assert s == pytest.approx([1.0, 0.5, 1.0])
+    # w = sqrt(a s^2 lambda): w * tau stays at its tau_ref value once tau > tau_ref
+    w_tau = np.sqrt(p.a * s**2) * np.maximum(tau, p.delay_ref_s)
+    assert w_tau[0] == pytest.approx(w_tau[1])
+    g = gamma_ddot(np.ones(3), np.ones(3), np.ones(3), np.zeros(3), p, s)
+    assert g == pytest.approx(-(20.0 * s**2 + 4.0 * s))
+    assert np.all(delay_scale(tau, TCParams(delay_ref_s=0.0)) == 1.0)  # the paper's law

@@ -65,6 +65,32 @@ def test_dropout_loss_lag_gust_mission_meets_them_too(tmp_path):
     assert all(v["tracking_bounds"]["delta_p_rad_s"] > 0 for v in s["vehicles"].values())
 
 
+def with_network(m: Any, **kw: Any) -> Any:
+    import dataclasses
+
+    return dataclasses.replace(m, network=dataclasses.replace(m.network, **kw))
+
+
+@pytest.mark.parametrize("loss,delay", [(0.5, 0.03), (0.2, 0.2), (0.5, 0.2)])
+def test_coordination_degrades_gracefully_through_loss_and_delay(tmp_path, loss, delay):
+    """The dropout mission at up to 50 % loss and 200 ms delay still arrives together: the
+    consensus gains are scaled down with the age of the neighbours' gamma (delay_ref_s)."""
+    m = with_network(mission("square_swap_dropouts"), loss_probability=loss, delay_s=delay)
+    s = fly(m, tmp_path)
+    assert s["status"] == "completed"
+    assert s["arrival_spread_s"] < 0.1 and s["gamma_spread_final"] < 0.01
+    assert s["min_separation_m"] > 1.0
+    assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
+
+
+def test_without_delay_scaling_200_ms_breaks_the_consensus(tmp_path):
+    """The peer run of the test above: the same mission with the paper's fixed gains."""
+    m = with_network(mission("square_swap_dropouts"), loss_probability=0.5, delay_s=0.2)
+    s = fly(with_coordination(m, delay_ref_s=0.0), tmp_path)
+    worst = max(v["final_position_error_m"] or np.inf for v in s["vehicles"].values())
+    assert s["gamma_spread_final"] > 0.1 and worst > 1.0
+
+
 def test_tcpf_keeps_a_held_back_fleet_together(tmp_path):
     m = mission("square_swap_held")
     tcpf = fly(m, tmp_path / "tcpf")

@@ -12,6 +12,13 @@ alpha_bar is divided by n and fought by b, so a larger scale is offered as a doc
 
 Each agent only knows its neighbours' gamma through messages, so (L gamma)_i is formed from its
 own estimates gamma_hat_ij (see :func:`laplacian_term`), and links are whatever is up now.
+
+Delay (not in the paper): a consensus mode of natural frequency w = sqrt(a lambda) loses
+w tau of phase margin to information of age tau. With ``delay_ref_s`` = tau_ref > 0 each agent
+scales its consensus gains by s_i = min(1, tau_ref / tau_i), a -> a s_i^2 and d -> d s_i,
+where tau_i is the age of what it knows of its neighbours (:func:`delay_scale`): w tau and
+the damping ratio of the consensus modes then stay what they are at tau_ref. Coordination gets
+slower, not unstable, as the network gets worse, and returns to full strength when it heals.
 """
 
 from __future__ import annotations
@@ -34,6 +41,8 @@ __all__ = [
     "bound_gamma_ddot",
     "integrate_gamma",
     "filter_alpha",
+    "delay_scale",
+    "information_age",
 ]
 
 
@@ -57,6 +66,8 @@ class TCParams:
     """Upper bound on gamma_dot."""
     alpha_filter_s: float = 0.0
     """Time constant of a first-order low-pass on alpha_bar, s (0: none, the paper's law)."""
+    delay_ref_s: float = 0.0
+    """tau_ref of the delay scaling of a and d, s (0: none, the paper's law)."""
 
 
 def laplacian(adjacency: AnyArray) -> Array:
@@ -121,16 +132,41 @@ def alpha_bar_rate(
 
 
 def gamma_ddot(
-    gamma_dot: Array, L_gamma: Array, L_gamma_dot: Array, a_bar: Array, p: TCParams
+    gamma_dot: Array,
+    L_gamma: Array,
+    L_gamma_dot: Array,
+    a_bar: Array,
+    p: TCParams,
+    scale: Array | float = 1.0,
 ) -> Array:
     """Eq 29, gamma_ddot = -b z - a (L gamma) - s_alpha alpha_bar with z = gamma_dot - 1, plus
-    the optional consensus damping -d (L gamma_dot).
+    the optional consensus damping -d (L gamma_dot); ``scale`` is s_i of :func:`delay_scale`
+    (a s_i^2, d s_i).
 
     Per eigenvalue lambda of L the consensus modes obey s^2 + (b + d lambda) s + a lambda = 0:
     with d = 0 a strong consensus (large a) is poorly damped unless b is large too, and a large
     b both fights alpha_bar and leaves a gap b / a between a stopped vehicle and the others.
     """
-    return -p.b * (gamma_dot - 1.0) - p.a * L_gamma - p.d * L_gamma_dot - p.alpha_scale * a_bar
+    return (
+        -p.b * (gamma_dot - 1.0)
+        - p.a * scale**2 * L_gamma
+        - p.d * scale * L_gamma_dot
+        - p.alpha_scale * a_bar
+    )
+
+
+def information_age(age: Array, linked: AnyArray) -> Array:
+    """tau_i: mean age of agent i's estimates of its linked neighbours, s (0 if none)."""
+    w = np.asarray(linked, dtype=float)
+    n = w.sum(axis=1)
+    return np.where(n > 0, (w * age).sum(axis=1) / np.maximum(n, 1.0), 0.0)
+
+
+def delay_scale(tau: Array, p: TCParams) -> Array:
+    """s_i = min(1, tau_ref / tau_i): the factor on the consensus gains (1 without scaling)."""
+    if p.delay_ref_s <= 0.0:
+        return np.ones_like(tau)
+    return np.minimum(1.0, p.delay_ref_s / np.maximum(tau, 1e-9))
 
 
 def bound_gamma_ddot(gamma_dot: Array, g_ddot: Array, p: TCParams) -> tuple[Array, BoolArray]:

@@ -85,13 +85,15 @@ def tcpf_step(
     L_gamma_dot: Array,
     coordinated: Array,
     alpha_filtered: Array | None = None,
+    consensus_scale: Array | float = 1.0,
 ) -> TCPFOutput:
     """Thrust and body-rate commands and gamma_ddot for N vehicles (ENU / FLU).
 
     ``L_gamma`` and ``L_gamma_dot`` are (L gamma)_i and (L gamma_dot)_i from each agent's view
     (:func:`gcs.control.coordination.laplacian_term`). With ``tc.alpha_filter_s`` > 0,
     ``alpha_filtered`` is the low-passed alpha_bar that eq 29 uses (state kept by the caller,
-    advanced with :func:`gcs.control.coordination.filter_alpha`).
+    advanced with :func:`gcs.control.coordination.filter_alpha`). ``consensus_scale`` is the
+    delay factor s_i of :func:`gcs.control.coordination.delay_scale` (1: none).
     """
     tc = p.tc
     coord = np.asarray(coordinated, dtype=bool)
@@ -104,7 +106,9 @@ def tcpf_step(
     a_bar = alpha_bar(ref, e_x, e_v, p.k_x, p.mass, tc.c1)
     filtered = tc.alpha_filter_s > 0.0 and alpha_filtered is not None
     a_used = alpha_filtered if filtered and alpha_filtered is not None else a_bar
-    g_dd = np.where(coord, gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc), 0.0)
+    g_dd = np.where(
+        coord, gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc, consensus_scale), 0.0
+    )
     g_dd, bounded = bound_gamma_ddot(gamma_dot, g_dd, tc)
     # 3. eq 7 and eq 27
     _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
@@ -125,7 +129,7 @@ def tcpf_step(
     else:
         a_bar_dot = alpha_bar_rate(ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1)
     # the -d (L gamma_ddot) part is left out: neighbours do not share their gamma_ddot
-    g_ddd = -tc.b * g_dd - tc.a * L_gamma_dot - tc.alpha_scale * a_bar_dot
+    g_ddd = -tc.b * g_dd - tc.a * consensus_scale**2 * L_gamma_dot - tc.alpha_scale * a_bar_dot
     g_ddd = np.where(coord & ~bounded, g_ddd, 0.0)
     # 5. eq 28
     a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)

@@ -13,7 +13,13 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.coordination import filter_alpha, integrate_gamma, laplacian_term
+from gcs.control.coordination import (
+    delay_scale,
+    filter_alpha,
+    information_age,
+    integrate_gamma,
+    laplacian_term,
+)
 from gcs.control.paths import PathDerivatives, PathSet
 from gcs.control.so3 import Array
 from gcs.control.tcpf import TCPFOutput, tcpf_step
@@ -52,6 +58,8 @@ class ControlStep:
 
 
 _TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST, _HELD = (int(p) for p in Phase)
+AGE_DECAY_S = 2.0
+"""Time constant over which the filtered information age falls back, s."""
 
 
 def _select(masks: list[tuple[NDArray[np.bool_], PathDerivatives]], n: int) -> PathDerivatives:
@@ -86,10 +94,19 @@ class FleetController:
         self._alpha_bar = np.zeros(n)
         self._clock = plan.mission.coordination.mode == "clock"
         self.arrival_s = np.full(n, np.nan)
+        self.tau_info = np.zeros(n)
+        """Filtered age of each agent's information on its neighbours, s (delay scaling)."""
 
     @property
     def duration_s(self) -> float:
         return self.plan.paths.duration_s
+
+    def _track_age(self, tau: Array, t: float, t_prev: float | None) -> None:
+        """tau_i for the delay scaling: follows a rise at once, a fall over AGE_DECAY_S, so
+        the gains drop as soon as information gets old and come back smoothly."""
+        dt = 0.0 if t_prev is None else max(t - t_prev, 0.0)
+        decayed = self.tau_info + (1.0 - np.exp(-dt / AGE_DECAY_S)) * (tau - self.tau_info)
+        self.tau_info = np.maximum(tau, decayed)
 
     def mark_lost(self, i: int) -> None:
         self.active[i] = False
@@ -175,6 +192,8 @@ class FleetController:
         linked = est.linked & (self.active & coordinated)[:, None]
         L_gamma = laplacian_term(self.gamma, est.gamma_hat, linked)
         L_gamma_dot = laplacian_term(self.gamma_dot, est.gamma_dot_hat, linked)
+        self._track_age(information_age(est.age, linked), t, t_prev)
+        scale = delay_scale(self.tau_info, plan.params.tc)
         # the TC law keeps gamma_dot = 1 outside the coordinated phase
         gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
         out = tcpf_step(
@@ -188,6 +207,7 @@ class FleetController:
             L_gamma_dot,
             coordinated,
             self._alpha_f,
+            scale,
         )
         armed = self.active & (self.phase != _DONE)
         step = ControlStep(

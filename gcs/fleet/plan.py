@@ -101,6 +101,7 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
             gamma_dot_min=c.gamma_dot_min,
             gamma_dot_max=c.gamma_dot_max,
             alpha_filter_s=c.alpha_filter_s,
+            delay_ref_s=c.delay_ref_s,
         ),
     )
     hover = mass * GRAVITY / f_max if hover_throttle is None else np.asarray(hover_throttle)

@@ -182,6 +182,7 @@ def _coordination(t: _Table) -> CoordinationConfig:
         gamma_dot_min=t.number("gamma_dot_min", d.gamma_dot_min, minimum=-10.0, maximum=1.0),
         gamma_dot_max=t.number("gamma_dot_max", d.gamma_dot_max, minimum=1.0, maximum=10.0),
         alpha_filter_s=t.number("alpha_filter_s", d.alpha_filter_s, minimum=0.0, maximum=10.0),
+        delay_ref_s=t.number("delay_ref_s", d.delay_ref_s, minimum=0.0, maximum=10.0),
         extrapolate=t.boolean("extrapolate", d.extrapolate),
         stale_after_s=t.number("stale_after_s", d.stale_after_s, minimum=0.0, strict_min=True),
     )

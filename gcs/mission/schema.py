@@ -63,6 +63,9 @@ class CoordinationConfig:
     """Upper bound on gamma_dot."""
     alpha_filter_s: float = 0.0
     """Low-pass time constant on alpha_bar in eq 29, s (0: none, the paper's law)."""
+    delay_ref_s: float = 0.2
+    """tau_ref: consensus gains a, d are scaled down by (tau_ref / tau)^2, tau_ref / tau once
+    the age tau of the neighbours' gamma exceeds it, s (0: no scaling, the paper's law)."""
     extrapolate: bool = True
     """Estimate a neighbour's gamma now as gamma_j + gamma_dot_j (t - t_sent)."""
     stale_after_s: float = 0.5

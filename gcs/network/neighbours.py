@@ -30,6 +30,8 @@ class Estimates:
     """(N, N): agent i's latest gamma_dot_j."""
     linked: NDArray[np.bool_]
     """(N, N): j fresh in i's table (usable in eq 29)."""
+    age: NDArray[np.float64]
+    """(N, N): how old agent i's information on j is (now - send time), s; 0 where unlinked."""
 
 
 class NeighbourTable:
@@ -80,7 +82,7 @@ class NeighbourTable:
         linked[np.arange(len(self.self_col)), self.self_col] = False
         age = np.where(linked, t - self.t_sent, 0.0)
         g = self.gamma + self.gamma_dot * age if self.extrapolate else self.gamma
-        return Estimates(g, self.gamma_dot, linked)
+        return Estimates(g, self.gamma_dot, linked, age)
 
 
 @dataclass(order=True)
