@@ -100,6 +100,34 @@ def test_run_dropouts_loss_lag_gust(tmp_path):
     assert s["network"]["gamma_dropped_by_loss"] > 0
 
 
+def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
+    """square_swap_faults: 50 % loss, 200 ms delay, the dropouts, and C's zenoh session really
+    closed at t = 4 s and opened again at t = 6 s. The fleet still arrives together (the
+    consensus gains follow the age of the gamma), a little less tightly than on a clean net."""
+    s = gcs_run(CONFIGS / "square_swap_faults.toml", tmp_path / "run", "--count", "4", *port_args())
+    assert s["_rc"] == 0, s["_stderr"][-2000:]
+    assert s["status"] == "completed" and s["vehicles_lost"] == {}
+    assert s["arrival_spread_s"] < 0.5 and s["gamma_spread_final"] < 0.02
+    assert s["min_separation_m"] > 0.5
+    assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
+    n = s["network"]
+    assert n["gamma_dropped_by_loss"] > 0.3 * (n["gamma_received"] + n["gamma_dropped"])
+    (o,) = n["session_outages"]
+    assert o["vehicle"] == "C" and 3.9 < o["closed_at_s"] < 4.5 and 5.9 < o["reopened_at_s"] < 6.5
+    # the reopened session heard its neighbours again (real zenoh reconnection time)
+    assert o["first_gamma_after_reopen_s"] is not None and o["first_gamma_after_reopen_s"] < 2.0
+    assert "zenoh session of C reopened" in s["_stderr"]
+    # and C's neighbours used its gamma again after the outage (log: links used in eq 29)
+    log = (tmp_path / "run" / "log.csv").read_text().splitlines()
+    head = log[0].split(",")
+    t_col, name_col, used_col = head.index("t"), head.index("vehicle"), len(head) - 1
+    b_rows = [r.split(",") for r in log[1:] if r.split(",")[name_col] == "B"]
+    during = [r[used_col] for r in b_rows if 4.8 < float(r[t_col]) < 5.9]  # stale after 0.5 s
+    after = [r[used_col] for r in b_rows if 6.5 < float(r[t_col]) < 8.0]
+    assert during and not any("C" in u for u in during)
+    assert any("C" in u for u in after)
+
+
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):
     ports = port_args()
     cmd = [

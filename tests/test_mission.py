@@ -110,6 +110,10 @@ BROKEN = [
         GOOD + '\n[security]\nsigning_key_file = "missing.key"\n',
         "security.signing_key_file",
     ),
+    (
+        GOOD + '\n[[network.session_outages]]\nvehicle = "Q"\nstart_s = 1.0\nend_s = 2.0\n',
+        "network.session_outages[0].vehicle: names an unknown vehicle",
+    ),
 ]
 
 

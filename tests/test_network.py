@@ -99,3 +99,18 @@ def test_boot_watch_tells_a_restart_from_jitter_and_stray_datagrams():
     hits = [w.feed(0.5 + k / 400, t_end + 2.0 + k / 400) for k in range(10)]
     assert hits == [False] * 4 + [True] + [False] * 5
     assert w.restarts == 1 and w.last_jump_s == pytest.approx(6.5, abs=0.4)
+
+
+def test_a_session_outage_takes_down_every_link_of_its_vehicle():
+    from gcs.mission.schema import SessionOutageConfig
+
+    net = NetworkConfig(
+        links=(("A", "B"), ("B", "C"), ("A", "C")),
+        session_outages=(SessionOutageConfig("B", 1.0, 2.0),),
+    )
+    s = LinkSchedule(NAMES, net)
+    assert list(s.session_down(1.5)) == [False, True, False]
+    adj = s.adjacency(1.5)
+    assert not adj[1].any() and not adj[:, 1].any() and adj[0, 2]
+    assert not s.up(1.5, 0, 1) and s.up(1.5, 0, 2) and s.up(2.0, 0, 1)
+    assert s.adjacency(0.5)[0, 1] and not s.session_down(2.0).any()

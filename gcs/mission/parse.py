@@ -23,6 +23,7 @@ from gcs.mission.schema import (
     NetworkConfig,
     PathConfig,
     SecurityConfig,
+    SessionOutageConfig,
     Vec3,
     VehicleConfig,
     VehicleParamsConfig,
@@ -264,8 +265,24 @@ def _pair(t: _Table, key: str, v: Any, names: set[str]) -> tuple[str, str]:
     return (v[0], v[1])
 
 
+def _window(t: _Table) -> tuple[float, float]:
+    """start_s and end_s of a scripted window, end after start."""
+    start = t.number("start_s")
+    end = t.number("end_s")
+    if end <= start:
+        raise t.error("end_s", f"must be after start_s ({start:g})", end)
+    return start, end
+
+
+def _vehicle(t: _Table, names: list[str] | set[str]) -> str:
+    vehicle = t.string("vehicle")
+    if vehicle not in names:
+        raise t.error("vehicle", "names an unknown vehicle", vehicle)
+    return vehicle
+
+
 def _network(t: _Table, names: list[str]) -> NetworkConfig:
-    t.check_keys({"links", "loss_probability", "delay_s", "seed", "dropouts"})
+    t.check_keys({"links", "loss_probability", "delay_s", "seed", "dropouts", "session_outages"})
     known = set(names)
     if t.has("links"):
         raw = t.data["links"]
@@ -279,20 +296,22 @@ def _network(t: _Table, names: list[str]) -> NetworkConfig:
         d.check_keys({"link", "start_s", "end_s", "every_s"})
         raw = d.data.get("link")
         link = None if raw == "*" else _pair(d, "link", raw, known)
-        start = d.number("start_s")
-        end = d.number("end_s")
-        if end <= start:
-            raise d.error("end_s", f"must be after start_s ({start:g})", end)
+        start, end = _window(d)
         every = d.number("every_s", minimum=0.0, strict_min=True) if d.has("every_s") else None
         if every is not None and every <= end - start:
             raise d.error("every_s", f"must exceed the window length ({end - start:g} s)", every)
         dropouts.append(DropoutConfig(link, start, end, every))
+    outages = []
+    for o in t.array_of_tables("session_outages"):
+        o.check_keys({"vehicle", "start_s", "end_s"})
+        outages.append(SessionOutageConfig(_vehicle(o, known), *_window(o)))
     return NetworkConfig(
         links=links,
         loss_probability=t.number("loss_probability", 0.0, minimum=0.0, maximum=0.99),
         delay_s=t.number("delay_s", 0.0, minimum=0.0, maximum=5.0),
         seed=t.integer("seed", 0),
         dropouts=tuple(dropouts),
+        session_outages=tuple(outages),
     )
 
 
@@ -303,13 +322,8 @@ def _disturbances(tables: list[_Table], names: list[str]) -> tuple[DisturbanceCo
         t.check_keys(
             {"vehicle", "kind", "start_s", "end_s"} | ({"force_n"} if kind == "wind" else set())
         )
-        vehicle = t.string("vehicle")
-        if vehicle not in names:
-            raise t.error("vehicle", "names an unknown vehicle", vehicle)
-        start = t.number("start_s")
-        end = t.number("end_s")
-        if end <= start:
-            raise t.error("end_s", f"must be after start_s ({start:g})", end)
+        vehicle = _vehicle(t, names)
+        start, end = _window(t)
         force = t.vec3("force_n") if kind == "wind" else (0.0, 0.0, 0.0)
         out.append(DisturbanceConfig(vehicle, kind, start, end, force))  # type: ignore[arg-type]
     return tuple(out)

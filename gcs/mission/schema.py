@@ -126,6 +126,15 @@ class DropoutConfig:
 
 
 @dataclass(frozen=True)
+class SessionOutageConfig:
+    vehicle: str
+    start_s: float
+    end_s: float
+    """The vehicle's zenoh session is closed over [start_s, end_s) and then opened again
+    (``gcs run``); ``gcs sim`` drops every gamma message to and from it in that window."""
+
+
+@dataclass(frozen=True)
 class NetworkConfig:
     links: tuple[tuple[str, str], ...]
     """Undirected base graph (every pair when the file names none)."""
@@ -136,6 +145,7 @@ class NetworkConfig:
     seed: int = 0
     """Seed of the loss draws."""
     dropouts: tuple[DropoutConfig, ...] = ()
+    session_outages: tuple[SessionOutageConfig, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Which undirected links are up at mission time t: the base graph minus scripted dropouts."""
+"""Which undirected links are up at mission time t: the base graph minus scripted dropouts and
+minus every link of a vehicle whose zenoh session a scripted outage has closed."""
 
 from __future__ import annotations
 
@@ -50,6 +51,15 @@ class LinkSchedule:
                         self.index[d.link[0]], self.index[d.link[1]], d.start_s, d.end_s, d.every_s
                     )
                 )
+        self._outages = [(self.index[o.vehicle], o.start_s, o.end_s) for o in net.session_outages]
+
+    def session_down(self, t: float) -> NDArray[np.bool_]:
+        """(N,): vehicles whose zenoh session is scripted to be closed at time t."""
+        down = np.zeros(len(self.names), dtype=bool)
+        for i, start, end in self._outages:
+            if start <= t < end:
+                down[i] = True
+        return down
 
     def adjacency(self, t: float) -> NDArray[np.bool_]:
         """Links up at time t (symmetric, False on the diagonal)."""
@@ -60,12 +70,18 @@ class LinkSchedule:
                     adj[:] = False
                 else:
                     adj[d.i, d.j] = adj[d.j, d.i] = False
+        down = self.session_down(t)
+        adj[down, :] = False
+        adj[:, down] = False
         return adj
 
     def up(self, t: float, i: int, j: int) -> bool:
         """Is the link between vehicles i and j up at time t?"""
         if not self.base[i, j]:
             return False
+        for k, start, end in self._outages:
+            if (k == i or k == j) and start <= t < end:
+                return False
         for d in self._drops:
             if d.active(t) and (d.i < 0 or {d.i, d.j} == {i, j}):
                 return False

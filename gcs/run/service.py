@@ -137,6 +137,10 @@ class FleetService:
         self.t_start_local: float | None = None
         self.aborting = False
         self.origin_ned = np.zeros((len(self.local), 3))
+        self._session_up = [True] * len(self.local)
+        self._session_tasks: list[asyncio.Task[None] | None] = [None] * len(self.local)
+        self.outages: list[dict[str, Any]] = []
+        """Scripted zenoh session outages of hosted vehicles, as they happened."""
 
     # ------------------------------------------------------------ start-up
     async def _open(self) -> None:
@@ -277,6 +281,7 @@ class FleetService:
             return
         if self.t0_wall is None:
             return
+        self._note_recovery(receiver, msg.sender)
         if msg.sender not in self.gidx:
             self._reject_gamma("unknown sender")
             return
@@ -286,6 +291,47 @@ class FleetService:
             self._reject_gamma("stale or future send time")
             return
         self.filter.offer(self.gidx[receiver], msg, now)
+
+    # ------------------------------------------------- scripted session outages
+    def _script_sessions(self, t: float) -> None:
+        """Close or reopen the zenoh session of a hosted vehicle as ``session_outages`` say;
+        the work runs in tasks (zenoh's calls in an executor), never in the control tick."""
+        down = self.schedule.session_down(t)
+        for i, s in enumerate(self.sessions):
+            up = not down[self.gidx[s.vehicle]]
+            if up == self._session_up[i]:
+                continue
+            self._session_up[i] = up
+            if up:
+                rec = next(o for o in reversed(self.outages) if o["vehicle"] == s.vehicle)
+                rec["reopened_at_s"] = t
+            else:
+                self.outages.append(
+                    {
+                        "vehicle": s.vehicle,
+                        "closed_at_s": t,
+                        "reopened_at_s": None,
+                        "first_gamma_after_reopen_s": None,
+                    }
+                )
+            self._say(f"zenoh session of {s.vehicle} {'reopened' if up else 'closed'} (scripted)")
+            self._session_tasks[i] = asyncio.create_task(
+                self._set_session(s, up, self._session_tasks[i])
+            )
+
+    @staticmethod
+    async def _set_session(s: AgentSession, up: bool, before: asyncio.Task[None] | None) -> None:
+        if before is not None:
+            await before
+        await (s.open() if up else s.close())
+
+    def _note_recovery(self, receiver: str, sender: str) -> None:
+        """How long after its reopening a session first heard a neighbour again."""
+        for o in reversed(self.outages):
+            if o["vehicle"] == receiver and sender != receiver:
+                if o["reopened_at_s"] is not None and o["first_gamma_after_reopen_s"] is None:
+                    o["first_gamma_after_reopen_s"] = self._mission_time() - o["reopened_at_s"]
+                return
 
     def _mission_time(self) -> float:
         """Mission time t (0 = start of the coordinated phase) from the shared wall clock."""
@@ -319,8 +365,11 @@ class FleetService:
                 if now - target > dt:
                     self.stats.deadline_misses += 1
                 t = self._mission_time()
+                self._script_sessions(t)
                 for receiver, msg in self.filter.due(t):
                     row = self.row_of_global[receiver]
+                    if not self._session_up[row]:
+                        continue  # in flight to a session that has closed since: lost
                     if self.table.receive(row, msg, t):
                         self.stats.gamma_received += 1
                     elif msg.sender != self.local_names[row]:
@@ -513,6 +562,10 @@ class FleetService:
         return self._summary(status, t_end, wall, reason)
 
     async def _close(self) -> None:
+        for task in self._session_tasks:
+            if task is not None:
+                with contextlib.suppress(Exception):
+                    await task
         for s in self.sessions:
             await s.close()
         for lk in self.links:
@@ -560,6 +613,7 @@ class FleetService:
                 "gamma_rejected": self.stats.gamma_rejected,
                 "gamma_rejected_by_kind": dict(self.stats.gamma_rejected_by_kind),
                 "gamma_authenticated": self.gamma_key is not None,
+                "session_outages": self.outages,
             },
             "vehicles_lost": dict(self.lost),
             "vehicles_held": dict(self.held),
