@@ -50,6 +50,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     import asyncio
+    import dataclasses
     import signal
 
     from gcs.check import validate_feasibility
@@ -71,6 +72,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 args.vehicles,
             )
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
+    if args.repeat < 1:
+        raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
     opt = RunOptions(
         out_dir=out,
         vehicles=shard,
@@ -84,33 +87,49 @@ def _cmd_run(args: argparse.Namespace) -> int:
         align_origins=args.align_origins,
         progress=None if args.quiet else sys.stdout,
     )
+    runs = [out] if args.repeat == 1 else [out / f"{k + 1:02d}" for k in range(args.repeat)]
 
-    async def main_task() -> dict:
+    async def main_task() -> list[dict]:
+        from gcs.run.resources import resource_counts
+
         loop = asyncio.get_running_loop()
         task = asyncio.current_task()
         assert task is not None
         loop.add_signal_handler(signal.SIGINT, task.cancel)
         loop.add_signal_handler(signal.SIGTERM, task.cancel)
-        return await run_mission(mission, opt)
+        summaries = []
+        if args.repeat > 1:
+            print(f"resources before run 1: {resource_counts().line()}", flush=True)
+        for k, run_out in enumerate(runs):
+            s = await run_mission(mission, dataclasses.replace(opt, out_dir=run_out))
+            summaries.append(s)
+            if not args.quiet and sys.stdout.isatty():
+                print()
+            _print_run(s, run_out)
+            if args.repeat > 1:
+                print(f"resources after run {k + 1}: {resource_counts().line()}", flush=True)
+        return summaries
 
     try:
-        s = asyncio.run(main_task())
+        summaries = asyncio.run(main_task())
     except StartupError as exc:
         print(f"gcs run: {exc}", file=sys.stderr)
         return 3
     except OSError as exc:
         print(f"gcs run: cannot open sockets: {exc.strerror or exc}", file=sys.stderr)
         return 1
-    if not args.quiet and sys.stdout.isatty():
-        print()
+    return 0 if all(s["status"] == "completed" for s in summaries) else 1
+
+
+def _print_run(s: dict, out: Path) -> None:
     lat = s["control"]["latency_ms"]
     print(
         f"{s['status']}: arrival spread {s.get('arrival_spread_s')} s, min separation "
         f"{s.get('min_separation_m')} m, latency p50 {lat['p50']} ms p99 {lat['p99']} ms, "
-        f"deadline misses {s['control']['deadline_misses']}, lost {list(s['vehicles_lost'])}"
+        f"deadline misses {s['control']['deadline_misses']}, lost {list(s['vehicles_lost'])}, "
+        f"held {list(s['vehicles_held'])}"
     )
-    print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}")
-    return 0 if s["status"] == "completed" else 1
+    print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}", flush=True)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -177,6 +196,13 @@ def build_parser() -> argparse.ArgumentParser:
         "(PX4 SITL); without it a vehicle elsewhere is refused",
     )
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="fly the mission N times in this one process (a soak run: each into OUT/01, "
+        "OUT/02, ...; open files, child processes, threads and memory printed after each)",
+    )
     r.set_defaults(func=_cmd_run)
     pl = sub.add_parser("plot", help="write PNG figures from a run folder's log.csv")
     pl.add_argument("dir")

@@ -14,13 +14,20 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from gcs.mission.schema import Mission
+from gcs.mission.schema import CoordinationConfig, Mission
 from gcs.sim.runner import run_sim
 
 __all__ = ["VARIANTS", "run_variants", "format_table"]
 
 _UNBOUNDED = {"gamma_dot_min": -10.0, "gamma_dot_max": 10.0}
-_PAPER = {"reference": "literal", "a": 1.0, "b": 2.0, "d": 0.0, "alpha_scale": 1.0}
+_PAPER = {
+    "reference": "literal",
+    "a": 1.0,
+    "b": 2.0,
+    "d": 0.0,
+    "alpha_scale": 1.0,
+    "delay_ref_s": 0.0,
+}
 
 VARIANTS: list[tuple[str, dict[str, Any]]] = [
     ("clock baseline (gamma = t)", {"mode": "clock"}),
@@ -47,19 +54,25 @@ VARIANTS: list[tuple[str, dict[str, Any]]] = [
     ),
     ("chain rule, a 20, b 2, d 4, s 1", {"reference": "chain_rule", "alpha_scale": 1.0}),
     ("literal, a 20, b 2, d 4, s 3", {"reference": "literal"}),
-    ("default: chain rule, a 20, b 2, d 4, s 3", {}),
+    ("default without the delay scaling", {"delay_ref_s": 0.0}),
+    ("default: chain rule, a 20, b 2, d 4, s 3, delay scaling", {}),
 ]
 
+# every variant starts from the schema's defaults, not from what the file sets
 _DEFAULTS = {
-    "mode": "tcpf",
-    "a": 20.0,
-    "b": 2.0,
-    "d": 4.0,
-    "alpha_scale": 3.0,
-    "reference": "chain_rule",
-    "alpha_filter_s": 0.0,
-    "gamma_dot_min": 0.0,
-    "gamma_dot_max": 2.0,
+    k: getattr(CoordinationConfig(), k)
+    for k in (
+        "mode",
+        "a",
+        "b",
+        "d",
+        "alpha_scale",
+        "reference",
+        "alpha_filter_s",
+        "gamma_dot_min",
+        "gamma_dot_max",
+        "delay_ref_s",
+    )
 }
 
 

@@ -87,7 +87,7 @@ def test_consensus_on_a_switching_graph_converges_exponentially():
 def test_delay_scale_keeps_the_consensus_mode_frequency_times_age_fixed():
     from gcs.control.coordination import delay_scale, information_age
 
-    p = TCParams(a=20.0, d=4.0, delay_ref_s=0.2)
+    p = TCParams(a=20.0, d=4.0, delay_ref_s=0.2)  # any tau_ref: the law, not the default
     age = np.array([[0.0, 0.1, 0.3], [0.4, 0.0, 0.4], [0.9, 0.9, 0.0]])
     linked = np.array([[False, True, True], [True, False, False], [False, False, False]])
     tau = information_age(age, linked)
@@ -100,3 +100,9 @@ def test_delay_scale_keeps_the_consensus_mode_frequency_times_age_fixed():
     g = gamma_ddot(np.ones(3), np.ones(3), np.ones(3), np.zeros(3), p, s)
     assert g == pytest.approx(-(20.0 * s**2 + 4.0 * s))
     assert np.all(delay_scale(tau, TCParams(delay_ref_s=0.0)) == 1.0)  # the paper's law
+
+
+def test_gamma_ddot_is_clipped_and_its_rate_zeroed_where_saturated():
+    p = TCParams(gamma_dot_min=0.0, gamma_dot_max=2.0, gamma_ddot_max=2.0)
+    g, bounded = bound_gamma_ddot(np.array([1.0, 1.0, 1.0]), np.array([5.0, -0.5, -9.0]), p)
+    assert list(g) == [2.0, -0.5, -2.0] and list(bounded) == [True, False, True]

@@ -99,6 +99,11 @@ def test_boot_watch_tells_a_restart_from_jitter_and_stray_datagrams():
     hits = [w.feed(0.5 + k / 400, t_end + 2.0 + k / 400) for k in range(10)]
     assert hits == [False] * 4 + [True] + [False] * 5
     assert w.restarts == 1 and w.last_jump_s == pytest.approx(6.5, abs=0.4)
+    # a frozen process that goes on where its clock stopped: a new offset, no restart
+    t_stop = t_end + 2.0 + 10 / 400
+    hits = [w.feed(0.5 + 10 / 400 + k / 400, t_stop + 3.0 + k / 400) for k in range(10)]
+    assert not any(hits) and w.restarts == 1
+    assert not w.feed(0.5 + 20 / 400, t_stop + 3.0 + 10 / 400)  # the new offset holds
 
 
 def test_a_session_outage_takes_down_every_link_of_its_vehicle():

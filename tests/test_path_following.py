@@ -106,3 +106,26 @@ def test_A_dot_matches_finite_differences_along_closed_loop(reference):
     fd = (A[2:] - A[:-2]) / (2 * dt)
     Ad = np.array(Adots)[1:-1]
     assert np.max(np.abs(fd - Ad)) < 1e-2 * (1 + np.abs(Ad).max())
+
+
+def test_commanded_v_dot_agrees_with_the_attitude_one_on_the_desired_frame():
+    """v_dot = A/m - g e3 ("commanded") equals (f/m) b3 - g e3 ("attitude") when b3 = b3c,
+    so dA/dt and omega_D agree there; off it, only "attitude" feeds the measured b3 back."""
+    import dataclasses
+
+    p_att = params("chain_rule", a=0.0, b=2.0, c1=0.5, alpha_scale=2.0)
+    p_cmd = dataclasses.replace(p_att, v_dot="commanded")
+    x, v = np.array([[0.5, -0.4, 1.3]]), np.array([[0.2, 0.1, 0.0]])
+    gd, ref = np.array([1.0]), PATH.evaluate(np.array([1.0]))
+
+    def step(p, R):
+        return tcpf_step(ref, p, x, v, R, gd, np.zeros(1), np.zeros(1), np.ones(1, bool))
+
+    R_c, _ = desired_frame(step(p_att, np.eye(3)[None]).pf.A, p_att.psi_d)
+    on_att, on_cmd = step(p_att, R_c), step(p_cmd, R_c)
+    assert np.allclose(on_att.pf.A_dot, on_cmd.pf.A_dot, atol=1e-9)
+    assert np.allclose(on_att.pf.omega_c, on_cmd.pf.omega_c, atol=1e-9)
+    tilted = R_c @ expm_so3(np.array([[0.2, 0.0, 0.0]]))
+    off_att, off_cmd = step(p_att, tilted), step(p_cmd, tilted)
+    assert np.allclose(off_cmd.pf.A_dot, on_cmd.pf.A_dot, atol=1e-9)  # b3 does not enter
+    assert not np.allclose(off_att.pf.A_dot, on_att.pf.A_dot, atol=1e-3)

@@ -64,6 +64,10 @@ class TCParams:
     """Lower bound on gamma_dot (the paper has none; gamma_dot < 0 runs the path backwards)."""
     gamma_dot_max: float = np.inf
     """Upper bound on gamma_dot."""
+    gamma_ddot_max: float = np.inf
+    """Bound on |gamma_ddot|, 1/s (the paper has none). A vehicle rejoining a graph whose
+    gamma ran ahead of its own otherwise catches up at once, and the reference acceleration
+    x_d' gamma_ddot asks for more thrust than it has."""
     alpha_filter_s: float = 0.0
     """Time constant of a first-order low-pass on alpha_bar, s (0: none, the paper's law)."""
     delay_ref_s: float = 0.0
@@ -170,11 +174,14 @@ def delay_scale(tau: Array, p: TCParams) -> Array:
 
 
 def bound_gamma_ddot(gamma_dot: Array, g_ddot: Array, p: TCParams) -> tuple[Array, BoolArray]:
-    """Zero gamma_ddot where gamma_dot sits on a bound and would leave it; mask of bounded rows."""
+    """Clip gamma_ddot to +-gamma_ddot_max, and zero it where gamma_dot sits on a bound and
+    would leave it; mask of the rows so bounded (their gamma_dddot is 0)."""
+    saturated = np.abs(g_ddot) > p.gamma_ddot_max
+    g_ddot = np.clip(g_ddot, -p.gamma_ddot_max, p.gamma_ddot_max)
     at_low = (gamma_dot <= p.gamma_dot_min) & (g_ddot < 0.0)
     at_high = (gamma_dot >= p.gamma_dot_max) & (g_ddot > 0.0)
     bounded = at_low | at_high
-    return np.where(bounded, 0.0, g_ddot), bounded
+    return np.where(bounded, 0.0, g_ddot), bounded | saturated
 
 
 def filter_alpha(alpha_f: Array, a_bar: Array, dt: float, tau_s: float) -> Array:

@@ -16,6 +16,7 @@ runs as a clock, as during take-off and landing or in the ``clock`` baseline.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -40,7 +41,9 @@ from gcs.control.path_following import (
 from gcs.control.paths import PathDerivatives
 from gcs.control.so3 import Array
 
-__all__ = ["FleetParams", "TCPFOutput", "tcpf_step"]
+__all__ = ["FleetParams", "TCPFOutput", "tcpf_step", "VDotSource"]
+
+VDotSource = Literal["attitude", "commanded"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,13 @@ class FleetParams:
     """Desired heading, rad, ENU (from +x towards +y)."""
     reference: Reference = "chain_rule"
     tc: TCParams = TCParams()
+    v_dot: VDotSource = "attitude"
+    """Which v_dot enters e_v_dot in dA/dt (eq 28's omega_D): "attitude", (f/m) b3 - g e3
+    with the measured b3 (DESIGN.md, exact along the true dynamics), or "commanded",
+    A/m - g e3 (the acceleration A asks for; equal when b3 = b3c). The measured b3 closes a
+    second attitude loop of gain k_v/m through omega_D, which a delay of 30 ms between state
+    and command already destabilizes with a PX4-like rate loop; "commanded" keeps it out and
+    flies through 50 ms (README, Results)."""
 
 
 @dataclass(frozen=True)
@@ -117,7 +127,10 @@ def tcpf_step(
     f_raw = np.einsum("ni,ni->n", A, b3)
     f = np.clip(f_raw, 0.0, p.f_max)
     clipped = (f_raw < 0.0) | (f_raw > p.f_max)
-    v_dot = (f / p.mass)[:, None] * b3 - GRAVITY * E3
+    if p.v_dot == "commanded":
+        v_dot = A / p.mass[:, None] - GRAVITY * E3
+    else:
+        v_dot = (f / p.mass)[:, None] * b3 - GRAVITY * E3
     # 4. error rates and the rate of eq 29
     e_x_dot = ref.x_d1 * gamma_dot[:, None] - v
     if p.reference == "literal":

@@ -58,8 +58,8 @@ class ControlStep:
 
 
 _TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST, _HELD = (int(p) for p in Phase)
-AGE_DECAY_S = 2.0
-"""Time constant over which the filtered information age falls back, s."""
+AGE_FILTER_S = 1.0
+"""Time constant of the low-pass on the information age, s (delay scaling)."""
 
 
 def _select(masks: list[tuple[NDArray[np.bool_], PathDerivatives]], n: int) -> PathDerivatives:
@@ -102,11 +102,10 @@ class FleetController:
         return self.plan.paths.duration_s
 
     def _track_age(self, tau: Array, t: float, t_prev: float | None) -> None:
-        """tau_i for the delay scaling: follows a rise at once, a fall over AGE_DECAY_S, so
-        the gains drop as soon as information gets old and come back smoothly."""
+        """tau_i for the delay scaling: the mean age, low-passed over AGE_FILTER_S, so that
+        the gains follow the network's delay and not the sawtooth between two messages."""
         dt = 0.0 if t_prev is None else max(t - t_prev, 0.0)
-        decayed = self.tau_info + (1.0 - np.exp(-dt / AGE_DECAY_S)) * (tau - self.tau_info)
-        self.tau_info = np.maximum(tau, decayed)
+        self.tau_info = self.tau_info + (1.0 - np.exp(-dt / AGE_FILTER_S)) * (tau - self.tau_info)
 
     def mark_lost(self, i: int) -> None:
         self.active[i] = False

@@ -92,6 +92,7 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
         k_R=np.full(n, g.k_R),
         psi_d=np.full(n, np.deg2rad(sec.heading_deg)),
         reference=c.reference,
+        v_dot=g.v_dot,
         tc=TCParams(
             a=c.a,
             b=c.b,
@@ -100,6 +101,7 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
             alpha_scale=c.alpha_scale,
             gamma_dot_min=c.gamma_dot_min,
             gamma_dot_max=c.gamma_dot_max,
+            gamma_ddot_max=c.gamma_ddot_max,
             alpha_filter_s=c.alpha_filter_s,
             delay_ref_s=c.delay_ref_s,
         ),

@@ -182,6 +182,9 @@ def _coordination(t: _Table) -> CoordinationConfig:
         alpha_scale=t.number("alpha_scale", d.alpha_scale, minimum=0.0),
         gamma_dot_min=t.number("gamma_dot_min", d.gamma_dot_min, minimum=-10.0, maximum=1.0),
         gamma_dot_max=t.number("gamma_dot_max", d.gamma_dot_max, minimum=1.0, maximum=10.0),
+        gamma_ddot_max=t.number(
+            "gamma_ddot_max", d.gamma_ddot_max, minimum=0.0, maximum=1000.0, strict_min=True
+        ),
         alpha_filter_s=t.number("alpha_filter_s", d.alpha_filter_s, minimum=0.0, maximum=10.0),
         delay_ref_s=t.number("delay_ref_s", d.delay_ref_s, minimum=0.0, maximum=10.0),
         extrapolate=t.boolean("extrapolate", d.extrapolate),
@@ -192,11 +195,12 @@ def _coordination(t: _Table) -> CoordinationConfig:
 
 def _gains(t: _Table) -> GainsConfig:
     d = GainsConfig()
-    t.check_keys({"k_x", "k_v", "k_R"})
+    t.check_keys({"k_x", "k_v", "k_R", "v_dot"})
     return GainsConfig(
         k_x=t.number("k_x", d.k_x, minimum=0.0, strict_min=True),
         k_v=t.number("k_v", d.k_v, minimum=0.0, strict_min=True),
         k_R=t.number("k_R", d.k_R, minimum=0.0, strict_min=True),
+        v_dot=t.string("v_dot", d.v_dot, choices=("commanded", "attitude")),  # type: ignore[arg-type]
     )
 
 

@@ -60,10 +60,13 @@ class CoordinationConfig:
     gamma_dot_min: float = 0.0
     """Lower bound on gamma_dot (the paper has none)."""
     gamma_dot_max: float = 2.0
+    gamma_ddot_max: float = 2.0
+    """Bound on |gamma_ddot|, 1/s^2 (not in the paper): how fast a vehicle may speed up or slow
+    down its virtual time, e.g. when it rejoins a graph that ran ahead of it."""
     """Upper bound on gamma_dot."""
     alpha_filter_s: float = 0.0
     """Low-pass time constant on alpha_bar in eq 29, s (0: none, the paper's law)."""
-    delay_ref_s: float = 0.2
+    delay_ref_s: float = 0.15
     """tau_ref: consensus gains a, d are scaled down by (tau_ref / tau)^2, tau_ref / tau once
     the age tau of the neighbours' gamma exceeds it, s (0: no scaling, the paper's law)."""
     extrapolate: bool = True
@@ -80,6 +83,9 @@ class GainsConfig:
     """Velocity gain, N s/m."""
     k_R: float = 4.0
     """Attitude gain of eq 28, 1/s."""
+    v_dot: Literal["commanded", "attitude"] = "commanded"
+    """The v_dot in dA/dt for omega_D: "commanded" (A/m - g e3, robust to delay) or
+    "attitude" ((f/m) b3 - g e3 with the measured b3, DESIGN.md's form)."""
 
 
 @dataclass(frozen=True)

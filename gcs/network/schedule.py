@@ -80,7 +80,7 @@ class LinkSchedule:
         if not self.base[i, j]:
             return False
         for k, start, end in self._outages:
-            if (k == i or k == j) and start <= t < end:
+            if k in (i, j) and start <= t < end:
                 return False
         for d in self._drops:
             if d.active(t) and (d.i < 0 or {d.i, d.j} == {i, j}):

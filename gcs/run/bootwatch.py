@@ -4,7 +4,9 @@ ODOMETRY ``time_usec`` counts from the autopilot's boot (PX4 and vehicle-sim ali
 offset ``local arrival time - boot time`` of a running vehicle stays constant up to the link's
 jitter. A restarted autopilot boots later: the offset jumps forward by the time it was up. A
 restart is confirmed only when ``confirm`` samples in a row agree on one new offset, so that a
-single stray or forged datagram (unsigned links) neither declares a restart nor hides one.
+single stray or forged datagram (unsigned links) neither declares a restart nor hides one, and
+only when the boot time itself went back: an autopilot whose clock stalled and goes on from
+where it was (a frozen process) gets a new offset but is no restart.
 The tolerance is wider than any stall of the ground's event loop (datagrams that queued up
 meanwhile arrive late, all at once); a restart sooner after boot than that shows anyway as a
 lost heartbeat followed by a return.
@@ -28,6 +30,8 @@ class BootWatch:
         """The established offset: local clock minus boot time, s."""
         self._candidate = math.nan
         self._count = 0
+        self._last_boot_s = -math.inf
+        """Boot time of the newest sample of the established boot."""
         self.restarts = 0
         self.last_jump_s = 0.0
         """How far the boot time went back against the local clock at the newest restart."""
@@ -37,9 +41,11 @@ class BootWatch:
         off = local_s - boot_s
         if math.isnan(self.offset_s):
             self.offset_s = off
+            self._last_boot_s = boot_s
             return False
         if abs(off - self.offset_s) <= self.tolerance_s:
             self._count = 0
+            self._last_boot_s = max(self._last_boot_s, boot_s)
             # follow slow drift of the two clocks
             self.offset_s += 0.01 * (off - self.offset_s)
             return False
@@ -50,8 +56,9 @@ class BootWatch:
         if self._count < self.confirm:
             return False
         jump = self._candidate - self.offset_s
-        self.offset_s, self._count = self._candidate, 0
-        if jump > 0:  # booted later than the vehicle we knew
+        restarted = jump > 0 and boot_s < self._last_boot_s  # booted again, later
+        self.offset_s, self._count, self._last_boot_s = self._candidate, 0, boot_s
+        if restarted:
             self.restarts += 1
             self.last_jump_s = jump
-        return jump > 0
+        return restarted
