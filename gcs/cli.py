@@ -54,6 +54,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import signal
 
     from gcs.check import validate_feasibility
+    from gcs.run.link import LinkError
     from gcs.run.service import RunOptions, StartupError, run_mission
     from gcs.run.spawn import Ports
 
@@ -112,7 +113,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     try:
         summaries = asyncio.run(main_task())
-    except StartupError as exc:
+    except (StartupError, LinkError) as exc:
         print(f"gcs run: {exc}", file=sys.stderr)
         return 3
     except OSError as exc:

@@ -28,7 +28,7 @@ pytestmark = [
 
 _LINE = re.compile(
     r"resources (?:before|after) run (\d+): fds (\d+), child processes (\d+), "
-    r"threads (\d+), rss ([\d.]+) MB"
+    r"threads (\d+), rss ([\d.]+) MB, python blocks (\d+)"
 )
 
 
@@ -66,4 +66,7 @@ def test_ten_dropout_missions_in_one_process_leak_nothing(tmp_path):
     # what the first run opened for good (zenoh's runtime) stays; nothing piles up after it
     assert last[0] <= after_first[0] + 2, counts
     assert last[2] <= after_first[2] + 4, counts  # zenoh's pool grows and shrinks a little
-    assert last[3] - after_first[3] < 40.0, counts  # MB over nine more missions
+    # Python objects: what nine more missions leave behind (a leak of one log row per control
+    # step would be 20,000 blocks a mission); resident memory also follows the C allocator
+    assert last[4] - after_first[4] < 20_000, counts
+    assert last[3] - after_first[3] < 60.0, counts  # MB

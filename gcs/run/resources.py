@@ -1,12 +1,16 @@
 """What this process holds: open file descriptors, live child processes, OS threads, resident
-memory. Read from /proc (Linux); a figure the platform does not show is None. Printed by
-``gcs run --repeat`` so that a soak run shows whether anything leaks from one mission to the
-next.
+memory and Python's allocated blocks. Read from /proc (Linux); a figure the platform does not
+show is None. Printed by ``gcs run --repeat`` so that a soak run shows whether anything leaks
+from one mission to the next. Resident memory also moves with the C allocator's arenas (zenoh's
+threads each have their own); the count of Python blocks, taken after a full collection, does
+not, and is the figure that tells a leak of Python objects.
 """
 
 from __future__ import annotations
 
+import gc
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +25,7 @@ class ResourceCounts:
     children: int | None
     threads: int | None
     rss_mb: float | None
+    py_blocks: int
 
     def line(self) -> str:
         def f(x: float | None, fmt: str = "d") -> str:
@@ -28,7 +33,8 @@ class ResourceCounts:
 
         return (
             f"fds {f(self.fds)}, child processes {f(self.children)}, "
-            f"threads {f(self.threads)}, rss {f(self.rss_mb, '.1f')} MB"
+            f"threads {f(self.threads)}, rss {f(self.rss_mb, '.1f')} MB, "
+            f"python blocks {self.py_blocks}"
         )
 
 
@@ -61,6 +67,8 @@ def _children(pid: int) -> int | None:
 
 
 def resource_counts() -> ResourceCounts:
+    """The counts now (after a full garbage collection)."""
+    gc.collect()
     try:
         fds: int | None = len(os.listdir(_PROC / "self" / "fd"))
     except OSError:
@@ -72,4 +80,5 @@ def resource_counts() -> ResourceCounts:
         children=_children(os.getpid()),
         threads=int(threads) if threads else None,
         rss_mb=int(rss.split()[0]) / 1024.0 if rss else None,
+        py_blocks=sys.getallocatedblocks(),
     )

@@ -45,7 +45,9 @@ from vehicle_sim.px4.modes import AutoSubMode, MainMode
 __all__ = ["RunOptions", "run_mission", "StartupError"]
 
 OFFBOARD, AUTO, AUTO_LAND = int(MainMode.OFFBOARD), int(MainMode.AUTO), int(AutoSubMode.LAND)
-HEARTBEAT_TIMEOUT_MIN_S = 2.5  # 2.5 heartbeat periods
+HEARTBEAT_TIMEOUT_MIN_S = 5.0
+"""5 heartbeat periods: the 100+ Hz telemetry is the proof of life that counts; a 1 Hz
+heartbeat lost twice in a row (a full socket buffer under load) must not lose a vehicle."""
 ORIGIN_TOLERANCE_M = 0.5
 GAMMA_FUTURE_TOLERANCE_S = 1.0  # clocks of shards on other hosts may differ a little
 ODOMETRY_PER_CONTROL = 4  # ODOMETRY is requested at 4x the control rate (400 Hz at 100 Hz)
@@ -455,7 +457,7 @@ class FleetService:
                 continue
             age_hb = now - lk.heartbeat_at
             age_odo = now - (lk.odometry.arrival if lk.odometry else -math.inf)
-            # telemetry streams at 100+ Hz; heartbeats at 1 Hz, so they get 2.5 periods at least
+            # telemetry streams at 100+ Hz; heartbeats at 1 Hz, so they get 5 periods at least
             hb_limit = max(self.opt.vehicle_timeout_s, HEARTBEAT_TIMEOUT_MIN_S)
             if age_odo > self.opt.vehicle_timeout_s or age_hb > hb_limit:
                 ctrl.mark_lost(i)
