@@ -90,7 +90,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     runs = [out] if args.repeat == 1 else [out / f"{k + 1:02d}" for k in range(args.repeat)]
 
-    async def main_task() -> list[dict]:
+    async def main_task() -> list[str]:
         from gcs.run.resources import resource_counts
 
         loop = asyncio.get_running_loop()
@@ -98,28 +98,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
         assert task is not None
         loop.add_signal_handler(signal.SIGINT, task.cancel)
         loop.add_signal_handler(signal.SIGTERM, task.cancel)
-        summaries = []
+        statuses = []  # not the summaries: a soak run's counts must not include them
         if args.repeat > 1:
             print(f"resources before run 1: {resource_counts().line()}", flush=True)
         for k, run_out in enumerate(runs):
             s = await run_mission(mission, dataclasses.replace(opt, out_dir=run_out))
-            summaries.append(s)
+            statuses.append(s["status"])
             if not args.quiet and sys.stdout.isatty():
                 print()
             _print_run(s, run_out)
+            del s
             if args.repeat > 1:
                 print(f"resources after run {k + 1}: {resource_counts().line()}", flush=True)
-        return summaries
+        return statuses
 
     try:
-        summaries = asyncio.run(main_task())
+        statuses = asyncio.run(main_task())
     except (StartupError, LinkError) as exc:
         print(f"gcs run: {exc}", file=sys.stderr)
         return 3
     except OSError as exc:
         print(f"gcs run: cannot open sockets: {exc.strerror or exc}", file=sys.stderr)
         return 1
-    return 0 if all(s["status"] == "completed" for s in summaries) else 1
+    return 0 if all(st == "completed" for st in statuses) else 1
 
 
 def _print_run(s: dict, out: Path) -> None:
