@@ -321,11 +321,15 @@ class FleetService:
                 self._set_session(s, up, self._session_tasks[i])
             )
 
-    @staticmethod
-    async def _set_session(s: AgentSession, up: bool, before: asyncio.Task[None] | None) -> None:
+    async def _set_session(
+        self, s: AgentSession, up: bool, before: asyncio.Task[None] | None
+    ) -> None:
         if before is not None:
             await before
-        await (s.open() if up else s.close())
+        try:
+            await (s.open() if up else s.close())
+        except Exception as exc:  # zenoh's own error: the vehicle flies on without gamma
+            self._say(f"zenoh session of {s.vehicle}: {'open' if up else 'close'} failed: {exc}")
 
     def _note_recovery(self, receiver: str, sender: str) -> None:
         """How long after its reopening a session first heard a neighbour again."""
