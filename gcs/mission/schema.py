@@ -60,10 +60,10 @@ class CoordinationConfig:
     gamma_dot_min: float = 0.0
     """Lower bound on gamma_dot (the paper has none)."""
     gamma_dot_max: float = 2.0
-    gamma_ddot_max: float = 2.0
-    """Bound on |gamma_ddot|, 1/s^2 (not in the paper): how fast a vehicle may speed up or slow
-    down its virtual time, e.g. when it rejoins a graph that ran ahead of it."""
     """Upper bound on gamma_dot."""
+    gamma_ddot_max: float = 2.0
+    """Bound on |gamma_ddot|, 1/s (not in the paper): how fast a vehicle may speed up or slow
+    down its virtual time, e.g. when it rejoins a graph that ran ahead of it."""
     alpha_filter_s: float = 0.0
     """Low-pass time constant on alpha_bar in eq 29, s (0: none, the paper's law)."""
     delay_ref_s: float = 0.15
