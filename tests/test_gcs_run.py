@@ -295,6 +295,45 @@ def test_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
     assert seen["ess"].landed_state == 1  # MAV_LANDED_STATE_ON_GROUND
 
 
+def test_vehicle_that_answers_again_after_its_loss_is_held(tmp_path):
+    """C's simulator is frozen for 3 s (SIGSTOP) and then goes on: the service declares it
+    lost, and when it answers again it is reported and held, not taken back into the graph."""
+
+    def freeze_c(procs, argv):
+        procs["C"].send_signal(signal.SIGSTOP)
+        time.sleep(3.0)
+        procs["C"].send_signal(signal.SIGCONT)
+
+    s, err = fly_and_act_on_c(tmp_path, freeze_c, "--vehicle-timeout-s", "1.0")
+    assert s["status"] == "completed", err[-2000:]
+    assert list(s["vehicles_lost"]) == ["C"] and list(s["vehicles_held"]) == ["C"], err[-2000:]
+    assert "answered again" in s["vehicles_held"]["C"]
+    assert "gcs run: vehicle C lost" in err and "vehicle C held" in err
+    log = (tmp_path / "run" / "log.csv").read_text().splitlines()
+    c_phases = [ln.split(",")[2] for ln in log[1:] if ln.split(",")[1] == "C"]
+    k = c_phases.index("held")
+    assert "lost" in c_phases[:k] and set(c_phases[k:]) == {"held"}
+    for name in ("A", "B", "D"):
+        assert s["vehicles"][name]["final_position_error_m"] < 0.05
+
+
+def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
+    out = tmp_path / "run"
+    p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *port_args())
+    try:
+        wait_for_log(out)
+        time.sleep(2.0)
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    s = json.loads((out / "summary.json").read_text())
+    assert p.returncode == 1
+    assert s["status"] == "aborted" and s["reason"] == "interrupted"
+    assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
+
+
 TWO = """
 [mission]
 name = "two"
@@ -370,3 +409,45 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
         for p in procs:
             p.terminate()
             p.wait(timeout=10)
+
+
+def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(tmp_path):
+    """--repeat (the soak's entry point): each run in its own folder, the counts printed."""
+    mission = tmp_path / "two.toml"
+    mission.write_text(TWO)
+    out = tmp_path / "rep"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gcs",
+            "run",
+            str(mission),
+            "--out",
+            str(out),
+            "--quiet",
+            "--repeat",
+            "2",
+            *port_args(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=200,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    for k in ("01", "02"):
+        assert json.loads((out / k / "summary.json").read_text())["status"] == "completed"
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("resources ")]
+    assert [ln.split(":")[0] for ln in lines] == [
+        "resources before run 1",
+        "resources after run 1",
+        "resources after run 2",
+    ]
+    assert all("child processes 0" in ln and "python blocks" in ln for ln in lines)
+    bad = subprocess.run(
+        [sys.executable, "-m", "gcs", "run", str(mission), "--repeat", "0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 2 and "--repeat: must be at least 1 (got 0)" in bad.stderr
