@@ -2,7 +2,9 @@
 
 The paper's literal law, the clock baseline and the documented remedies (chain-rule reference,
 bounds on gamma_dot, scale on alpha_bar, the a/b balance, consensus damping d, a low-pass on
-alpha_bar), each run by ``gcs sim`` with everything else in the file unchanged. The README's
+alpha_bar, the delay scaling), each run by ``gcs sim`` with everything else in the file
+unchanged. Rows built on the paper's law have neither the delay scaling nor the bound on
+gamma_ddot; the others have the defaults. The README's
 tables are this command's output.
 """
 
@@ -27,6 +29,7 @@ _PAPER = {
     "d": 0.0,
     "alpha_scale": 1.0,
     "delay_ref_s": 0.0,
+    "gamma_ddot_max": 1000.0,
 }
 
 VARIANTS: list[tuple[str, dict[str, Any]]] = [
@@ -72,6 +75,7 @@ _DEFAULTS = {
         "gamma_dot_min",
         "gamma_dot_max",
         "delay_ref_s",
+        "gamma_ddot_max",
     )
 }
 
