@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -30,3 +32,13 @@ def with_vehicle_params(m: Mission, **kw: Any) -> Mission:
 
 def fly(m: Mission, out: Path) -> dict[str, Any]:
     return run_sim(m, out).summary
+
+
+def gcs_cli(*args: Any, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    """``python -m gcs ARGS`` as a separate process, its output captured."""
+    return subprocess.run(
+        [sys.executable, "-m", "gcs", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )

@@ -17,7 +17,7 @@ import pytest
 
 from gcs.mission import load_mission
 from gcs.run.spawn import config_toml
-from tests.helpers import CONFIGS
+from tests.helpers import CONFIGS, gcs_cli
 from vehicle_sim.netutil import free_port_block
 
 pytestmark = pytest.mark.timeout(240)
@@ -35,12 +35,7 @@ def port_args(n: int = 8) -> list[str]:
 
 
 def gcs_run(mission: Path, out: Path, *extra: str, timeout: float = 200) -> dict[str, Any]:
-    r = subprocess.run(
-        [sys.executable, "-m", "gcs", "run", str(mission), "--out", str(out), "--quiet", *extra],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    r = gcs_cli("run", str(mission), "--out", str(out), "--quiet", *extra, timeout=timeout)
     assert (out / "summary.json").exists(), r.stderr[-3000:]
     s = json.loads((out / "summary.json").read_text())
     s["_rc"], s["_stderr"] = r.returncode, r.stderr
@@ -380,21 +375,14 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
         for i in range(2)
     ]
     try:
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "gcs",
-                "run",
-                str(mission),
-                "--no-spawn",
-                "--quiet",
-                "--out",
-                str(tmp_path / "refused"),
-                *ports,
-            ],
-            capture_output=True,
-            text=True,
+        r = gcs_cli(
+            "run",
+            str(mission),
+            "--no-spawn",
+            "--quiet",
+            "--out",
+            str(tmp_path / "refused"),
+            *ports,
             timeout=60,
         )
         assert r.returncode == 3
@@ -416,22 +404,15 @@ def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(
     mission = tmp_path / "two.toml"
     mission.write_text(TWO)
     out = tmp_path / "rep"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "run",
-            str(mission),
-            "--out",
-            str(out),
-            "--quiet",
-            "--repeat",
-            "2",
-            *port_args(),
-        ],
-        capture_output=True,
-        text=True,
+    r = gcs_cli(
+        "run",
+        str(mission),
+        "--out",
+        str(out),
+        "--quiet",
+        "--repeat",
+        "2",
+        *port_args(),
         timeout=200,
     )
     assert r.returncode == 0, r.stderr[-2000:]
@@ -444,10 +425,5 @@ def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(
         "resources after run 2",
     ]
     assert all("child processes 0" in ln and "python blocks" in ln for ln in lines)
-    bad = subprocess.run(
-        [sys.executable, "-m", "gcs", "run", str(mission), "--repeat", "0"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    bad = gcs_cli("run", str(mission), "--repeat", "0", timeout=60)
     assert bad.returncode == 2 and "--repeat: must be at least 1 (got 0)" in bad.stderr

@@ -1,8 +1,6 @@
 """Mission files: the shipped configs parse; broken files are refused with the key path named,
 by the parser and by the command line alike (exit code 2, one line, nothing written)."""
 
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -10,7 +8,7 @@ import pytest
 
 from gcs.cli import main
 from gcs.mission import MissionError, load_mission, parse_mission
-from tests.helpers import CONFIGS
+from tests.helpers import CONFIGS, gcs_cli
 
 GOOD = """
 [mission]
@@ -146,11 +144,7 @@ def test_missing_file(tmp_path: Path):
 def test_cli_subprocess_exit_code_and_single_line(tmp_path: Path):
     f = tmp_path / "bad.toml"
     f.write_text(GOOD.replace("duration_s = 10.0", "duration_s = 0"))
-    r = subprocess.run(
-        [sys.executable, "-m", "gcs", "sim", str(f), "--out", str(tmp_path / "out")],
-        capture_output=True,
-        text=True,
-    )
+    r = gcs_cli("sim", str(f), "--out", str(tmp_path / "out"))
     assert r.returncode == 2
     assert r.stdout == ""
     assert r.stderr.strip() == f"gcs sim: {f}: mission.duration_s: must be > 0 (got 0.0)"
@@ -162,25 +156,18 @@ def test_gcs_run_refuses_broken_missions_before_anything_starts(tmp_path: Path, 
     f = tmp_path / "t.toml"
     f.write_text(text)
     out = tmp_path / "run"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "run",
-            str(f),
-            "--out",
-            str(out),
-            "--quiet",
-            "--ground-port-base",
-            "1",
-            "--vehicle-port-base",
-            "1",
-            "--zenoh-base-port",
-            "1",
-        ],
-        capture_output=True,
-        text=True,
+    r = gcs_cli(
+        "run",
+        str(f),
+        "--out",
+        str(out),
+        "--quiet",
+        "--ground-port-base",
+        "1",
+        "--vehicle-port-base",
+        "1",
+        "--zenoh-base-port",
+        "1",
         timeout=60,
     )
     assert r.returncode == 2, r.stderr
@@ -191,12 +178,7 @@ def test_gcs_run_refuses_broken_missions_before_anything_starts(tmp_path: Path, 
 def test_gcs_run_refuses_a_missing_key_and_an_unknown_shard(tmp_path: Path):
     f = tmp_path / "k.toml"
     f.write_text(GOOD + '\n[security]\nsigning_key_file = "missing.key"\n')
-    r = subprocess.run(
-        [sys.executable, "-m", "gcs", "run", str(f), "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    r = gcs_cli("run", str(f), "--quiet", timeout=60)
     assert (
         r.returncode == 2
         and "security.signing_key_file" in r.stderr
@@ -205,16 +187,9 @@ def test_gcs_run_refuses_a_missing_key_and_an_unknown_shard(tmp_path: Path):
     bad_key = tmp_path / "short.key"
     bad_key.write_text("abcd")
     f.write_text(GOOD + '\n[security]\nsigning_key_file = "short.key"\n')
-    r = subprocess.run(
-        [sys.executable, "-m", "gcs", "check", str(f)], capture_output=True, text=True, timeout=60
-    )
+    r = gcs_cli("check", str(f), timeout=60)
     assert r.returncode == 2 and "32 bytes" in r.stderr and "abcd" not in r.stderr
     g = tmp_path / "g.toml"
     g.write_text(GOOD)
-    r = subprocess.run(
-        [sys.executable, "-m", "gcs", "run", str(g), "--vehicles", "A,Q", "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    r = gcs_cli("run", str(g), "--vehicles", "A,Q", "--quiet", timeout=60)
     assert r.returncode == 2 and "--vehicles" in r.stderr and "'A,Q'" in r.stderr

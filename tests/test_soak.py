@@ -10,12 +10,10 @@ from __future__ import annotations
 import json
 import os
 import re
-import subprocess
-import sys
 
 import pytest
 
-from tests.helpers import CONFIGS
+from tests.helpers import CONFIGS, gcs_cli
 from tests.test_gcs_run import port_args
 
 RUNS = 10
@@ -34,24 +32,17 @@ _LINE = re.compile(
 
 def test_ten_dropout_missions_in_one_process_leak_nothing(tmp_path):
     out = tmp_path / "soak"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "gcs",
-            "run",
-            str(CONFIGS / "square_swap_dropouts.toml"),
-            "--out",
-            str(out),
-            "--quiet",
-            "--count",
-            "4",
-            "--repeat",
-            str(RUNS),
-            *port_args(),
-        ],
-        capture_output=True,
-        text=True,
+    r = gcs_cli(
+        "run",
+        CONFIGS / "square_swap_dropouts.toml",
+        "--out",
+        out,
+        "--quiet",
+        "--count",
+        "4",
+        "--repeat",
+        RUNS,
+        *port_args(),
         timeout=RUNS * 110,
     )
     print(r.stdout)
