@@ -10,6 +10,8 @@ import time
 from pymavlink.dialects.v20 import common as m2
 
 from tests.mavclient import GroundLink, vehicle_sim
+from vehicle_sim.model import QuadParams
+from vehicle_sim.px4.params import ParamTable
 
 OFFBOARD = 6
 
@@ -143,6 +145,15 @@ def mutate(rng: random.Random, valid: list[bytes]) -> bytes:
     return bytes(d)
 
 
+WRITABLE = [n for n, sp in ParamTable(QuadParams()).specs.items() if sp.writable]
+
+
+def read_param(g: GroundLink, name: str) -> float:
+    g.pending.clear()
+    g.send(g.mav.param_request_read_encode(1, 1, name.encode(), -1))
+    return float(g.wait_for("PARAM_VALUE", 2, lambda m: m.param_id == name).param_value)
+
+
 def test_fuzz_10000_datagrams_then_fly_normally():
     with vehicle_sim() as (proc, vp, gp):
         g = GroundLink(gp[0], vp[0])
@@ -168,16 +179,24 @@ def test_fuzz_10000_datagrams_then_fly_normally():
                 mav.heartbeat_encode(6, 8, 0, 0, 0).pack(mav),
                 mav.gps_raw_int_encode(0, 0, 0, 0, 0, 0, 0, 0, 0, 0).pack(mav),
             ]
+            before = {name: read_param(g, name) for name in WRITABLE}
             rng = random.Random(1234)
             for k in range(10_000):
                 g.send_raw(mutate(rng, valid))
                 if k % 200 == 0:
                     g.poll(0.005)
             assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
-            hb = g.wait_for("HEARTBEAT", 3)
-            assert not hb.base_mode & 128 or True  # arming by a fuzzed ARM is legitimate
-            # and it flies normally afterwards
-            g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            g.wait_for("HEARTBEAT", 3)
+            # A mutated datagram whose CRC happens to match (about 1 in 65,536) is a real
+            # command: it may have armed, flown or set a parameter, as it would on PX4. Put the
+            # vehicle back as an operator would (force-disarm, parameters as they were) ...
+            g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
+            for name, value in before.items():
+                g.pending.clear()
+                g.send(g.mav.param_set_encode(1, 1, name.encode(), value, 9))
+                g.wait_for("PARAM_VALUE", 2, lambda m, n=name: m.param_id == n)
+            # ... and it flies normally afterwards
+            assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m2.MAV_RESULT_ACCEPTED
             for _ in range(10):
                 g.rates(0, 0, 0, 0.56)
                 g.poll(0.02)
