@@ -104,8 +104,10 @@ def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     assert s["_rc"] == 0, s["_stderr"][-2000:]
     assert s["status"] == "completed" and s["vehicles_lost"] == {}
     # measured 0.07-0.5 s here (sim: 0.07 s): the septic ends are slow, and C, pushed by its
-    # gust while cut off, finishes a little behind in space although gamma agree
-    assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.02
+    # gust while cut off, finishes a little behind in space although gamma agree: their final
+    # spread was 0.006-0.023 s over the runs made here, against 0.14 s in gcs sim with fixed
+    # consensus gains, the failure this guards against
+    assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.05
     assert s["min_separation_m"] > 0.5
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
     n = s["network"]
