@@ -87,8 +87,7 @@ def build_summary(
     coord_rows = np.any(log.phase == "coordinated", axis=1)
     out_of_graph = np.isin(log.phase, ("lost", "held"))
     hold_rows = np.all((log.phase == "hold") | out_of_graph, axis=1) & ~coord_rows
-    flown = ~np.any(out_of_graph, axis=0)
-    """Vehicles that stayed in the graph to the end: the arrival figures are theirs."""
+    flown = ~np.any(out_of_graph, axis=0)  # stayed in the graph: the spreads are theirs
     after0 = t >= 0.0
     dist_end = np.linalg.norm(pos - ends[None], axis=2)
     arrivals = []
@@ -141,8 +140,8 @@ def build_summary(
         "vehicles": vehicles,
     }
     if not flown.all():
+        # arrival, progress and gamma spreads leave out vehicles that were lost or held
         out["figures_over"] = [n for n, f in zip(names, flown, strict=True) if f]
-        """Arrival, progress and gamma spreads leave out vehicles that were lost or held."""
     if extra:
         out.update(extra)
     return out

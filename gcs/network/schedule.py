@@ -79,9 +79,9 @@ class LinkSchedule:
         """Is the link between vehicles i and j up at time t?"""
         if not self.base[i, j]:
             return False
-        for k, start, end in self._outages:
-            if k in (i, j) and start <= t < end:
-                return False
+        down = self.session_down(t)
+        if down[i] or down[j]:
+            return False
         for d in self._drops:
             if d.active(t) and (d.i < 0 or {d.i, d.j} == {i, j}):
                 return False
