@@ -8,6 +8,7 @@ from gcs.control.analysis import consensus_basis, persistency_of_excitation
 from gcs.control.coordination import (
     TCParams,
     bound_gamma_ddot,
+    bounded_gamma_dddot,
     gamma_ddot,
     integrate_gamma,
     laplacian,
@@ -35,16 +36,30 @@ def test_laplacian_term_with_perfect_information_is_L_gamma():
     assert np.allclose(laplacian_term(g, gamma_hat, np.zeros((4, 4), bool)), 0)
 
 
-def test_bounds_on_gamma_dot():
+def test_gamma_ddot_towards_a_gamma_dot_bound_fades_out_and_away_is_kept():
     p = TCParams(gamma_dot_min=0.0, gamma_dot_max=2.0)
-    gd = np.array([0.0, 2.0, 1.0])
-    g_dd, bounded = bound_gamma_ddot(gd, np.array([-1.0, 1.0, -1.0]), p)
-    assert np.array_equal(bounded, [True, True, False])
-    assert np.allclose(g_dd, [0, 0, -1])
+    gd = np.array([0.0, 2.0, 1.0, 0.0, 0.1])
+    g_dd, _, _ = bound_gamma_ddot(gd, np.array([-1.0, 1.0, -1.0, 1.0, -1.0]), p)
+    # on a bound and pushing out: nothing; pushing back in or far from a bound: unchanged;
+    # inside the band (0.1 of 0.25): h(0.4) = 1 - 0.6^2
+    assert np.allclose(g_dd, [0.0, 0.0, -1.0, 1.0, -(1.0 - 0.6**2)])
     g, gd2 = integrate_gamma(
         np.zeros(3), np.array([0.05, 1.95, 1.0]), np.array([-10, 10, 0]), 0.1, p
     )
     assert np.allclose(gd2, [0.0, 2.0, 1.0])
+
+
+def test_a_gamma_dot_driven_at_its_bound_approaches_it_without_a_corner():
+    p = TCParams(gamma_dot_min=0.0, gamma_dot_max=2.0, gamma_ddot_max=2.0)
+    gd, dt = np.array([1.0]), 1e-3
+    g_dds = []
+    for _ in range(4000):
+        g_dd, _, _ = bound_gamma_ddot(gd, np.array([-5.0]), p)
+        _, gd = integrate_gamma(np.zeros(1), gd, g_dd, dt, p)
+        g_dds.append(g_dd[0])
+    assert 0.0 < gd[0] < 0.01
+    # gamma_ddot goes from -2 to 0 in steps of the order of dt, not in one jump
+    assert np.max(np.abs(np.diff(g_dds))) < 0.05
 
 
 def switching_adjacency(t: float) -> np.ndarray:
@@ -102,7 +117,38 @@ def test_delay_scale_keeps_the_consensus_mode_frequency_times_age_fixed():
     assert np.all(delay_scale(tau, TCParams(delay_ref_s=0.0)) == 1.0)  # the paper's law
 
 
-def test_gamma_ddot_is_clipped_and_its_rate_zeroed_where_saturated():
+def test_gamma_ddot_is_bent_below_its_bound_and_untouched_below_half_of_it():
     p = TCParams(gamma_dot_min=0.0, gamma_dot_max=2.0, gamma_ddot_max=2.0)
-    g, bounded = bound_gamma_ddot(np.array([1.0, 1.0, 1.0]), np.array([5.0, -0.5, -9.0]), p)
-    assert list(g) == [2.0, -0.5, -2.0] and list(bounded) == [True, False, True]
+    raw = np.array([5.0, -0.5, -9.0, 0.99, 1e6])
+    g, dS_dg, _ = bound_gamma_ddot(np.ones(5), raw, p)
+    assert g[1] == -0.5 and g[3] == 0.99 and dS_dg[1] == 1.0
+    assert np.all(np.abs(g) <= 2.0) and g[4] == pytest.approx(2.0)
+    assert 1.9 < g[0] < 2.0 and -2.0 < g[2] < -1.99
+    unbounded = TCParams()
+    g_u, slope_u, _ = bound_gamma_ddot(np.ones(5), raw, unbounded)
+    assert np.array_equal(g_u, raw) and np.all(slope_u == 1.0)
+
+
+def test_bounded_gamma_dddot_is_the_time_derivative_of_the_bounded_gamma_ddot():
+    """Along any (g(t), gamma_dot(t)), d/dt S = dS/dg g' + dS/dgamma_dot gamma_dot', checked
+    against central differences through the bend, the fade band and the switch of sign."""
+    p = TCParams(gamma_dot_min=0.0, gamma_dot_max=2.0, gamma_ddot_max=2.0)
+    t = np.linspace(0.0, 6.0, 601)
+    g = 3.0 * np.sin(1.3 * t)
+    g_dot = 3.9 * np.cos(1.3 * t)
+    gd = 1.0 + 0.99 * np.sin(0.7 * t + 0.3)
+    gd_dot = 0.693 * np.cos(0.7 * t + 0.3)
+    S, dS_dg, dS_dgd = bound_gamma_ddot(gd, g, p)
+    # the derivative along the curve, with gamma_dot' given (not the bounded gamma_ddot here)
+    rate = dS_dg * g_dot + dS_dgd * gd_dot
+    h = 1e-6
+    S_p, _, _ = bound_gamma_ddot(
+        1.0 + 0.99 * np.sin(0.7 * (t + h) + 0.3), 3.0 * np.sin(1.3 * (t + h)), p
+    )
+    S_m, _, _ = bound_gamma_ddot(
+        1.0 + 0.99 * np.sin(0.7 * (t - h) + 0.3), 3.0 * np.sin(1.3 * (t - h)), p
+    )
+    fd = (S_p - S_m) / (2 * h)
+    smooth = np.abs(g) > 1e-3  # the fade switches sides where g changes sign
+    assert np.allclose(rate[smooth], fd[smooth], atol=1e-4)
+    assert bounded_gamma_dddot(g_dot, S, dS_dg, dS_dgd) == pytest.approx(dS_dg * g_dot + dS_dgd * S)

@@ -5,10 +5,12 @@ these machines are shared and noisy."""
 from __future__ import annotations
 
 import json
+import random
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -63,6 +65,18 @@ def wait_for_log(out: Path, marker: str = ",coordinated,", timeout: float = 90) 
     raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
 
 
+def read_log_rows(out: Path) -> tuple[list[str], list[list[str]]]:
+    """The run's log.csv as its header and its rows, split on commas."""
+    lines = (out / "log.csv").read_text().splitlines()
+    return lines[0].split(","), [r.split(",") for r in lines[1:]]
+
+
+def min_coordinated_z(head: list[str], rows: list[list[str]]) -> float:
+    """Lowest height of any vehicle in the coordinated phase, m."""
+    z_col, phase_col = head.index("z"), head.index("phase")
+    return min(float(r[z_col]) for r in rows if r[phase_col] == "coordinated")
+
+
 def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1) -> None:
     assert s["status"] == "completed", s
     assert s["mode"] == "run"
@@ -103,10 +117,10 @@ def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     s = gcs_run(CONFIGS / "square_swap_faults.toml", tmp_path / "run", "--count", "4", *port_args())
     assert s["_rc"] == 0, s["_stderr"][-2000:]
     assert s["status"] == "completed" and s["vehicles_lost"] == {}
-    # measured 0.07-0.5 s here (sim: 0.07 s): the septic ends are slow, and C, pushed by its
-    # gust while cut off, finishes a little behind in space although gamma agree: their final
-    # spread was 0.006-0.023 s over the runs made here, against 0.14 s in gcs sim with fixed
-    # consensus gains, the failure this guards against
+    # measured 0.07-0.18 s over twelve runs here (sim: 0.07 s): the septic ends are slow, and
+    # C, pushed by its gust while cut off, finishes a little behind in space although gamma
+    # agree: their final spread was 5.5e-4 to 5.9e-3 s; 0.05 s catches a ringing consensus
+    # (0.26 s in gcs sim with fixed consensus gains and gamma_ddot unbounded)
     assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.05
     assert s["min_separation_m"] > 0.5
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
@@ -117,19 +131,64 @@ def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     # the reopened session heard its neighbours again (real zenoh reconnection time)
     assert o["first_gamma_after_reopen_s"] is not None and o["first_gamma_after_reopen_s"] < 2.0
     assert "zenoh session of C reopened" in s["_stderr"]
-    # and C's neighbours used its gamma again after the outage (log: links used in eq 29)
-    log = (tmp_path / "run" / "log.csv").read_text().splitlines()
-    head = log[0].split(",")
-    t_col, name_col, used_col = head.index("t"), head.index("vehicle"), len(head) - 1
     # nobody came near the ground in the coordinated phase (paths at 1.5-2 m)
-    z_col, phase_col = head.index("z"), head.index("phase")
-    z = [float(r.split(",")[z_col]) for r in log[1:] if r.split(",")[phase_col] == "coordinated"]
-    assert min(z) > 0.8
-    b_rows = [r.split(",") for r in log[1:] if r.split(",")[name_col] == "B"]
+    head, rows = read_log_rows(tmp_path / "run")
+    assert min_coordinated_z(head, rows) > 0.8
+    # and C's neighbours used its gamma again after the outage (log: links used in eq 29)
+    t_col, name_col, used_col = head.index("t"), head.index("vehicle"), len(head) - 1
+    b_rows = [r for r in rows if r[name_col] == "B"]
     during = [r[used_col] for r in b_rows if 4.8 < float(r[t_col]) < 5.9]  # stale after 0.5 s
     after = [r[used_col] for r in b_rows if 6.5 < float(r[t_col]) < 8.0]
     assert during and not any("C" in u for u in during)
     assert any("C" in u for u in after)
+
+
+def stall_process(proc: subprocess.Popen[str], stop: threading.Event, seed: int = 3) -> int:
+    """Freeze ``proc`` (SIGSTOP) for 40-90 ms every 0.3-1.0 s until ``stop``; the stall count.
+
+    The loop stalls measured on shared 2-core VMs (tick lateness p99 50-100 ms), made
+    reproducible: only the ground service stops, the vehicles fly on with its last commands.
+    """
+    rng = random.Random(seed)
+    n = 0
+    while not stop.wait(rng.uniform(0.3, 1.0)) and proc.poll() is None:
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(rng.uniform(0.04, 0.09))
+        proc.send_signal(signal.SIGCONT)
+        n += 1
+    return n
+
+
+def test_run_through_the_faults_while_the_ground_service_stalls(tmp_path):
+    """square_swap_faults with the gcs run process frozen for 40-90 ms about twice a second.
+    Before the gamma_ddot bound was smooth and lowered to 1, a rejoining C caught up hard,
+    its body-rate feedforward stepped where the bound let go, and under these stalls it lost
+    its height (to 0.00, 1.25 and 1.47 m in three runs); now its lowest is its path's 1.5 m."""
+    out = tmp_path / "run"
+    proc = start_gcs_run(CONFIGS / "square_swap_faults.toml", out, "--count", "4", *port_args())
+    stop = threading.Event()
+    stalls: list[int] = []
+    staller = threading.Thread(target=lambda: stalls.append(stall_process(proc, stop)))
+    staller.start()
+    try:
+        _, err = proc.communicate(timeout=200)
+    finally:
+        stop.set()
+        staller.join()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGCONT)
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "completed" and s["vehicles_lost"] == {} and s["vehicles_held"] == {}
+    # the stalls happened and the service saw them
+    assert stalls[0] > 10 and s["control"]["tick_lateness_ms"]["p99"] > 30.0
+    assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.05
+    assert s["min_separation_m"] > 0.5
+    assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
+    head, rows = read_log_rows(out)
+    assert min_coordinated_z(head, rows) > 0.8
 
 
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):

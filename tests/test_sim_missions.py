@@ -86,12 +86,18 @@ def test_coordination_degrades_gracefully_through_loss_and_delay(tmp_path, loss,
 
 
 def test_without_delay_scaling_200_ms_leaves_the_consensus_ringing(tmp_path):
-    """The peer run of the test above: the same mission with fixed consensus gains. The
-    vehicles stay on their paths, but their gamma still disagree by a quarter second when the
-    last one reaches the end (against < 0.02 s with the scaling)."""
+    """The peer runs of the delay scaling, side by side at 50 % loss and 200 ms: with the
+    gamma_ddot bound lifted, so that only the consensus law differs, fixed gains leave the
+    fleet's gamma a quarter second apart when the last vehicle reaches the end, the scaled
+    gains under 0.02 s. (The default bound on |gamma_ddot| also caps the ringing of fixed
+    gains at this delay, to about 0.016 s; at 300 ms they ring through it, README.)"""
     m = with_network(mission("square_swap_dropouts"), loss_probability=0.5, delay_s=0.2)
-    s = fly(with_coordination(m, delay_ref_s=0.0), tmp_path)
-    assert s["gamma_spread_final"] > 0.1
+    m = with_coordination(m, gamma_ddot_max=1000.0)
+    scaled = fly(m, tmp_path / "scaled")
+    fixed = fly(with_coordination(m, delay_ref_s=0.0), tmp_path / "fixed")
+    assert scaled["gamma_spread_final"] < 0.02
+    assert fixed["gamma_spread_final"] > 0.1
+    assert fixed["gamma_spread_final"] > 5.0 * scaled["gamma_spread_final"]
 
 
 def max_attitude_error(log: FlightLog) -> float:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.control.paths import PathDerivatives
-from gcs.control.so3 import AnyArray, Array, BoolArray
+from gcs.control.so3 import AnyArray, Array
 
 __all__ = [
     "TCParams",
@@ -39,6 +39,7 @@ __all__ = [
     "alpha_bar_rate",
     "gamma_ddot",
     "bound_gamma_ddot",
+    "bounded_gamma_dddot",
     "integrate_gamma",
     "filter_alpha",
     "delay_scale",
@@ -67,7 +68,11 @@ class TCParams:
     gamma_ddot_max: float = np.inf
     """Bound on |gamma_ddot|, 1/s (the paper has none). A vehicle rejoining a graph whose
     gamma ran ahead of its own otherwise catches up at once, and the reference acceleration
-    x_d' gamma_ddot asks for more thrust than it has."""
+    x_d' gamma_ddot asks for more thrust than it has. Approached smoothly from half of it
+    (:func:`bound_gamma_ddot`)."""
+    gamma_dot_band: float = 0.25
+    """Width of the band inside each bound on gamma_dot over which gamma_ddot towards the
+    bound fades out (:func:`bound_gamma_ddot`)."""
     alpha_filter_s: float = 0.0
     """Time constant of a first-order low-pass on alpha_bar, s (0: none, the paper's law)."""
     delay_ref_s: float = 0.0
@@ -173,15 +178,52 @@ def delay_scale(tau: Array, p: TCParams) -> Array:
     return np.minimum(1.0, p.delay_ref_s / np.maximum(tau, 1e-9))
 
 
-def bound_gamma_ddot(gamma_dot: Array, g_ddot: Array, p: TCParams) -> tuple[Array, BoolArray]:
-    """Clip gamma_ddot to +-gamma_ddot_max, and zero it where gamma_dot sits on a bound and
-    would leave it; mask of the rows so bounded (their gamma_dddot is 0)."""
-    saturated = np.abs(g_ddot) > p.gamma_ddot_max
-    g_ddot = np.clip(g_ddot, -p.gamma_ddot_max, p.gamma_ddot_max)
-    at_low = (gamma_dot <= p.gamma_dot_min) & (g_ddot < 0.0)
-    at_high = (gamma_dot >= p.gamma_dot_max) & (g_ddot > 0.0)
-    bounded = at_low | at_high
-    return np.where(bounded, 0.0, g_ddot), bounded | saturated
+def _soft_clip(g: Array, g_max: float) -> tuple[Array, Array]:
+    """phi(g): g itself up to g_max / 2, then a tanh bend that tends to +-g_max; and phi'(g).
+
+    C1 (phi' is continuous), so a gamma_ddot that enters or leaves the bound keeps a
+    continuous gamma_dddot and the chain-rule jerk feedforward (eq 28's omega_D) has no step.
+    """
+    if not np.isfinite(g_max):
+        return g, np.ones_like(g)
+    g0 = 0.5 * g_max
+    over = np.maximum(np.abs(g) - g0, 0.0) / g0
+    th = np.tanh(over)
+    bent = np.sign(g) * (g0 + g0 * th)
+    slope = np.where(over > 0.0, 1.0 - th**2, 1.0)
+    return np.where(over > 0.0, bent, g), slope
+
+
+def _fade(u: Array) -> tuple[Array, Array]:
+    """h(u) = 1 - (1 - u)^2 on [0, 1], 0 below, 1 above; and h'(u). C1 at u = 1."""
+    c = np.clip(u, 0.0, 1.0)
+    return 1.0 - (1.0 - c) ** 2, np.where((u > 0.0) & (u < 1.0), 2.0 * (1.0 - c), 0.0)
+
+
+def bound_gamma_ddot(gamma_dot: Array, g_raw: Array, p: TCParams) -> tuple[Array, Array, Array]:
+    """gamma_ddot = S(g, gamma_dot) from the raw eq 29 value g, smoothly bounded; and the
+    partials dS/dg, dS/dgamma_dot, so that gamma_dddot = dS/dg g_dot + dS/dgamma_dot gamma_ddot
+    (:func:`bounded_gamma_dddot`).
+
+    |gamma_ddot| is bent towards gamma_ddot_max (:func:`_soft_clip`), and within
+    ``gamma_dot_band`` of a bound on gamma_dot the part of gamma_ddot that pushes towards the
+    bound fades to zero (:func:`_fade`), so gamma_dot approaches its bound without reaching it
+    in a corner. A hard clip would switch gamma_dddot, and with it the commanded body rates,
+    by a step each time a bound engages or lets go (a rejoining vehicle's catch-up does both).
+    """
+    g1, dg1 = _soft_clip(g_raw, p.gamma_ddot_max)
+    band = p.gamma_dot_band
+    h_lo, dh_lo = _fade((gamma_dot - p.gamma_dot_min) / band)
+    h_hi, dh_hi = _fade((p.gamma_dot_max - gamma_dot) / band)
+    toward_low = g1 < 0.0
+    h = np.where(toward_low, h_lo, h_hi)
+    dh_dgd = np.where(toward_low, dh_lo / band, -dh_hi / band)
+    return g1 * h, dg1 * h, g1 * dh_dgd
+
+
+def bounded_gamma_dddot(g_dddot_raw: Array, g_ddot: Array, dS_dg: Array, dS_dgd: Array) -> Array:
+    """d/dt of the bounded gamma_ddot S(g, gamma_dot) of :func:`bound_gamma_ddot`."""
+    return dS_dg * g_dddot_raw + dS_dgd * g_ddot
 
 
 def filter_alpha(alpha_f: Array, a_bar: Array, dt: float, tau_s: float) -> Array:

@@ -3,7 +3,7 @@
 The order of computation makes every term analytic:
 
 1. tracking errors e_x, e_v from the reference at gamma (eqs 2, 3);
-2. gamma_ddot from eq 29 (needs e_x, e_v only), bounded if gamma_dot sits on a bound;
+2. gamma_ddot from eq 29 (needs e_x, e_v only), smoothly bounded;
 3. the reference acceleration a_r (uses gamma_ddot for the chain-rule reference), A (eq 7),
    the thrust f (eq 27, clipped) and the predicted acceleration v_dot = (f/m) b3 - g e3;
 4. e_x_dot, e_v_dot and gamma_dddot (time derivative of eq 29 along the closed loop);
@@ -25,6 +25,7 @@ from gcs.control.coordination import (
     alpha_bar,
     alpha_bar_rate,
     bound_gamma_ddot,
+    bounded_gamma_dddot,
     gamma_ddot,
 )
 from gcs.control.path_following import (
@@ -116,10 +117,10 @@ def tcpf_step(
     a_bar = alpha_bar(ref, e_x, e_v, p.k_x, p.mass, tc.c1)
     filtered = tc.alpha_filter_s > 0.0 and alpha_filtered is not None
     a_used = alpha_filtered if filtered and alpha_filtered is not None else a_bar
-    g_dd = np.where(
+    g_raw = np.where(
         coord, gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc, consensus_scale), 0.0
     )
-    g_dd, bounded = bound_gamma_ddot(gamma_dot, g_dd, tc)
+    g_dd, dS_dg, dS_dgd = bound_gamma_ddot(gamma_dot, g_raw, tc)
     # 3. eq 7 and eq 27
     _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
     A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v)
@@ -142,8 +143,8 @@ def tcpf_step(
     else:
         a_bar_dot = alpha_bar_rate(ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1)
     # the -d (L gamma_ddot) part is left out: neighbours do not share their gamma_ddot
-    g_ddd = -tc.b * g_dd - tc.a * consensus_scale**2 * L_gamma_dot - tc.alpha_scale * a_bar_dot
-    g_ddd = np.where(coord & ~bounded, g_ddd, 0.0)
+    g_raw_dot = -tc.b * g_dd - tc.a * consensus_scale**2 * L_gamma_dot - tc.alpha_scale * a_bar_dot
+    g_ddd = np.where(coord, bounded_gamma_dddot(g_raw_dot, g_dd, dS_dg, dS_dgd), 0.0)
     # 5. eq 28
     a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)
     A_dot = p.k_x[:, None] * e_x_dot + p.k_v[:, None] * e_v_dot + p.mass[:, None] * a_r_dot

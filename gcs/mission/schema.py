@@ -61,9 +61,12 @@ class CoordinationConfig:
     """Lower bound on gamma_dot (the paper has none)."""
     gamma_dot_max: float = 2.0
     """Upper bound on gamma_dot."""
-    gamma_ddot_max: float = 2.0
+    gamma_ddot_max: float = 1.0
     """Bound on |gamma_ddot|, 1/s (not in the paper): how fast a vehicle may speed up or slow
-    down its virtual time, e.g. when it rejoins a graph that ran ahead of it."""
+    down its virtual time, e.g. when it rejoins a graph that ran ahead of it. At 1 the path's
+    own acceleration x_d' gamma_ddot stays under 1.5 m/s^2 on the example missions (|x_d'| <=
+    1.5 m/s), and the fade towards a gamma_dot bound keeps gamma_dddot under 2 * 1^2 / 0.25 =
+    8 1/s^2."""
     alpha_filter_s: float = 0.0
     """Low-pass time constant on alpha_bar in eq 29, s (0: none, the paper's law)."""
     delay_ref_s: float = 0.15
