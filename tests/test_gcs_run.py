@@ -117,7 +117,7 @@ def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     s = gcs_run(CONFIGS / "square_swap_faults.toml", tmp_path / "run", "--count", "4", *port_args())
     assert s["_rc"] == 0, s["_stderr"][-2000:]
     assert s["status"] == "completed" and s["vehicles_lost"] == {}
-    # measured 0.07-0.18 s over twelve runs here (sim: 0.07 s): the septic ends are slow, and
+    # measured 0.00-0.18 s over fifteen runs here (sim: 0.07 s): the septic ends are slow, and
     # C, pushed by its gust while cut off, finishes a little behind in space although gamma
     # agree: their final spread was 5.5e-4 to 5.9e-3 s; 0.05 s catches a ringing consensus
     # (0.26 s in gcs sim with fixed consensus gains and gamma_ddot unbounded)
