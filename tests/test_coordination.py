@@ -138,9 +138,9 @@ def test_bounded_gamma_dddot_is_the_time_derivative_of_the_bounded_gamma_ddot():
     g_dot = 3.9 * np.cos(1.3 * t)
     gd = 1.0 + 0.99 * np.sin(0.7 * t + 0.3)
     gd_dot = 0.693 * np.cos(0.7 * t + 0.3)
-    S, dS_dg, dS_dgd = bound_gamma_ddot(gd, g, p)
+    _, dS_dg, dS_dgd = bound_gamma_ddot(gd, g, p)
     # the derivative along the curve, with gamma_dot' given (not the bounded gamma_ddot here)
-    rate = dS_dg * g_dot + dS_dgd * gd_dot
+    rate = bounded_gamma_dddot(g_dot, gd_dot, dS_dg, dS_dgd)
     h = 1e-6
     S_p, _, _ = bound_gamma_ddot(
         1.0 + 0.99 * np.sin(0.7 * (t + h) + 0.3), 3.0 * np.sin(1.3 * (t + h)), p
@@ -151,4 +151,3 @@ def test_bounded_gamma_dddot_is_the_time_derivative_of_the_bounded_gamma_ddot():
     fd = (S_p - S_m) / (2 * h)
     smooth = np.abs(g) > 1e-3  # the fade switches sides where g changes sign
     assert np.allclose(rate[smooth], fd[smooth], atol=1e-4)
-    assert bounded_gamma_dddot(g_dot, S, dS_dg, dS_dgd) == pytest.approx(dS_dg * g_dot + dS_dgd * S)
