@@ -15,8 +15,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
+from gcs.flightlog import FlightLog, read_log
 from gcs.mission import load_mission
 from gcs.run.spawn import config_toml
 from tests.helpers import CONFIGS, gcs_cli
@@ -65,16 +67,9 @@ def wait_for_log(out: Path, marker: str = ",coordinated,", timeout: float = 90) 
     raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
 
 
-def read_log_rows(out: Path) -> tuple[list[str], list[list[str]]]:
-    """The run's log.csv as its header and its rows, split on commas."""
-    lines = (out / "log.csv").read_text().splitlines()
-    return lines[0].split(","), [r.split(",") for r in lines[1:]]
-
-
-def min_coordinated_z(head: list[str], rows: list[list[str]]) -> float:
+def min_coordinated_z(log: FlightLog) -> float:
     """Lowest height of any vehicle in the coordinated phase, m."""
-    z_col, phase_col = head.index("z"), head.index("phase")
-    return min(float(r[z_col]) for r in rows if r[phase_col] == "coordinated")
+    return float(np.min(log.num["z"][log.phase == "coordinated"]))
 
 
 def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1) -> None:
@@ -132,13 +127,13 @@ def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     assert o["first_gamma_after_reopen_s"] is not None and o["first_gamma_after_reopen_s"] < 2.0
     assert "zenoh session of C reopened" in s["_stderr"]
     # nobody came near the ground in the coordinated phase (paths at 1.5-2 m)
-    head, rows = read_log_rows(tmp_path / "run")
-    assert min_coordinated_z(head, rows) > 0.8
+    log = read_log(tmp_path / "run" / "log.csv")
+    assert min_coordinated_z(log) > 0.8
     # and C's neighbours used its gamma again after the outage (log: links used in eq 29)
-    t_col, name_col, used_col = head.index("t"), head.index("vehicle"), len(head) - 1
-    b_rows = [r for r in rows if r[name_col] == "B"]
-    during = [r[used_col] for r in b_rows if 4.8 < float(r[t_col]) < 5.9]  # stale after 0.5 s
-    after = [r[used_col] for r in b_rows if 6.5 < float(r[t_col]) < 8.0]
+    b = log.names.index("B")
+    b_used = [(float(t), n[b]) for t, n in zip(log.t, log.neighbours, strict=True)]
+    during = [u for t, u in b_used if 4.8 < t < 5.9]  # stale after 0.5 s
+    after = [u for t, u in b_used if 6.5 < t < 8.0]
     assert during and not any("C" in u for u in during)
     assert any("C" in u for u in after)
 
@@ -187,8 +182,7 @@ def test_run_through_the_faults_while_the_ground_service_stalls(tmp_path):
     assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.05
     assert s["min_separation_m"] > 0.5
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
-    head, rows = read_log_rows(out)
-    assert min_coordinated_z(head, rows) > 0.8
+    assert min_coordinated_z(read_log(out / "log.csv")) > 0.8
 
 
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):
