@@ -69,6 +69,18 @@ def validate_feasibility(m: Mission) -> FlightPlan:
                 f"{bounds.thrust_needed_at_gamma[i]:.2f} s, more than max_thrust_n = "
                 f"{f_max[i]:g} N (eq 9); slow it down (duration_s) or smooth it",
             )
+    g = m.gains
+    if g.disturbance == "integral":
+        for i, v in enumerate(m.vehicles):
+            # Routh on m s^3 + k_v s^2 + k_x s + k_i: the integral loop is stable iff this holds
+            if g.k_i * v.params.mass_kg >= g.k_x * g.k_v:
+                raise MissionError(
+                    m.file,
+                    "gains.k_i",
+                    f"must be below k_x k_v / m = {g.k_x * g.k_v / v.params.mass_kg:.3g} "
+                    f"(vehicles[{i}]) for the integral loop to be stable",
+                    g.k_i,
+                )
     n = len(m.vehicles)
     if n > 1 and m.coordination.mode == "tcpf":
         sched = LinkSchedule(plan.names, m.network)

@@ -17,6 +17,8 @@ psi                Psi(R~) of eq 11
 f_n                thrust command of eq 27 (after clipping), N
 wx, wy, wz         body-rate command of eq 28, rad/s, body FLU
 thrust_norm        normalized thrust sent (0..1); rate_x, rate_y, rate_z the rates sent, FRD
+dhat_x, _y, _z     steady force estimate d_hat subtracted from A (gcs.control.disturbance), ENU N
+psi_d              desired heading, ENU rad (turns from the initial heading before t = 0)
 clipped            1 if eq 27 was clipped to [0, f_max]
 links_up           neighbours whose link the schedule has up now, '+'-separated
 neighbours         neighbours used in eq 29 now (heard from recently), '+'-separated
@@ -50,6 +52,7 @@ _VEC = {
     "eR": ("eR_x", "eR_y", "eR_z"),
     "w": ("wx", "wy", "wz"),
     "rate": ("rate_x", "rate_y", "rate_z"),
+    "dhat": ("dhat_x", "dhat_y", "dhat_z"),
 }
 COLUMNS = (
     ["t", "vehicle", "phase", "gamma", "gamma_dot", "gamma_ddot", "alpha_bar", "L_gamma"]
@@ -58,6 +61,8 @@ COLUMNS = (
     + list(_VEC["w"])
     + ["thrust_norm"]
     + list(_VEC["rate"])
+    + list(_VEC["dhat"])
+    + ["psi_d"]
     + ["clipped", "links_up", "neighbours"]
 )
 
@@ -126,6 +131,8 @@ class FlightLogWriter:
                 pf.omega_c,
                 thrust_norm,
                 rates_frd,
+                step.d_hat,
+                step.psi_d,
             ]
         ).tolist()
         lines = []

@@ -27,6 +27,7 @@ def quad_params(m: Mission) -> list[QuadParams]:
                 autopilot=p.autopilot,
                 autopilot_tau_s=p.autopilot_tau_s,
                 command_delay_s=p.command_delay_s,
+                drag_n_s_per_m=p.drag_n_s_per_m,
             )
         )
     return out

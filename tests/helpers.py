@@ -23,6 +23,10 @@ def with_coordination(m: Mission, **kw: Any) -> Mission:
     return dataclasses.replace(m, coordination=dataclasses.replace(m.coordination, **kw))
 
 
+def with_gains(m: Mission, **kw: Any) -> Mission:
+    return dataclasses.replace(m, gains=dataclasses.replace(m.gains, **kw))
+
+
 def with_vehicle_params(m: Mission, **kw: Any) -> Mission:
     vs = tuple(
         dataclasses.replace(v, params=dataclasses.replace(v.params, **kw)) for v in m.vehicles

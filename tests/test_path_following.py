@@ -80,10 +80,18 @@ def test_omega_D_matches_finite_differences_of_R_c():
         assert np.allclose([S[2, 1], S[0, 2], S[1, 0]], omega_D[0], atol=1e-6)
 
 
+@pytest.mark.parametrize("forces", [False, True])
 @pytest.mark.parametrize("reference", ["literal", "chain_rule"])
-def test_A_dot_matches_finite_differences_along_closed_loop(reference):
-    """Fly one ideal vehicle with eq 29 running (no neighbours) and compare dA/dt."""
+def test_A_dot_matches_finite_differences_along_closed_loop(reference, forces):
+    """Fly one ideal vehicle with eq 29 running (no neighbours) and compare dA/dt. With
+    ``forces`` the vehicle also feels a linear drag -c v and a steady force d, and the law
+    feeds c v_r forward and knows d_hat = d (gcs.control.disturbance)."""
+    import dataclasses
+
     p = params(reference, a=0.0, b=2.0, c1=0.5, alpha_scale=2.0)
+    c, d = (1.0, np.array([[0.4, -0.3, 0.2]])) if forces else (0.0, np.zeros((1, 3)))
+    if forces:
+        p = dataclasses.replace(p, drag=np.array([c]))
     dt = 2e-5
     x = np.array([[0.5, -0.4, 1.3]])
     v = np.array([[0.2, 0.1, 0.0]])
@@ -92,11 +100,13 @@ def test_A_dot_matches_finite_differences_along_closed_loop(reference):
     As, Adots = [], []
     for _ in range(400):
         ref = PATH.evaluate(gamma)
-        out = tcpf_step(ref, p, x, v, R, gd, np.zeros(1), np.zeros(1), np.ones(1, bool))
+        out = tcpf_step(ref, p, x, v, R, gd, np.zeros(1), np.zeros(1), np.ones(1, bool), d_hat=d)
         As.append(out.pf.A[0])
         Adots.append(out.pf.A_dot[0])
         f, w = out.pf.f, out.pf.omega_c
-        v_dot = (f / p.mass)[:, None] * R[:, :, 2] - GRAVITY * np.array([0, 0, 1.0])
+        v_dot = (f[:, None] * R[:, :, 2] - c * v + d) / p.mass[:, None] - GRAVITY * np.array(
+            [0, 0, 1.0]
+        )
         x = x + v * dt + 0.5 * v_dot * dt**2
         v = v + v_dot * dt
         R = R @ expm_so3(w * dt)

@@ -16,7 +16,7 @@ import pytest
 
 from gcs.cli import main
 from gcs.flightlog import FlightLog, read_log
-from tests.helpers import fly, mission, with_coordination, with_vehicle_params
+from tests.helpers import fly, mission, with_coordination, with_gains, with_vehicle_params
 
 
 def coordinated(log: FlightLog) -> np.ndarray:
@@ -40,8 +40,9 @@ def check_paper_figures(
 
 @pytest.fixture(scope="module")
 def square_swap(tmp_path_factory) -> tuple[dict[str, Any], FlightLog]:
+    """The paper's scenario on the paper's vehicle model: eq 1 has no drag."""
     out = tmp_path_factory.mktemp("square_swap")
-    s = fly(mission("square_swap"), out)
+    s = fly(with_vehicle_params(mission("square_swap"), drag_n_s_per_m=0.0), out)
     return s, read_log(out / "log.csv")
 
 
@@ -54,6 +55,23 @@ def test_square_swap_meets_the_paper_figures(square_swap):
     a = log.names.index("A")
     early = c & (log.t < 5.0)
     assert np.abs(log.num["gamma_dot"][early, a] - 1.0).max() > 0.005
+
+
+def test_square_swap_with_the_sih_drag_meets_them_too(tmp_path):
+    """The shipped mission on the PX4 SIH-like vehicle (linear drag 1 N per m/s): the drag is
+    fed forward and what is left is estimated (gains.disturbance), so the fleet neither crawls
+    nor races. Without both, the steady lag of ~c |v| / k_x is read as "behind" by eq 29."""
+    s = fly(mission("square_swap"), tmp_path / "ff")
+    log = read_log(tmp_path / "ff" / "log.csv")
+    # A's initial transient decays a little slower: the drag damps its approach to its path
+    check_paper_figures(s, log, settle_s=5.0, gamma_dot_tol=0.02)
+    # the paper's law on the same vehicle: neither feedforward nor estimate
+    m = with_gains(mission("square_swap"), drag_feedforward=False, disturbance="none")
+    s_paper = fly(m, tmp_path / "paper")
+    log_p = read_log(tmp_path / "paper" / "log.csv")
+    late = coordinated(log_p) & (log_p.t >= 5.0)
+    assert np.nanmin(log_p.num["gamma_dot"][late]) < 0.8  # it crawls
+    assert s_paper["sim_time_s"] > s["sim_time_s"] + 2.0
 
 
 def test_dropout_loss_lag_gust_mission_meets_them_too(tmp_path):
@@ -181,8 +199,9 @@ def test_pf_errors_decay_exponentially_with_ideal_tracking(square_swap):
 
 
 def test_ultimate_error_shrinks_with_the_autopilot_lag(tmp_path):
-    """Lemma 2 / Remark 2: the PF error bound is proportional to the tracking bounds delta."""
-    base = mission("square_swap")
+    """Lemma 2 / Remark 2: the PF error bound is proportional to the tracking bounds delta
+    (on the paper's vehicle model, eq 1, without drag)."""
+    base = with_vehicle_params(mission("square_swap"), drag_n_s_per_m=0.0)
     rms, delta = [], []
     for tau in (0.08, 0.04, 0.02, 0.01):
         m = with_vehicle_params(base, autopilot="first_order", autopilot_tau_s=tau)

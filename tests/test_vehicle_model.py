@@ -24,7 +24,7 @@ def run(f: QuadrotorFleet, seconds: float, t0: float = 0.0) -> float:
 
 @pytest.mark.parametrize("autopilot", ["ideal", "first_order", "rate_loop"])
 def test_hover_throttle_holds_the_weight(autopilot):
-    f = fleet(autopilot)
+    f = fleet(autopilot, drag_n_s_per_m=0.0)
     f.set_armed(True)
     hover = f.params[0].hover_throttle
     assert np.isclose(hover * f.params[0].max_thrust_n, GRAVITY * f.params[0].mass_kg)
@@ -36,6 +36,20 @@ def test_hover_throttle_holds_the_weight(autopilot):
     v0 = f.vel_ned[0, 2]
     run(f, 1.0, t)
     assert abs(f.vel_ned[0, 2] - v0) < 0.02  # no vertical acceleration at hover throttle
+
+
+def test_linear_drag_slows_a_climb_at_hover_throttle():
+    """SIH's F = -c v: at hover throttle a vertical speed decays as exp(-c t / m)."""
+    f = fleet("ideal", drag_n_s_per_m=1.0)
+    f.set_armed(True)
+    hover = f.params[0].hover_throttle
+    f.command(0.0, np.zeros((1, 3)), np.array([hover * 1.3]))
+    t = run(f, 1.0)
+    f.command(t, np.zeros((1, 3)), np.array([hover]))
+    v0 = f.vel_ned[0, 2]
+    run(f, 1.0, t)
+    assert v0 < -0.5
+    assert np.isclose(f.vel_ned[0, 2], v0 * np.exp(-1.0 / f.params[0].mass_kg), rtol=1e-3)
 
 
 def test_ground_contact():
@@ -94,7 +108,7 @@ def test_ideal_inner_loop_follows_at_once():
 
 def test_wind_pushes_and_hold_pins():
     wind = DisturbanceWindow(0, "wind", 0.5, 1.5, (2.0, 0.0, 0.0))
-    f, t = airborne("ideal", disturbances=[wind])
+    f, t = airborne("ideal", disturbances=[wind], drag_n_s_per_m=0.0)
     f.command(t, np.zeros((1, 3)), np.array([f.params[0].hover_throttle]))
     run(f, 1.0, t)  # 0.5..1.5 s: 1 s of 2 N on 1 kg
     assert np.isclose(f.vel_ned[0, 0], 2.0, atol=1e-6)

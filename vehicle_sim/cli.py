@@ -63,7 +63,14 @@ def load_config(path: Path) -> dict[str, Any]:
 
 
 def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
-    allowed = {"mass_kg", "max_thrust_n", "autopilot", "autopilot_tau_s", "command_delay_s"}
+    allowed = {
+        "mass_kg",
+        "max_thrust_n",
+        "autopilot",
+        "autopilot_tau_s",
+        "command_delay_s",
+        "drag_n_s_per_m",
+    }
     for k in table:
         if k not in allowed:
             raise ConfigError(f"{where}: vehicle.{k}: unknown key")
@@ -87,6 +94,8 @@ def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
         )
     if "command_delay_s" in table:
         kw["command_delay_s"] = _num(where, "vehicle.command_delay_s", table["command_delay_s"], 0)
+    if "drag_n_s_per_m" in table:
+        kw["drag_n_s_per_m"] = _num(where, "vehicle.drag_n_s_per_m", table["drag_n_s_per_m"], 0)
     from dataclasses import replace
 
     return replace(base, **kw)

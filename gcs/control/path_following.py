@@ -75,10 +75,27 @@ def reference_jerk(
     return ref.x_d3 * gd**3 + 3.0 * ref.x_d2 * gd * gdd + ref.x_d1 * gamma_dddot[:, None]
 
 
-def thrust_vector(e_x: Array, e_v: Array, a_r: Array, mass: Array, k_x: Array, k_v: Array) -> Array:
-    """A = k_x e_x + k_v e_v + m g e3 + m a_r  (numerator of eq 7, bracket of eq 27)."""
+def thrust_vector(
+    e_x: Array,
+    e_v: Array,
+    a_r: Array,
+    mass: Array,
+    k_x: Array,
+    k_v: Array,
+    drag: Array | None = None,
+    v_r: Array | None = None,
+) -> Array:
+    """A = k_x e_x + k_v e_v + m g e3 + m a_r  (numerator of eq 7, bracket of eq 27).
+
+    With a linear drag coefficient c (N per m/s; not in the paper) the term c v_r is added:
+    the thrust that moves the vehicle along its reference against a drag -c v. Without it
+    the drag of a vehicle at path speed is a force the law reads as an error (e_x ~ c v / k_x).
+    """
     m = mass[:, None]
-    return k_x[:, None] * e_x + k_v[:, None] * e_v + m * GRAVITY * E3 + m * a_r
+    A = k_x[:, None] * e_x + k_v[:, None] * e_v + m * GRAVITY * E3 + m * a_r
+    if drag is not None and v_r is not None:
+        A = A + drag[:, None] * v_r
+    return A
 
 
 def _heading(psi_d: Array) -> tuple[Array, Array]:
@@ -158,10 +175,21 @@ class PFOutput:
 
 
 def attitude_and_rates(
-    R: Array, R_c: Array, omega_D: Array, k_R: Array
+    R: Array, R_c: Array, omega_D: Array, k_R: Array, k_R_yaw: Array | None = None
 ) -> tuple[Array, Array, Array]:
-    """R~ = R_c^T R, e_R (eq 12), Psi (eq 11), and omega_c = R~^T omega_D - 2 k_R e_R (eq 28)."""
+    """R~ = R_c^T R, e_R (eq 12), Psi (eq 11), and omega_c = R~^T omega_D - 2 K_R e_R (eq 28).
+
+    K_R = diag(k_R, k_R, k_R_yaw) in the body frame (k_R_yaw = k_R when not given: the paper's
+    scalar gain). A yaw gain of its own matches the yaw loop to the autopilot's yaw-rate
+    bandwidth, which on a quadrotor (yaw by rotor drag torque) is several times lower than that
+    of roll and pitch. Psi_dot = e_R . omega~ = -2 e_R^T K_R e_R stays negative definite for any
+    positive diagonal K_R, so the attitude part of the Lyapunov function (40) still decays, at
+    a rate set by the smallest gain.
+    """
     R_t = np.swapaxes(R_c, -1, -2) @ R
     e_R = attitude_error(R_t)
-    omega_c = np.einsum("nji,nj->ni", R_t, omega_D) - 2.0 * k_R[:, None] * e_R
+    gain = np.repeat(k_R[:, None], 3, axis=1)
+    if k_R_yaw is not None:
+        gain[:, 2] = k_R_yaw
+    omega_c = np.einsum("nji,nj->ni", R_t, omega_D) - 2.0 * gain * e_R
     return e_R, psi(R_t), omega_c

@@ -4,10 +4,12 @@ The order of computation makes every term analytic:
 
 1. tracking errors e_x, e_v from the reference at gamma (eqs 2, 3);
 2. gamma_ddot from eq 29 (needs e_x, e_v only), smoothly bounded;
-3. the reference acceleration a_r (uses gamma_ddot for the chain-rule reference), A (eq 7),
-   the thrust f (eq 27, clipped) and the predicted acceleration v_dot = (f/m) b3 - g e3;
+3. the reference acceleration a_r (uses gamma_ddot for the chain-rule reference), A (eq 7,
+   less the force estimate d_hat of :mod:`gcs.control.disturbance`), the thrust f (eq 27,
+   clipped) and the predicted acceleration v_dot = (f/m) b3 - g e3;
 4. e_x_dot, e_v_dot and gamma_dddot (time derivative of eq 29 along the closed loop);
-5. A_dot, omega_D and the rate command omega_c (eq 28).
+5. A_dot, omega_D (with the heading psi_d and its rate, :mod:`gcs.control.heading`) and the
+   rate command omega_c (eq 28, yaw with a gain of its own).
 
 Vehicles not in the coordinated phase (``coordinated`` False) keep gamma_ddot = 0: their gamma
 runs as a clock, as during take-off and landing or in the ``clock`` baseline.
@@ -60,9 +62,13 @@ class FleetParams:
     k_v: Array
     """Velocity gain, N s/m."""
     k_R: Array
-    """Attitude gain of eq 28, 1/s."""
+    """Attitude gain of eq 28, 1/s (roll and pitch)."""
     psi_d: Array
     """Desired heading, rad, ENU (from +x towards +y)."""
+    k_R_yaw: Array | None = None
+    """Attitude gain of eq 28 about body z, 1/s (None: k_R, the paper's scalar gain)."""
+    drag: Array | None = None
+    """Linear drag coefficient fed forward in A, N per m/s (None: none, the paper's law)."""
     reference: Reference = "chain_rule"
     tc: TCParams = TCParams()
     v_dot: VDotSource = "attitude"
@@ -97,6 +103,9 @@ def tcpf_step(
     coordinated: Array,
     alpha_filtered: Array | None = None,
     consensus_scale: Array | float = 1.0,
+    d_hat: Array | None = None,
+    d_hat_dot: Array | None = None,
+    heading: tuple[Array, Array] | None = None,
 ) -> TCPFOutput:
     """Thrust and body-rate commands and gamma_ddot for N vehicles (ENU / FLU).
 
@@ -104,7 +113,10 @@ def tcpf_step(
     (:func:`gcs.control.coordination.laplacian_term`). With ``tc.alpha_filter_s`` > 0,
     ``alpha_filtered`` is the low-passed alpha_bar that eq 29 uses (state kept by the caller,
     advanced with :func:`gcs.control.coordination.filter_alpha`). ``consensus_scale`` is the
-    delay factor s_i of :func:`gcs.control.coordination.delay_scale` (1: none).
+    delay factor s_i of :func:`gcs.control.coordination.delay_scale` (1: none). ``d_hat``
+    (N, 3) is the steady force estimate, N, and ``d_hat_dot`` its rate where it is known
+    (the integral's -k_i e_x; None: taken as constant in A_dot). ``heading`` = (psi_d,
+    psi_d_dot) overrides the constant ``p.psi_d``.
     """
     tc = p.tc
     coord = np.asarray(coordinated, dtype=bool)
@@ -123,7 +135,9 @@ def tcpf_step(
     g_dd, dS_dg, dS_dgd = bound_gamma_ddot(gamma_dot, g_raw, tc)
     # 3. eq 7 and eq 27
     _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
-    A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v)
+    A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v, p.drag, v_r)
+    if d_hat is not None:
+        A = A - d_hat
     b3 = R[:, :, 2]
     f_raw = np.einsum("ni,ni->n", A, b3)
     f = np.clip(f_raw, 0.0, p.f_max)
@@ -132,6 +146,12 @@ def tcpf_step(
         v_dot = A / p.mass[:, None] - GRAVITY * E3
     else:
         v_dot = (f / p.mass)[:, None] * b3 - GRAVITY * E3
+    # the forces beside thrust and gravity act on the vehicle too: the drag (-c v, of which
+    # A holds the feedforward c v_r) and the estimate d_hat
+    if p.drag is not None:
+        v_dot = v_dot - (p.drag / p.mass)[:, None] * v
+    if d_hat is not None:
+        v_dot = v_dot + d_hat / p.mass[:, None]
     # 4. error rates and the rate of eq 29
     e_x_dot = ref.x_d1 * gamma_dot[:, None] - v
     if p.reference == "literal":
@@ -148,8 +168,15 @@ def tcpf_step(
     # 5. eq 28
     a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)
     A_dot = p.k_x[:, None] * e_x_dot + p.k_v[:, None] * e_v_dot + p.mass[:, None] * a_r_dot
-    R_c, omega_D, guarded = desired_frame_rate(A, A_dot, p.psi_d, np.zeros_like(p.psi_d))
-    e_R, psi_val, omega_c = attitude_and_rates(R, R_c, omega_D, p.k_R)
+    if p.drag is not None:
+        # d(c v_r)/dt: a_r for the chain rule (v_r = x_d' gamma_dot), x_d'' gamma_dot for literal
+        v_r_dot = ref.x_d2 * gamma_dot[:, None] if p.reference == "literal" else a_r
+        A_dot = A_dot + p.drag[:, None] * v_r_dot
+    if d_hat_dot is not None:
+        A_dot = A_dot - d_hat_dot
+    psi_d, psi_d_dot = heading if heading is not None else (p.psi_d, np.zeros_like(p.psi_d))
+    R_c, omega_D, guarded = desired_frame_rate(A, A_dot, psi_d, psi_d_dot)
+    e_R, psi_val, omega_c = attitude_and_rates(R, R_c, omega_D, p.k_R, p.k_R_yaw)
     pf = PFOutput(
         f=f,
         omega_c=omega_c,

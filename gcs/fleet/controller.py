@@ -7,6 +7,7 @@ from :func:`gcs.frames.state_ned_to_enu`) and the neighbour estimates, and gets 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -20,7 +21,11 @@ from gcs.control.coordination import (
     integrate_gamma,
     laplacian_term,
 )
-from gcs.control.paths import PathDerivatives, PathSet
+from gcs.control.disturbance import DisturbanceState, disturbance_step
+from gcs.control.estimate import VelocityBlend, blend_velocity
+from gcs.control.heading import heading_of, heading_turn
+from gcs.control.path_following import GRAVITY
+from gcs.control.paths import PathDerivatives, PathSet, timing_law
 from gcs.control.so3 import Array
 from gcs.control.tcpf import TCPFOutput, tcpf_step
 from gcs.fleet.plan import FlightPlan
@@ -40,6 +45,9 @@ class Phase(IntEnum):
     HELD = 6
     """Came back (restarted, or answering again after a loss): reported, kept out of the graph
     and given no commands; never taken back into the coordinated phase silently."""
+    TOUCHDOWN = 7
+    """On the ground at the end of the landing: thrust ramped down to zero, rates zero, until
+    the autopilot's land detector says landed (then DONE and disarm)."""
 
 
 @dataclass(frozen=True)
@@ -55,11 +63,27 @@ class ControlStep:
     L_gamma: Array
     armed: NDArray[np.bool_]
     """False once a vehicle has landed and is to be disarmed."""
+    d_hat: Array
+    """The steady force estimate subtracted from A, ENU N, (N, 3)."""
+    psi_d: Array
+    """The desired heading, ENU rad, (N,)."""
 
 
-_TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST, _HELD = (int(p) for p in Phase)
+_TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST, _HELD, _TOUCHDOWN = (int(p) for p in Phase)
 AGE_FILTER_S = 1.0
 """Time constant of the low-pass on the information age, s (delay scaling)."""
+TOUCHDOWN_GAP_M = 0.1
+"""Touchdown: the vehicle is this far above its (descending) landing reference, m ..."""
+TOUCHDOWN_CLIMB_MPS = -0.1
+"""... and no longer descends (vertical speed above this, m/s) ..."""
+TOUCHDOWN_STILL_MPS = 0.2
+"""... or the landing line has ended and its speed is below this, m/s, ..."""
+TOUCHDOWN_CONFIRM_S = 0.3
+"""... for this long, s: it stands on the ground while the reference goes on down."""
+TOUCHDOWN_RAMP_S = 1.0
+"""The thrust is ramped from its value at touchdown to zero over this time, s."""
+LAND_DETECT_TIMEOUT_S = 5.0
+"""After the ramp, the autopilot's land detector is waited for at most this long, s."""
 
 
 def _select(masks: list[tuple[NDArray[np.bool_], PathDerivatives]], n: int) -> PathDerivatives:
@@ -96,6 +120,22 @@ class FleetController:
         self.arrival_s = np.full(n, np.nan)
         self.tau_info = np.zeros(n)
         """Filtered age of each agent's information on its neighbours, s (delay scaling)."""
+        self.disturbance = DisturbanceState.zeros(n)
+        """The steady force estimate d_hat of each vehicle (ENU, N) and its estimator state."""
+        self.hover_throttle_estimate = np.full(n, np.nan)
+        """The hover throttle implied by d_hat at t = 0 (after the settle hover), 0..1."""
+        self.touchdown_s = np.full(n, np.nan)
+        """Mission time at which each vehicle's touchdown began (NaN: not yet)."""
+        self.done_s = np.full(n, np.nan)
+        """Mission time at which the autopilot said landed and the vehicle was done."""
+        self._psi_0: Array | None = None
+        self._f_prev = np.zeros(n)
+        self._b3_prev = np.tile(np.array([0.0, 0.0, 1.0]), (n, 1))
+        self._stalled_since = np.full(n, np.nan)
+        self._f_touchdown = np.zeros(n)
+        self._timing = timing_law(plan.mission.mission.timing)
+        self._hover_estimated = False
+        self._blend = VelocityBlend.start(n)
 
     @property
     def duration_s(self) -> float:
@@ -106,6 +146,105 @@ class FleetController:
         the gains follow the network's delay and not the sawtooth between two messages."""
         dt = 0.0 if t_prev is None else max(t - t_prev, 0.0)
         self.tau_info = self.tau_info + (1.0 - np.exp(-dt / AGE_FILTER_S)) * (tau - self.tau_info)
+
+    # ------------------------------------------------------------ heading
+    def _heading(self, t: float, R: Array) -> tuple[Array, Array]:
+        """psi_d and its rate: from the heading each vehicle had at the first step to the
+        mission's, turned over the second half of the climb and the settle hover
+        (:func:`gcs.control.heading.heading_turn`); the mission's heading from t = 0 on."""
+        plan = self.plan
+        if self._psi_0 is None:
+            self._psi_0 = heading_of(R)
+        t_a = -plan.pre_s + 0.5 * plan.takeoff_s
+        return heading_turn(self._psi_0, plan.params.psi_d, t, t_a, 0.0, self._timing)
+
+    # ------------------------------------------------------- disturbance
+    def _update_disturbance(
+        self, t: float, t_prev: float | None, v: Array, e_x: Array
+    ) -> DisturbanceState:
+        """Advance d_hat: it runs from the settle hover before t = 0 until the touchdown (where
+        it is frozen), and is reset on the ground and for vehicles out of the fleet."""
+        plan = self.plan
+        ph = self.phase
+        dt = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), 0.1)
+        flying_refs = (ph == _COORDINATED) | (ph == _HOLD) | (ph == _LAND)
+        settled = (ph == _TAKEOFF) & (t >= -plan.mission.mission.settle_s)
+        active = self.active & (flying_refs | settled)
+        frozen = self.active & (ph == _TOUCHDOWN)
+        self.disturbance = disturbance_step(
+            self.disturbance,
+            plan.disturbance,
+            dt,
+            active,
+            frozen,
+            plan.mass,
+            v,
+            e_x,
+            self._f_prev,
+            self._b3_prev,
+            plan.params.drag,
+        )
+        if t >= 0.0 and not self._hover_estimated:
+            self._hover_estimated = True
+            # the vertical force estimate after the settle hover, read as a thrust scale:
+            # u = f thr/(m g) held the weight with f = m g - d_z, so thr_true = thr (1 - d_z/(m g))
+            d_z = self.disturbance.d_hat[:, 2]
+            ok = plan.disturbance.kind != "none"
+            est = plan.hover_throttle * (1.0 - d_z / (plan.mass * GRAVITY))
+            self.hover_throttle_estimate = np.where(ok, est, np.nan)
+        return self.disturbance
+
+    def _d_hat_rate(self, e_x: Array) -> Array | None:
+        """d(d_hat)/dt where it is known exactly: -k_i e_x for the integral (while it runs)."""
+        p = self.plan.disturbance
+        if p.kind != "integral":
+            return None
+        running = np.linalg.norm(self.disturbance.d_hat, axis=1) < p.max_n
+        return np.where(running[:, None], -p.k_i * e_x, 0.0)
+
+    # --------------------------------------------------------- touchdown
+    def _advance_touchdown(self, t: float, x: Array, v: Array, landed: NDArray[np.bool_]) -> None:
+        """LAND -> TOUCHDOWN once the vehicle has stood still above its descending reference
+        for TOUCHDOWN_CONFIRM_S (it is on the ground); TOUCHDOWN -> DONE once the thrust ramp
+        is over and the autopilot says landed (or LAND_DETECT_TIMEOUT_S later)."""
+        ph = self.phase
+        landing = self.active & (ph == _LAND)
+        if landing.any() and self._land is not None:
+            tau = np.full(self.n, t - (self.land_start_s or t))
+            z_ref = self._land.evaluate(tau).x_d[:, 2]
+            above = x[:, 2] - z_ref > TOUCHDOWN_GAP_M
+            # or the line has ended (an estimate whose height drifted may follow it below the
+            # ground) and the vehicle stands still
+            ended = (tau >= self.plan.land_s) & (np.linalg.norm(v, axis=1) < TOUCHDOWN_STILL_MPS)
+            stalled = landing & (above | ended) & (v[:, 2] > TOUCHDOWN_CLIMB_MPS)
+            self._stalled_since = np.where(
+                stalled, np.where(np.isnan(self._stalled_since), t, self._stalled_since), np.nan
+            )
+            down = stalled & (t - self._stalled_since >= TOUCHDOWN_CONFIRM_S)
+            if down.any():
+                self.phase[down] = _TOUCHDOWN
+                self.touchdown_s[down] = t
+                self._f_touchdown[down] = self._f_prev[down]
+        touching = self.active & (self.phase == _TOUCHDOWN)
+        if touching.any():
+            since = t - self.touchdown_s
+            ramped = since >= TOUCHDOWN_RAMP_S
+            done = (
+                touching & ramped & (landed | (since >= TOUCHDOWN_RAMP_S + LAND_DETECT_TIMEOUT_S))
+            )
+            self.phase[done] = _DONE
+            self.done_s[done] = t
+
+    def _touchdown_commands(self, t: float, out: TCPFOutput) -> TCPFOutput:
+        """Thrust ramped to zero and rates zero for vehicles in touchdown (or done)."""
+        down = (self.phase == _TOUCHDOWN) | (self.phase == _DONE)
+        if not down.any():
+            return out
+        since = np.nan_to_num(t - self.touchdown_s, nan=0.0)
+        left = np.clip(1.0 - since / TOUCHDOWN_RAMP_S, 0.0, 1.0)
+        f = np.where(down, self._f_touchdown * left, out.pf.f)
+        omega_c = np.where(down[:, None], 0.0, out.pf.omega_c)
+        return dataclasses.replace(out, pf=dataclasses.replace(out.pf, f=f, omega_c=omega_c))
 
     def mark_lost(self, i: int) -> None:
         self.active[i] = False
@@ -160,6 +299,10 @@ class FleetController:
         n = self.n
         t_prev = self._t_prev
         self._t_prev = t
+        dt_step = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), 0.1)
+        v, self._blend = blend_velocity(
+            self._blend, x, v, dt_step, plan.mission.gains.velocity_blend_s
+        )
         # virtual time: a clock before t = 0 and for the clock baseline; eq 29 integrated
         # over the elapsed interval with the gamma_ddot of the previous step otherwise
         if self._clock or t < 0.0 or t_prev is None or t_prev < 0.0:
@@ -174,9 +317,8 @@ class FleetController:
             tau_f = plan.params.tc.alpha_filter_s
             self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt, tau_f)
         self._advance_phases(t)
+        self._advance_touchdown(t, x, v, landed)
         ph = self.phase
-        # landing detected: done, disarm
-        self.phase[(ph == _LAND) & landed & (t - (self.land_start_s or t) > 0.5)] = _DONE
         coordinated = (ph == _COORDINATED) & self.active & (not self._clock)
         # references per phase
         refs = [(ph <= _HOLD, plan.paths.evaluate(self.gamma))]
@@ -195,6 +337,8 @@ class FleetController:
         scale = delay_scale(self.tau_info, plan.params.tc)
         # the TC law keeps gamma_dot = 1 outside the coordinated phase
         gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
+        dist = self._update_disturbance(t, t_prev, v, ref.x_d - x)
+        heading = self._heading(t, R)
         out = tcpf_step(
             ref,
             plan.params,
@@ -207,7 +351,13 @@ class FleetController:
             coordinated,
             self._alpha_f,
             scale,
+            d_hat=dist.d_hat,
+            d_hat_dot=self._d_hat_rate(ref.x_d - x),
+            heading=heading,
         )
+        out = self._touchdown_commands(t, out)
+        self._f_prev = out.pf.f
+        self._b3_prev = R[:, :, 2]
         armed = self.active & (self.phase != _DONE)
         step = ControlStep(
             t=t,
@@ -219,6 +369,8 @@ class FleetController:
             linked=linked,
             L_gamma=L_gamma,
             armed=armed,
+            d_hat=dist.d_hat,
+            psi_d=heading[0],
         )
         self._g_ddot = out.gamma_ddot
         self._alpha_bar = np.where(coordinated, out.alpha_bar, 0.0)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.control.coordination import TCParams
+from gcs.control.disturbance import DisturbanceParams
 from gcs.control.paths import Curve, PathSet, bezier_curve, line_curve, waypoints_curve
 from gcs.control.so3 import Array
 from gcs.control.tcpf import FleetParams
@@ -50,6 +51,8 @@ class FlightPlan:
     """T_pre = takeoff_s + settle_s: mission time starts at -pre_s."""
     land_s: float
     params: FleetParams
+    disturbance: DisturbanceParams
+    """The steady force estimate (gains.disturbance and its constants)."""
     mass: Array
     hover_throttle: Array
     """Normalized hover thrust of each vehicle as the plan assumes it (m g / f_max)."""
@@ -90,6 +93,10 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
         k_x=np.full(n, g.k_x),
         k_v=np.full(n, g.k_v),
         k_R=np.full(n, g.k_R),
+        k_R_yaw=np.full(n, g.k_R_yaw),
+        drag=np.array([v.params.drag_n_s_per_m for v in m.vehicles])
+        if g.drag_feedforward
+        else None,
         psi_d=np.full(n, np.deg2rad(sec.heading_deg)),
         reference=c.reference,
         v_dot=g.v_dot,
@@ -116,6 +123,12 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
         pre_s=takeoff_s + sec.settle_s,
         land_s=land_s,
         params=params,
+        disturbance=DisturbanceParams(
+            kind=g.disturbance,
+            tau_s=g.disturbance_tau_s,
+            k_i=g.k_i,
+            max_n=g.disturbance_max_n,
+        ),
         mass=mass,
         hover_throttle=hover,
         initial_enu=init,

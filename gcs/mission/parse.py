@@ -195,12 +195,25 @@ def _coordination(t: _Table) -> CoordinationConfig:
 
 def _gains(t: _Table) -> GainsConfig:
     d = GainsConfig()
-    t.check_keys({"k_x", "k_v", "k_R", "v_dot"})
+    t.check_keys({f.name for f in fields(GainsConfig)})
     return GainsConfig(
         k_x=t.number("k_x", d.k_x, minimum=0.0, strict_min=True),
         k_v=t.number("k_v", d.k_v, minimum=0.0, strict_min=True),
         k_R=t.number("k_R", d.k_R, minimum=0.0, strict_min=True),
+        k_R_yaw=t.number("k_R_yaw", d.k_R_yaw, minimum=0.0, strict_min=True),
         v_dot=t.string("v_dot", d.v_dot, choices=("commanded", "attitude")),  # type: ignore[arg-type]
+        drag_feedforward=t.boolean("drag_feedforward", d.drag_feedforward),
+        disturbance=t.string(  # type: ignore[arg-type]
+            "disturbance", d.disturbance, choices=("none", "observer", "integral")
+        ),
+        disturbance_tau_s=t.number(
+            "disturbance_tau_s", d.disturbance_tau_s, minimum=0.02, maximum=100.0
+        ),
+        k_i=t.number("k_i", d.k_i, minimum=0.0),
+        disturbance_max_n=t.number("disturbance_max_n", d.disturbance_max_n, minimum=0.0),
+        velocity_blend_s=t.number(
+            "velocity_blend_s", d.velocity_blend_s, minimum=0.0, maximum=60.0
+        ),
     )
 
 
@@ -218,6 +231,7 @@ def _params(t: _Table, base: VehicleParamsConfig) -> VehicleParamsConfig:
             "autopilot_tau_s", base.autopilot_tau_s, minimum=0.0, strict_min=True, maximum=2.0
         ),
         command_delay_s=t.number("command_delay_s", base.command_delay_s, minimum=0.0, maximum=2.0),
+        drag_n_s_per_m=t.number("drag_n_s_per_m", base.drag_n_s_per_m, minimum=0.0, maximum=100.0),
     )
 
 

@@ -85,10 +85,29 @@ class GainsConfig:
     k_v: float = 4.5
     """Velocity gain, N s/m."""
     k_R: float = 4.0
-    """Attitude gain of eq 28, 1/s."""
+    """Attitude gain of eq 28 about body x and y, 1/s."""
+    k_R_yaw: float = 0.5
+    """Attitude gain of eq 28 about body z, 1/s: 2 k_R_yaw = 1/s is what PX4's yaw-rate loop
+    (tau ~ 0.45 s after ~0.1 s of dead time) follows without a limit cycle; 2 k_R = 8/s there
+    cycles with a period of ~1.4 s."""
     v_dot: Literal["commanded", "attitude"] = "commanded"
     """The v_dot in dA/dt for omega_D: "commanded" (A/m - g e3, robust to delay) or
-    "attitude" ((f/m) b3 - g e3 with the measured b3, DESIGN.md's form)."""
+    "attitude" ((f/m) b3 - g e3 with the measured b3)."""
+    drag_feedforward: bool = True
+    """Feed the vehicles' linear drag (vehicle.drag_n_s_per_m) forward in A (not the paper)."""
+    disturbance: Literal["none", "observer", "integral"] = "observer"
+    """Steady force estimate subtracted from A (gcs.control.disturbance): "observer" (on the
+    translational dynamics), "integral" (of e_x) or "none" (the paper's law)."""
+    disturbance_tau_s: float = 0.5
+    """Observer time constant, s."""
+    k_i: float = 3.0
+    """Integral gain, N/(m s) (needs k_v k_x > m k_i)."""
+    disturbance_max_n: float = 3.0
+    """Bound on the force estimate |d_hat|, N (anti-windup)."""
+    velocity_blend_s: float = 0.5
+    """Time constant over which the velocity fed back is made consistent with the position
+    estimate (gcs.control.estimate), s; 0: the velocity as the vehicle reports it. On PX4
+    SIH 0.5 s took the largest |e_x| after t = 3 s from 0.22-0.32 m to 0.10-0.15 m."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +122,9 @@ class VehicleParamsConfig:
     """first_order: time constant of rates and thrust, s."""
     command_delay_s: float = 0.0
     """Pure delay of every command before the inner loop, s."""
+    drag_n_s_per_m: float = 1.0
+    """Linear drag, N per m/s of velocity (PX4 SIH's SIH_KDV): the simulated vehicles feel it,
+    and the path-following law feeds it forward (gcs.control.path_following)."""
 
 
 @dataclass(frozen=True)

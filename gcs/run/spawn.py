@@ -62,6 +62,7 @@ def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
         f'autopilot = "{p.autopilot}"',
         f"autopilot_tau_s = {_f(p.autopilot_tau_s)}",
         f"command_delay_s = {_f(p.command_delay_s)}",
+        f"drag_n_s_per_m = {_f(p.drag_n_s_per_m)}",
     ]
     for v in group:
         ned = enu_to_ned(np.array(v.initial_position_m))

@@ -26,6 +26,7 @@ class QuadParams:
     autopilot: Autopilot = "rate_loop"  # inner loop model, see vehicle_sim.model.quadrotor
     autopilot_tau_s: float = 0.05  # first_order: time constant of rates and thrust, s
     command_delay_s: float = 0.0  # pure delay of every command before the inner loop, s
+    drag_n_s_per_m: float = 1.0  # linear drag F = -c v on the body, N/(m/s) (SIH_KDV)
     rate_p: tuple[float, float, float] = (20.0, 20.0, 8.0)  # rate loop P, (rad/s^2)/(rad/s)
     rate_i: tuple[float, float, float] = (8.0, 8.0, 4.0)  # rate loop I, (rad/s^2)/rad
     rate_d: tuple[float, float, float] = (0.25, 0.25, 0.0)  # rate loop D on measurement, s

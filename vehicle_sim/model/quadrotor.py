@@ -5,7 +5,7 @@ step; one row per component keeps every numpy operation on a contiguous vector o
 
     pos_ned (3) | vel_ned (3) | q = (w, x, y, z), body FRD -> NED (4) | omega_frd (3) | act (4)
 
-    # m dv/dt = m g e3_ned - f R e3_frd + F_ext      (thrust along -z of FRD)
+    # m dv/dt = m g e3_ned - f R e3_frd - c v + F_ext  (thrust along -z of FRD, linear drag c)
     # dq/dt   = 1/2 q * (0, omega)
     # J domega/dt = tau - omega x J omega             (rate_loop only)
 
@@ -114,6 +114,7 @@ class QuadrotorFleet:
         self.f_max = np.array([p.max_thrust_n for p in params])
         self.delay = np.array([p.command_delay_s for p in params])
         self._inv_mass = 1.0 / self.mass
+        self._drag_over_m = np.array([p.drag_n_s_per_m for p in params]) * self._inv_mass
         self._Jt = np.array([p.inertia_kg_m2 for p in params]).T  # (3, N)
         self._t_rotor_max = np.array([p.motor_max_thrust_n for p in params])
         self._inv_tau_motor = 1.0 / np.array([p.motor_tau_s for p in params])
@@ -276,7 +277,7 @@ class QuadrotorFleet:
         d[0:3] = s[3:6]
         # m dv/dt = m g e3 - f R e3_frd + F_ext; R e3 is quadratic in q: _ZB @ (q q^T)
         zb = _ZB @ (q[:, None, :] * q[None, :, :]).reshape(16, -1)
-        d[3:6] = self._ext_acc - (f * self._inv_mass) * zb
+        d[3:6] = self._ext_acc - (f * self._inv_mass) * zb - self._drag_over_m * s[3:6]
         d[5] += GRAVITY
         # dq/dt = 1/2 q * (0, omega), bilinear: ((_QW @ omega) reshaped) . q
         d[6:10] = ((_QW @ omega).reshape(4, 4, -1) * q[None, :, :]).sum(axis=1)
