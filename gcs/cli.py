@@ -55,11 +55,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from gcs.check import validate_feasibility
     from gcs.run.link import LinkError
+    from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
     from gcs.run.service import RunOptions, StartupError, run_mission
     from gcs.run.spawn import Ports
 
     mission = load_mission(args.mission)
     validate_feasibility(mission)
+    build = None
+    extra: tuple[tuple[str, float], ...] = ()
+    if args.px4 is not None:
+        try:
+            build = px4_dir(args.px4)
+            extra = tuple(parse_param(p) for p in args.px4_param)
+            default_ports = args.ground_port_base == 14540 and args.vehicle_port_base == 14580
+            check_px4_mission(mission, list(mission.vehicles), default_ports)
+        except Px4Error as exc:
+            print(f"gcs run: {exc}", file=sys.stderr)
+            return EXIT_INVALID
+    elif args.px4_param or args.px4_ulog:
+        print("gcs run: --px4-param and --px4-ulog need --px4", file=sys.stderr)
+        return EXIT_INVALID
     names = [v.name for v in mission.vehicles]
     shard = None
     if args.vehicles:
@@ -87,6 +102,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         heartbeat_timeout_s=args.heartbeat_timeout_s,
         align_origins=args.align_origins,
         progress=None if args.quiet else sys.stdout,
+        px4_dir=build,
+        px4_params=extra,
+        px4_ulog=args.px4_ulog,
     )
     runs = [out] if args.repeat == 1 else [out / f"{k + 1:02d}" for k in range(args.repeat)]
 
@@ -197,6 +215,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="each vehicle's local frame starts where the mission says it stands "
         "(PX4 SITL); without it a vehicle elsewhere is refused",
     )
+    r.add_argument(
+        "--px4",
+        nargs="?",
+        const="",
+        metavar="DIR",
+        help="fly PX4 SITL instead of vehicle-sim: start one PX4 SIH instance per vehicle from "
+        "the build folder DIR (bin/px4, etc/; default: $TCPF_PX4_SITL)",
+    )
+    r.add_argument(
+        "--px4-param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="with --px4: a PX4 parameter for every instance (repeatable; applied last)",
+    )
+    r.add_argument("--px4-ulog", action="store_true", help="with --px4: keep PX4's ulog files")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.add_argument(
         "--repeat",

@@ -9,6 +9,13 @@
 * ``gamma_spread_final``: max - min gamma when the last gamma reached duration_s.
 * ``final_position_error_m``: distance from the end point when ``hold_s`` is over (before any
   landing); ``rms_position_error_m``: RMS of |e_x| over the coordinated phase.
+* ``max_position_error_settled_m`` and ``gamma_dot_min_settled``: the largest |e_x| and the
+  smallest gamma_dot over the coordinated phase from t = ``settled_from_s`` (3 s) on, per
+  vehicle and over the fleet: a flight that went badly (a vehicle far off its path, a fleet
+  that crawled) shows there even when it arrived together.
+* ``coordinated_phase_s``: from t = 0 until every gamma reached duration_s (nominal:
+  duration_s); ``landing_s``: from the start of the landing until the last vehicle was done
+  (landed by its autopilot's land detector), per vehicle ``landed_after_s``.
 
 The spreads (arrival, progress, gamma) are over the vehicles that stayed in the graph; when a
 vehicle was lost or held, ``figures_over`` names the ones they cover. Separation covers all.
@@ -27,7 +34,16 @@ from gcs.control.paths import PathSet
 from gcs.control.so3 import Array
 from gcs.flightlog import FlightLog
 
-__all__ = ["progress_along", "build_summary", "write_summary"]
+__all__ = [
+    "progress_along",
+    "build_summary",
+    "write_summary",
+    "controller_figures",
+    "SETTLED_FROM_S",
+]
+
+SETTLED_FROM_S = 3.0
+"""Mission time after which the initial errors (vehicle A's 2 m) are taken as absorbed, s."""
 
 
 def progress_along(paths: PathSet, pos: Array, samples: int = 1501) -> Array:
@@ -109,6 +125,18 @@ def build_summary(
     else:
         progress_spread_max = min_sep = math.nan
         rms_ex = np.full(len(names), np.nan)
+    settled = (log.phase == "coordinated") & (t >= SETTLED_FROM_S)[:, None]
+    ex_all = np.linalg.norm(log.vec("ex"), axis=2)
+    max_ex_settled = np.where(settled, ex_all, -np.inf).max(axis=0, initial=-np.inf)
+    gd_min_settled = np.where(settled, log.num["gamma_dot"], np.inf).min(axis=0, initial=np.inf)
+    coord_t = t[coord_rows & after0]
+    land_rows = np.any(np.isin(log.phase, ("land", "touchdown")), axis=1)
+    land_t0 = float(t[land_rows][0]) if land_rows.any() else math.nan
+    landed_after = np.full(len(names), np.nan)
+    for i in range(len(names)):
+        done = np.flatnonzero((log.phase[:, i] == "done") & (t >= land_t0))
+        if done.size:
+            landed_after[i] = float(t[done[0]]) - land_t0
     gamma = log.num["gamma"]
     if hold_rows.any():
         k_first_hold = int(np.flatnonzero(hold_rows)[0])
@@ -124,6 +152,9 @@ def build_summary(
             "arrival_time_s": _none_if_nan(arrivals[i]),
             "final_position_error_m": _none_if_nan(float(final_err[i])),
             "rms_position_error_m": _none_if_nan(float(rms_ex[i])),
+            "max_position_error_settled_m": _none_if_nan(float(max_ex_settled[i])),
+            "gamma_dot_min_settled": _none_if_nan(float(gd_min_settled[i])),
+            "landed_after_s": _none_if_nan(float(landed_after[i])),
         }
         if vehicle_extra and n in vehicle_extra:
             vehicles[n].update(vehicle_extra[n])
@@ -135,6 +166,19 @@ def build_summary(
         "progress_spread_max_s": _none_if_nan(progress_spread_max),
         "min_separation_m": _none_if_nan(min_sep),
         "gamma_spread_final": _none_if_nan(gamma_spread_final),
+        "settled_from_s": SETTLED_FROM_S,
+        "max_position_error_settled_m": _none_if_nan(
+            float(np.max(max_ex_settled[flown], initial=-np.inf))
+        ),
+        "gamma_dot_min_settled": _none_if_nan(float(np.min(gd_min_settled[flown], initial=np.inf))),
+        "coordinated_phase_s": _none_if_nan(
+            float(coord_t[-1] - coord_t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
+            if coord_t.size
+            else math.nan
+        ),
+        "landing_s": _none_if_nan(
+            float(np.nanmax(landed_after)) if np.isfinite(landed_after).any() else math.nan
+        ),
         "sim_time_s": float(sim_time_s),
         "wall_time_s": float(wall_time_s),
         "vehicles": vehicles,
@@ -145,6 +189,17 @@ def build_summary(
     if extra:
         out.update(extra)
     return out
+
+
+def controller_figures(
+    hover_throttle_estimate: Array, names: list[str]
+) -> dict[str, dict[str, Any]]:
+    """Per vehicle what the controller learnt in flight: the hover throttle implied by its
+    vertical force estimate at t = 0 (gcs.fleet.controller), None without an estimate."""
+    return {
+        n: {"hover_throttle_estimate": _none_if_nan(float(h))}
+        for n, h in zip(names, hover_throttle_estimate, strict=True)
+    }
 
 
 def write_summary(path: Path, summary: dict[str, Any]) -> None:

@@ -12,7 +12,13 @@ from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission
 from vehicle_sim.model import DisturbanceWindow, QuadParams
 
-__all__ = ["quad_params", "disturbance_windows"]
+__all__ = ["quad_params", "disturbance_windows", "estimator_seed"]
+
+
+def estimator_seed(m: Mission, instance: int) -> int:
+    """Seed of a vehicle's estimator errors: the same in gcs sim and in the vehicle-sim that
+    gcs run starts for it (instance k of a process hosting several gets seed + k)."""
+    return m.network.seed * 1000 + instance
 
 
 def quad_params(m: Mission) -> list[QuadParams]:
@@ -28,6 +34,7 @@ def quad_params(m: Mission) -> list[QuadParams]:
                 autopilot_tau_s=p.autopilot_tau_s,
                 command_delay_s=p.command_delay_s,
                 drag_n_s_per_m=p.drag_n_s_per_m,
+                estimator=p.estimator,
             )
         )
     return out

@@ -78,6 +78,12 @@ class GroundLink:
         ack = self.wait_for("COMMAND_ACK", timeout, lambda m: m.command == command)
         return int(ack.result)
 
+    def wait_ready_to_arm(self, timeout: float = 10.0) -> None:
+        """Until SYS_STATUS says the pre-arm checks pass (PX4's MAV_SYS_STATUS_PREARM_CHECK),
+        as a client of PX4 waits for EKF2 to align before it arms."""
+        bit = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+        self.wait_for("SYS_STATUS", timeout, lambda m: m.onboard_control_sensors_health & bit)
+
     def rates(self, roll: float, pitch: float, yaw: float, thrust: float, target: int = 1) -> None:
         self.send(
             self.mav.set_attitude_target_encode(

@@ -59,6 +59,9 @@ async def fly(ground_port: int) -> dict:
         att = await _first(telemetry.subscribe_attitude_quaternion())
         out["start_down_m"] = pv.position.down_m
         out["attitude_w"] = att.w
+        # MAVSDK reads SYS_STATUS's pre-arm bit as is_armable: wait for it, as for PX4's EKF2
+        health = await _until(telemetry.subscribe_health(), lambda h: h.is_armable, 15.0)
+        out["armable"] = health is not None
         await action.arm()
         out["armed"] = await _until(telemetry.subscribe_armed(), lambda a: a is True)
         await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.56))
@@ -81,8 +84,9 @@ def test_mavsdk_arms_flies_offboard_and_sees_hold():
     with vehicle_sim() as (proc, vp, gp):
         r = asyncio.run(fly(gp[0]))
     assert r["autopilot_is_px4"], r
-    assert abs(r["start_down_m"]) < 0.01 and abs(r["attitude_w"] - 1.0) < 1e-3
-    assert r["armed"] is True
+    # on the ground at the origin, as an EKF2-like estimate sees it (a few cm off, as on PX4)
+    assert abs(r["start_down_m"]) < 0.25 and abs(r["attitude_w"] - 1.0) < 1e-3
+    assert r["armable"] and r["armed"] is True
     assert r["mode_in_offboard"] == "OFFBOARD", r
     assert r["climb_down_m"] < -0.5 and r["climb_vel_down"] < 0.0, r  # climbing: down < 0
     assert r["mode_after_stop"] == "HOLD", r

@@ -63,8 +63,9 @@ def test_square_swap_with_the_sih_drag_meets_them_too(tmp_path):
     nor races. Without both, the steady lag of ~c |v| / k_x is read as "behind" by eq 29."""
     s = fly(mission("square_swap"), tmp_path / "ff")
     log = read_log(tmp_path / "ff" / "log.csv")
-    # A's initial transient decays a little slower: the drag damps its approach to its path
-    check_paper_figures(s, log, settle_s=5.0, gamma_dot_tol=0.02)
+    # A's initial transient decays later (gamma_dot off by 0.031 at 5 s, 0.014 at 6 s, 0.005
+    # at 7 s, against 0.0065 at 5 s without drag): the drag adds c to k_v in its approach
+    check_paper_figures(s, log, settle_s=7.0, gamma_dot_tol=0.01)
     # the paper's law on the same vehicle: neither feedforward nor estimate
     m = with_gains(mission("square_swap"), drag_feedforward=False, disturbance="none")
     s_paper = fly(m, tmp_path / "paper")

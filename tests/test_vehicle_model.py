@@ -79,12 +79,37 @@ def airborne(autopilot: str, **kw) -> tuple[QuadrotorFleet, float]:
 def test_rate_loop_tracks_a_rate_step_and_reports_tracking_bounds():
     f, t = airborne("rate_loop")
     hover = f.params[0].hover_throttle
-    f.command(t, np.array([[0.5, -0.3, 0.2]]), np.array([hover]))
+    f.command(t, np.array([[0.5, -0.3, 0.0]]), np.array([hover]))
     run(f, 0.6, t)
-    assert np.allclose(f.rates_frd[0], [0.5, -0.3, 0.2], atol=0.03)
+    assert np.allclose(f.rates_frd[0], [0.5, -0.3, 0.0], atol=0.03)
     b = f.tracking_bounds()[0]
     assert 0.45 < b.delta_p <= 0.6  # the step itself is the largest tracking error
     assert b.samples > 0
+
+
+def step_response(axis: int, amplitude: float, seconds: float) -> np.ndarray:
+    f, t = airborne("rate_loop")
+    rates = np.zeros((1, 3))
+    rates[0, axis] = amplitude
+    f.command(t, rates, np.array([f.params[0].hover_throttle]))
+    out = []
+    for _ in range(int(round(seconds / DT))):
+        f.step(t, DT)
+        t += DT
+        out.append(f.rates_frd[0, axis] / amplitude)
+    return np.array(out)
+
+
+def test_rate_loop_answers_like_px4_sih_fast_in_roll_slow_in_yaw():
+    """As measured on PX4 v1.16 SIH with PX4's default gains: roll and pitch settle within
+    0.15-0.2 s; yaw (drag torque, MC_YAWRATE_P 0.2, a 2 Hz torque low-pass) shows ~0.1 s of
+    dead time, then a time constant of ~0.45 s, and reaches 0.9 of a 2 rad/s step after 1 s."""
+    roll = step_response(0, 0.5, 0.3)
+    assert roll[int(0.2 / DT)] > 0.9
+    yaw = step_response(2, 2.0, 1.5)
+    assert yaw[int(0.08 / DT)] < 0.1  # dead time
+    assert 0.55 < yaw[int(0.5 / DT)] < 0.8
+    assert 0.85 < yaw[int(1.0 / DT)] < 0.95
 
 
 def test_first_order_lag_and_command_delay():

@@ -18,8 +18,11 @@ from vehicle_sim.px4.params import ParamTable
 
 
 def host(**kw) -> VehicleHost:
+    kw.setdefault("estimator", "truth")
     cfg = InstanceConfig(0, 1, Ports.for_instance(0), QuadParams(**kw), (1.0, -2.0, 0.0), 0.4)
-    return VehicleHost([cfg])
+    h = VehicleHost([cfg])
+    h.t = 3.0  # booted: past SIM_PREARM_T, the pre-arm checks pass
+    return h
 
 
 def decode(msg) -> object:
@@ -41,7 +44,7 @@ def fly_offboard(h: VehicleHost, rates, thrust, seconds: float) -> None:
 def test_telemetry_agrees_with_the_model_state():
     h = host(autopilot="rate_loop")
     cm = h.instances[0].commander
-    assert cm.arm(True, False, True, 0.0) == Result.ACCEPTED
+    assert cm.arm(True, False, True, h.t) == Result.ACCEPTED
     fly_offboard(h, [0.0, 0.0, 0.0], 0.62, 0.5)
     cm.on_setpoint(Setpoint(h.t, np.zeros(3), 0.62))
     cm.on_setpoint(Setpoint(h.t, np.zeros(3), 0.62))
@@ -60,24 +63,46 @@ def test_telemetry_agrees_with_the_model_state():
     assert np.allclose([att.q1, att.q2, att.q3, att.q4], f.quat_ned_frd[0], atol=1e-6)
     assert np.allclose([att.rollspeed, att.pitchspeed, att.yawspeed], f.rates_frd[0], atol=1e-6)
     assert odo.time_usec == s.boot_us and lpn.time_boot_ms == s.boot_us // 1000
-    # ODOMETRY velocity is in BODY_FRD as PX4 sends it: rotate back to NED
-    assert odo.child_frame_id == mavlink2.MAV_FRAME_BODY_FRD
+    # ODOMETRY's velocity is in LOCAL_NED, as PX4 v1.16's EKF2 odometry comes
+    assert odo.frame_id == mavlink2.MAV_FRAME_LOCAL_NED
+    assert odo.child_frame_id == mavlink2.MAV_FRAME_LOCAL_NED
+    assert np.allclose([odo.vx, odo.vy, odo.vz], f.vel_ned[0], atol=1e-5)
     R = quat_to_rot(np.array(odo.q))
-    assert np.allclose(R @ [odo.vx, odo.vy, odo.vz], f.vel_ned[0], atol=1e-4)
     assert np.allclose([lpn.vx, lpn.vy, lpn.vz], f.vel_ned[0], atol=1e-5)
     # and through gcs.frames into the controller's ENU / FLU
     x, v, R_enu = state_ned_to_enu(f.pos_ned, f.vel_ned, f.quat_ned_frd)
     assert np.allclose(x[0], ned_to_enu(np.array([odo.x, odo.y, odo.z])), atol=1e-5)
     assert np.allclose(R_enu[0], rot_ned_frd_to_enu_flu(R), atol=1e-6)
-    assert np.allclose(v[0], ned_to_enu(R @ [odo.vx, odo.vy, odo.vz]), atol=1e-4)
+    assert np.allclose(v[0], ned_to_enu(np.array([odo.vx, odo.vy, odo.vz])), atol=1e-4)
+
+
+def test_telemetry_reports_the_estimate_not_the_truth():
+    """With the EKF2-like estimator (the default) the streams carry the estimate: a few cm and
+    cm/s off the model's truth, wandering, as PX4's EKF2 on SIH."""
+    h = host(estimator="ekf2")
+    f = h.fleet
+    offsets = []
+    for _ in range(400):
+        h.step_physics()
+        h._update_views()
+        offsets.append(h.instances[0].snapshot().pos_ned - f.pos_ned[0])
+    off = np.array(offsets)
+    assert 0.005 < np.abs(off).max() < 0.3
+    assert np.ptp(off, axis=0).max() > 1e-3  # it wanders
+    s = h.instances[0].snapshot()
+    assert np.allclose(s.pos_ned, f.est_pos_ned[0]) and np.allclose(s.vel_ned, f.est_vel_ned[0])
 
 
 @pytest.mark.parametrize("autopilot", ["ideal", "first_order", "rate_loop"])
-def test_hover_needs_the_thrust_that_MPC_THR_HOVER_reports(autopilot):
-    h = host(autopilot=autopilot, mass_kg=1.3)
-    hover = h.instances[0].params["MPC_THR_HOVER"]
+def test_hover_needs_m_g_over_f_max_while_MPC_THR_HOVER_reads_px4s_default(autopilot):
+    """SIH's thrust is linear in the command (THR_MDL_FAC 0): hover takes m g / f_max, and
+    MPC_THR_HOVER says 0.5 whatever the vehicle, as on PX4 (the ground service estimates the
+    difference in flight)."""
+    h = host(autopilot=autopilot, mass_kg=1.3, drag_n_s_per_m=0.0)
+    assert h.instances[0].params["MPC_THR_HOVER"] == 0.5
+    hover = h.fleet.params[0].hover_throttle
     assert np.isclose(hover, 1.3 * 9.80665 / 20.0)
-    h.instances[0].commander.arm(True, False, True, 0.0)
+    h.instances[0].commander.arm(True, False, True, h.t)
     h.fleet.set_armed(np.array([True]))
     fly_offboard(h, [0, 0, 0], hover + 0.1, 1.0)  # climb off the ground
     fly_offboard(h, [0, 0, 0], hover, 0.5)  # settle the thrust
@@ -91,8 +116,17 @@ def test_commander_px4_semantics():
     cm = Commander(params, np.zeros(3))
     p0 = np.zeros(3)
     assert cm.mode == HOLD and not cm.armed
-    assert cm.set_mode(OFFBOARD, 0.0, p0, 0.0) == Result.TEMPORARILY_REJECTED
-    assert cm.arm(True, False, landed=True, t=0.0) == Result.ACCEPTED
+    assert cm.arm(True, False, landed=True, t=1.0) == Result.TEMPORARILY_REJECTED  # aligning
+    # disarmed, OFFBOARD is accepted without setpoints (PX4 v1.16), but then arming is not
+    assert cm.set_mode(OFFBOARD, 3.0, p0, 0.0) == Result.ACCEPTED and cm.mode == OFFBOARD
+    assert not cm.ready_to_arm(3.0)
+    assert cm.arm(True, False, landed=True, t=3.0) == Result.TEMPORARILY_REJECTED
+    cm.update(6.0, p0, 0.0, landed=True)
+    assert cm.mode == OFFBOARD  # no failsafe while disarmed
+    assert cm.set_mode(HOLD, 6.0, p0, 0.0) == Result.ACCEPTED and cm.ready_to_arm(6.0)
+    assert cm.arm(True, False, landed=True, t=0.0 + 6.0) == Result.ACCEPTED
+    # armed, OFFBOARD needs a running stream
+    assert cm.set_mode(OFFBOARD, 6.0, p0, 0.0) == Result.TEMPORARILY_REJECTED
     cm.on_setpoint(Setpoint(-0.5, np.zeros(3), 0.5))
     assert cm.set_mode(OFFBOARD, 0.05, p0, 0.0) == Result.TEMPORARILY_REJECTED  # 0.55 s old
     cm.on_setpoint(Setpoint(0.1, np.zeros(3), 0.5))

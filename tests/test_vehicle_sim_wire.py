@@ -21,6 +21,7 @@ def main_mode(hb) -> int:
 
 
 def start_offboard_climb(g: GroundLink, thrust: float = 0.56) -> None:
+    g.wait_ready_to_arm()
     assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m2.MAV_RESULT_ACCEPTED
     for _ in range(10):
         g.rates(0, 0, 0, thrust)
@@ -48,7 +49,12 @@ def test_px4_heartbeat_commands_params_and_streams():
             assert g.wait_for("EXTENDED_SYS_STATE").landed_state == m2.MAV_LANDED_STATE_ON_GROUND
             # commands are answered with PX4's results, addressed to the sender
             c = m2.MAV_CMD_DO_SET_MODE
-            assert g.command(c, 1, OFFBOARD, 0, target=4) == m2.MAV_RESULT_TEMPORARILY_REJECTED
+            # disarmed, OFFBOARD is accepted even without setpoints (PX4 v1.16), and shows in the
+            # heartbeat; its pre-arm checks then fail (no offboard signal)
+            assert g.command(c, 1, OFFBOARD, 0, target=4) == m2.MAV_RESULT_ACCEPTED
+            assert main_mode(g.wait_for("HEARTBEAT", 3, lambda m: main_mode(m) == OFFBOARD))
+            assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=4) == 1
+            assert g.command(c, 1, 4, 3, target=4) == m2.MAV_RESULT_ACCEPTED  # back to Hold
             assert g.command(m2.MAV_CMD_DO_REPOSITION, target=4) == m2.MAV_RESULT_UNSUPPORTED
             ack = None
             g.send(
@@ -60,6 +66,9 @@ def test_px4_heartbeat_commands_params_and_streams():
                 if m.get_type() == "COMMAND_ACK":
                     ack = m
             assert ack is None  # a command for sysid 9 is ignored
+            # arming before the pre-arm checks pass (EKF2 aligning) is refused, as on PX4
+            assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=4) == 1
+            g.wait_ready_to_arm()
             assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=4) == m2.MAV_RESULT_ACCEPTED
             hb = g.wait_for("HEARTBEAT", 3, lambda m: m.base_mode & 128)
             assert hb.system_status == m2.MAV_STATE_ACTIVE
@@ -81,7 +90,8 @@ def test_px4_heartbeat_commands_params_and_streams():
             params = {m.param_id: m for m in g.poll(1.0) if m.get_type() == "PARAM_VALUE"}
             for name in ("MPC_THR_HOVER", "COM_OF_LOSS_T", "SIH_MASS", "SIH_T_MAX"):
                 assert name in params
-            assert abs(params["MPC_THR_HOVER"].param_value - 9.80665 / 20) < 1e-4
+            # PX4's default, not the 9.80665 / 20 = 0.490 that SIH's vehicle needs (as on PX4)
+            assert abs(params["MPC_THR_HOVER"].param_value - 0.5) < 1e-6
             assert params["SIH_MASS"].param_count == len(params)
             g.pending.clear()
             g.send(g.mav.param_set_encode(4, 1, b"COM_OF_LOSS_T", 0.7, m2.MAV_PARAM_TYPE_REAL32))
@@ -96,9 +106,14 @@ def test_px4_heartbeat_commands_params_and_streams():
             g.send(g.mav.timesync_encode(0, 123456789))
             ts = g.wait_for("TIMESYNC", 2)
             assert ts.ts1 == 123456789 and ts.tc1 > 0
-            # telemetry rates: ODOMETRY at 100 Hz by default
+            # telemetry rates: ODOMETRY at PX4's onboard default of 30 Hz, and asked for 400 Hz
+            # at most at EKF2's 100 Hz (accepted, as PX4 does)
             n_odo = sum(m.get_type() == "ODOMETRY" for m in g.poll(1.0))
-            assert 80 <= n_odo <= 120, n_odo
+            assert 22 <= n_odo <= 38, n_odo
+            assert g.command(m2.MAV_CMD_SET_MESSAGE_INTERVAL, 331, 2500, target=4) == 0
+            g.poll(0.2)
+            n_odo = sum(m.get_type() == "ODOMETRY" for m in g.poll(1.0))
+            assert 80 <= n_odo <= 110, n_odo
         finally:
             g.close()
 
@@ -195,7 +210,10 @@ def test_fuzz_10000_datagrams_then_fly_normally():
                 g.pending.clear()
                 g.send(g.mav.param_set_encode(1, 1, name.encode(), value, 9))
                 g.wait_for("PARAM_VALUE", 2, lambda m, n=name: m.param_id == n)
+            # (a mutation may have left it in OFFBOARD, which PX4 accepts while disarmed)
+            assert g.command(m2.MAV_CMD_DO_SET_MODE, 1, 4, 3) == m2.MAV_RESULT_ACCEPTED
             # ... and it flies normally afterwards
+            g.wait_ready_to_arm()
             assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == m2.MAV_RESULT_ACCEPTED
             for _ in range(10):
                 g.rates(0, 0, 0, 0.56)
@@ -218,6 +236,7 @@ def test_takeoff_hold_and_land_work_on_their_own():
         g = GroundLink(gp[0], vp[0])
         try:
             g.wait_for("HEARTBEAT", 10)
+            g.wait_ready_to_arm()
             assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
             assert g.command(m2.MAV_CMD_DO_SET_MODE, 1, 4, 2) == 0  # AUTO.TAKEOFF
             # climbs to MIS_TAKEOFF_ALT (2.5 m) and switches to Hold by itself

@@ -23,7 +23,7 @@ from typing import Any
 
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
-from vehicle_sim.model import AUTOPILOTS, DisturbanceWindow, QuadParams
+from vehicle_sim.model import AUTOPILOTS, ESTIMATORS, DisturbanceWindow, QuadParams
 
 EXIT_INVALID = 2
 
@@ -70,6 +70,7 @@ def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
         "autopilot_tau_s",
         "command_delay_s",
         "drag_n_s_per_m",
+        "estimator",
     }
     for k in table:
         if k not in allowed:
@@ -94,6 +95,13 @@ def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
         )
     if "command_delay_s" in table:
         kw["command_delay_s"] = _num(where, "vehicle.command_delay_s", table["command_delay_s"], 0)
+    if "estimator" in table:
+        if table["estimator"] not in ESTIMATORS:
+            raise ConfigError(
+                f"{where}: vehicle.estimator: must be one of {', '.join(ESTIMATORS)}"
+                f" (got {table['estimator']!r})"
+            )
+        kw["estimator"] = table["estimator"]
     if "drag_n_s_per_m" in table:
         kw["drag_n_s_per_m"] = _num(where, "vehicle.drag_n_s_per_m", table["drag_n_s_per_m"], 0)
     from dataclasses import replace
@@ -174,6 +182,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
                 yaw_ned_rad=yaws.get(i, math.radians(args.yaw_deg)),
                 disturbances=tuple(windows.get(None, []) + windows.get(i, [])),
                 signing_key=key,
+                seed=None if args.seed is None else args.seed + k,
             )
         )
     return out
@@ -204,6 +213,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--yaw-deg", type=float, default=0.0, help="initial heading from north")
     p.add_argument("--physics-hz", type=float, default=500.0)
+    p.add_argument(
+        "--seed",
+        type=int,
+        help="seed of the estimator model's errors for the first instance (default: the "
+        "instance number; instance k of the process gets seed + k)",
+    )
     p.add_argument("--signing-key-file", help="MAVLink 2 signing key: a file of 64 hex digits")
     p.add_argument(
         "--signing-key-env", help="... or the name of an environment variable holding it"

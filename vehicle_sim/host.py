@@ -15,12 +15,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
 from vehicle_sim.model.quadrotor import quat_to_rot
 from vehicle_sim.px4.commander import Commander
+from vehicle_sim.px4.land_detector import LandDetector, LandDetectorParams
 from vehicle_sim.px4.modes import TAKEOFF
 from vehicle_sim.px4.params import ParamTable
 from vehicle_sim.px4.position_control import attitude_rates, position_control
@@ -30,6 +32,10 @@ __all__ = ["InstanceConfig", "VehicleHost", "HostStats"]
 log = logging.getLogger("vehicle_sim")
 
 COMMANDER_HZ = 100.0
+DESCENT_MPS = 1.1 * LandDetectorParams().z_vel_max_mps
+"""A commanded descent the land detector counts as one (PX4: 1.1 LNDMC_Z_VEL_MAX), m/s."""
+LAND_UNWIND_S = 1.0
+"""Land mode on the ground: the thrust goes to zero over this time (see _land_unwind), s."""
 MAX_CATCH_UP_STEPS = 250  # 0.5 s at 500 Hz: VM scheduling stalls of ~0.1 s are absorbed
 
 
@@ -44,6 +50,8 @@ class InstanceConfig:
     disturbances: tuple[DisturbanceWindow, ...] = ()
     """Windows in the simulator's mission clock (t = 0 at start); ``vehicle`` is ignored."""
     signing_key: bytes | None = field(default=None, repr=False)
+    seed: int | None = None
+    """Seed of the estimator model's errors (None: the instance number)."""
 
 
 @dataclass
@@ -88,6 +96,7 @@ class VehicleHost:
             np.array([c.initial_ned for c in configs], dtype=float),
             np.array([c.yaw_ned_rad for c in configs]),
             windows,
+            seeds=[c.instance if c.seed is None else c.seed for c in configs],
         )
         self.instances: list[VehicleInstance] = []
         for row, c in enumerate(configs):
@@ -96,6 +105,8 @@ class VehicleHost:
             self.instances.append(
                 VehicleInstance(row, c.instance, c.sysid, params, cm, signing_key=c.signing_key)
             )
+        self.land_detector = LandDetector(len(configs))
+        self._stall_since = np.full(len(configs), np.nan)
         self.transports: list[asyncio.DatagramTransport] = []
         self.stats = HostStats()
         self.t = 0.0
@@ -105,7 +116,8 @@ class VehicleHost:
     # ------------------------------------------------------------------ views
     def _update_views(self) -> None:
         f = self.fleet
-        pos, vel, q, w = f.pos_ned, f.vel_ned, f.quat_ned_frd, f.rates_frd
+        # what the autopilot's estimator reports, as PX4 streams EKF2's output
+        pos, vel, q, w = f.est_pos_ned, f.est_vel_ned, f.quat_ned_frd, f.rates_frd
         boot_us = int(self.t * 1e6)
         for inst in self.instances:
             r = inst.row
@@ -116,7 +128,7 @@ class VehicleHost:
             inst.yaw = float(
                 np.arctan2(2 * (qr[0] * qr[3] + qr[1] * qr[2]), 1 - 2 * (qr[2] ** 2 + qr[3] ** 2))
             )
-            inst.landed = bool(f.landed[r])
+            inst.landed = bool(self.land_detector.landed[r])
             cm = inst.commander
             inst.set_snapshot(
                 Snapshot(
@@ -129,6 +141,7 @@ class VehicleHost:
                     inst.landed,
                     cm.mode,
                     cm.home_ned,
+                    cm.ready_to_arm(self.t),
                 )
             )
 
@@ -169,7 +182,7 @@ class VehicleHost:
     def _commander_tick(self) -> None:
         f = self.fleet
         n = f.n
-        pos, vel = f.pos_ned, f.vel_ned
+        pos, vel = f.est_pos_ned, f.est_vel_ned  # the onboard controllers fly on the estimate
         R = quat_to_rot(f.quat_ned_frd)
         armed = np.zeros(n, dtype=bool)
         pc = np.zeros(n, dtype=bool)
@@ -181,13 +194,14 @@ class VehicleHost:
         hover = np.zeros(n)
         R_des = np.tile(np.eye(3), (n, 1, 1))
         thrust_att = np.zeros(n)
+        landed = self._detect_landing()
         for inst in self.instances:
             r, cm = inst.row, inst.commander
-            cm.update(self.t, pos[r], inst.yaw, bool(f.landed[r]))
+            cm.update(self.t, pos[r], inst.yaw, bool(landed[r]))
             armed[r] = cm.armed
             hover[r] = inst.params["MPC_THR_HOVER"]
             if cm.position_controlled:
-                if f.landed[r] and cm.mode != TAKEOFF:
+                if landed[r] and cm.mode != TAKEOFF:
                     idle[r] = True
                 else:
                     pc[r] = True
@@ -204,12 +218,42 @@ class VehicleHost:
                 pos[pc], vel[pc], R[pc], targets[pc], tvel[pc], yaw[pc], hover[pc]
             )
             rates[pc], thrust[pc] = rr, tt
+            thrust *= self._land_unwind(vel, tvel, pc)
         if att.any():
             rates[att] = attitude_rates(R[att], R_des[att])
             thrust[att] = thrust_att[att]
         mask = pc | idle | att
         if mask.any():
             f.command(self.t, rates, thrust, mask)
+
+    def _land_unwind(
+        self, vel: NDArray[np.float64], tvel: NDArray[np.float64], pc: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
+        """Factor on the thrust of a vehicle that is asked to descend but does not (it is on
+        the ground): PX4's velocity controller integrates its thrust down there, which is
+        what lets its land detector see low thrust; here it ramps to zero over LAND_UNWIND_S."""
+        stalled = pc & (tvel[:, 2] >= DESCENT_MPS) & (np.abs(vel[:, 2]) < 0.1)
+        self._stall_since = np.where(
+            stalled, np.where(np.isnan(self._stall_since), self.t, self._stall_since), np.nan
+        )
+        since = np.nan_to_num(self.t - self._stall_since, nan=0.0)
+        return np.clip(1.0 - since / LAND_UNWIND_S, 0.0, 1.0)
+
+    def _detect_landing(self) -> NDArray[np.bool_]:
+        """PX4's land detector on what the autopilot knows: its thrust setpoint, estimate
+        and gyro (vehicle_sim.px4.land_detector)."""
+        f = self.fleet
+        cms = [inst.commander for inst in self.instances]
+        return self.land_detector.update(
+            self.t,
+            np.array([cm.armed for cm in cms]),
+            f.cmd_thrust,
+            np.array([inst.params["MPC_THR_HOVER"] for inst in self.instances]),
+            f.est_vel_ned,
+            f.rates_frd,
+            np.array([cm.position_controlled for cm in cms]),
+            np.array([cm.target_vel_ned[2] >= DESCENT_MPS for cm in cms]),
+        )
 
     def step_physics(self) -> None:
         """One physics step (and, every tick_every steps, the commander tick)."""

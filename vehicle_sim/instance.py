@@ -206,7 +206,10 @@ class VehicleInstance:
         elif interval_us < 1000:  # faster than 1 kHz: refused as PX4 limits stream rates
             return Result.DENIED
         else:
-            self.streams[msg_id] = Stream(interval_us * 1e-6, t)
+            # accepted as asked, sent no faster than its source updates (PX4 does the same)
+            cap = telemetry.MAX_RATES_HZ.get(msg_id)
+            interval = interval_us * 1e-6 if cap is None else max(interval_us * 1e-6, 1.0 / cap)
+            self.streams[msg_id] = Stream(interval, t)
         return Result.ACCEPTED
 
     def _set_attitude_target(self, msg: Any, t: float) -> list[bytes]:

@@ -232,6 +232,7 @@ def _params(t: _Table, base: VehicleParamsConfig) -> VehicleParamsConfig:
         ),
         command_delay_s=t.number("command_delay_s", base.command_delay_s, minimum=0.0, maximum=2.0),
         drag_n_s_per_m=t.number("drag_n_s_per_m", base.drag_n_s_per_m, minimum=0.0, maximum=100.0),
+        estimator=t.string("estimator", base.estimator, ("truth", "ekf2")),  # type: ignore[arg-type]
     )
 
 

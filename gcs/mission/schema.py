@@ -125,6 +125,9 @@ class VehicleParamsConfig:
     drag_n_s_per_m: float = 1.0
     """Linear drag, N per m/s of velocity (PX4 SIH's SIH_KDV): the simulated vehicles feel it,
     and the path-following law feeds it forward (gcs.control.path_following)."""
+    estimator: Literal["truth", "ekf2"] = "ekf2"
+    """What the simulated vehicle reports as its state: the truth, or errors like PX4 EKF2's
+    on SIH (vehicle_sim.model.estimator). PX4 itself always has EKF2."""
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,63 @@ __all__ = ["VehicleLink", "Odometry", "LinkError"]
 GCS_SYSID = 255
 GCS_COMPID = 190
 MAV_FRAME_BODY_FRD = 12
+MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+"""SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
+
+
+PX4_ONBOARD_EXTRAS = (
+    "HIGHRES_IMU",
+    "ALTITUDE",
+    "ATTITUDE_TARGET",
+    "BATTERY_STATUS",
+    "ESTIMATOR_STATUS",
+    "GLOBAL_POSITION_INT",
+    "GPS_GLOBAL_ORIGIN",
+    "GPS_RAW_INT",
+    "GPS_STATUS",
+    "NAV_CONTROLLER_OUTPUT",
+    "PING",
+    "POSITION_TARGET_GLOBAL_INT",
+    "POSITION_TARGET_LOCAL_NED",
+    "RC_CHANNELS",
+    "SCALED_PRESSURE",
+    "SERVO_OUTPUT_RAW",
+    "SYSTEM_TIME",
+    "VFR_HUD",
+    "VIBRATION",
+    "WIND_COV",
+    "UTM_GLOBAL_POSITION",
+    "LINK_NODE_STATUS",
+    "OPEN_DRONE_ID_LOCATION",
+    "OPEN_DRONE_ID_SYSTEM",
+    "ESC_INFO",
+    "ESC_STATUS",
+    "TIME_ESTIMATE_TO_TARGET",
+    "ORBIT_EXECUTION_STATUS",
+    "CURRENT_EVENT_SEQUENCE",
+    "DISTANCE_SENSOR",
+    "OBSTACLE_DISTANCE",
+    "MOUNT_ORIENTATION",
+    "GIMBAL_DEVICE_ATTITUDE_STATUS",
+    "GIMBAL_MANAGER_STATUS",
+    "ADSB_VEHICLE",
+    "AVAILABLE_MODES",
+    "CURRENT_MODE",
+    "EFI_STATUS",
+    "HYGROMETER_SENSOR",
+    "OPEN_DRONE_ID_ARM_STATUS",
+    "RAW_RPM",
+    "DEBUG",
+    "DEBUG_VECT",
+    "DEBUG_FLOAT_ARRAY",
+    "NAMED_VALUE_FLOAT",
+    "FUEL_STATUS",
+    "OPTICAL_FLOW_RAD",
+    "CAMERA_TRIGGER",
+    "GPS2_RAW",
+    "MISSION_CURRENT",
+)
+"""Messages PX4 v1.16 streams on its onboard (API) link that the ground service does not use."""
 
 
 class LinkError(RuntimeError):
@@ -73,7 +130,11 @@ class VehicleLink:
         self.bind_host = bind_host
         self.clock = clock
         self.mav = new_mav(GCS_SYSID, GCS_COMPID)
-        self.errors = ErrorCounter(f"gcs link {name}")
+        # PX4 streams messages of its own dialect (EVENT, 410, and others) that pymavlink's
+        # common dialect does not know: counted, not worth a warning
+        self.errors = ErrorCounter(
+            f"gcs link {name}", quiet=frozenset({"unknown message", "unhandled message"})
+        )
         verifier = None
         if signing_key is not None:
             sign_outgoing(self.mav, signing_key, link_id=0)
@@ -84,6 +145,8 @@ class VehicleLink:
         self.heartbeat: Any = None
         self.heartbeat_at = -math.inf
         self.landed_state = 0
+        self.ready_to_arm: bool | None = None
+        """The pre-arm bit of the newest SYS_STATUS (None: the vehicle reports none)."""
         self.boot = BootWatch()
         self.restarted_at: float | None = None
         """Local time of the newest confirmed restart of the vehicle's autopilot."""
@@ -95,18 +158,19 @@ class VehicleLink:
             "ODOMETRY": self._odometry,
             "HEARTBEAT": self._heartbeat,
             "EXTENDED_SYS_STATE": self._extended_sys_state,
+            "SYS_STATUS": self._sys_status,
             "COMMAND_ACK": self._command_ack,
             "PARAM_VALUE": self._param_value,
         }
         self._known_ignored = {
             "ATTITUDE_QUATERNION",
             "LOCAL_POSITION_NED",
-            "SYS_STATUS",
             "HOME_POSITION",
             "TIMESYNC",
             "AUTOPILOT_VERSION",
             "ATTITUDE",
             "STATUSTEXT",
+            *PX4_ONBOARD_EXTRAS,
         }
 
     async def open(self) -> None:
@@ -164,6 +228,10 @@ class VehicleLink:
 
     def _extended_sys_state(self, m: Any, now: float) -> None:
         self.landed_state = m.landed_state
+
+    def _sys_status(self, m: Any, now: float) -> None:
+        if m.onboard_control_sensors_present & MAV_SYS_STATUS_PREARM_CHECK:
+            self.ready_to_arm = bool(m.onboard_control_sensors_health & MAV_SYS_STATUS_PREARM_CHECK)
 
     def _command_ack(self, m: Any, now: float) -> None:
         f = self._acks.get(m.command)

@@ -36,8 +36,9 @@ from gcs.network.payload import GammaMessage, PayloadError, decode, encode, gamm
 from gcs.network.schedule import LinkSchedule
 from gcs.run.gamma_zenoh import AgentSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
+from gcs.run.px4_sitl import Px4Instance, spawn_px4
 from gcs.run.spawn import Ports, spawn_vehicles
-from gcs.summary import build_summary, write_summary
+from gcs.summary import build_summary, controller_figures, write_summary
 from vehicle_sim.instance import MISSION_START_COMMAND
 from vehicle_sim.mavlink.codec import mavlink2
 from vehicle_sim.px4.modes import AutoSubMode, MainMode
@@ -51,6 +52,8 @@ heartbeat lost twice in a row (a full socket buffer under load) must not lose a 
 ORIGIN_TOLERANCE_M = 0.5
 GAMMA_FUTURE_TOLERANCE_S = 1.0  # clocks of shards on other hosts may differ a little
 ODOMETRY_PER_CONTROL = 4  # ODOMETRY is requested at 4x the control rate (400 Hz at 100 Hz)
+READY_SILENT_S = 3.0
+"""A vehicle that sends no SYS_STATUS for this long after connecting reports no pre-arm state."""
 
 
 class StartupError(RuntimeError):
@@ -74,6 +77,14 @@ class RunOptions:
     align_origins: bool = False
     """Take each vehicle's start position as the mission's initial position (PX4 SITL)."""
     progress: TextIO | None = None
+    px4_dir: Path | None = None
+    """A PX4 SITL build: start one PX4 SIH instance per vehicle instead of vehicle-sim."""
+    px4_params: tuple[tuple[str, float], ...] = ()
+    """Extra PX4 parameters for every instance (--px4-param), applied last."""
+    px4_ulog: bool = False
+    """Let PX4 write its ulog files (off by default)."""
+    ready_timeout_s: float = 60.0
+    """How long the vehicles may take to pass their pre-arm checks (PX4: EKF2 aligning)."""
 
 
 @dataclass
@@ -119,6 +130,9 @@ class FleetService:
             for v in self.local
         ]
         self.procs: list[asyncio.subprocess.Process] = []
+        self.px4: list[Px4Instance] = []
+        self.ctrl: FleetController | None = None
+        self._disarm_tasks: dict[int, asyncio.Task[None]] = {}
         self.sessions: list[AgentSession] = []
         self.ready: dict[str, float] = {}
         sub = dataclasses.replace(m, vehicles=tuple(self.local))
@@ -148,7 +162,19 @@ class FleetService:
     async def _open(self) -> None:
         for link in self.links:
             await link.open()
-        if self.opt.spawn:
+        if self.opt.spawn and self.opt.px4_dir is not None:
+            self.procs, self.px4 = await spawn_px4(
+                self.opt.px4_dir,
+                self.local,
+                self.opt.out_dir,
+                self.opt.px4_params,
+                self.opt.px4_ulog,
+            )
+            if self.m.disturbances:
+                self._say(
+                    "PX4 SIH has no wind or hold input: the mission's disturbances are not applied"
+                )
+        elif self.opt.spawn:
             self.procs = await spawn_vehicles(
                 self.m,
                 self.local,
@@ -202,7 +228,7 @@ class FleetService:
 
         want = enu_to_ned(np.array([v.initial_position_m for v in self.local], dtype=float))
         have = np.array([lk.odometry.pos_ned for lk in self.links])  # type: ignore[union-attr]
-        if self.opt.align_origins:
+        if self.opt.align_origins or self.opt.px4_dir is not None:
             self.origin_ned = want - have
             return
         off = np.linalg.norm(want - have, axis=1)
@@ -225,10 +251,31 @@ class FleetService:
                 link.send_rates(np.zeros(3), 0.0)
             await asyncio.sleep(0.02)
 
+    async def _wait_ready_to_arm(self) -> None:
+        """Until every vehicle that reports its pre-arm checks (SYS_STATUS, as PX4 does) says
+        they pass: PX4's EKF2 needs some seconds after boot, and arming before is refused."""
+        start = self.clock()
+        end = start + self.opt.ready_timeout_s
+        while self.clock() < end:
+            # a vehicle that has sent no SYS_STATUS for READY_SILENT_S does not report them
+            silent_ok = self.clock() - start > READY_SILENT_S
+            if all(lk.ready_to_arm or (lk.ready_to_arm is None and silent_ok) for lk in self.links):
+                return
+            await self._stream_idle(0.1)
+        bad = [lk.name for lk in self.links if not lk.ready_to_arm]
+        raise StartupError(
+            f"pre-arm checks not passed within {self.opt.ready_timeout_s:g} s: {', '.join(bad)}"
+        )
+
     async def _arm_and_offboard(self) -> None:
         await self._stream_idle(0.3)
+        await self._wait_ready_to_arm()
         for link in self.links:
             r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            end = self.clock() + 5.0
+            while r == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED and self.clock() < end:
+                await self._stream_idle(0.5)  # PX4: a check that is about to pass
+                r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
             if r != mavlink2.MAV_RESULT_ACCEPTED:
                 raise StartupError(f"{link.name}: arming refused (MAV_RESULT {r})")
         for link in self.links:
@@ -398,6 +445,10 @@ class FleetService:
                     if ctrl.active[i] and step.armed[i]:
                         lk.send_rates(rates[i], float(thrust[i]))
                         self.stats.latencies_ms.append((sent_at - odo[i].arrival) * 1e3)  # type: ignore[union-attr]
+                    elif ctrl.active[i] and lk.armed:
+                        # landed (its land detector said so): zero thrust until disarmed
+                        lk.send_rates(np.zeros(3), 0.0)
+                        self._disarm_once(i)
                 self.stats.step_ms.append((self.clock() - now) * 1e3)
                 if k % gamma_every == 0 and t >= 0.0:
                     # sequence numbers follow mission time (ms), so a restarted shard goes on
@@ -434,6 +485,18 @@ class FleetService:
         finally:
             log.close()
         return status, t
+
+    def _disarm_once(self, i: int) -> None:
+        """Disarm a vehicle that has landed, in a task (once; the mission's end disarms again)."""
+        if i in self._disarm_tasks:
+            return
+        lk = self.links[i]
+
+        async def disarm() -> None:
+            with contextlib.suppress(LinkError):
+                await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, timeout=0.5)
+
+        self._disarm_tasks[i] = asyncio.create_task(disarm())
 
     def _watch_vehicles(self, ctrl: FleetController, now: float) -> None:
         """Lost: heartbeat or telemetry stopped. Held: the autopilot restarted (its boot time
@@ -568,6 +631,9 @@ class FleetService:
         return self._summary(status, t_end, wall, reason)
 
     async def _close(self) -> None:
+        for dtask in self._disarm_tasks.values():
+            with contextlib.suppress(Exception):
+                await dtask
         for task in self._session_tasks:
             if task is not None:
                 with contextlib.suppress(Exception):
@@ -625,6 +691,11 @@ class FleetService:
             "vehicles_held": dict(self.held),
             "landed_at_exit": getattr(self, "landed_at_exit", None),
             "shard": self.local_names,
+            "autopilot": (
+                {"kind": "px4_sitl_sih", "build": str(self.opt.px4_dir)}
+                if self.opt.px4_dir is not None and self.opt.spawn
+                else {"kind": "vehicle-sim" if self.opt.spawn else "external"}
+            ),
         }
         if reason:
             extra["reason"] = reason
@@ -635,6 +706,13 @@ class FleetService:
             if hasattr(self, "hover"):
                 vextra[lk.name]["mpc_thr_hover"] = float(self.hover[i])
                 vextra[lk.name]["com_of_loss_t_s"] = float(self.loss_t[i])
+        if self.ctrl is not None:
+            for n, figs in controller_figures(
+                self.ctrl.hover_throttle_estimate, self.local_names
+            ).items():
+                vextra[n].update(figs)
+        for p in self.px4:
+            vextra[p.vehicle]["px4"] = {"instance": p.instance, "parameters": p.params}
         for n, why in self.lost.items():
             vextra[n]["lost"] = why
         for n, why in self.held.items():

@@ -5,7 +5,6 @@ positions and disturbances converted to the simulator's NED frame by gcs.frames.
 from __future__ import annotations
 
 import asyncio
-import math
 import os
 import sys
 from dataclasses import dataclass
@@ -13,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.frames import enu_to_ned, yaw_enu_to_ned
+from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission, VehicleConfig
+from gcs.vehicles import estimator_seed
 from vehicle_sim.mavlink.signing import KEY_ENV
 
 __all__ = ["Ports", "group_vehicles", "config_toml", "spawn_vehicles"]
@@ -53,7 +53,6 @@ def _f(x: float) -> str:
 
 def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
     p = group[0].params
-    heading = float(yaw_enu_to_ned(math.radians(m.mission.heading_deg)))
     lines = [
         "# written by gcs run: this process's vehicles, in the simulator's NED frame",
         "[vehicle]",
@@ -63,6 +62,7 @@ def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
         f"autopilot_tau_s = {_f(p.autopilot_tau_s)}",
         f"command_delay_s = {_f(p.command_delay_s)}",
         f"drag_n_s_per_m = {_f(p.drag_n_s_per_m)}",
+        f'estimator = "{p.estimator}"',
     ]
     for v in group:
         ned = enu_to_ned(np.array(v.initial_position_m))
@@ -71,7 +71,6 @@ def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
             "[[instances]]",
             f"instance = {v.instance}",
             f"initial_ned_m = [{', '.join(_f(c) for c in ned)}]",
-            f"yaw_deg = {_f(math.degrees(heading))}",
         ]
     names = {v.name: v.instance for v in group}
     for d in m.disturbances:
@@ -138,6 +137,8 @@ async def spawn_vehicles(
                 str(ports.ground(first)),
                 "--config",
                 str(cfg),
+                "--seed",
+                str(estimator_seed(m, first)),
                 "--log-level",
                 "WARNING",
                 *key_args,

@@ -22,14 +22,15 @@ import numpy as np
 from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.flightlog import FlightLogWriter, read_log
-from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu, yaw_enu_to_ned
+from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import NeighbourTable, ReceiveFilter
 from gcs.network.payload import GammaMessage, decode, encode
 from gcs.network.schedule import LinkSchedule
-from gcs.summary import build_summary, write_summary
-from gcs.vehicles import disturbance_windows, quad_params
-from vehicle_sim.model import QuadrotorFleet
+from gcs.summary import build_summary, controller_figures, write_summary
+from gcs.vehicles import disturbance_windows, estimator_seed, quad_params
+from vehicle_sim.model import BOOT_YAW_NED_RAD, QuadrotorFleet
+from vehicle_sim.px4.land_detector import LandDetector
 
 __all__ = ["SimResult", "run_sim", "PHYSICS_MIN_HZ"]
 
@@ -57,18 +58,23 @@ def run_sim(
     """Fly the mission in lockstep; write ``log.csv`` and ``summary.json`` into out_dir."""
     out_dir.mkdir(parents=True, exist_ok=True)
     wall0 = wall_clock()
-    plan = build_plan(mission)
+    models = quad_params(mission)
+    # the thrust is converted with the hover throttle the vehicles report (MPC_THR_HOVER), as
+    # gcs run does, not with the true one
+    plan = build_plan(mission, np.array([q.mpc_thr_hover for q in models]))
     names = plan.names
     n = len(names)
     sec = mission.mission
-    heading = yaw_enu_to_ned(np.deg2rad(sec.heading_deg))
     fleet = QuadrotorFleet(
-        quad_params(mission),
+        models,
         enu_to_ned(plan.initial_enu),
-        np.full(n, float(heading)),
+        np.full(n, BOOT_YAW_NED_RAD),
         disturbance_windows(mission),
+        seeds=[estimator_seed(mission, v.instance) for v in mission.vehicles],
     )
     ctrl = FleetController(plan)
+    detector = LandDetector(n)
+    no_climb_control = np.zeros(n, dtype=bool)  # offboard rates throughout
     net = mission.network
     coord = mission.coordination
     schedule = LinkSchedule(names, net)
@@ -92,8 +98,19 @@ def run_sim(
             for receiver, msg in filt.due(t):
                 if table.receive(receiver, msg, t):
                     received += 1
-            x, v, R = state_ned_to_enu(fleet.pos_ned, fleet.vel_ned, fleet.quat_ned_frd)
-            step = ctrl.step(t, x, v, R, fleet.landed.copy(), table.estimates(t))
+            x, v, R = state_ned_to_enu(fleet.est_pos_ned, fleet.est_vel_ned, fleet.quat_ned_frd)
+            # what the vehicles' autopilots say of landing, as gcs run hears it
+            landed = detector.update(
+                t,
+                fleet.armed,
+                fleet.cmd_thrust,
+                plan.hover_throttle,
+                fleet.est_vel_ned,
+                fleet.rates_frd,
+                no_climb_control,
+                no_climb_control,
+            ).copy()
+            step = ctrl.step(t, x, v, R, landed, table.estimates(t))
             pf = step.out.pf
             rates_frd, thrust = command_enu_to_mavlink(
                 pf.f, pf.omega_c, plan.mass, plan.hover_throttle
@@ -137,6 +154,8 @@ def run_sim(
         }
         for name, b in zip(names, bounds, strict=True)
     }
+    for name, figs in controller_figures(ctrl.hover_throttle_estimate, names).items():
+        vehicle_extra[name].update(figs)
     summary = build_summary(
         read_log(out_dir / "log.csv"),
         plan.paths,

@@ -25,15 +25,17 @@ def new_mav(sysid: int, compid: int) -> mavlink2.MAVLink:
 
 
 class ErrorCounter:
-    """Counts problems by kind and logs one warning line the first time each kind is seen."""
+    """Counts problems by kind and logs one warning line the first time each kind is seen
+    (kinds in ``quiet`` are only counted)."""
 
-    def __init__(self, who: str) -> None:
+    def __init__(self, who: str, quiet: frozenset[str] = frozenset()) -> None:
         self.who = who
+        self.quiet = quiet
         self.counts: Counter[str] = Counter()
 
     def __call__(self, kind: str, detail: str = "") -> None:
         self.counts[kind] += 1
-        if self.counts[kind] == 1:
+        if self.counts[kind] == 1 and kind not in self.quiet:
             extra = f": {detail}" if detail else ""
             log.warning("%s: %s%s (counting further ones silently)", self.who, kind, extra)
 

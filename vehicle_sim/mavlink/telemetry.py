@@ -14,14 +14,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vehicle_sim.mavlink.codec import mavlink2
-from vehicle_sim.model.quadrotor import quat_to_rot
 from vehicle_sim.px4.modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
 
-__all__ = ["Snapshot", "BUILDERS", "DEFAULT_RATES_HZ", "heartbeat", "autopilot_version"]
+__all__ = [
+    "Snapshot",
+    "BUILDERS",
+    "DEFAULT_RATES_HZ",
+    "MAX_RATES_HZ",
+    "heartbeat",
+    "autopilot_version",
+]
 
 NAN21 = [math.nan] * 21
 MAV_FRAME_LOCAL_NED = 1
-MAV_FRAME_BODY_FRD = 12
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,8 @@ class Snapshot:
     landed: bool
     mode: FlightMode
     home_ned: NDArray[np.float64]
+    ready_to_arm: bool = True
+    """The pre-arm checks pass (SYS_STATUS's MAV_SYS_STATUS_PREARM_CHECK health bit)."""
 
 
 def _ms(s: Snapshot) -> int:
@@ -51,13 +58,14 @@ def heartbeat(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
 
 
 def odometry(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
-    """As PX4 sends it: pose in LOCAL_NED, velocity and rates in the child frame BODY_FRD."""
-    p, q, w = s.pos_ned, s.q, s.rates_frd
-    v = quat_to_rot(q[None])[0].T @ s.vel_ned
+    """As PX4 v1.16 sends EKF2's odometry: pose in LOCAL_NED and the velocity with
+    child_frame_id LOCAL_NED too (PX4 names the velocity's frame there, the estimator's); the
+    angular rates are body FRD."""
+    p, q, w, v = s.pos_ned, s.q, s.rates_frd, s.vel_ned
     return mav.odometry_encode(
         s.boot_us,
         MAV_FRAME_LOCAL_NED,
-        MAV_FRAME_BODY_FRD,
+        MAV_FRAME_LOCAL_NED,
         float(p[0]),
         float(p[1]),
         float(p[2]),
@@ -104,12 +112,13 @@ def extended_sys_state(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
 
 
 _SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000  # gyro, accel, mag, baro, ... rate control
+PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK: present and enabled; healthy if they pass
 
 
 def sys_status(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
-    return mav.sys_status_encode(
-        _SENSORS, _SENSORS, _SENSORS, 100, 16000, -1, 100, 0, 0, 0, 0, 0, 0
-    )
+    have = _SENSORS | PREARM_CHECK
+    health = _SENSORS | (PREARM_CHECK if s.ready_to_arm else 0)
+    return mav.sys_status_encode(have, have, health, 100, 16000, -1, 100, 0, 0, 0, 0, 0, 0)
 
 
 def home_position(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
@@ -154,11 +163,19 @@ BUILDERS = {
 }
 
 DEFAULT_RATES_HZ = {
+    # PX4 v1.16's onboard (API) link defaults
     mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink2.MAVLINK_MSG_ID_ODOMETRY: 30.0,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
+    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
+    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+}
+
+MAX_RATES_HZ = {
+    # a stream is sent at most as often as its source updates: EKF2 publishes at 100 Hz
+    # (EKF2_PREDICT_US), so ODOMETRY asked at 400 Hz arrives at ~100 Hz, as on PX4
     mavlink2.MAVLINK_MSG_ID_ODOMETRY: 100.0,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 100.0,
-    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
-    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 100.0,
 }

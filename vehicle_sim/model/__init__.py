@@ -5,7 +5,15 @@ N rigid bodies with their autopilot inner loops, motors, ground contact and dist
 """
 
 from vehicle_sim.model.disturbances import DisturbanceWindow
-from vehicle_sim.model.params import AUTOPILOTS, QuadParams
+from vehicle_sim.model.params import AUTOPILOTS, BOOT_YAW_NED_RAD, ESTIMATORS, QuadParams
 from vehicle_sim.model.quadrotor import QuadrotorFleet, TrackingBounds
 
-__all__ = ["AUTOPILOTS", "DisturbanceWindow", "QuadParams", "QuadrotorFleet", "TrackingBounds"]
+__all__ = [
+    "AUTOPILOTS",
+    "BOOT_YAW_NED_RAD",
+    "ESTIMATORS",
+    "DisturbanceWindow",
+    "QuadParams",
+    "QuadrotorFleet",
+    "TrackingBounds",
+]

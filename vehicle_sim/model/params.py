@@ -9,6 +9,10 @@ GRAVITY = 9.80665  # m/s^2, as PX4's CONSTANTS_ONE_G
 
 Autopilot = Literal["ideal", "first_order", "rate_loop"]
 AUTOPILOTS: tuple[str, ...] = ("ideal", "first_order", "rate_loop")
+BOOT_YAW_NED_RAD = 0.0
+"""Heading at boot: PX4 SIH starts facing north whatever the mission (the take-off turns)."""
+Estimator = Literal["truth", "ekf2"]
+ESTIMATORS: tuple[str, ...] = ("truth", "ekf2")
 
 
 @dataclass(frozen=True)
@@ -17,7 +21,8 @@ class QuadParams:
 
     mass_kg: float = 1.0  # total mass, kg
     inertia_kg_m2: tuple[float, float, float] = (0.025, 0.025, 0.030)  # diag(Ixx, Iyy, Izz), kg m^2
-    arm_length_m: float = 0.17  # centre to rotor, m (X layout, 45 deg arms)
+    roll_arm_m: float = 0.2  # roll moment arm of each rotor's thrust, m (SIH_L_ROLL)
+    pitch_arm_m: float = 0.2  # pitch moment arm, m (SIH_L_PITCH)
     motor_max_thrust_n: float = 5.0  # one rotor at full command, N
     motor_tau_s: float = 0.05  # rotor thrust first-order time constant, s
     yaw_moment_coeff_m: float = (
@@ -27,10 +32,23 @@ class QuadParams:
     autopilot_tau_s: float = 0.05  # first_order: time constant of rates and thrust, s
     command_delay_s: float = 0.0  # pure delay of every command before the inner loop, s
     drag_n_s_per_m: float = 1.0  # linear drag F = -c v on the body, N/(m/s) (SIH_KDV)
-    rate_p: tuple[float, float, float] = (20.0, 20.0, 8.0)  # rate loop P, (rad/s^2)/(rad/s)
-    rate_i: tuple[float, float, float] = (8.0, 8.0, 4.0)  # rate loop I, (rad/s^2)/rad
-    rate_d: tuple[float, float, float] = (0.25, 0.25, 0.0)  # rate loop D on measurement, s
-    rate_i_limit: tuple[float, float, float] = field(default=(3.0, 3.0, 3.0))  # |integral|, rad/s
+    angular_damping_n_m_s: float = 0.025  # aerodynamic moment -k omega, N m/(rad/s) (SIH_KDW)
+    # PX4 v1.16's multicopter rate controller, in its normalized torque units (1 = the
+    # allocator's full differential), with PX4's default gains:
+    rate_p: tuple[float, float, float] = (0.15, 0.15, 0.2)  # MC_ROLLRATE_P, PITCHRATE_P, YAWRATE_P
+    rate_i: tuple[float, float, float] = (0.2, 0.2, 0.1)  # MC_*RATE_I, 1/s
+    rate_d: tuple[float, float, float] = (0.003, 0.003, 0.0)  # MC_*RATE_D, s
+    rate_i_limit: tuple[float, float, float] = field(default=(0.3, 0.3, 0.3))  # MC_*_INT_LIM
+    yaw_torque_cutoff_hz: float = 2.0  # low-pass on the yaw torque setpoint (MC_YAW_TQ_CUTOFF)
+    gyro_cutoff_hz: float = 40.0  # gyro low-pass before the rate controller (IMU_GYRO_CUTOFF)
+    dgyro_cutoff_hz: float = 30.0  # low-pass on the angular acceleration for D (IMU_DGYRO_CUTOFF)
+    mpc_thr_hover: float = 0.5  # the hover throttle the autopilot reports (PX4's default), 0..1
+    # the state estimate the autopilot reports (vehicle_sim.model.estimator), NED axes:
+    estimator: Estimator = "ekf2"  # "truth", or errors like PX4 EKF2's on SIH
+    estimator_pos_sigma_m: tuple[float, float, float] = (0.06, 0.05, 0.05)  # position error, m
+    estimator_pos_tau_s: float = 1.2  # its correlation time, s
+    estimator_vel_sigma_mps: tuple[float, float, float] = (0.11, 0.10, 0.08)  # velocity error
+    estimator_vel_tau_s: float = 1.3  # its correlation time, s
 
     @property
     def max_thrust_n(self) -> float:
@@ -39,5 +57,6 @@ class QuadParams:
 
     @property
     def hover_throttle(self) -> float:
-        """Normalized thrust that holds the weight (PX4's MPC_THR_HOVER); thrust is linear in u."""
+        """Normalized thrust that truly holds the weight (thrust is linear in u, as SIH's with
+        THR_MDL_FAC 0): 0.490 for SIH's 1 kg and 20 N, where PX4 reports MPC_THR_HOVER 0.5."""
         return self.mass_kg * GRAVITY / self.max_thrust_n

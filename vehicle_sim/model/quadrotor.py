@@ -7,16 +7,22 @@ step; one row per component keeps every numpy operation on a contiguous vector o
 
     # m dv/dt = m g e3_ned - f R e3_frd - c v + F_ext  (thrust along -z of FRD, linear drag c)
     # dq/dt   = 1/2 q * (0, omega)
-    # J domega/dt = tau - omega x J omega             (rate_loop only)
+    # J domega/dt = tau - k_w omega - omega x J omega (rate_loop only; k_w: SIH_KDW)
 
 Inner loops (the paper's autopilot, Section II-B), chosen per vehicle:
 
 * ``ideal``: omega = omega_c and f = f_c at once (``act[0]`` holds f).
 * ``first_order``: domega/dt = (omega_c - omega)/tau and df/dt = (f_c - f)/tau (``act[0]`` is f).
-* ``rate_loop``: a PX4-style rate PID (D on the measurement, clamped integral) gives the angular
-  acceleration, times J plus the gyroscopic term gives torques; an X mixer turns collective thrust
-  and torques into rotor thrusts (roll/pitch kept over collective when saturated, as PX4's mixer
-  does), each rotor with a first-order lag (``act`` holds the four rotor thrusts, N).
+* ``rate_loop``: PX4 v1.16 flying its SIH quadrotor. The rate controller (MC_*RATE_P/I/D on
+  gyro rates low-passed at IMU_GYRO_CUTOFF, D on the angular acceleration low-passed at
+  IMU_DGYRO_CUTOFF, PX4's integral anti-windup and limit, the yaw torque low-passed at
+  MC_YAW_TQ_CUTOFF) gives normalized torques; the control allocator's normalized quad-X matrix
+  turns them and the collective thrust into motor commands u_i in [0, 1] (torque scaled down
+  when the motors saturate, collective giving way first); each motor lags u_i by SIH_T_TAU, and
+  SIH's model makes moments of them: roll L_ROLL T_MAX (-u1 + u2 + u3 - u4), pitch L_PITCH
+  T_MAX (u1 - u2 + u3 - u4), yaw Q_MAX (u1 + u2 - u3 - u4), with the damping -SIH_KDW omega
+  (``act`` holds the four rotor thrusts T_MAX u_i, N). With PX4's gains this makes yaw the
+  slow axis: ~0.1 s of dead time, then a time constant of ~0.45 s, as measured on PX4 SIH.
 
 Commands pass through an optional pure delay. Normalized thrust u maps to f_c = u f_max.
 Ground contact: the vehicle cannot sink below z = 0; it stays landed (at rest, level) until its
@@ -33,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vehicle_sim.model.disturbances import DisturbanceWindow, external_forces, held
+from vehicle_sim.model.estimator import EstimatorModel
 from vehicle_sim.model.params import AUTOPILOTS, GRAVITY, QuadParams
 
 Array = NDArray[np.float64]
@@ -105,6 +112,7 @@ class QuadrotorFleet:
         pos_ned: Array,
         yaw_ned_rad: Array,
         disturbances: list[DisturbanceWindow] | None = None,
+        seeds: list[int] | None = None,
     ) -> None:
         n = len(params)
         self.n = n
@@ -123,6 +131,10 @@ class QuadrotorFleet:
         self._ki = np.array([p.rate_i for p in params]).T
         self._kd = np.array([p.rate_d for p in params]).T
         self._i_lim = np.array([p.rate_i_limit for p in params]).T
+        self._k_w = np.array([p.angular_damping_n_m_s for p in params])
+        self._f_yaw_tq = np.array([p.yaw_torque_cutoff_hz for p in params])
+        self._f_gyro = np.array([p.gyro_cutoff_hz for p in params])
+        self._f_dgyro = np.array([p.dgyro_cutoff_hz for p in params])
         alloc = np.stack([_allocation(p) for p in params])  # (N, 4, 4)
         self._alloc_t = np.ascontiguousarray(alloc[:, 1:, :].transpose(1, 2, 0))  # (3, 4, N)
         self._mix_t = np.ascontiguousarray(np.linalg.inv(alloc)[:, :, 1:].transpose(1, 2, 0))
@@ -152,12 +164,20 @@ class QuadrotorFleet:
         self._pending: deque[tuple[float, NDArray[np.bool_], Array, Array]] = deque()
         self._rate_int = np.zeros((3, n))
         self._omega_prev = np.zeros((3, n))
+        self._gyro_f = np.zeros((3, n))
+        """Gyro rates low-passed as PX4's IMU_GYRO_CUTOFF, rad/s (rate_loop)."""
+        self._dgyro_f = np.zeros((3, n))
+        """Angular acceleration low-passed as IMU_DGYRO_CUTOFF, rad/s^2 (rate_loop)."""
+        self._yaw_tq = np.zeros(n)
+        """Yaw torque setpoint after MC_YAW_TQ_CUTOFF's low-pass, normalized (rate_loop)."""
         self._hold_pos: dict[int, Array] = {}
         self._ext_acc = np.zeros((3, n))
         self._ext_up_n = np.zeros(n)
         self._dmax = np.zeros((4, n))
         self._dsq = np.zeros((4, n))
         self._dcount = np.zeros(n, dtype=int)
+        self.estimator = EstimatorModel(self.params, list(range(n)) if seeds is None else seeds)
+        """What each autopilot's estimator reports (``est_pos_ned``, ``est_vel_ned``)."""
 
     # ----------------------------------------------------------------- inputs
     def set_armed(self, armed: NDArray[np.bool_] | bool) -> None:
@@ -202,6 +222,16 @@ class QuadrotorFleet:
     def vel_ned(self) -> Array:
         """Velocity, m/s, local NED; (N, 3)."""
         return self._s[VEL].T
+
+    @property
+    def est_pos_ned(self) -> Array:
+        """Position as the autopilot's estimator reports it, m, local NED; (N, 3)."""
+        return self.estimator.position(self.pos_ned)
+
+    @property
+    def est_vel_ned(self) -> Array:
+        """Velocity as the autopilot's estimator reports it, m/s, local NED; (N, 3)."""
+        return self.estimator.velocity(self.vel_ned)
 
     @property
     def quat_ned_frd(self) -> Array:
@@ -283,7 +313,7 @@ class QuadrotorFleet:
         d[6:10] = ((_QW @ omega).reshape(4, 4, -1) * q[None, :, :]).sum(axis=1)
         # inner loops
         if self._any_rate:
-            tau = (self._alloc_t * act[None]).sum(axis=1)
+            tau = (self._alloc_t * act[None]).sum(axis=1) - self._k_w * omega
             gyro = _cross_rows(omega, self._Jt * omega)
             omega_dot = (tau - gyro) / self._Jt
             act_dot = (rotors_c - act) * self._inv_tau_motor
@@ -333,6 +363,7 @@ class QuadrotorFleet:
         elif self._hold_pos:
             self._hold_pos.clear()
         self._s = s_new
+        self.estimator.step(dt)
         self._record_tracking()
 
     def _ground_contact(self, s0: Array, s: Array) -> None:
@@ -391,40 +422,70 @@ def _cross_rows(a: Array, b: Array) -> Array:
 
 
 def _allocation(p: QuadParams) -> Array:
-    """[T, tau_x, tau_y, tau_z] = B [T1..T4] for PX4's quadx order (FRD body).
+    """[T, tau_x, tau_y, tau_z] = B [T1..T4] of SIH's quadrotor (FRD body, rotor thrusts in N).
 
-    Rotor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW.
+    PX4's quad-X order: rotor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right
+    CW; roll L_ROLL (-T1 + T2 + T3 - T4), pitch L_PITCH (T1 - T2 + T3 - T4), yaw
+    (Q_MAX / T_MAX) (T1 + T2 - T3 - T4).
     """
-    a = p.arm_length_m / np.sqrt(2.0)
-    rx = np.array([a, -a, a, -a])
-    ry = np.array([a, -a, -a, a])
-    spin = np.array([1.0, 1.0, -1.0, -1.0])  # CCW rotors push the body to +yaw (FRD)
-    return np.stack([np.ones(4), -ry, rx, p.yaw_moment_coeff_m * spin])
+    roll = p.roll_arm_m * np.array([-1.0, 1.0, 1.0, -1.0])
+    pitch = p.pitch_arm_m * np.array([1.0, -1.0, 1.0, -1.0])
+    yaw = p.yaw_moment_coeff_m * np.array([1.0, 1.0, -1.0, -1.0])
+    return np.stack([np.ones(4), roll, pitch, yaw])
+
+
+# PX4's control allocator for its quad-X airframe (CA_ROTOR* of airframe 10040), normalized as
+# ControlAllocationPseudoInverse does (roll and pitch by the same scale, yaw by its largest
+# entry, thrust by the mean): u_i = T + sum_k _PX4_MIX[i, k] tau_k for normalized torques.
+_PX4_MIX = np.array(
+    [
+        [-np.sqrt(0.5), np.sqrt(0.5), 1.0],
+        [np.sqrt(0.5), -np.sqrt(0.5), 1.0],
+        [np.sqrt(0.5), np.sqrt(0.5), -1.0],
+        [-np.sqrt(0.5), -np.sqrt(0.5), -1.0],
+    ]
+)
+
+
+def _lowpass(y: Array, x: Array, cutoff_hz: Array, dt: float) -> Array:
+    """One step of a first-order low-pass at cutoff_hz (PX4's are second order at these
+    cutoffs; the phase lag at the loop's frequencies is what matters, and is alike)."""
+    k = 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt)
+    return y + k * (x - y)
 
 
 def _mix(fleet: QuadrotorFleet, rates_c: Array, f_c: Array, omega: Array, dt: float) -> Array:
-    """PX4-style rate PID and quadx mixer: rotor thrust targets (4, N), newtons.
+    """PX4 v1.16's rate controller and control allocator: rotor thrust targets (4, N), N.
 
-    alpha = P e + I int(e) - D domega/dt (D on the measurement), tau = J alpha + omega x J omega.
-    When the rotors saturate, torque is scaled down to fit and collective thrust gives way first.
+    tau = P e + I - D domega_f/dt on the filtered gyro (normalized torque), the integral with
+    PX4's anti-windup factor max(0, 1 - (e / 400 deg/s)^2) and limit, frozen on the ground;
+    the yaw torque low-passed; u = T + MIX tau with T = f_c / f_max; when u leaves [0, 1] the
+    torque is scaled down to fit and the collective gives way first; rotor thrust T_MAX u.
     """
-    err = rates_c - omega
+    gyro_prev = fleet._gyro_f
+    fleet._gyro_f = _lowpass(gyro_prev, omega, fleet._f_gyro, dt)
+    accel = (fleet._gyro_f - gyro_prev) / dt
+    fleet._dgyro_f = _lowpass(fleet._dgyro_f, accel, fleet._f_dgyro, dt)
+    err = rates_c - fleet._gyro_f
     flying = ~fleet.landed
+    i_factor = np.maximum(0.0, 1.0 - (err / np.deg2rad(400.0)) ** 2)
     fleet._rate_int = np.where(
-        flying, np.clip(fleet._rate_int + err * dt, -fleet._i_lim, fleet._i_lim), 0.0
+        flying,
+        np.clip(fleet._rate_int + i_factor * fleet._ki * err * dt, -fleet._i_lim, fleet._i_lim),
+        0.0,
     )
-    omega_dot_meas = (omega - fleet._omega_prev) / dt
-    alpha = fleet._kp * err + fleet._ki * fleet._rate_int - fleet._kd * omega_dot_meas
-    Jw = fleet._Jt * omega
-    tau = fleet._Jt * alpha + _cross_rows(omega, Jw)
-    diff = np.einsum("ijn,jn->in", fleet._mix_t, tau)  # (4, N) torque part of the rotors
-    t_max = fleet._t_rotor_max
+    tau = fleet._kp * err + fleet._rate_int - fleet._kd * fleet._dgyro_f
+    fleet._yaw_tq = _lowpass(fleet._yaw_tq, tau[2], fleet._f_yaw_tq, dt)
+    tau[2] = fleet._yaw_tq
+    diff = _PX4_MIX @ tau  # (4, N): the torque part of the motor commands
     lo, hi = diff.min(axis=0), diff.max(axis=0)
     span = hi - lo
-    scale = np.where(span > t_max, t_max / np.maximum(span, 1e-9), 1.0)
+    scale = np.where(span > 1.0, 1.0 / np.maximum(span, 1e-9), 1.0)
     diff *= scale
     lo, hi = lo * scale, hi * scale
-    base = np.clip(f_c / 4.0, -lo, t_max - hi)
-    base = np.where(f_c <= 0.0, 0.0, base)
-    rotors = np.clip(base + diff, 0.0, t_max)
+    thrust = f_c / fleet.f_max
+    base = np.clip(thrust, -lo, 1.0 - hi)
+    base = np.where(thrust <= 0.0, 0.0, base)
+    u = np.clip(base + diff, 0.0, 1.0)
+    rotors = u * fleet._t_rotor_max
     return np.where(fleet._is_rate, rotors, 0.0)

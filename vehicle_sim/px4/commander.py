@@ -2,10 +2,14 @@
 
 Pure logic with time passed in. Command results are MAV_RESULT values. Semantics follow PX4:
 
-* arming is accepted on the ground; disarming in the air is denied unless forced (21196);
-* OFFBOARD is entered only while a setpoint stream is running (the newest setpoint under 0.5 s
-  old, as a > 2 Hz stream keeps it; PX4 checks the age of the last setpoint), else
-  TEMPORARILY_REJECTED;
+* the pre-arm checks pass SIM_PREARM_T after boot (PX4's EKF2 aligning), except in OFFBOARD
+  without a setpoint stream; arming is accepted on the ground when they pass, else
+  TEMPORARILY_REJECTED ("resolve system health failures first"); disarming in the air is
+  denied unless forced (21196);
+* OFFBOARD while disarmed is ACCEPTED even without a setpoint stream (PX4 v1.16 shows OFFBOARD
+  in its heartbeat then, and refuses to arm until setpoints stream); while armed it is entered
+  only while a stream is running (the newest setpoint under 0.5 s old, as a > 2 Hz stream
+  keeps it), else TEMPORARILY_REJECTED;
 * every SET_ATTITUDE_TARGET counts as proof of life, but acts only in OFFBOARD;
 * setpoints absent for COM_OF_LOSS_T in OFFBOARD: failsafe to Hold (COM_OBL_ACT = 1; then Land
   after SIM_OBL_LAND_T) or straight to Land (COM_OBL_ACT = 0);
@@ -65,12 +69,20 @@ class Commander:
     _airborne: bool = False
 
     # ------------------------------------------------------------------ commands
+    def ready_to_arm(self, t: float) -> bool:
+        """PX4's pre-arm checks: the estimator has aligned, and OFFBOARD has its setpoints."""
+        if t < self.params["SIM_PREARM_T"]:
+            return False
+        return not (self.mode == OFFBOARD and not self.stream_running(t))
+
     def arm(self, arm: bool, force: bool, landed: bool, t: float) -> int:
         if arm:
             if self.armed:
                 return Result.ACCEPTED
             if not landed:
                 return Result.DENIED
+            if not self.ready_to_arm(t):
+                return Result.TEMPORARILY_REJECTED
             self.armed = True
             self._landed_since = t
             self.events.append("armed")
@@ -86,7 +98,7 @@ class Commander:
     def set_mode(self, mode: FlightMode, t: float, pos_ned: NDArray[np.float64], yaw: float) -> int:
         if mode not in SUPPORTED:
             return Result.UNSUPPORTED
-        if mode == OFFBOARD and not self.stream_running(t):
+        if mode == OFFBOARD and self.armed and not self.stream_running(t):
             return Result.TEMPORARILY_REJECTED
         self._enter(mode, t, pos_ned, yaw)
         return Result.ACCEPTED
@@ -120,7 +132,7 @@ class Commander:
     def update(self, t: float, pos_ned: NDArray[np.float64], yaw: float, landed: bool) -> None:
         """Timers: offboard loss, failsafe hold -> land, takeoff done, land -> disarm."""
         p = self.params
-        if self.mode == OFFBOARD:
+        if self.mode == OFFBOARD and self.armed:  # disarmed, OFFBOARD just waits for setpoints
             last = self.setpoint.t if self.setpoint else -np.inf
             if t - last > p["COM_OF_LOSS_T"]:
                 self.failsafe = "offboard setpoints lost"

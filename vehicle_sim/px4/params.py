@@ -36,7 +36,7 @@ class ParamTable:
         specs = [
             ParamSpec(
                 "MPC_THR_HOVER",
-                model.hover_throttle,
+                model.mpc_thr_hover,
                 REAL32,
                 True,
                 0.05,
@@ -92,6 +92,15 @@ class ParamTable:
                 "AUTO.TAKEOFF altitude above home, m",
             ),
             ParamSpec("MPC_LAND_SPEED", 0.7, REAL32, True, 0.1, 3.0, "AUTO.LAND descent rate, m/s"),
+            ParamSpec(
+                "SIM_PREARM_T",
+                2.0,
+                REAL32,
+                True,
+                0.0,
+                60.0,
+                "time after boot until the pre-arm checks pass (PX4: EKF2 aligning), s",
+            ),
             ParamSpec("SIH_MASS", model.mass_kg, REAL32, False, 0.0, 1e3, "vehicle mass, kg"),
             ParamSpec(
                 "SIH_T_MAX",
