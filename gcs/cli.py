@@ -95,7 +95,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         vehicles=shard,
         spawn=not args.no_spawn,
         count=args.count,
-        ports=Ports(args.ground_port_base, args.vehicle_port_base, args.host),
+        ports=Ports(
+            args.ground_port_base, args.vehicle_port_base, args.host, args.sim_gcs_port_base
+        ),
         zenoh_host=args.zenoh_host,
         zenoh_base_port=args.zenoh_base_port,
         vehicle_timeout_s=args.vehicle_timeout_s,
@@ -175,9 +177,36 @@ def _cmd_variants(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.px4 is not None:
+        return _bench_px4(args)
     from gcs.bench import run_benchmarks
 
     return run_benchmarks(Path(args.mission), quick=args.quick)
+
+
+def _bench_px4(args: argparse.Namespace) -> int:
+    """Our law against PX4's position controller on PX4 SIH (gcs.px4_peer), printed."""
+    from gcs.px4_peer import run_px4_peer
+    from gcs.run.px4_sitl import Px4Error, px4_dir
+
+    try:
+        build = px4_dir(args.px4)
+    except Px4Error as exc:
+        print(f"gcs bench: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    load_mission(args.mission)  # a broken file is one line and exit 2, before PX4 starts
+    for k in range(args.repeat):
+        r = run_px4_peer(build, Path(args.mission), args.vehicle, args.position_only)
+        ff = "position only" if args.position_only else "position, velocity, acceleration"
+        print(
+            f"run {k + 1}: vehicle {args.vehicle}'s x_d(t) on PX4 SIH, errors against each "
+            f"vehicle's own ODOMETRY over the path: TCPF law RMS {r.ours_rms_m:.3f} m "
+            f"(max {r.ours_max_m:.3f}); PX4 position controller ({ff}; type_mask "
+            f"{r.type_mask}) RMS {r.px4_rms_m:.3f} m (max {r.px4_max_m:.3f}); ratio "
+            f"{r.ratio:.2f} (target <= 0.5)",
+            flush=True,
+        )
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -205,6 +234,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--host", default="127.0.0.1", help="address of the vehicles' MAVLink ports")
     r.add_argument("--ground-port-base", type=int, default=14540)
     r.add_argument("--vehicle-port-base", type=int, default=14580)
+    r.add_argument(
+        "--sim-gcs-port-base",
+        type=int,
+        default=18570,
+        help="GCS links of the vehicle-sim processes started here: instance i binds BASE+i "
+        "and streams to 14550 for QGroundControl, as PX4 SITL does (0: none)",
+    )
     r.add_argument("--zenoh-host", default="127.0.0.1")
     r.add_argument("--zenoh-base-port", type=int, default=7447)
     r.add_argument("--vehicle-timeout-s", type=float, default=1.5)
@@ -249,6 +285,19 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="print the benchmark figures")
     b.add_argument("--mission", default="configs/square_swap.toml")
     b.add_argument("--quick", action="store_true", help="fewer repetitions")
+    b.add_argument(
+        "--px4",
+        nargs="?",
+        const="",
+        metavar="DIR",
+        help="instead: the TCPF law against PX4's own position controller on PX4 SIH, side by "
+        "side (DIR: a PX4 SITL build; default $TCPF_PX4_SITL)",
+    )
+    b.add_argument("--vehicle", default="A", help="with --px4: whose path is flown")
+    b.add_argument(
+        "--position-only", action="store_true", help="with --px4: PX4 gets positions only"
+    )
+    b.add_argument("--repeat", type=int, default=1, help="with --px4: runs, each printed")
     b.set_defaults(func=_cmd_bench)
     return p
 

@@ -110,6 +110,7 @@ def vehicle_sim(
         str(gports[0]),
         "--count",
         str(count),
+        *([] if "--gcs-bind-port" in extra else ["--no-gcs-link"]),  # no fixed port in tests
         *extra,
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -35,6 +35,8 @@ def port_args(n: int = 8) -> list[str]:
         str(free_port_block(n)),
         "--zenoh-base-port",
         str(free_port_block(n, socket.SOCK_STREAM)),
+        "--sim-gcs-port-base",
+        str(free_port_block(n)),
     ]
 
 
@@ -419,6 +421,8 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
                 str(i),
                 "--autopilot",
                 "ideal",
+                "--estimator",
+                "truth",
                 "--bind-port",
                 str(vbase + i),
                 "--remote-port",

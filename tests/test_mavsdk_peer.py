@@ -91,3 +91,40 @@ def test_mavsdk_arms_flies_offboard_and_sees_hold():
     assert r["climb_down_m"] < -0.5 and r["climb_vel_down"] < 0.0, r  # climbing: down < 0
     assert r["mode_after_stop"] == "HOLD", r
     assert abs(r["hold_vel_down"]) < 1.5, r
+
+
+async def read_over_the_gcs_link(gcs_port: int) -> dict:
+    """What QGroundControl does first: hear the vehicle on 14550 (here a free port), read its
+    mode, attitude and position and a parameter."""
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.param import ParamAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    out: dict = {}
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as mavsdk:
+        await mavsdk.add_any_connection(f"udpin://127.0.0.1:{gcs_port}")
+        system = await mavsdk.first_autopilot(timeout_s=15.0)
+        assert system is not None, "MAVSDK found no autopilot on the GCS link"
+        telemetry = TelemetryAsync(system)
+        out["mode"] = (await _first(telemetry.subscribe_flight_mode())).name
+        out["position"] = await _first(telemetry.subscribe_position())
+        out["attitude"] = await _first(telemetry.subscribe_attitude_euler())
+        out["hover"] = await ParamAsync(system).get_param_float("MPC_THR_HOVER")
+    return out
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_reads_the_vehicle_over_its_gcs_link_as_qgroundcontrol_would():
+    from vehicle_sim.netutil import free_port_block
+
+    gcs_bind, gcs_remote = free_port_block(1), free_port_block(1)
+    args = ("--gcs-bind-port", str(gcs_bind), "--gcs-remote-port", str(gcs_remote))
+    with vehicle_sim(*args) as (proc, vp, gp):
+        r = asyncio.run(read_over_the_gcs_link(gcs_remote))
+    assert r["mode"] == "HOLD", r
+    # SIH's home (47.397742 N, 8.545594 E, 489.4 m): the local origin on QGroundControl's map
+    assert abs(r["position"].latitude_deg - 47.397742) < 1e-5
+    assert abs(r["position"].longitude_deg - 8.545594) < 1e-5
+    assert abs(r["attitude"].roll_deg) < 1.0 and abs(r["attitude"].pitch_deg) < 1.0
+    assert r["hover"] == pytest.approx(0.5)

@@ -4,7 +4,8 @@
     vehicle-sim --instance 0 --count 8  # instances 0..7 in one process, each with its sockets
 
 Ports follow PX4's multi-vehicle SITL: instance i is sysid i+1, binds 14580+i and sends to
-14540+i (until it hears from the ground program, whose address it then uses). A bad flag or
+14540+i (until it hears from the ground program, whose address it then uses); its GCS link
+binds 18570+i and streams to 14550, where QGroundControl and MAVProxy listen. A bad flag or
 file is one line on stderr and exit code 2. SIGINT/SIGTERM shut it down cleanly.
 """
 
@@ -112,6 +113,7 @@ def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
 def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
     base = QuadParams(
         autopilot=args.autopilot,
+        estimator=args.estimator,
         autopilot_tau_s=args.autopilot_tau_s,
         command_delay_s=args.command_delay_s,
         mass_kg=args.mass_kg,
@@ -169,6 +171,19 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             raise ConfigError(
                 f"--instance {i}: ports {ports.bind_port}/{ports.remote_port} invalid"
             )
+        gcs = None
+        if not args.no_gcs_link:
+            gbind = args.gcs_bind_port if args.gcs_bind_port is not None else 18570 + args.instance
+            gcs = Ports(
+                args.bind_host,
+                gbind + k,
+                args.gcs_remote_host or args.remote_host,
+                args.gcs_remote_port,
+            )
+            if not (1 <= gcs.bind_port <= 65535 and 1 <= gcs.remote_port <= 65535):
+                raise ConfigError(
+                    f"--instance {i}: GCS ports {gcs.bind_port}/{gcs.remote_port} invalid"
+                )
         init = positions.get(i, tuple(args.initial_ned))
         if init[2] > 0:
             raise ConfigError(f"instance {i}: initial position below the ground (down = {init[2]})")
@@ -183,6 +198,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
                 disturbances=tuple(windows.get(None, []) + windows.get(i, [])),
                 signing_key=key,
                 seed=None if args.seed is None else args.seed + k,
+                gcs=gcs,
             )
         )
     return out
@@ -197,8 +213,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bind-port", type=int, help="UDP port of the first instance (14580+instance)")
     p.add_argument("--remote-host", default="127.0.0.1")
     p.add_argument("--remote-port", type=int, help="ground port of the first instance (14540+i)")
+    p.add_argument(
+        "--gcs-bind-port",
+        type=int,
+        help="GCS link of the first instance, as PX4 SITL's (default 18570+instance)",
+    )
+    p.add_argument("--gcs-remote-host", help="where the GCS link streams (default --remote-host)")
+    p.add_argument(
+        "--gcs-remote-port",
+        type=int,
+        default=14550,
+        help="where the GCS link streams: QGroundControl listens on 14550 (the default)",
+    )
+    p.add_argument("--no-gcs-link", action="store_true", help="only the API link")
     p.add_argument("--config", help="TOML file: [vehicle], [[instances]], [[disturbances]]")
     p.add_argument("--autopilot", choices=AUTOPILOTS, default="rate_loop")
+    p.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        default="ekf2",
+        help="state reported: ekf2 (errors like PX4 EKF2's on SIH, the default) or truth",
+    )
     p.add_argument("--autopilot-tau-s", type=float, default=0.05)
     p.add_argument("--command-delay-s", type=float, default=0.0)
     p.add_argument("--mass-kg", type=float, default=1.0)

@@ -52,6 +52,9 @@ class InstanceConfig:
     signing_key: bytes | None = field(default=None, repr=False)
     seed: int | None = None
     """Seed of the estimator model's errors (None: the instance number)."""
+    gcs: Ports | None = None
+    """The GCS link, as PX4 SITL has it (binds 18570+i, streams to 14550), for
+    QGroundControl or MAVProxy beside the API link; None: no GCS link."""
 
 
 @dataclass
@@ -69,11 +72,11 @@ class HostStats:
 
 
 class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, host: VehicleHost, inst: VehicleInstance) -> None:
-        self.host, self.inst = host, inst
+    def __init__(self, host: VehicleHost, inst: VehicleInstance, link: str = "api") -> None:
+        self.host, self.inst, self.link = host, inst, link
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        self.host.on_datagram(self.inst, data, addr)
+        self.host.on_datagram(self.inst, data, addr, self.link)
 
     def error_received(self, exc: Exception) -> None:
         self.host.stats.send_errors += 1
@@ -108,6 +111,13 @@ class VehicleHost:
         self.land_detector = LandDetector(len(configs))
         self._stall_since = np.full(len(configs), np.nan)
         self.transports: list[asyncio.DatagramTransport] = []
+        self.gcs_transports: dict[int, asyncio.DatagramTransport] = {}
+        self._gcs_peer: dict[int, tuple[str, int]] = {
+            row: (c.gcs.remote_host, c.gcs.remote_port)
+            for row, c in enumerate(configs)
+            if c.gcs is not None
+        }
+        """Where each GCS link streams: its configured remote, then whoever spoke to it last."""
         self.stats = HostStats()
         self.t = 0.0
         """Simulator time since start, s (the physics clock, following the wall clock)."""
@@ -146,10 +156,17 @@ class VehicleHost:
             )
 
     # --------------------------------------------------------------- inbound
-    def on_datagram(self, inst: VehicleInstance, data: bytes, addr: tuple[str, int]) -> None:
+    def on_datagram(
+        self, inst: VehicleInstance, data: bytes, addr: tuple[str, int], link: str = "api"
+    ) -> None:
         self.stats.datagrams_in += 1
         self._update_views_one(inst)
-        replies = inst.handle_datagram(data, addr)
+        replies = inst.handle_datagram(data, addr, link)
+        if link == "gcs":
+            self._gcs_peer[inst.row] = addr
+            for r in replies:
+                self._send_gcs(inst, r)
+            replies = []
         if inst.mission_t0 is not None:
             self.fleet.disturbance_t0 = inst.mission_t0  # one mission clock for the process
         cm = inst.commander
@@ -174,6 +191,16 @@ class VehicleHost:
         addr = inst.peer or (cfg.ports.remote_host, cfg.ports.remote_port)
         try:
             self.transports[inst.row].sendto(data, addr)
+            self.stats.datagrams_out += 1
+        except OSError:
+            self.stats.send_errors += 1
+
+    def _send_gcs(self, inst: VehicleInstance, data: bytes) -> None:
+        tr = self.gcs_transports.get(inst.row)
+        if tr is None:
+            return
+        try:
+            tr.sendto(data, self._gcs_peer[inst.row])
             self.stats.datagrams_out += 1
         except OSError:
             self.stats.send_errors += 1
@@ -286,6 +313,9 @@ class VehicleHost:
             for inst in self.instances:
                 for data in inst.due_telemetry(self.t):
                     self._send(inst, data)
+                if inst.row in self.gcs_transports:
+                    for data in inst.due_telemetry(self.t, "gcs"):
+                        self._send_gcs(inst, data)
             await asyncio.sleep(0.002)
 
     async def run(self, stop: asyncio.Event) -> None:
@@ -306,6 +336,7 @@ class VehicleHost:
                 p.remote_host,
                 p.remote_port,
             )
+            await self._open_gcs_link(inst)
         try:
             async with asyncio.TaskGroup() as tg:
                 tasks = [
@@ -316,8 +347,31 @@ class VehicleHost:
                 for task in tasks:
                     task.cancel()
         finally:
-            for tr in self.transports:
+            for tr in [*self.transports, *self.gcs_transports.values()]:
                 tr.close()
+
+    async def _open_gcs_link(self, inst: VehicleInstance) -> None:
+        """The GCS link is a convenience beside the API link: a port that is taken (another
+        simulator, a PX4 instance) costs a warning, not the vehicle."""
+        g = self.configs[inst.row].gcs
+        if g is None:
+            return
+        loop = asyncio.get_running_loop()
+        try:
+            tr, _ = await loop.create_datagram_endpoint(
+                lambda inst=inst: _Protocol(self, inst, "gcs"),  # type: ignore[misc]
+                local_addr=(g.bind_host, g.bind_port),
+            )
+        except OSError as exc:
+            log.warning(
+                "vehicle-sim[%d]: no GCS link on udp %s:%d (%s)",
+                inst.instance,
+                g.bind_host,
+                g.bind_port,
+                exc.strerror or exc,
+            )
+            return
+        self.gcs_transports[inst.row] = tr
 
     def report(self) -> str:
         lines = [

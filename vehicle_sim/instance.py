@@ -67,6 +67,8 @@ class VehicleInstance:
     """The ground program's address, learned from its first valid packet."""
     signing_key: bytes | None = field(default=None, repr=False)
     """MAVLink 2 signing key: sign everything, accept unsigned HEARTBEAT/RADIO_STATUS only."""
+    gcs_streams: dict[int, Stream] = field(default_factory=dict)
+    """The streams of the GCS link (PX4 SITL: udp 18570+i -> 14550), for QGroundControl."""
 
     def __post_init__(self) -> None:
         self.mav = new_mav(self.sysid, self.compid)
@@ -79,6 +81,10 @@ class VehicleInstance:
         self.received = 0
         for msg_id, hz in telemetry.DEFAULT_RATES_HZ.items():
             self.streams[msg_id] = Stream(1.0 / hz)
+        for msg_id, hz in telemetry.GCS_RATES_HZ.items():
+            self.gcs_streams[msg_id] = Stream(1.0 / hz)
+        self._link = "api"
+        """The link the datagram being handled came in by ("api" or "gcs")."""
         self._handlers: dict[str, Callable[[Any, float], list[bytes]]] = {
             "HEARTBEAT": self._ignore,
             "COMMAND_LONG": self._command_long,
@@ -92,7 +98,9 @@ class VehicleInstance:
             "PING": self._ignore,
         }
         self._unhandled_logged: set[str] = set()
-        self._announced: tuple[bool, FlightMode] = (False, self.commander.mode)
+        self._announced: dict[str, tuple[bool, FlightMode]] = {
+            link: (False, self.commander.mode) for link in ("api", "gcs")
+        }
         # set by the host before each datagram: the state the handlers may need
         self.now = 0.0
         self.mission_t0: float | None = None
@@ -105,11 +113,16 @@ class VehicleInstance:
         """A new OFFBOARD rate/thrust command for the inner loop, picked up by the host."""
 
     # --------------------------------------------------------------- inbound
-    def handle_datagram(self, data: bytes, addr: tuple[str, int]) -> list[bytes]:
+    def handle_datagram(
+        self, data: bytes, addr: tuple[str, int], link: str = "api"
+    ) -> list[bytes]:
+        """The replies to one datagram, for its sender; ``link`` says which endpoint it came
+        in by (the API link learns its ground program's address, the GCS link answers each)."""
         out: list[bytes] = []
+        self._link = link
         for msg in self.parser.parse(data):
             self.received += 1
-            if self.peer is None:
+            if self.peer is None and link == "api":
                 self.peer = addr
             name = msg.get_type()
             handler = self._handlers.get(name)
@@ -197,19 +210,26 @@ class VehicleInstance:
         return self._ack(msg, c, result) + extra
 
     def _set_interval(self, msg_id: int, interval_us: float, t: float) -> int:
+        """SET_MESSAGE_INTERVAL for the link the command came in by."""
         if msg_id not in telemetry.BUILDERS:
             return Result.UNSUPPORTED
+        gcs = self._link == "gcs"
+        streams = self.gcs_streams if gcs else self.streams
+        defaults = telemetry.GCS_RATES_HZ if gcs else telemetry.DEFAULT_RATES_HZ
         if interval_us == 0:
-            self.streams[msg_id] = Stream(1.0 / telemetry.DEFAULT_RATES_HZ[msg_id], t)
+            if msg_id in defaults:
+                streams[msg_id] = Stream(1.0 / defaults[msg_id], t)
+            else:
+                streams.pop(msg_id, None)
         elif interval_us < 0:
-            self.streams.pop(msg_id, None)
+            streams.pop(msg_id, None)
         elif interval_us < 1000:  # faster than 1 kHz: refused as PX4 limits stream rates
             return Result.DENIED
         else:
             # accepted as asked, sent no faster than its source updates (PX4 does the same)
             cap = telemetry.MAX_RATES_HZ.get(msg_id)
             interval = interval_us * 1e-6 if cap is None else max(interval_us * 1e-6, 1.0 / cap)
-            self.streams[msg_id] = Stream(interval, t)
+            streams[msg_id] = Stream(interval, t)
         return Result.ACCEPTED
 
     def _set_attitude_target(self, msg: Any, t: float) -> list[bytes]:
@@ -312,16 +332,18 @@ class VehicleInstance:
     def set_snapshot(self, s: telemetry.Snapshot) -> None:
         self._snapshot = s
 
-    def due_telemetry(self, t: float) -> list[bytes]:
+    def due_telemetry(self, t: float, link: str = "api") -> list[bytes]:
+        """What is due on a link now: the API link's streams, or the GCS link's."""
         keep_up_with_wall_clock(self.mav)
         out = []
+        streams = self.gcs_streams if link == "gcs" else self.streams
         # a change of mode or arming state is announced at once, not at the next 1 Hz beat
         state = (self.commander.armed, self.commander.mode)
-        hb = self.streams.get(mavlink2.MAVLINK_MSG_ID_HEARTBEAT)
-        if state != self._announced and hb is not None:
+        hb = streams.get(mavlink2.MAVLINK_MSG_ID_HEARTBEAT)
+        if state != self._announced[link] and hb is not None:
             hb.next_due = t
-        self._announced = state
-        for msg_id, st in self.streams.items():
+        self._announced[link] = state
+        for msg_id, st in streams.items():
             if t + 1e-9 >= st.next_due:
                 out.append(
                     bytes(telemetry.BUILDERS[msg_id](self.mav, self._snapshot).pack(self.mav))

@@ -230,8 +230,12 @@ class VehicleLink:
         self.landed_state = m.landed_state
 
     def _sys_status(self, m: Any, now: float) -> None:
-        if m.onboard_control_sensors_present & MAV_SYS_STATUS_PREARM_CHECK:
-            self.ready_to_arm = bool(m.onboard_control_sensors_health & MAV_SYS_STATUS_PREARM_CHECK)
+        # PX4 sets the pre-arm bit in the health field only (not in present or enabled)
+        bit = MAV_SYS_STATUS_PREARM_CHECK
+        declared = (m.onboard_control_sensors_present | m.onboard_control_sensors_enabled) & bit
+        px4 = self.heartbeat is not None and self.heartbeat.autopilot == mavlink2.MAV_AUTOPILOT_PX4
+        if declared or px4 or m.onboard_control_sensors_health & bit:
+            self.ready_to_arm = bool(m.onboard_control_sensors_health & bit)
 
     def _command_ack(self, m: Any, now: float) -> None:
         f = self._acks.get(m.command)
@@ -287,6 +291,34 @@ class VehicleLink:
                 float(rates_frd[1]),
                 float(rates_frd[2]),
                 float(thrust),
+            )
+        )
+        self.commands_sent += 1
+
+    def send_position_target(
+        self,
+        pos_ned: NDArray[np.float64],
+        vel_ned: NDArray[np.float64],
+        acc_ned: NDArray[np.float64],
+        yaw_ned: float,
+        type_mask: int,
+    ) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED: PX4's own position controller's setpoint (for the
+        peer benchmark, gcs.px4_peer)."""
+        ms = int(self.clock() * 1000) & 0xFFFFFFFF
+        p, v, a = (np.asarray(x, dtype=float) for x in (pos_ned, vel_ned, acc_ned))
+        self._send(
+            self.mav.set_position_target_local_ned_encode(
+                ms,
+                self.sysid,
+                1,
+                mavlink2.MAV_FRAME_LOCAL_NED,
+                type_mask,
+                *map(float, p),
+                *map(float, v),
+                *map(float, a),
+                float(yaw_ned),
+                0.0,
             )
         )
         self.commands_sent += 1

@@ -27,6 +27,8 @@ class Ports:
     ground_base: int = 14540
     vehicle_base: int = 14580
     host: str = "127.0.0.1"
+    sim_gcs_base: int = 18570
+    """vehicle-sim's GCS link for instance i (QGroundControl's, as PX4 SITL's; 0: none)."""
 
     def ground(self, instance: int) -> int:
         return self.ground_base + instance
@@ -139,6 +141,11 @@ async def spawn_vehicles(
                 str(cfg),
                 "--seed",
                 str(estimator_seed(m, first)),
+                *(
+                    ["--gcs-bind-port", str(ports.sim_gcs_base + first)]
+                    if ports.sim_gcs_base
+                    else ["--no-gcs-link"]
+                ),
                 "--log-level",
                 "WARNING",
                 *key_args,

@@ -21,6 +21,7 @@ __all__ = [
     "BUILDERS",
     "DEFAULT_RATES_HZ",
     "MAX_RATES_HZ",
+    "GCS_RATES_HZ",
     "heartbeat",
     "autopilot_version",
 ]
@@ -99,6 +100,41 @@ def attitude_quaternion(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
     )
 
 
+def attitude(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    """Euler angles (FRD -> NED, ZYX) and body rates, as ground stations draw them."""
+    w, x, y, z = (float(c) for c in s.q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    r = s.rates_frd
+    return mav.attitude_encode(_ms(s), roll, pitch, yaw, float(r[0]), float(r[1]), float(r[2]))
+
+
+HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 489.4
+"""Where the local frame's origin lies on Earth: PX4 SIH's defaults (SIH_LOC_LAT0/LON0/H0)."""
+EARTH_RADIUS_M = 6371000.0
+
+
+def global_position_int(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+    """The local position on a flat Earth around SIH's home, for maps (QGroundControl)."""
+    n, e, d = (float(c) for c in s.pos_ned)
+    lat = HOME_LAT_DEG + math.degrees(n / EARTH_RADIUS_M)
+    lon = HOME_LON_DEG + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))))
+    v = s.vel_ned
+    yaw = math.atan2(2 * (s.q[0] * s.q[3] + s.q[1] * s.q[2]), 1 - 2 * (s.q[2] ** 2 + s.q[3] ** 2))
+    return mav.global_position_int_encode(
+        _ms(s),
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round((HOME_ALT_M - d) * 1000)),
+        int(round(-d * 1000)),
+        int(round(float(v[0]) * 100)),
+        int(round(float(v[1]) * 100)),
+        int(round(float(v[2]) * 100)),
+        int(round(math.degrees(yaw) % 360 * 100)),
+    )
+
+
 def local_position_ned(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
     p, v = s.pos_ned, s.vel_ned
     return mav.local_position_ned_encode(
@@ -112,13 +148,13 @@ def extended_sys_state(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
 
 
 _SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000  # gyro, accel, mag, baro, ... rate control
-PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK: present and enabled; healthy if they pass
+PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 
 
 def sys_status(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
-    have = _SENSORS | PREARM_CHECK
+    """As PX4 v1.16: the pre-arm bit appears in the health field only, when the checks pass."""
     health = _SENSORS | (PREARM_CHECK if s.ready_to_arm else 0)
-    return mav.sys_status_encode(have, have, health, 100, 16000, -1, 100, 0, 0, 0, 0, 0, 0)
+    return mav.sys_status_encode(_SENSORS, _SENSORS, health, 100, 16000, -1, 100, 0, 0, 0, 0, 0, 0)
 
 
 def home_position(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
@@ -160,6 +196,8 @@ BUILDERS = {
     mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
     mavlink2.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: home_position,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: attitude,
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
 }
 
 DEFAULT_RATES_HZ = {
@@ -170,6 +208,18 @@ DEFAULT_RATES_HZ = {
     mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
     mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
     mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
+    mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+}
+
+GCS_RATES_HZ = {
+    # PX4 v1.16's GCS link in SITL (udp 18570+i -> 14550): its "normal" mode and px4-rc.mavlink
+    mavlink2.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 50.0,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
+    mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mavlink2.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
 }
 

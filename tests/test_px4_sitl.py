@@ -1,0 +1,70 @@
+"""``gcs run --px4``: the shipped missions flown by real PX4 v1.16 SITL (SIH quadrotors), the
+autopilot our users fly. Skipped, saying why, unless ``TCPF_PX4_SITL`` names a PX4 SITL build
+folder (``bin/px4``, ``etc/``); CI has none.
+
+What PX4 bounds (README, "Flying PX4"): every position the ground service sees is EKF2's
+estimate, whose errors (5-6 cm per axis, wandering over ~1 s) the law cannot tell from motion.
+Near its end a path moves 1 cm in its last second (the septic timing law), so a few cm of
+estimate error shift the instant a vehicle comes within arrival_radius_m (0.15 m) of its end
+by tenths of a second: the arrival spread's floor on PX4 SIH is 0.4-0.9 s, measured, whatever
+the gamma agree to (1e-3 s). The test asserts what the law controls and reports that floor.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.helpers import CONFIGS, gcs_cli
+
+PX4 = os.environ.get("TCPF_PX4_SITL", "")
+pytestmark = [
+    pytest.mark.skipif(
+        not (PX4 and (Path(PX4) / "bin" / "px4").is_file()),
+        reason="TCPF_PX4_SITL does not name a PX4 SITL build folder (bin/px4, etc/)",
+    ),
+    pytest.mark.timeout(400),
+    pytest.mark.slow,
+]
+
+
+def fly_px4(mission: Path, out: Path) -> dict[str, Any]:
+    r = gcs_cli("run", mission, "--px4", PX4, "--out", out, "--quiet", timeout=360)
+    assert (out / "summary.json").exists(), r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    s["_rc"], s["_stderr"] = r.returncode, r.stderr
+    return s
+
+
+@pytest.mark.parametrize("name", ["square_swap", "square_swap_dropouts"])
+def test_px4_sih_flies_the_mission_without_crawling_and_lands(tmp_path, name):
+    s = fly_px4(CONFIGS / f"{name}.toml", tmp_path / name)
+    print(
+        f"\n{name} on PX4 SIH: arrival spread {s['arrival_spread_s']:.2f} s, max |e_x| from "
+        f"t = 3 s {s['max_position_error_settled_m']:.3f} m, min gamma_dot "
+        f"{s['gamma_dot_min_settled']:.2f}, coordinated {s['coordinated_phase_s']:.1f} s, "
+        f"landing {s['landing_s']:.1f} s, final errors "
+        + ", ".join(f"{v['final_position_error_m']:.3f}" for v in s["vehicles"].values())
+    )
+    assert s["_rc"] == 0, s["_stderr"][-2000:]
+    assert s["status"] == "completed"
+    assert s["autopilot"]["kind"] == "px4_sitl_sih"
+    # no crawl: the fleet keeps its nominal pace (it waited 30 s for 12 before the fixes)
+    assert s["gamma_dot_min_settled"] >= 0.8
+    assert s["coordinated_phase_s"] < s["sim_time_s"]
+    assert abs(s["coordinated_phase_s"] - 12.0) < 1.5
+    assert s["gamma_spread_final"] < 5e-3
+    # bounded by EKF2's estimate (module docstring): measured 0.13-0.22 m and 0.06-0.10 m
+    assert s["max_position_error_settled_m"] < 0.3
+    for v in s["vehicles"].values():
+        assert v["final_position_error_m"] < 0.15
+        # PX4's land detector recognised the touchdown, well within 10 s of the hold's end
+        assert v["landed_after_s"] is not None and v["landed_after_s"] < 10.0
+        # SIH's thrust is linear: hover at 9.80665 / 20 = 0.490, where MPC_THR_HOVER says 0.5
+        assert 0.46 < v["hover_throttle_estimate"] < 0.50
+    assert all(s["landed_at_exit"].values())
+    assert s["arrival_spread_s"] is not None and s["arrival_spread_s"] < 1.5
