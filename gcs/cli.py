@@ -176,6 +176,27 @@ def _cmd_variants(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_autopilots(args: argparse.Namespace) -> int:
+    from gcs.autopilots import run_autopilots
+    from gcs.check import validate_feasibility
+    from gcs.run.px4_sitl import Px4Error, check_px4_mission, px4_dir
+
+    build = None
+    for path in args.missions:  # every file checked before anything flies
+        m = load_mission(path)
+        validate_feasibility(m)
+        if args.px4 is not None:
+            try:
+                build = px4_dir(args.px4)
+                check_px4_mission(m, list(m.vehicles), True)
+            except Px4Error as exc:
+                print(f"gcs autopilots: {exc}", file=sys.stderr)
+                return EXIT_INVALID
+    json_out = Path(args.json) if args.json else None
+    print(run_autopilots([Path(p) for p in args.missions], build, json_out))
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.px4 is not None:
         return _bench_px4(args)
@@ -282,6 +303,21 @@ def build_parser() -> argparse.ArgumentParser:
     va = sub.add_parser("variants", help="fly a mission under every coordination variant")
     va.add_argument("mission")
     va.set_defaults(func=_cmd_variants)
+    ap = sub.add_parser(
+        "autopilots",
+        help="fly missions with gcs run on vehicle-sim's inner-loop models and on PX4 SITL, "
+        "and print the table",
+    )
+    ap.add_argument("missions", nargs="+")
+    ap.add_argument(
+        "--px4",
+        nargs="?",
+        const="",
+        metavar="DIR",
+        help="add PX4 SITL SIH rows (DIR: a PX4 SITL build; default $TCPF_PX4_SITL)",
+    )
+    ap.add_argument("--json", help="also write the figures to this file")
+    ap.set_defaults(func=_cmd_autopilots)
     b = sub.add_parser("bench", help="print the benchmark figures")
     b.add_argument("--mission", default="configs/square_swap.toml")
     b.add_argument("--quick", action="store_true", help="fewer repetitions")

@@ -24,7 +24,7 @@ from gcs.run.spawn import config_toml
 from tests.helpers import CONFIGS, gcs_cli
 from vehicle_sim.netutil import free_port_block
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
 
 
 def port_args(n: int = 8) -> list[str]:

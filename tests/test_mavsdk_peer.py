@@ -10,6 +10,8 @@ import pytest
 
 from tests.mavclient import vehicle_sim
 
+pytestmark = pytest.mark.slow  # flies whole missions or real processes (pyproject.toml)
+
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 
 

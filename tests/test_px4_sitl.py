@@ -7,7 +7,10 @@ estimate, whose errors (5-6 cm per axis, wandering over ~1 s) the law cannot tel
 Near its end a path moves 1 cm in its last second (the septic timing law), so a few cm of
 estimate error shift the instant a vehicle comes within arrival_radius_m (0.15 m) of its end
 by tenths of a second: the arrival spread's floor on PX4 SIH is 0.4-0.9 s, measured, whatever
-the gamma agree to (1e-3 s). The test asserts what the law controls and reports that floor.
+the gamma agree to (1e-3 s). The same error, weighed by k_x |x_d'| in alpha_bar (eq 29), moves
+gamma_dot: its minimum from t = 3 s was 0.79-0.91 over six runs, against 0.01 before the fixes.
+The test asserts what the law controls, with the margins these floors leave, and prints the
+figures.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ def test_px4_sih_flies_the_mission_without_crawling_and_lands(tmp_path, name):
     assert s["status"] == "completed"
     assert s["autopilot"]["kind"] == "px4_sitl_sih"
     # no crawl: the fleet keeps its nominal pace (it waited 30 s for 12 before the fixes)
-    assert s["gamma_dot_min_settled"] >= 0.8
+    assert s["gamma_dot_min_settled"] >= 0.7
     assert s["coordinated_phase_s"] < s["sim_time_s"]
     assert abs(s["coordinated_phase_s"] - 12.0) < 1.5
     assert s["gamma_spread_final"] < 5e-3

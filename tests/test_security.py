@@ -19,7 +19,7 @@ from tests.helpers import CONFIGS
 from tests.test_gcs_run import check_figures, port_args, start_gcs_run, wait_for_log
 from vehicle_sim.mavlink.signing import Verifier, sign_outgoing, signing_timestamp
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
 KEY = bytes(range(100, 132))
 
 

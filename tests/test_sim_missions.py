@@ -18,6 +18,8 @@ from gcs.cli import main
 from gcs.flightlog import FlightLog, read_log
 from tests.helpers import fly, mission, with_coordination, with_gains, with_vehicle_params
 
+pytestmark = pytest.mark.slow  # flies whole missions or real processes (pyproject.toml)
+
 
 def coordinated(log: FlightLog) -> np.ndarray:
     return np.any(log.phase == "coordinated", axis=1)

@@ -7,11 +7,14 @@ from __future__ import annotations
 import random
 import time
 
+import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from tests.mavclient import GroundLink, vehicle_sim
 from vehicle_sim.model import QuadParams
 from vehicle_sim.px4.params import ParamTable
+
+pytestmark = pytest.mark.slow  # real processes: see pyproject.toml
 
 OFFBOARD = 6
 

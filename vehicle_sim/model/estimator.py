@@ -4,14 +4,18 @@
 against SIH's ground truth (HIL_STATE_QUATERNION) in flight, with EKF2's noise parameters
 matched to SIH's sensors (``gcs run --px4`` sets them): the position estimate is off by a
 slowly wandering error of 5-6 cm per axis (correlation time ~1.2 s) and the velocity estimate
-by 8-12 cm/s (~1.3 s), and the two errors are not each other's derivative: the position is
-pulled towards GNSS while the velocity carries the accelerometer's errors. Each is modelled
-as an independent first-order Gauss-Markov process,
+by 7-12 cm/s (~1.3 s), and the two errors are not each other's derivative (the position is
+pulled towards GNSS while the velocity carries the accelerometer's errors): on PX4 the rate of
+the position estimate and the velocity estimate differ by 0.08-0.14 m/s (std over 0.5 s).
+The velocity error is a first-order Gauss-Markov process,
 
     e(t + dt) = phi e(t) + sigma sqrt(1 - phi^2) w,   phi = exp(-dt / tau),  w ~ N(0, 1),
 
-which is stationary with standard deviation sigma and correlation time tau. Seeded, so that a
-simulation is reproducible.
+stationary with standard deviation sigma and correlation time tau. The position error is
+smooth, as EKF2's output predictor makes it: a first-order lag (tau_p) of such a process u of
+correlation time tau_u, d e_p / dt = (u - e_p) / tau_p, whose variance sigma_u^2 tau_u /
+(tau_u + tau_p) sets sigma_u for the sigma_p asked. Seeded, so that a simulation is
+reproducible.
 """
 
 from __future__ import annotations
@@ -21,7 +25,10 @@ from numpy.typing import NDArray
 
 from vehicle_sim.model.params import QuadParams
 
-__all__ = ["EstimatorModel"]
+__all__ = ["EstimatorModel", "POS_DRIVE_TAU_S"]
+
+POS_DRIVE_TAU_S = 0.3
+"""Correlation time of the process that drives the position error, s (its smoothness)."""
 
 Array = NDArray[np.float64]
 
@@ -32,18 +39,21 @@ class EstimatorModel:
     def __init__(self, params: list[QuadParams], seeds: list[int]) -> None:
         n = len(params)
         self.on = np.array([p.estimator == "ekf2" for p in params])
-        self._sp = np.array([p.estimator_pos_sigma_m for p in params]).T
-        self._sv = np.array([p.estimator_vel_sigma_mps for p in params]).T
         self._tp = np.array([p.estimator_pos_tau_s for p in params])
+        self._tu = np.full(n, POS_DRIVE_TAU_S)
+        sp = np.array([p.estimator_pos_sigma_m for p in params]).T
+        # the drive u whose first-order lag has the standard deviation asked for
+        self._su = sp * np.sqrt((self._tu + self._tp) / self._tu)
+        self._sv = np.array([p.estimator_vel_sigma_mps for p in params]).T
         self._tv = np.array([p.estimator_vel_tau_s for p in params])
         self._rngs = [np.random.default_rng([s, 0x45F2]) for s in seeds]
         self.e_pos = np.zeros((3, n))
         self.e_vel = np.zeros((3, n))
-        if self.on.any():  # start from the stationary distribution
-            w = self._draw()
-            self.e_pos = self._sp * w[:3] * self.on
-            self.e_vel = self._sv * w[3:] * self.on
+        self._u = np.zeros((3, n))
         self._any = bool(self.on.any())
+        if self._any:  # start from (about) the stationary distribution
+            for _ in range(int(5 * max(self._tp.max(), self._tv.max()) / 0.01)):
+                self.step(0.01)
 
     def _draw(self) -> Array:
         return np.stack([r.standard_normal(6) for r in self._rngs], axis=1)
@@ -52,8 +62,10 @@ class EstimatorModel:
         if not self._any:
             return
         w = self._draw()
-        fp, fv = np.exp(-dt / self._tp), np.exp(-dt / self._tv)
-        self.e_pos = (fp * self.e_pos + self._sp * np.sqrt(1.0 - fp**2) * w[:3]) * self.on
+        fu, fv = np.exp(-dt / self._tu), np.exp(-dt / self._tv)
+        self._u = fu * self._u + self._su * np.sqrt(1.0 - fu**2) * w[:3]
+        fp = np.exp(-dt / self._tp)
+        self.e_pos = (fp * self.e_pos + (1.0 - fp) * self._u) * self.on
         self.e_vel = (fv * self.e_vel + self._sv * np.sqrt(1.0 - fv**2) * w[3:]) * self.on
 
     def position(self, pos_ned: Array) -> Array:

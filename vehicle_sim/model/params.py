@@ -45,9 +45,9 @@ class QuadParams:
     mpc_thr_hover: float = 0.5  # the hover throttle the autopilot reports (PX4's default), 0..1
     # the state estimate the autopilot reports (vehicle_sim.model.estimator), NED axes:
     estimator: Estimator = "ekf2"  # "truth", or errors like PX4 EKF2's on SIH
-    estimator_pos_sigma_m: tuple[float, float, float] = (0.06, 0.05, 0.05)  # position error, m
+    estimator_pos_sigma_m: tuple[float, float, float] = (0.06, 0.05, 0.06)  # position error, m
     estimator_pos_tau_s: float = 1.2  # its correlation time, s
-    estimator_vel_sigma_mps: tuple[float, float, float] = (0.11, 0.10, 0.08)  # velocity error
+    estimator_vel_sigma_mps: tuple[float, float, float] = (0.10, 0.07, 0.08)  # velocity error
     estimator_vel_tau_s: float = 1.3  # its correlation time, s
 
     @property
