@@ -193,7 +193,8 @@ def _cmd_autopilots(args: argparse.Namespace) -> int:
                 print(f"gcs autopilots: {exc}", file=sys.stderr)
                 return EXIT_INVALID
     json_out = Path(args.json) if args.json else None
-    print(run_autopilots([Path(p) for p in args.missions], build, json_out))
+    out = Path(args.out) if args.out else None
+    print(run_autopilots([Path(p) for p in args.missions], build, json_out, out))
     return 0
 
 
@@ -317,6 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="add PX4 SITL SIH rows (DIR: a PX4 SITL build; default $TCPF_PX4_SITL)",
     )
     ap.add_argument("--json", help="also write the figures to this file")
+    ap.add_argument("--out", help="keep every run's folder under OUT/<mission>/<row>")
     ap.set_defaults(func=_cmd_autopilots)
     b = sub.add_parser("bench", help="print the benchmark figures")
     b.add_argument("--mission", default="configs/square_swap.toml")
