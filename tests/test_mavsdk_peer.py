@@ -5,6 +5,9 @@ rate and a climbing thrust, sees the vehicle climb, stops offboard and sees it h
 from __future__ import annotations
 
 import asyncio
+import contextlib
+from collections.abc import AsyncIterator
+from typing import Any
 
 import pytest
 
@@ -39,19 +42,28 @@ async def _until(gen, pred, timeout: float = 5.0):
         return None
 
 
+@contextlib.asynccontextmanager
+async def first_autopilot(port: int) -> AsyncIterator[Any]:
+    """A MAVSDK ground station listening on ``port``, and the first autopilot it hears."""
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as mavsdk:
+        await mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = await mavsdk.first_autopilot(timeout_s=15.0)
+        assert system is not None, f"MAVSDK found no autopilot on udp {port}"
+        yield system
+
+
 async def fly(ground_port: int) -> dict:
-    from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio import Autopilot
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.offboard import OffboardAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.plugins.offboard import AttitudeRate
 
     out: dict = {}
-    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(config) as mavsdk:
-        await mavsdk.add_any_connection(f"udpin://127.0.0.1:{ground_port}")
-        system = await mavsdk.first_autopilot(timeout_s=15.0)
-        assert system is not None, "MAVSDK found no autopilot"
+    async with first_autopilot(ground_port) as system:
         out["autopilot"] = await system.autopilot_type()
         out["autopilot_is_px4"] = out["autopilot"] == Autopilot.PX4
         telemetry = TelemetryAsync(system)
@@ -98,16 +110,11 @@ def test_mavsdk_arms_flies_offboard_and_sees_hold():
 async def read_over_the_gcs_link(gcs_port: int) -> dict:
     """What QGroundControl does first: hear the vehicle on 14550 (here a free port), read its
     mode, attitude and position and a parameter."""
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.param import ParamAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
     out: dict = {}
-    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(config) as mavsdk:
-        await mavsdk.add_any_connection(f"udpin://127.0.0.1:{gcs_port}")
-        system = await mavsdk.first_autopilot(timeout_s=15.0)
-        assert system is not None, "MAVSDK found no autopilot on the GCS link"
+    async with first_autopilot(gcs_port) as system:
         telemetry = TelemetryAsync(system)
         out["mode"] = (await _first(telemetry.subscribe_flight_mode())).name
         out["position"] = await _first(telemetry.subscribe_position())

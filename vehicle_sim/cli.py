@@ -83,26 +83,20 @@ def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
         kw["motor_max_thrust_n"] = (
             _num(where, "vehicle.max_thrust_n", table["max_thrust_n"], 0.01) / 4
         )
-    if "autopilot" in table:
-        if table["autopilot"] not in AUTOPILOTS:
-            raise ConfigError(
-                f"{where}: vehicle.autopilot: must be one of {', '.join(AUTOPILOTS)}"
-                f" (got {table['autopilot']!r})"
-            )
-        kw["autopilot"] = table["autopilot"]
+    for key, choices in (("autopilot", AUTOPILOTS), ("estimator", ESTIMATORS)):
+        if key in table:
+            if table[key] not in choices:
+                raise ConfigError(
+                    f"{where}: vehicle.{key}: must be one of {', '.join(choices)}"
+                    f" (got {table[key]!r})"
+                )
+            kw[key] = table[key]
     if "autopilot_tau_s" in table:
         kw["autopilot_tau_s"] = _num(
             where, "vehicle.autopilot_tau_s", table["autopilot_tau_s"], 1e-3
         )
     if "command_delay_s" in table:
         kw["command_delay_s"] = _num(where, "vehicle.command_delay_s", table["command_delay_s"], 0)
-    if "estimator" in table:
-        if table["estimator"] not in ESTIMATORS:
-            raise ConfigError(
-                f"{where}: vehicle.estimator: must be one of {', '.join(ESTIMATORS)}"
-                f" (got {table['estimator']!r})"
-            )
-        kw["estimator"] = table["estimator"]
     if "drag_n_s_per_m" in table:
         kw["drag_n_s_per_m"] = _num(where, "vehicle.drag_n_s_per_m", table["drag_n_s_per_m"], 0)
     from dataclasses import replace

@@ -1,9 +1,9 @@
 """Starting PX4 SITL instances with PX4's built-in SIH quadrotor for a mission's vehicles.
 
 ``gcs run MISSION --px4 DIR`` flies real PX4 instead of ``vehicle-sim``. DIR is a PX4 SITL
-build (``make px4_sitl_default`` puts one in ``build/px4_sitl_default``): it holds ``bin/px4``
-and ``etc/`` (the ROMFS with ``init.d-posix/rcS``). No PX4 code is part of this project; the
-path comes from the user (``--px4 DIR`` or the environment variable ``TCPF_PX4_SITL``).
+build folder of PX4's own sources (its ``px4_sitl_default`` target): it holds ``bin/px4`` and
+``etc/`` (the ROMFS with ``init.d-posix/rcS``). No PX4 code is part of this project; the path
+comes from the user (``--px4 DIR`` or the environment variable ``TCPF_PX4_SITL``).
 
 Each vehicle is one ``px4 -d -i <instance> -w <workdir> <DIR>/etc`` process with
 ``PX4_SIM_MODEL=sihsim_quadx`` (airframe 10040). PX4 fixes its ports from the instance
