@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.fleet.plan import build_plan
+from gcs.flightlog import read_log
 from gcs.frames import enu_to_ned, yaw_enu_to_ned
 from gcs.mission import Mission, load_mission
 from gcs.run.link import VehicleLink
@@ -151,15 +152,14 @@ async def _both(build: Path, m: Mission, vehicle: str, out: Path, type_mask: int
     ours_m = _one_vehicle(m, vehicle, 0)
     peer_m = _one_vehicle(m, vehicle, 1)
     opt = RunOptions(out_dir=out / "ours", px4_dir=build, progress=None)
-    ours, (px4_rms, px4_max) = await asyncio.gather(
+    summary, (px4_rms, px4_max) = await asyncio.gather(
         run_mission(ours_m, opt), _fly_px4_controller(build, peer_m, out / "peer", type_mask)
     )
-    from gcs.flightlog import read_log
-
+    if summary["status"] != "completed":
+        raise RuntimeError(f"the law's flight on PX4 did not complete: {summary.get('reason')}")
     log = read_log(out / "ours" / "log.csv")
     c = (log.phase[:, 0] == "coordinated") & (log.t <= m.mission.duration_s)
     ex = np.linalg.norm(log.vec("ex")[c, 0], axis=1)
-    del ours
     return PeerResult(float(np.sqrt(np.mean(ex**2))), float(ex.max()), px4_rms, px4_max, type_mask)
 
 
