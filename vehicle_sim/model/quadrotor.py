@@ -170,6 +170,7 @@ class QuadrotorFleet:
         """Angular acceleration low-passed as IMU_DGYRO_CUTOFF, rad/s^2 (rate_loop)."""
         self._yaw_tq = np.zeros(n)
         """Yaw torque setpoint after MC_YAW_TQ_CUTOFF's low-pass, normalized (rate_loop)."""
+        self._lp_cache: dict[float, tuple[Array, Array, Array]] = {}
         self._hold_pos: dict[int, Array] = {}
         self._ext_acc = np.zeros((3, n))
         self._ext_up_n = np.zeros(n)
@@ -447,11 +448,28 @@ _PX4_MIX = np.array(
 )
 
 
-def _lowpass(y: Array, x: Array, cutoff_hz: Array, dt: float) -> Array:
-    """One step of a first-order low-pass at cutoff_hz (PX4's are second order at these
-    cutoffs; the phase lag at the loop's frequencies is what matters, and is alike)."""
-    k = 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt)
-    return y + k * (x - y)
+_INV_400_DEG = 1.0 / np.deg2rad(400.0)
+"""PX4's integral anti-windup scale: the rate error at which the integral stops, 1/(rad/s)."""
+
+
+def _lowpass_gain(cutoff_hz: Array, dt: float) -> Array:
+    """The gain k of one step y += k (x - y) of a first-order low-pass at cutoff_hz (PX4's are
+    second order at these cutoffs; the phase lag at the loop's frequencies is what matters)."""
+    return np.asarray(1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt))
+
+
+def _lowpass_gains(fleet: QuadrotorFleet, dt: float) -> tuple[Array, Array, Array]:
+    """Gyro, angular-acceleration and yaw-torque low-pass gains for a step dt (computed once
+    per step size: the physics steps at a fixed dt)."""
+    cached = fleet._lp_cache.get(dt)
+    if cached is None:
+        cached = (
+            _lowpass_gain(fleet._f_gyro, dt),
+            _lowpass_gain(fleet._f_dgyro, dt),
+            _lowpass_gain(fleet._f_yaw_tq, dt),
+        )
+        fleet._lp_cache[dt] = cached
+    return cached
 
 
 def _mix(fleet: QuadrotorFleet, rates_c: Array, f_c: Array, omega: Array, dt: float) -> Array:
@@ -462,20 +480,19 @@ def _mix(fleet: QuadrotorFleet, rates_c: Array, f_c: Array, omega: Array, dt: fl
     the yaw torque low-passed; u = T + MIX tau with T = f_c / f_max; when u leaves [0, 1] the
     torque is scaled down to fit and the collective gives way first; rotor thrust T_MAX u.
     """
+    k_gyro, k_dgyro, k_yaw = _lowpass_gains(fleet, dt)
     gyro_prev = fleet._gyro_f
-    fleet._gyro_f = _lowpass(gyro_prev, omega, fleet._f_gyro, dt)
+    fleet._gyro_f = gyro_prev + k_gyro * (omega - gyro_prev)
     accel = (fleet._gyro_f - gyro_prev) / dt
-    fleet._dgyro_f = _lowpass(fleet._dgyro_f, accel, fleet._f_dgyro, dt)
+    fleet._dgyro_f = fleet._dgyro_f + k_dgyro * (accel - fleet._dgyro_f)
     err = rates_c - fleet._gyro_f
     flying = ~fleet.landed
-    i_factor = np.maximum(0.0, 1.0 - (err / np.deg2rad(400.0)) ** 2)
-    fleet._rate_int = np.where(
-        flying,
-        np.clip(fleet._rate_int + i_factor * fleet._ki * err * dt, -fleet._i_lim, fleet._i_lim),
-        0.0,
-    )
+    i_factor = np.maximum(0.0, 1.0 - (err * _INV_400_DEG) ** 2)
+    integral = fleet._rate_int + i_factor * fleet._ki * err * dt
+    integral = np.minimum(np.maximum(integral, -fleet._i_lim), fleet._i_lim)
+    fleet._rate_int = np.where(flying, integral, 0.0)
     tau = fleet._kp * err + fleet._rate_int - fleet._kd * fleet._dgyro_f
-    fleet._yaw_tq = _lowpass(fleet._yaw_tq, tau[2], fleet._f_yaw_tq, dt)
+    fleet._yaw_tq = fleet._yaw_tq + k_yaw * (tau[2] - fleet._yaw_tq)
     tau[2] = fleet._yaw_tq
     diff = _PX4_MIX @ tau  # (4, N): the torque part of the motor commands
     lo, hi = diff.min(axis=0), diff.max(axis=0)
@@ -484,8 +501,8 @@ def _mix(fleet: QuadrotorFleet, rates_c: Array, f_c: Array, omega: Array, dt: fl
     diff *= scale
     lo, hi = lo * scale, hi * scale
     thrust = f_c / fleet.f_max
-    base = np.clip(thrust, -lo, 1.0 - hi)
+    base = np.minimum(np.maximum(thrust, -lo), 1.0 - hi)
     base = np.where(thrust <= 0.0, 0.0, base)
-    u = np.clip(base + diff, 0.0, 1.0)
+    u = np.minimum(np.maximum(base + diff, 0.0), 1.0)
     rotors = u * fleet._t_rotor_max
     return np.where(fleet._is_rate, rotors, 0.0)
