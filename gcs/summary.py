@@ -106,6 +106,7 @@ def build_summary(
     flown = ~np.any(out_of_graph, axis=0)  # stayed in the graph: the spreads are theirs
     after0 = t >= 0.0
     dist_end = np.linalg.norm(pos - ends[None], axis=2)
+    ex_all = np.linalg.norm(log.vec("ex"), axis=2)  # |e_x| of every (step, vehicle)
     arrivals = []
     for i in range(len(names)):
         hit = np.flatnonzero(after0 & (dist_end[:, i] <= arrival_radius_m))
@@ -120,13 +121,11 @@ def build_summary(
         d = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=3)
         iu = np.triu_indices(len(names), 1)
         min_sep = float(np.nanmin(d[:, iu[0], iu[1]])) if iu[0].size else math.nan
-        ex = np.linalg.norm(log.vec("ex")[coord_rows], axis=2)
-        rms_ex = np.sqrt(np.nanmean(ex**2, axis=0))
+        rms_ex = np.sqrt(np.nanmean(ex_all[coord_rows] ** 2, axis=0))
     else:
         progress_spread_max = min_sep = math.nan
         rms_ex = np.full(len(names), np.nan)
     settled = (log.phase == "coordinated") & (t >= SETTLED_FROM_S)[:, None]
-    ex_all = np.linalg.norm(log.vec("ex"), axis=2)
     max_ex_settled = np.where(settled, ex_all, -np.inf).max(axis=0, initial=-np.inf)
     gd_min_settled = np.where(settled, log.num["gamma_dot"], np.inf).min(axis=0, initial=np.inf)
     coord_t = t[coord_rows & after0]

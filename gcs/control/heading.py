@@ -43,9 +43,9 @@ def heading_turn(
         tau = 1.0 if t >= t_b else 0.0
         return psi_0 + delta * tau, np.zeros_like(delta)
     tau = min(max((t - t_a) / span, 0.0), 1.0)
+    if tau in (0.0, 1.0):  # at rest before and after the turn: s = tau, s' = 0
+        return wrap_angle(psi_0 + delta * tau), np.zeros_like(delta)
     c = law.coeffs
     s = float(np.polynomial.polynomial.polyval(tau, c))
     ds = float(np.polynomial.polynomial.polyval(tau, np.polynomial.polynomial.polyder(c)))
-    if tau in (0.0, 1.0):
-        ds = 0.0
     return wrap_angle(psi_0 + delta * s), delta * ds / span

@@ -159,14 +159,11 @@ class FleetController:
         return heading_turn(self._psi_0, plan.params.psi_d, t, t_a, 0.0, self._timing)
 
     # ------------------------------------------------------- disturbance
-    def _update_disturbance(
-        self, t: float, t_prev: float | None, v: Array, e_x: Array
-    ) -> DisturbanceState:
+    def _update_disturbance(self, t: float, dt: float, v: Array, e_x: Array) -> DisturbanceState:
         """Advance d_hat: it runs from the settle hover before t = 0 until the touchdown (where
         it is frozen), and is reset on the ground and for vehicles out of the fleet."""
         plan = self.plan
         ph = self.phase
-        dt = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), 0.1)
         flying_refs = (ph == _COORDINATED) | (ph == _HOLD) | (ph == _LAND)
         settled = (ph == _TAKEOFF) & (t >= -plan.mission.mission.settle_s)
         active = self.active & (flying_refs | settled)
@@ -309,13 +306,14 @@ class FleetController:
             self.gamma = np.full(n, max(t, 0.0))
             self.gamma_dot = np.ones(n)
         else:
-            dt = min(max(t - t_prev, 0.0), 0.1)
             moving = self.phase <= _HOLD
-            g, gd = integrate_gamma(self.gamma, self.gamma_dot, self._g_ddot, dt, plan.params.tc)
+            g, gd = integrate_gamma(
+                self.gamma, self.gamma_dot, self._g_ddot, dt_step, plan.params.tc
+            )
             self.gamma = np.where(moving, g, self.gamma)
             self.gamma_dot = np.where(moving, gd, self.gamma_dot)
             tau_f = plan.params.tc.alpha_filter_s
-            self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt, tau_f)
+            self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt_step, tau_f)
         self._advance_phases(t)
         self._advance_touchdown(t, x, v, landed)
         ph = self.phase
@@ -337,7 +335,8 @@ class FleetController:
         scale = delay_scale(self.tau_info, plan.params.tc)
         # the TC law keeps gamma_dot = 1 outside the coordinated phase
         gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
-        dist = self._update_disturbance(t, t_prev, v, ref.x_d - x)
+        e_x = ref.x_d - x
+        dist = self._update_disturbance(t, dt_step, v, e_x)
         heading = self._heading(t, R)
         out = tcpf_step(
             ref,
@@ -352,7 +351,7 @@ class FleetController:
             self._alpha_f,
             scale,
             d_hat=dist.d_hat,
-            d_hat_dot=self._d_hat_rate(ref.x_d - x),
+            d_hat_dot=self._d_hat_rate(e_x),
             heading=heading,
         )
         out = self._touchdown_commands(t, out)
