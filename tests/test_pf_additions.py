@@ -116,6 +116,17 @@ def test_blended_velocity_follows_the_position_where_the_velocity_is_biased():
     assert np.abs(s.b_hat).max() < 1e-4
 
 
+def test_blended_velocity_forgets_its_correction_when_the_vehicle_stands_still():
+    """On the ground the position repeats exactly: after RENEWAL_S that is a standstill, and
+    b_hat decays instead of freezing (a frozen one would read as motion and hide the
+    touchdown)."""
+    s = VelocityBlend(np.array([[0.0, 0.0, -0.3]]), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1))
+    still = np.zeros((1, 3))
+    for _ in range(300):  # 3 s at 100 Hz
+        v_c, s = blend_velocity(s, still, still, 0.01, 0.5)
+    assert np.abs(v_c).max() < 0.01
+
+
 def test_heading_of_reads_the_body_x_axis():
     from gcs.control.heading import heading_of
 

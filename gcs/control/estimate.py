@@ -23,7 +23,11 @@ import numpy as np
 
 from gcs.control.so3 import Array
 
-__all__ = ["VelocityBlend", "blend_velocity"]
+__all__ = ["VelocityBlend", "blend_velocity", "RENEWAL_S"]
+
+RENEWAL_S = 0.2
+"""A position unchanged for longer than this is a standstill, not a sample yet to be renewed
+(estimators publish at 30 Hz or more), s."""
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,9 @@ def blend_velocity(
 
     A position that did not change since the previous step is a sample that has not been
     renewed (the estimator publishes at its own rate): its interval is carried to the next
-    new sample rather than read as a standstill. The position's rate over an interval is
+    new sample rather than read as a standstill, for up to RENEWAL_S: a vehicle standing on
+    the ground reports the very same position for ever, and must not keep a stale b_hat (it
+    would read as motion and hide the touchdown). The position's rate over an interval is
     compared with the mean of the velocities at its ends (the trapezoid), which agree to
     O(dt^2) for consistent data, where the end velocity alone is off by a dt / 2.
     """
@@ -57,7 +63,7 @@ def blend_velocity(
     if s.x_prev is None or s.v_prev is None:
         return v, VelocityBlend(s.b_hat, x.copy(), v.copy(), np.zeros(len(x)))
     dt_acc = s.dt_acc + dt
-    new = np.any(x != s.x_prev, axis=1) & (dt_acc > 0.0)
+    new = (np.any(x != s.x_prev, axis=1) | (dt_acc >= RENEWAL_S)) & (dt_acc > 0.0)
     rate = (x - s.x_prev) / np.maximum(dt_acc, 1e-9)[:, None]
     k = 1.0 - np.exp(-dt_acc / tau_s)
     innovation = rate - 0.5 * (v + s.v_prev) - s.b_hat
