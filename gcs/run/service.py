@@ -95,6 +95,9 @@ class _Stats:
     lateness_ms: list[float] = field(default_factory=list)
     """How late each tick woke up."""
     deadline_misses: int = 0
+    ticks_skipped: int = 0
+    """Ticks more than one period overdue when the one before them was done: not run (a loop
+    that ran them back to back fell further behind under load and sent ever older commands)."""
     steps: int = 0
     gamma_received: int = 0
     gamma_rejected: int = 0
@@ -404,13 +407,16 @@ class FleetService:
         )
         seq = 0
         k = 0
+        gamma_slot = -1  # gamma is shared once per gamma_every ticks, also across skipped ones
         status = "aborted"
         limit = 3.0 * sec.duration_s + sec.hold_s + plan.land_s + 30.0
         last_progress = -math.inf
         local_cols = [self.gidx[nm] for nm in self.local_names]
+        t_start = self.t_start_local
+        assert t_start is not None
         try:
             while True:
-                target = self.t_start_local + k * dt  # type: ignore[operator]
+                target = t_start + k * dt
                 await asyncio.sleep(max(0.0, target - self.clock()))
                 await asyncio.sleep(0)  # let datagrams that queued up meanwhile be read first
                 now = self.clock()
@@ -450,7 +456,8 @@ class FleetService:
                         lk.send_rates(np.zeros(3), 0.0)
                         self._disarm_once(i)
                 self.stats.step_ms.append((self.clock() - now) * 1e3)
-                if k % gamma_every == 0 and t >= 0.0:
+                if k // gamma_every != gamma_slot and t >= 0.0:
+                    gamma_slot = k // gamma_every
                     # sequence numbers follow mission time (ms), so a restarted shard goes on
                     # where it was instead of being taken for a replay
                     seq = max(seq + 1, int((t + 1000.0) * 1000.0))
@@ -481,7 +488,12 @@ class FleetService:
                     break
                 if t > limit:
                     break
-                k += 1
+                # the latest tick on the grid that is due (run at once, less than dt late):
+                # a late tick does not queue up the ones before it, each of which would
+                # command from the same state, ever later
+                k_next = max(k + 1, math.floor((self.clock() - t_start) / dt))
+                self.stats.ticks_skipped += k_next - k - 1
+                k = k_next
         finally:
             log.close()
         return status, t
@@ -665,6 +677,7 @@ class FleetService:
                 },
                 "commands_sent": sum(lk.commands_sent for lk in self.links),
                 "deadline_misses": self.stats.deadline_misses,
+                "ticks_skipped": self.stats.ticks_skipped,
                 "step_ms": {
                     "p50": _pct(self.stats.step_ms, 50),
                     "p99": _pct(self.stats.step_ms, 99),
