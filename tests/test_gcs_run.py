@@ -180,7 +180,9 @@ def test_run_through_the_faults_while_the_ground_service_stalls(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "completed" and s["vehicles_lost"] == {} and s["vehicles_held"] == {}
     # the stalls happened and the service saw them
-    assert stalls[0] > 10 and s["control"]["tick_lateness_ms"]["p99"] > 30.0
+    assert stalls[0] > 10 and s["control"]["deadline_misses"] > 10
+    # a stall of 40 ms or more leaves ticks over a period overdue: dropped, not run back to back
+    assert s["control"]["ticks_skipped"] >= stalls[0]
     assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.05
     assert s["min_separation_m"] > 0.5
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
