@@ -3,14 +3,15 @@ autopilot our users fly. Skipped, saying why, unless ``TCPF_PX4_SITL`` names a P
 folder (``bin/px4``, ``etc/``); CI has none.
 
 What PX4 bounds (README, "Flying PX4"): every position the ground service sees is EKF2's
-estimate, whose errors (5-6 cm per axis, wandering over ~1 s) the law cannot tell from motion.
-Near its end a path moves 1 cm in its last second (the septic timing law), so a few cm of
-estimate error shift the instant a vehicle comes within arrival_radius_m (0.15 m) of its end
-by tenths of a second: the arrival spread's floor on PX4 SIH is 0.4-0.9 s, measured, whatever
-the gamma agree to (1e-3 s). The same error, weighed by k_x |x_d'| in alpha_bar (eq 29), moves
-gamma_dot: its minimum from t = 3 s was 0.79-0.91 over six runs, against 0.01 before the fixes.
-The test asserts what the law controls, with the margins these floors leave, and prints the
-figures.
+estimate, whose errors (4-7 cm per axis, wandering over ~1 s; SIH's GNSS says it is good to
+0.9 m where its noise is 0.2 m, and EKF2 weighs it by what it says) the law cannot tell from
+motion. Near its end a path moves 1 cm in its last second (the septic timing law), so a few
+cm of error shift the instant a vehicle comes within arrival_radius_m (0.15 m) of its end by
+tenths of a second: the arrival spread on PX4 SIH was 0.07-0.43 s over five flights, however
+closely the gamma agree (1e-3 s), and the final errors, one sample of that error at the end of
+the hold, 0.05-0.13 m. The test asserts the issue's targets where PX4's estimate leaves them
+reachable (gamma_dot >= 0.8 from t = 3 s, max |e_x| < 0.2 m, landed within 10 s), and the
+measured floors with a margin for the rest, and prints the figures.
 """
 
 from __future__ import annotations
@@ -57,17 +58,19 @@ def test_px4_sih_flies_the_mission_without_crawling_and_lands(tmp_path, name):
     assert s["status"] == "completed"
     assert s["autopilot"]["kind"] == "px4_sitl_sih"
     # no crawl: the fleet keeps its nominal pace (it waited 30 s for 12 before the fixes)
-    assert s["gamma_dot_min_settled"] >= 0.7
+    assert s["gamma_dot_min_settled"] >= 0.8
     assert s["coordinated_phase_s"] < s["sim_time_s"]
     assert abs(s["coordinated_phase_s"] - 12.0) < 1.5
     assert s["gamma_spread_final"] < 5e-3
-    # bounded by EKF2's estimate (module docstring): measured 0.13-0.22 m and 0.06-0.10 m
-    assert s["max_position_error_settled_m"] < 0.3
+    # measured 0.11-0.15 m (0.13-0.23 m with the velocity blended over 0.5 s)
+    assert s["max_position_error_settled_m"] < 0.2
     for v in s["vehicles"].values():
+        # one sample of the estimate-frame error at the end of the hold: 0.05-0.13 m measured
         assert v["final_position_error_m"] < 0.15
         # PX4's land detector recognised the touchdown, well within 10 s of the hold's end
         assert v["landed_after_s"] is not None and v["landed_after_s"] < 10.0
         # SIH's thrust is linear: hover at 9.80665 / 20 = 0.490, where MPC_THR_HOVER says 0.5
         assert 0.46 < v["hover_throttle_estimate"] < 0.50
     assert all(s["landed_at_exit"].values())
-    assert s["arrival_spread_s"] is not None and s["arrival_spread_s"] < 1.5
+    # EKF2's floor (module docstring): 0.07-0.43 s measured
+    assert s["arrival_spread_s"] is not None and s["arrival_spread_s"] < 1.0

@@ -104,10 +104,11 @@ class GainsConfig:
     """Integral gain, N/(m s) (needs k_v k_x > m k_i)."""
     disturbance_max_n: float = 3.0
     """Bound on the force estimate |d_hat|, N (anti-windup)."""
-    velocity_blend_s: float = 0.5
+    velocity_blend_s: float = 0.1
     """Time constant over which the velocity fed back is made consistent with the position
     estimate (gcs.control.estimate), s; 0: the velocity as the vehicle reports it. On PX4
-    SIH 0.5 s took the largest |e_x| after t = 3 s from 0.22-0.32 m to 0.10-0.15 m."""
+    SIH 0.5 s took the largest |e_x| after t = 3 s from 0.22-0.32 m to 0.10-0.23 m, and 0.1 s
+    to 0.11-0.15 m, with final errors of 0.02-0.13 m instead of up to 0.18 m (README)."""
 
 
 @dataclass(frozen=True)
