@@ -242,6 +242,9 @@ def test_takeoff_hold_and_land_work_on_their_own():
             g.wait_ready_to_arm()
             assert g.command(m2.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
             assert g.command(m2.MAV_CMD_DO_SET_MODE, 1, 4, 2) == 0  # AUTO.TAKEOFF
+            # it boots in AUTO.LOITER, as PX4 does: a heartbeat sent before the switch says
+            # Hold and armed too, so first the take-off itself
+            g.wait_for("HEARTBEAT", 5, lambda m: m.custom_mode >> 24 == 2)
             # climbs to MIS_TAKEOFF_ALT (2.5 m) and switches to Hold by itself
             hb = g.wait_for(
                 "HEARTBEAT", 15, lambda m: m.custom_mode >> 24 == 3 and m.base_mode & 128
