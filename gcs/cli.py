@@ -39,6 +39,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         f"{s['progress_spread_max_s']:.3f} s, min separation {s['min_separation_m']:.3f} m, "
         f"gamma spread {s['gamma_spread_final']:.2e} s, {s['real_time_factor']:.1f}x real time"
     )
+    _print_warnings(s)
     print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}")
     if args.plot:
         from gcs.plot import plot_run
@@ -151,7 +152,13 @@ def _print_run(s: dict, out: Path) -> None:
         f"deadline misses {s['control']['deadline_misses']}, lost {list(s['vehicles_lost'])}, "
         f"held {list(s['vehicles_held'])}"
     )
+    _print_warnings(s)
     print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}", flush=True)
+
+
+def _print_warnings(s: dict) -> None:
+    for w in s.get("warnings", []):
+        print(f"warning: {w}")
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:

@@ -155,7 +155,7 @@ async def _both(build: Path, m: Mission, vehicle: str, out: Path, type_mask: int
     summary, (px4_rms, px4_max) = await asyncio.gather(
         run_mission(ours_m, opt), _fly_px4_controller(build, peer_m, out / "peer", type_mask)
     )
-    if summary["status"] != "completed":
+    if summary["status"] not in ("completed", "degraded"):  # degraded: flown, a limit crossed
         raise RuntimeError(f"the law's flight on PX4 did not complete: {summary.get('reason')}")
     log = read_log(out / "ours" / "log.csv")
     c = (log.phase[:, 0] == "coordinated") & (log.t <= m.mission.duration_s)

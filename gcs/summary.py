@@ -1,7 +1,9 @@
 """``summary.json``: the figures of one flight, computed from its log (the same for sim and run).
 
 * ``arrival_time_s``: first t >= 0 at which a vehicle is within ``arrival_radius_m`` of its end
-  point; ``arrival_spread_s``: the largest difference between those times.
+  point; ``arrival_spread_s``: the largest difference between those times; per vehicle
+  ``schedule_slip_s``: its arrival time less the nominal one (when x_d(t) itself comes within
+  ``arrival_radius_m`` of the end: gamma = t, the schedule), > 0 late.
 * ``progress_spread_max_s``: over the coordinated phase, the largest gap between the vehicles'
   physical progress along their paths, where progress is the gamma of the point of the path
   closest to the vehicle (in seconds of path time).
@@ -19,6 +21,12 @@
 
 The spreads (arrival, progress, gamma) are over the vehicles that stayed in the graph; when a
 vehicle was lost or held, ``figures_over`` names the ones they cover. Separation covers all.
+
+``warnings``: one line per limit of the mission that the flight crossed (two vehicles closer
+than ``mission.min_separation_m``, lost or held ones included, at their last known positions;
+the |e_x| from t = 3 s of a vehicle that stayed in the graph over
+``mission.max_path_error_m``); a flight that completed with any is ``degraded``, not
+``completed``: arriving together is not enough when a vehicle was far off its path.
 """
 
 from __future__ import annotations
@@ -33,9 +41,11 @@ import numpy as np
 from gcs.control.paths import PathSet
 from gcs.control.so3 import Array
 from gcs.flightlog import FlightLog
+from gcs.mission.schema import MissionSection
 
 __all__ = [
     "progress_along",
+    "nominal_arrivals",
     "build_summary",
     "write_summary",
     "controller_figures",
@@ -72,6 +82,15 @@ def progress_along(paths: PathSet, pos: Array, samples: int = 1501) -> Array:
     return out
 
 
+def nominal_arrivals(paths: PathSet, arrival_radius_m: float, step_s: float = 1e-3) -> Array:
+    """Per vehicle the first t at which x_d(t) is within arrival_radius_m of its end point: when
+    a vehicle that keeps the schedule (gamma = t) arrives."""
+    grid = np.arange(0.0, paths.duration_s + step_s, step_s)
+    grid[-1] = min(grid[-1], paths.duration_s)
+    d = np.linalg.norm(paths.sample(grid) - paths.end_points()[:, None, :], axis=2)
+    return np.array([grid[np.argmax(row <= arrival_radius_m)] for row in d])
+
+
 def _none_if_nan(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -90,7 +109,7 @@ def build_summary(
     status: str,
     mode: str,
     coordination: str,
-    arrival_radius_m: float,
+    section: MissionSection,
     sim_time_s: float,
     wall_time_s: float,
     extra: dict[str, Any] | None = None,
@@ -107,12 +126,15 @@ def build_summary(
     after0 = t >= 0.0
     dist_end = np.linalg.norm(pos - ends[None], axis=2)
     ex_all = np.linalg.norm(log.vec("ex"), axis=2)  # |e_x| of every (step, vehicle)
+    arrival_radius_m = section.arrival_radius_m
     arrivals = []
     for i in range(len(names)):
         hit = np.flatnonzero(after0 & (dist_end[:, i] <= arrival_radius_m))
         arrivals.append(float(t[hit[0]]) if hit.size else math.nan)
+    nominal = nominal_arrivals(paths, arrival_radius_m)
     arr = np.array(arrivals)[flown]
     arrival_spread = float(_spread(arr)) if np.all(np.isfinite(arr)) else math.nan
+    warnings: list[str] = []
     # progress and separation over the coordinated phase
     if coord_rows.any():
         spread = _spread(progress_along(paths, pos[coord_rows])[:, flown])
@@ -120,7 +142,15 @@ def build_summary(
         P = pos[coord_rows]
         d = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=3)
         iu = np.triu_indices(len(names), 1)
-        min_sep = float(np.nanmin(d[:, iu[0], iu[1]])) if iu[0].size else math.nan
+        pairs = d[:, iu[0], iu[1]]
+        min_sep = float(np.nanmin(pairs)) if iu[0].size else math.nan
+        if iu[0].size and min_sep < section.min_separation_m:
+            k, j = np.unravel_index(int(np.nanargmin(pairs)), pairs.shape)
+            warnings.append(
+                f"vehicles {names[iu[0][j]]} and {names[iu[1][j]]} came within {min_sep:.2f} m "
+                f"of each other at t = {float(t[coord_rows][k]):.2f} s "
+                f"(mission.min_separation_m = {section.min_separation_m:g})"
+            )
         rms_ex = np.sqrt(np.nanmean(ex_all[coord_rows] ** 2, axis=0))
     else:
         progress_spread_max = min_sep = math.nan
@@ -128,6 +158,14 @@ def build_summary(
     settled = (log.phase == "coordinated") & (t >= SETTLED_FROM_S)[:, None]
     max_ex_settled = np.where(settled, ex_all, -np.inf).max(axis=0, initial=-np.inf)
     gd_min_settled = np.where(settled, log.num["gamma_dot"], np.inf).min(axis=0, initial=np.inf)
+    for i, n in enumerate(names):
+        # a vehicle lost or held is reported as such; its path is not its own any more
+        if flown[i] and max_ex_settled[i] > section.max_path_error_m:
+            warnings.append(
+                f"vehicle {n} was {max_ex_settled[i]:.2f} m off its path after "
+                f"t = {SETTLED_FROM_S:g} s (mission.max_path_error_m = "
+                f"{section.max_path_error_m:g})"
+            )
     coord_t = t[coord_rows & after0]
     land_rows = np.any(np.isin(log.phase, ("land", "touchdown")), axis=1)
     land_t0 = float(t[land_rows][0]) if land_rows.any() else math.nan
@@ -149,6 +187,7 @@ def build_summary(
     for i, n in enumerate(names):
         vehicles[n] = {
             "arrival_time_s": _none_if_nan(arrivals[i]),
+            "schedule_slip_s": _none_if_nan(arrivals[i] - nominal[i]),
             "final_position_error_m": _none_if_nan(float(final_err[i])),
             "rms_position_error_m": _none_if_nan(float(rms_ex[i])),
             "max_position_error_settled_m": _none_if_nan(float(max_ex_settled[i])),
@@ -158,7 +197,8 @@ def build_summary(
         if vehicle_extra and n in vehicle_extra:
             vehicles[n].update(vehicle_extra[n])
     out: dict[str, Any] = {
-        "status": status,
+        "status": "degraded" if status == "completed" and warnings else status,
+        "warnings": warnings,
         "mode": mode,
         "coordination": coordination,
         "arrival_spread_s": _none_if_nan(arrival_spread),

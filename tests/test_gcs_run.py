@@ -288,13 +288,22 @@ def fly_and_act_on_c(
                 p.wait()
 
 
+def assert_completed_but_for(s: dict[str, Any], name: str, err: str) -> None:
+    """The rest completed; the only limits crossed are near approaches of ``name``, left at
+    its last known position on a circle that the others still fly (gcs.summary)."""
+    assert s["status"] == ("degraded" if s["warnings"] else "completed"), err[-2000:]
+    for w in s["warnings"]:
+        pair = w.split(" came within ")[0]
+        assert pair.startswith("vehicles ") and name in pair.split()[1:], w
+
+
 def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
     def kill_c(procs, argv):
         procs["C"].send_signal(signal.SIGKILL)
 
     s, err = fly_and_act_on_c(tmp_path, kill_c, "--vehicle-timeout-s", "1.0")
     assert "C" in s["vehicles_lost"] and list(s["vehicles_lost"]) == ["C"], s["vehicles_lost"]
-    assert s["status"] == "completed", err[-2000:]
+    assert_completed_but_for(s, "C", err)
     assert "lost" in s["vehicles"]["C"]
     for name in ("A", "B", "D"):
         assert s["vehicles"][name]["final_position_error_m"] < 0.05
@@ -332,7 +341,7 @@ def test_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
 
     # a vehicle timeout longer than the restart: seen as a restart, not first as a loss
     s, err = fly_and_act_on_c(tmp_path, restart_c, "--vehicle-timeout-s", "6.0", after=ask_c)
-    assert s["status"] == "completed", err[-2000:]
+    assert_completed_but_for(s, "C", err)
     assert list(s["vehicles_held"]) == ["C"], s["vehicles_held"]
     assert "restarted" in s["vehicles_held"]["C"] and "held" in s["vehicles"]["C"]
     assert "gcs run: vehicle C held out of the coordinated phase" in err
@@ -359,7 +368,7 @@ def test_vehicle_that_answers_again_after_its_loss_is_held(tmp_path):
         procs["C"].send_signal(signal.SIGCONT)
 
     s, err = fly_and_act_on_c(tmp_path, freeze_c, "--vehicle-timeout-s", "1.0")
-    assert s["status"] == "completed", err[-2000:]
+    assert_completed_but_for(s, "C", err)
     assert list(s["vehicles_lost"]) == ["C"] and list(s["vehicles_held"]) == ["C"], err[-2000:]
     assert "answered again" in s["vehicles_held"]["C"]
     assert "gcs run: vehicle C lost" in err and "vehicle C held" in err

@@ -15,8 +15,10 @@ import numpy as np
 import pytest
 
 from gcs.cli import main
+from gcs.fleet.plan import build_plan
 from gcs.flightlog import FlightLog, read_log
-from tests.helpers import fly, mission, with_coordination, with_gains, with_vehicle_params
+from gcs.summary import build_summary, nominal_arrivals
+from tests.helpers import CONFIGS, fly, mission, with_coordination, with_gains, with_vehicle_params
 
 pytestmark = pytest.mark.slow  # flies whole missions or real processes (pyproject.toml)
 
@@ -57,6 +59,53 @@ def test_square_swap_meets_the_paper_figures(square_swap):
     a = log.names.index("A")
     early = c & (log.t < 5.0)
     assert np.abs(log.num["gamma_dot"][early, a] - 1.0).max() > 0.005
+
+
+def test_a_flight_that_crosses_a_limit_of_the_mission_is_degraded(square_swap):
+    """The same flight judged against tighter limits: the figures stay, the status and the
+    warnings say what was crossed (the paper's flight keeps 2.26 m apart)."""
+    s, log = square_swap
+    assert s["status"] == "completed" and s["warnings"] == []
+    m = mission("square_swap")
+    paths = build_plan(m).paths
+    worst = [v["max_position_error_settled_m"] for v in s["vehicles"].values()]
+    limit = 0.5 * (min(worst) + max(worst))  # some vehicles cross it, not all
+    sec = dataclasses.replace(m.mission, min_separation_m=2.5, max_path_error_m=limit)
+
+    def judged(status: str) -> dict[str, Any]:
+        return build_summary(
+            log,
+            paths,
+            status=status,
+            mode="sim",
+            coordination="tcpf",
+            section=sec,
+            sim_time_s=0.0,
+            wall_time_s=0.0,
+        )
+
+    again = judged("completed")
+    assert again["status"] == "degraded"
+    assert again["min_separation_m"] == s["min_separation_m"]
+    off = [n for n, v in s["vehicles"].items() if v["max_position_error_settled_m"] > limit]
+    assert 0 < len(off) < 4 and len(again["warnings"]) == 1 + len(off)
+    assert "came within 2.26 m" in again["warnings"][0]
+    assert "(mission.min_separation_m = 2.5)" in again["warnings"][0]
+    assert all(f"vehicle {n} was" in " ".join(again["warnings"]) for n in off)
+    # an aborted flight stays aborted whatever it crossed
+    aborted = judged("aborted")
+    assert aborted["status"] == "aborted" and aborted["warnings"] == again["warnings"]
+
+
+def test_schedule_slip_is_the_arrival_against_the_nominal_one(square_swap):
+    s, _ = square_swap
+    m = mission("square_swap")
+    nominal = nominal_arrivals(build_plan(m).paths, m.mission.arrival_radius_m)
+    # a septic path comes within 0.15 m of its end at 10.011 s of its 12
+    assert np.allclose(nominal, 10.011, atol=2e-3)
+    for i, v in enumerate(s["vehicles"].values()):
+        assert v["schedule_slip_s"] == pytest.approx(v["arrival_time_s"] - nominal[i], abs=1e-9)
+        assert abs(v["schedule_slip_s"]) < 0.1  # the paper's fleet keeps the schedule
 
 
 def test_square_swap_with_the_sih_drag_meets_them_too(tmp_path):
@@ -146,7 +195,11 @@ def test_tcpf_keeps_a_held_back_fleet_together(tmp_path):
     m = mission("square_swap_held")
     tcpf = fly(m, tmp_path / "tcpf")
     clock = fly(with_coordination(m, mode="clock"), tmp_path / "clock")
-    assert tcpf["status"] == clock["status"] == "completed"
+    assert tcpf["status"] == "completed" and tcpf["warnings"] == []
+    # the clock flies on without B: the summary says what that cost (0.84 m, 4.12 m measured)
+    assert clock["status"] == "degraded"
+    assert any(w.startswith("vehicles A and B came within") for w in clock["warnings"])
+    assert any(w.startswith("vehicle B was") for w in clock["warnings"])
     assert tcpf["progress_spread_max_s"] < 0.5 * clock["progress_spread_max_s"]
     assert tcpf["min_separation_m"] > clock["min_separation_m"] + 0.5
     # the paper's literal law does not (DESIGN section 2): measured, not assumed
@@ -249,6 +302,18 @@ def test_cli_sim_and_plot(tmp_path, capsys):
         assert png.stat().st_size > 10_000
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "completed" in capsys.readouterr().out
+
+
+def test_cli_sim_of_a_degraded_flight_warns_and_fails(tmp_path, capsys):
+    text = (CONFIGS / "square_swap.toml").read_text(encoding="utf-8")
+    bad = tmp_path / "tight.toml"
+    bad.write_text(text.replace("hold_s = 2.0", "hold_s = 2.0\nmax_path_error_m = 0.02"))
+    assert main(["sim", str(bad), "--out", str(tmp_path / "run")]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("degraded:")
+    assert "warning: vehicle A was" in out and "(mission.max_path_error_m = 0.02)" in out
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["status"] == "degraded" and len(s["warnings"]) >= 1
 
 
 def test_cli_check_prints_lemma_quantities(capsys):

@@ -165,6 +165,10 @@ def _mission_section(t: _Table) -> MissionSection:
         takeoff_speed_mps=t.number("takeoff_speed_mps", 0.8, minimum=0.05, maximum=5.0),
         settle_s=t.number("settle_s", 1.5, minimum=0.0),
         land_speed_mps=t.number("land_speed_mps", 0.5, minimum=0.05, maximum=3.0),
+        min_separation_m=t.number("min_separation_m", d.min_separation_m, minimum=0.0),
+        max_path_error_m=t.number(
+            "max_path_error_m", d.max_path_error_m, minimum=0.0, strict_min=True
+        ),
     )
 
 

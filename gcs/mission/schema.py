@@ -36,6 +36,12 @@ class MissionSection:
     """Hover between the end of the take-off and t = 0, s."""
     land_speed_mps: float = 0.5
     """Mean descent rate of the landing, m/s."""
+    min_separation_m: float = 1.0
+    """Two vehicles closer than this in the coordinated phase make the flight ``degraded``
+    (gcs.summary), m."""
+    max_path_error_m: float = 0.5
+    """A vehicle farther than this from x_d(gamma) in the coordinated phase, once the initial
+    errors are absorbed (t >= 3 s), makes the flight ``degraded`` (gcs.summary), m."""
 
 
 @dataclass(frozen=True)

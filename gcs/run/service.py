@@ -737,7 +737,7 @@ class FleetService:
                 status=status,
                 mode="run",
                 coordination=self.m.coordination.mode,
-                arrival_radius_m=self.m.mission.arrival_radius_m,
+                section=self.m.mission,
                 sim_time_s=sim_time,
                 wall_time_s=wall,
                 extra=extra,

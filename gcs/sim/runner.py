@@ -162,7 +162,7 @@ def run_sim(
         status=status,
         mode="sim",
         coordination=coord.mode,
-        arrival_radius_m=sec.arrival_radius_m,
+        section=sec,
         sim_time_s=sim_time,
         wall_time_s=wall,
         extra={
