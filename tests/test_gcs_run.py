@@ -189,6 +189,27 @@ def test_run_through_the_faults_while_the_ground_service_stalls(tmp_path):
     assert min_coordinated_z(read_log(out / "log.csv")) > 0.8
 
 
+@pytest.mark.parametrize("held", ["vehicle", "ground"])
+def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
+    """A leftover simulator (or anything else) on a simulator's port would answer in place of
+    the one gcs run starts; on the ground's port the link cannot open: one line, exit 3,
+    naming the vehicle and the port, and no simulator started."""
+    ports = port_args()
+    port = int(ports[3 if held == "vehicle" else 1]) + 1  # vehicle B, instance 1
+    holder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    holder.bind(("127.0.0.1", port))
+    try:
+        r = gcs_cli("run", CONFIGS / "square_swap.toml", "--out", tmp_path / "run", *ports)
+    finally:
+        holder.close()
+    assert r.returncode == 3, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert lines[0].startswith("gcs run: ") and f"udp 127.0.0.1:{port}" in lines[0]
+    assert ("B (instance 1)" if held == "vehicle" else "B: cannot bind") in lines[0]
+    assert not (tmp_path / "run" / "vehicles").exists()  # nothing was started
+
+
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):
     ports = port_args()
     cmd = [

@@ -175,9 +175,15 @@ class VehicleLink:
 
     async def open(self) -> None:
         loop = asyncio.get_running_loop()
-        tr, _ = await loop.create_datagram_endpoint(
-            lambda: _Protocol(self), local_addr=(self.bind_host, self.ground_port)
-        )
+        try:
+            tr, _ = await loop.create_datagram_endpoint(
+                lambda: _Protocol(self), local_addr=(self.bind_host, self.ground_port)
+            )
+        except OSError as exc:
+            raise LinkError(
+                f"{self.name}: cannot bind udp {self.bind_host}:{self.ground_port} "
+                f"(the ground end of its link): {exc.strerror or exc}"
+            ) from exc
         self.transport = tr
 
     def close(self) -> None:

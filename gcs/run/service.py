@@ -37,7 +37,7 @@ from gcs.network.schedule import LinkSchedule
 from gcs.run.gamma_zenoh import AgentSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.px4_sitl import Px4Instance, spawn_px4
-from gcs.run.spawn import Ports, spawn_vehicles
+from gcs.run.spawn import Ports, busy_simulator_ports, spawn_vehicles
 from gcs.summary import build_summary, controller_figures, write_summary
 from vehicle_sim.instance import MISSION_START_COMMAND
 from vehicle_sim.mavlink.codec import mavlink2
@@ -163,6 +163,10 @@ class FleetService:
 
     # ------------------------------------------------------------ start-up
     async def _open(self) -> None:
+        if self.opt.spawn and self.opt.px4_dir is None:
+            busy = busy_simulator_ports(self.local, self.opt.ports)
+            if busy:  # before anything is started: a leftover would answer for the new one
+                raise StartupError("cannot start the simulators: " + "; ".join(busy))
         for link in self.links:
             await link.open()
         if self.opt.spawn and self.opt.px4_dir is not None:

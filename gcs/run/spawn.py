@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import os
+import socket
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,7 @@ from gcs.mission.schema import Mission, VehicleConfig
 from gcs.vehicles import estimator_seed
 from vehicle_sim.mavlink.signing import KEY_ENV
 
-__all__ = ["Ports", "group_vehicles", "config_toml", "spawn_vehicles"]
+__all__ = ["Ports", "group_vehicles", "config_toml", "spawn_vehicles", "busy_simulator_ports"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,27 @@ def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
         if d.kind == "wind":
             lines.append(f"force_ned_n = [{', '.join(_f(c) for c in force)}]")
     return "\n".join(lines) + "\n"
+
+
+def busy_simulator_ports(vehicles: list[VehicleConfig], ports: Ports) -> list[str]:
+    """The UDP ports that the simulators to be started would bind but another program holds
+    (often a vehicle-sim left over from a run that was killed: it would answer in place of
+    the new one, which exits), one line each naming the vehicle, its instance and the port."""
+    busy = []
+    for v in vehicles:
+        wanted = [("its MAVLink", ports.vehicle(v.instance))]
+        if ports.sim_gcs_base:
+            wanted.append(("its GCS link", ports.sim_gcs_base + v.instance))
+        for what, port in wanted:
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+                try:
+                    probe.bind((ports.host, port))
+                except OSError as exc:
+                    busy.append(
+                        f"{v.name} (instance {v.instance}): udp {ports.host}:{port} for {what} "
+                        f"is held by another program ({exc.strerror or exc})"
+                    )
+    return busy
 
 
 async def spawn_vehicles(
