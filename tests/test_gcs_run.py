@@ -4,7 +4,9 @@ these machines are shared and noisy."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import random
 import signal
 import socket
@@ -187,6 +189,51 @@ def test_run_through_the_faults_while_the_ground_service_stalls(tmp_path):
     assert s["min_separation_m"] > 0.5
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
     assert min_coordinated_z(read_log(out / "log.csv")) > 0.8
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie waiting to be reaped."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
+    """kill -9 of gcs run mid-mission: the simulators it started fall back on PX4's offboard
+    failsafe (Hold, then Land after SIM_OBL_LAND_T 10 s), disarm on the ground and then end,
+    instead of living on as orphans that hold their ports."""
+    out = tmp_path / "run"
+    proc = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "2", *port_args())
+    sims: list[int] = []
+    try:
+        wait_for_log(out)
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                with contextlib.suppress(OSError):
+                    argv = (d / "cmdline").read_bytes().split(b"\0")
+                    if b"vehicle_sim" in argv and str(out).encode() in b" ".join(argv):
+                        sims.append(int(d.name))
+        assert len(sims) == 2, sims  # --count 2: two simulator processes
+        time.sleep(2.0)
+        proc.kill()
+        proc.wait()
+        killed = time.monotonic()
+        while any(_running(p) for p in sims) and time.monotonic() - killed < 45.0:
+            time.sleep(0.5)
+        took = time.monotonic() - killed
+        assert not any(_running(p) for p in sims), f"simulators still running after {took:.0f} s"
+        assert took < 30.0, took
+        for log in (out / "vehicles").glob("instance*.log"):
+            text = log.read_text()
+            assert "exiting without the process that started it: every vehicle disarmed" in text
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in sims:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(p, signal.SIGKILL)
 
 
 @pytest.mark.parametrize("held", ["vehicle", "ground"])

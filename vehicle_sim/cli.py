@@ -15,6 +15,7 @@ import argparse
 import asyncio
 import logging
 import math
+import os
 import signal
 import sys
 import tomllib
@@ -27,6 +28,10 @@ from vehicle_sim.instance import Ports
 from vehicle_sim.model import AUTOPILOTS, ESTIMATORS, DisturbanceWindow, QuadParams
 
 EXIT_INVALID = 2
+ORPHAN_MAX_S = 60.0
+"""With --exit-when-orphaned: end this long after the starting process went, armed or not, s."""
+
+log = logging.getLogger("vehicle_sim")
 
 
 class ConfigError(ValueError):
@@ -220,6 +225,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the GCS link streams: QGroundControl listens on 14550 (the default)",
     )
     p.add_argument("--no-gcs-link", action="store_true", help="only the API link")
+    p.add_argument(
+        "--exit-when-orphaned",
+        type=int,
+        metavar="PID",
+        help="end once the process PID that started this one is gone and every vehicle is "
+        "disarmed (PX4's offboard-loss failsafe lands them; at the latest "
+        f"{ORPHAN_MAX_S:g} s after): gcs run passes its own",
+    )
     p.add_argument("--config", help="TOML file: [vehicle], [[instances]], [[disturbances]]")
     p.add_argument("--autopilot", choices=AUTOPILOTS, default="rate_loop")
     p.add_argument(
@@ -271,12 +284,42 @@ def _validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--command-delay-s: must be >= 0 (got {args.command_delay_s:g})")
 
 
-async def _serve(host: VehicleHost) -> None:
+async def _watch_parent(host: VehicleHost, parent: int, stop: asyncio.Event) -> None:
+    """Set ``stop`` once ``parent`` is gone (this process was handed to another parent, which
+    happens at once even while the dead one is not yet reaped) and every vehicle is disarmed,
+    or ORPHAN_MAX_S after it went."""
+    gone_at: float | None = None
+    loop = asyncio.get_running_loop()
+    while not stop.is_set():
+        await asyncio.sleep(0.5)
+        if gone_at is None and os.getppid() != parent:
+            gone_at = loop.time()
+            log.warning("vehicle-sim: the process that started it (pid %d) is gone", parent)
+        if gone_at is None:
+            continue
+        disarmed = not bool(host.fleet.armed.any())
+        if disarmed or loop.time() - gone_at > ORPHAN_MAX_S:
+            log.warning(
+                "vehicle-sim: exiting without the process that started it: %s",
+                "every vehicle disarmed"
+                if disarmed
+                else f"vehicles still armed after {ORPHAN_MAX_S:g} s",
+            )
+            stop.set()
+
+
+async def _serve(host: VehicleHost, parent: int | None) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
-    await host.run(stop)
+    if parent is None:
+        await host.run(stop)
+        return
+    async with asyncio.TaskGroup() as tg:
+        watch = tg.create_task(_watch_parent(host, parent, stop))
+        await host.run(stop)
+        watch.cancel()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -290,7 +333,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"vehicle-sim: {exc}", file=sys.stderr)
         return EXIT_INVALID
     try:
-        asyncio.run(_serve(host))
+        asyncio.run(_serve(host, args.exit_when_orphaned))
     except OSError as exc:
         print(f"vehicle-sim: cannot open UDP sockets: {exc.strerror or exc}", file=sys.stderr)
         return 1

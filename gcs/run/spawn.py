@@ -170,6 +170,10 @@ async def spawn_vehicles(
                 ),
                 "--log-level",
                 "WARNING",
+                # killed without landing them, the service leaves vehicles to PX4's failsafe:
+                # they land, and then their simulator ends
+                "--exit-when-orphaned",
+                str(os.getpid()),
                 *key_args,
                 stdin=asyncio.subprocess.DEVNULL,
                 stdout=asyncio.subprocess.DEVNULL,
