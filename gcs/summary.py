@@ -88,7 +88,14 @@ def nominal_arrivals(paths: PathSet, arrival_radius_m: float, step_s: float = 1e
     grid = np.arange(0.0, paths.duration_s + step_s, step_s)
     grid[-1] = min(grid[-1], paths.duration_s)
     d = np.linalg.norm(paths.sample(grid) - paths.end_points()[:, None, :], axis=2)
-    return np.array([grid[np.argmax(row <= arrival_radius_m)] for row in d])
+    return _first_within(grid, d.T, arrival_radius_m)
+
+
+def _first_within(times: Array, dist: Array, radius: float) -> Array:
+    """Per column of dist (T, N) the first of times (T,) at which it is <= radius; NaN if
+    never (a NaN distance, a step without a row, is not within)."""
+    hit = dist <= radius
+    return np.where(hit.any(axis=0), times[np.argmax(hit, axis=0)], np.nan)
 
 
 def _none_if_nan(x: float) -> float | None:
@@ -127,12 +134,9 @@ def build_summary(
     dist_end = np.linalg.norm(pos - ends[None], axis=2)
     ex_all = np.linalg.norm(log.vec("ex"), axis=2)  # |e_x| of every (step, vehicle)
     arrival_radius_m = section.arrival_radius_m
-    arrivals = []
-    for i in range(len(names)):
-        hit = np.flatnonzero(after0 & (dist_end[:, i] <= arrival_radius_m))
-        arrivals.append(float(t[hit[0]]) if hit.size else math.nan)
+    arrivals = _first_within(t, np.where(after0[:, None], dist_end, np.inf), arrival_radius_m)
     nominal = nominal_arrivals(paths, arrival_radius_m)
-    arr = np.array(arrivals)[flown]
+    arr = arrivals[flown]
     arrival_spread = float(_spread(arr)) if np.all(np.isfinite(arr)) else math.nan
     warnings: list[str] = []
     # progress and separation over the coordinated phase
@@ -186,8 +190,8 @@ def build_summary(
     vehicles: dict[str, Any] = {}
     for i, n in enumerate(names):
         vehicles[n] = {
-            "arrival_time_s": _none_if_nan(arrivals[i]),
-            "schedule_slip_s": _none_if_nan(arrivals[i] - nominal[i]),
+            "arrival_time_s": _none_if_nan(float(arrivals[i])),
+            "schedule_slip_s": _none_if_nan(float(arrivals[i] - nominal[i])),
             "final_position_error_m": _none_if_nan(float(final_err[i])),
             "rms_position_error_m": _none_if_nan(float(rms_ex[i])),
             "max_position_error_settled_m": _none_if_nan(float(max_ex_settled[i])),

@@ -37,6 +37,10 @@ class Ports:
     def vehicle(self, instance: int) -> int:
         return self.vehicle_base + instance
 
+    def sim_gcs(self, instance: int) -> int | None:
+        """vehicle-sim's GCS link port for the instance, None without one."""
+        return self.sim_gcs_base + instance if self.sim_gcs_base else None
+
 
 def group_vehicles(vehicles: list[VehicleConfig], count: int) -> list[list[VehicleConfig]]:
     """Consecutive instances in groups of at most ``count`` (one process per group)."""
@@ -99,10 +103,13 @@ def busy_simulator_ports(vehicles: list[VehicleConfig], ports: Ports) -> list[st
     the new one, which exits), one line each naming the vehicle, its instance and the port."""
     busy = []
     for v in vehicles:
-        wanted = [("its MAVLink", ports.vehicle(v.instance))]
-        if ports.sim_gcs_base:
-            wanted.append(("its GCS link", ports.sim_gcs_base + v.instance))
+        wanted = [
+            ("its MAVLink", ports.vehicle(v.instance)),
+            ("its GCS link", ports.sim_gcs(v.instance)),
+        ]
         for what, port in wanted:
+            if port is None:
+                continue
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
                 try:
                     probe.bind((ports.host, port))
@@ -164,8 +171,8 @@ async def spawn_vehicles(
                 "--seed",
                 str(estimator_seed(m, first)),
                 *(
-                    ["--gcs-bind-port", str(ports.sim_gcs_base + first)]
-                    if ports.sim_gcs_base
+                    ["--gcs-bind-port", str(gcs_port)]
+                    if (gcs_port := ports.sim_gcs(first)) is not None
                     else ["--no-gcs-link"]
                 ),
                 "--log-level",
