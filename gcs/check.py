@@ -16,14 +16,18 @@ from gcs.control.analysis import (
     initial_attitude_psi,
     path_bounds,
     persistency_of_excitation,
+    schedule_prediction,
 )
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.mission.errors import MissionError
 from gcs.mission.schema import Mission
 from gcs.network.schedule import LinkSchedule
+from gcs.summary import nominal_arrivals
 
 __all__ = ["validate_feasibility", "check_report", "format_report"]
 
+LATE_S = 0.1
+"""An on-time fleet predicted to arrive later than this after the schedule: catch-up infeasible."""
 PE_WINDOWS_S = [0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0]
 
 
@@ -97,6 +101,45 @@ def validate_feasibility(m: Mission) -> FlightPlan:
     return plan
 
 
+def _schedule_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[str, Any]:
+    """The schedule: when the fleet arrives after its vehicles held back (the mission's hold
+    disturbances), predicted by eq 29 on one agent (:func:`schedule_prediction`), and for the
+    on-time schedule the thrust that its catch-up speed needs (eq 9 at that gamma_dot)."""
+    c = m.coordination
+    tc = plan.params.tc
+    nominal = float(np.nanmax(nominal_arrivals(plan.paths, m.mission.arrival_radius_m)))
+    holds = sorted((d.start_s, d.end_s) for d in m.disturbances if d.kind == "hold")
+    report: dict[str, Any] = {"schedule": c.schedule, "nominal_arrival_s": nominal}
+    if c.mode == "tcpf" and c.schedule == "on_time":
+        u = min(1.0 + c.catch_up_max, c.gamma_dot_max)
+        need = path_bounds(plan.paths, plan.mass, gamma_dot=u, gamma_ddot_max=c.gamma_ddot_max)
+        report["catch_up_gamma_dot"] = u
+        report["catch_up_thrust_n"] = {
+            name: float(need.thrust_needed_n[k]) for k, name in enumerate(plan.names)
+        }
+        for k, name in enumerate(plan.names):
+            if need.thrust_needed_n[k] >= plan.params.f_max[k]:
+                warnings.append(
+                    f"catch-up at gamma_dot = {u:g} needs {need.thrust_needed_n[k]:.1f} N for "
+                    f"{name}, more than max_thrust_n = {plan.params.f_max[k]:g} N "
+                    "(coordination.catch_up_max)"
+                )
+    if holds and c.mode == "tcpf":
+        horizon = m.mission.duration_s + 4.0 * sum(e - s for s, e in holds) + 10.0
+        pred = schedule_prediction(tc, holds, nominal, horizon)
+        report["predicted_arrival_s"] = pred.arrival_s
+        report["predicted_lateness_s"] = pred.lateness_s
+        report["back_on_clock_s"] = pred.back_on_clock_s
+        if c.schedule == "on_time" and pred.lateness_s > LATE_S:
+            warnings.append(
+                f"on-time catch-up infeasible: after the holds the fleet arrives at "
+                f"{pred.arrival_s:.1f} s at the earliest, {pred.lateness_s:.1f} s after the "
+                f"schedule's {nominal:.1f} s (gamma_dot <= {c.gamma_dot_max:g}, |gamma_ddot| <= "
+                f"{c.gamma_ddot_max:g}, catch_up_max {c.catch_up_max:g})"
+            )
+    return report
+
+
 def check_report(m: Mission) -> dict[str, Any]:
     """Everything ``gcs check`` prints, as a dict (also ``gcs check --json``)."""
     plan = validate_feasibility(m)
@@ -112,6 +155,8 @@ def check_report(m: Mission) -> dict[str, Any]:
     pe = persistency_of_excitation(sched.adjacency, n, horizon, windows)
     best = max(pe, key=lambda r: r.lambda_tc_bound) if pe else None
     c = m.coordination
+    warnings: list[str] = []
+    schedule = _schedule_report(m, plan, warnings)
     return {
         "mission": m.mission.name,
         "file": m.file,
@@ -164,6 +209,8 @@ def check_report(m: Mission) -> dict[str, Any]:
             "loss_probability": m.network.loss_probability,
             "delay_s": m.network.delay_s,
         },
+        "schedule": schedule,
+        "warnings": warnings,
     }
 
 
@@ -212,5 +259,23 @@ def format_report(r: dict[str, Any]) -> str:
         lines.append(
             f"  best bound: lambda_TC < {b['lambda_tc_bound']:.3e} 1/s with T = {b['T_s']:g} s"
         )
+    sc = r["schedule"]
+    line = f"schedule: {sc['schedule']}, nominal arrival {sc['nominal_arrival_s']:.2f} s"
+    if "catch_up_gamma_dot" in sc:
+        need = max(sc["catch_up_thrust_n"].values())
+        line += f"; catch-up at gamma_dot up to {sc['catch_up_gamma_dot']:g} needs {need:.1f} N"
+    if "predicted_arrival_s" in sc:
+        back = sc["back_on_clock_s"]
+        line += (
+            f"; after the holds: arrival at {sc['predicted_arrival_s']:.2f} s at the earliest "
+            f"({sc['predicted_lateness_s']:+.2f} s), "
+            + (
+                "not back on the clock before it arrives"
+                if back is None
+                else f"back on the clock at {back:.1f} s"
+            )
+        )
+    lines.append(line)
+    lines.extend(f"warning: {w}" for w in r["warnings"])
     lines.append("valid")
     return "\n".join(lines)

@@ -2,10 +2,11 @@
 
 The paper's literal law, the clock baseline and the documented remedies (chain-rule reference,
 bounds on gamma_dot, scale on alpha_bar, the a/b balance, consensus damping d, a low-pass on
-alpha_bar, the delay scaling), each run by ``gcs sim`` with everything else in the file
-unchanged. Rows built on the paper's law have neither the delay scaling nor the bound on
-gamma_ddot; the others have the defaults. The README's
-tables are this command's output.
+alpha_bar, the delay scaling), the steady force estimates of the path-following law
+(``gains.disturbance``) and the on-time schedule, each run by ``gcs sim`` with everything else
+in the file unchanged. Rows built on the paper's law have neither the delay scaling nor the
+bound on gamma_ddot; the others have the defaults. The README's tables are this command's
+output.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from gcs.mission.schema import CoordinationConfig, Mission
+from gcs.mission.schema import CoordinationConfig, GainsConfig, Mission
 from gcs.sim.runner import run_sim
 
 __all__ = ["VARIANTS", "run_variants", "format_table"]
@@ -33,6 +34,7 @@ _PAPER = {
 }
 
 VARIANTS: list[tuple[str, dict[str, Any]]] = [
+    # coordination overrides; a "gains" entry holds overrides of the path-following gains
     ("clock baseline (gamma = t)", {"mode": "clock"}),
     ("paper, literal law (a 1, b 2)", {**_PAPER, **_UNBOUNDED}),
     ("literal + gamma_dot in [0, 2]", dict(_PAPER)),
@@ -58,7 +60,10 @@ VARIANTS: list[tuple[str, dict[str, Any]]] = [
     ("chain rule, a 20, b 2, d 4, s 1", {"reference": "chain_rule", "alpha_scale": 1.0}),
     ("literal, a 20, b 2, d 4, s 3", {"reference": "literal"}),
     ("default without the delay scaling", {"delay_ref_s": 0.0}),
-    ("default: chain rule, a 20, b 2, d 4, s 3, delay scaling", {}),
+    ("default, no force estimate (eq 27 as printed)", {"gains": {"disturbance": "none"}}),
+    ("default, integral of e_x for the force", {"gains": {"disturbance": "integral"}}),
+    ("default, on-time schedule", {"schedule": "on_time"}),
+    ("default: chain rule, a 20, b 2, d 4, s 3, delay scaling, observer", {}),
 ]
 
 # every variant starts from the schema's defaults, not from what the file sets
@@ -76,8 +81,12 @@ _DEFAULTS = {
         "gamma_dot_max",
         "delay_ref_s",
         "gamma_ddot_max",
+        "schedule",
+        "schedule_gain",
+        "catch_up_max",
     )
 }
+_GAIN_DEFAULTS = {"disturbance": GainsConfig().disturbance}
 
 
 def run_variants(m: Mission, out_root: Path | None = None) -> list[tuple[str, dict[str, Any]]]:
@@ -85,8 +94,10 @@ def run_variants(m: Mission, out_root: Path | None = None) -> list[tuple[str, di
     results = []
     root = out_root or Path(tempfile.mkdtemp(prefix="gcs-variants-"))
     for k, (name, overrides) in enumerate(VARIANTS):
-        coord = dataclasses.replace(m.coordination, **{**_DEFAULTS, **overrides})
-        mm = dataclasses.replace(m, coordination=coord)
+        over = dict(overrides)
+        gains = dataclasses.replace(m.gains, **{**_GAIN_DEFAULTS, **over.pop("gains", {})})
+        coord = dataclasses.replace(m.coordination, **{**_DEFAULTS, **over})
+        mm = dataclasses.replace(m, coordination=coord, gains=gains)
         results.append((name, run_sim(mm, root / f"v{k:02d}").summary))
     return results
 
@@ -95,18 +106,28 @@ def _f(x: float | None, fmt: str) -> str:
     return "n/a" if x is None or not math.isfinite(x) else format(x, fmt)
 
 
+def _largest(xs: Any) -> float | None:
+    """The largest of per-vehicle figures; None if any is missing (never arrived, lost)."""
+    vals = list(xs)
+    return None if any(x is None for x in vals) else max(vals)
+
+
 def format_table(results: list[tuple[str, dict[str, Any]]]) -> str:
     lines = [
         "| variant | status | progress spread max [s] | min separation [m] | "
-        "arrival spread [s] | final gamma spread [s] | max final error [m] |",
-        "|---|---|---|---|---|---|---|",
+        "arrival spread [s] | last arrival [s] | max e_x from 3 s [m] | "
+        "final gamma spread [s] | max final error [m] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, s in results:
-        errs = [v["final_position_error_m"] for v in s["vehicles"].values()]
-        err = max(errs) if all(e is not None for e in errs) else None
+        vs = s["vehicles"].values()
+        err = _largest(v["final_position_error_m"] for v in vs)
+        arrival = _largest(v["arrival_time_s"] for v in vs)
+        e_x = _largest(v["max_position_error_settled_m"] for v in vs)
         lines.append(
             f"| {name} | {s['status']} | {_f(s['progress_spread_max_s'], '.3f')} | "
             f"{_f(s['min_separation_m'], '.3f')} | {_f(s['arrival_spread_s'], '.2f')} | "
+            f"{_f(arrival, '.2f')} | {_f(e_x, '.3f')} | "
             f"{_f(s['gamma_spread_final'], '.1e')} | {_f(err, '.4f')} |"
         )
     return "\n".join(lines)

@@ -151,3 +151,48 @@ def test_bounded_gamma_dddot_is_the_time_derivative_of_the_bounded_gamma_ddot():
     fd = (S_p - S_m) / (2 * h)
     smooth = np.abs(g) > 1e-3  # the fade switches sides where g changes sign
     assert np.allclose(rate[smooth], fd[smooth], atol=1e-4)
+
+
+def test_on_time_term_pulls_gamma_to_the_clock_and_its_rate_is_in_gamma_dddot():
+    """schedule = "on_time": gamma_ddot = -b (gamma_dot - 1 + sigma(gamma - t)); a lone agent
+    2 s behind the clock catches up at no more than 1 + catch_up_max, without overshoot
+    (k_t = b / 4: critically damped), and tcpf_step's gamma_dddot is the time derivative of
+    its gamma_ddot (checked by central differences along the way)."""
+    from gcs.control.paths import PathSet, waypoints_curve
+    from gcs.control.tcpf import FleetParams, tcpf_step
+
+    one = np.ones(1)
+    tc = TCParams(b=2.0, alpha_scale=0.0, schedule_gain=0.5, catch_up_max=1.0)
+    p = FleetParams(
+        mass=one, f_max=one * 30, k_x=one * 6, k_v=one * 4.5, k_R=one * 4, psi_d=one * 0, tc=tc
+    )
+    path = PathSet([waypoints_curve([[0, 0, 1], [2, 0, 1.5], [3, 2, 2]])], 20.0)
+    x, v, R = np.array([[0.0, 0.0, 1.0]]), np.zeros((1, 3)), np.eye(3)[None]
+    dt, gamma, gd = 1e-3, np.array([0.0]), np.array([1.0])
+    t0 = 2.0
+    rows = []
+    for k in range(12000):
+        t = t0 + k * dt
+        out = tcpf_step(
+            path.evaluate(gamma),
+            p,
+            x,
+            v,
+            R,
+            gd,
+            np.zeros(1),
+            np.zeros(1),
+            np.ones(1, bool),
+            schedule_error=gamma - t,
+        )
+        rows.append((float(gamma[0] - t), float(gd[0]), out.gamma_ddot[0], out.gamma_dddot[0]))
+        gamma, gd = integrate_gamma(gamma, gd, out.gamma_ddot, dt, tc)
+    lag, speed, g_dd, g_ddd = map(np.array, zip(*rows, strict=True))
+    assert lag[0] == -2.0 and abs(lag[-1]) < 0.02  # back on the clock within 12 s
+    assert lag.max() < 1e-3  # no overshoot: never ahead of the clock
+    assert speed.max() <= 2.0 + 1e-9  # at most 1 + catch_up_max
+    fd = (g_dd[2:] - g_dd[:-2]) / (2 * dt)
+    assert np.allclose(g_ddd[1:-1], fd, rtol=5e-3, atol=1e-4)
+    # relative (the paper): no pull to the clock at all
+    rel = gamma_ddot(np.ones(1), np.zeros(1), np.zeros(1), np.zeros(1), TCParams(), 1.0, -2 * one)
+    assert rel[0] == 0.0

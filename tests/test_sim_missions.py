@@ -27,6 +27,10 @@ def coordinated(log: FlightLog) -> np.ndarray:
     return np.any(log.phase == "coordinated", axis=1)
 
 
+def last_arrival(s: dict[str, Any]) -> float:
+    return max(v["arrival_time_s"] for v in s["vehicles"].values())
+
+
 def check_paper_figures(
     s: dict[str, Any], log: FlightLog, settle_s: float, gamma_dot_tol: float = 0.01
 ) -> None:
@@ -126,6 +130,23 @@ def test_square_swap_with_the_sih_drag_meets_them_too(tmp_path):
     assert s_paper["sim_time_s"] > s["sim_time_s"] + 2.0
 
 
+def test_steady_wind_on_one_vehicle_neither_stalls_nor_biases_the_fleet(tmp_path):
+    """square_swap_wind.toml: B in a steady 2 N wind throughout. With the force observer (the
+    default) the fleet arrives as without wind; eq 27 as printed leaves e_x ~ F / k_x, which
+    eq 29 reads as lag, and the fleet crawls (66 s in gcs variants, not flown here: the drag
+    test above shows the crawl); the integral of e_x removes the bias too, later and with more
+    overshoot (README, "Steady wind")."""
+    windless = fly(mission("square_swap"), tmp_path / "windless")
+    wind = fly(mission("square_swap_wind"), tmp_path / "wind")
+    assert wind["status"] == "completed" and wind["arrival_spread_s"] < 0.1
+    assert abs(last_arrival(wind) - last_arrival(windless)) < 0.5
+    assert wind["vehicles"]["B"]["max_position_error_settled_m"] < 0.1
+    assert all(v["final_position_error_m"] < 0.05 for v in wind["vehicles"].values())
+    integral = fly(with_gains(mission("square_swap_wind"), disturbance="integral"), tmp_path / "i")
+    assert integral["status"] == "completed"
+    assert integral["vehicles"]["B"]["max_position_error_settled_m"] < 0.1
+
+
 def test_dropout_loss_lag_gust_mission_meets_them_too(tmp_path):
     s = fly(mission("square_swap_dropouts"), tmp_path)
     log = read_log(tmp_path / "log.csv")
@@ -208,6 +229,33 @@ def test_tcpf_keeps_a_held_back_fleet_together(tmp_path):
         tmp_path / "literal",
     )
     assert literal["progress_spread_max_s"] > 0.8 * clock["progress_spread_max_s"]
+
+
+def test_on_time_schedule_catches_up_with_the_clock_after_a_hold(tmp_path):
+    """coordination.schedule = "on_time": the held fleet still arrives together, and after B's
+    release catches up with the mission clock as far as gamma_dot <= 2 and |gamma_ddot| <= 1
+    allow; gcs check's prediction of the earliest arrival is a lower bound that holds."""
+    from gcs.check import check_report
+
+    held = mission("square_swap_held")
+    relative = fly(held, tmp_path / "relative")
+    on_time_m = with_coordination(held, schedule="on_time")
+    on_time = fly(on_time_m, tmp_path / "on_time")
+    assert on_time["status"] == "completed" and on_time["warnings"] == []
+    assert on_time["arrival_spread_s"] < 0.1
+    assert on_time["progress_spread_max_s"] < 1.0
+    assert on_time["min_separation_m"] > 1.5
+    assert all(v["final_position_error_m"] < 0.05 for v in on_time["vehicles"].values())
+    # measured: 13.76 s relative, 11.42 s on time (the schedule's arrival is 10.01 s)
+    assert last_arrival(on_time) < last_arrival(relative) - 2.0
+    sched = check_report(on_time_m)["schedule"]
+    assert sched["predicted_arrival_s"] <= last_arrival(on_time) + 0.02
+    assert last_arrival(on_time) < sched["predicted_arrival_s"] + 0.5
+    # and without a hold the on-time fleet keeps the schedule (the relative one, pushed by
+    # A's initial error, arrives 0.28 s early)
+    plain = fly(with_coordination(mission("square_swap"), schedule="on_time"), tmp_path / "plain")
+    assert all(abs(v["schedule_slip_s"]) < 0.05 for v in plain["vehicles"].values())
+    assert plain["arrival_spread_s"] < 0.1
 
 
 def test_sim_is_deterministic(tmp_path):
@@ -324,3 +372,28 @@ def test_cli_check_prints_lemma_quantities(capsys):
     assert pe[3.0]["mu"] > 0.0 and pe[3.0]["lambda_tc_bound"] > 0.0
     assert r["attitude_domain_ok"] and r["closest_approach"]["distance_m"] > 2.0
     assert all(p["thrust_needed_n"] < p["max_thrust_n"] for p in r["paths"].values())
+
+
+def test_cli_check_says_when_an_on_time_catch_up_is_infeasible(tmp_path, capsys):
+    text = (CONFIGS / "square_swap_held.toml").read_text()
+    f = tmp_path / "on_time.toml"
+    f.write_text(text.replace('mode = "tcpf"', 'mode = "tcpf"\nschedule = "on_time"'))
+    assert main(["check", str(f)]) == 0  # flyable, only late
+    out = capsys.readouterr().out
+    assert "warning: on-time catch-up infeasible: after the holds the fleet arrives at" in out
+    # relaxed bounds: back on the clock at the arrival (predicted 10.06 s, the schedule's 10.01)
+    f.write_text(
+        text.replace(
+            'mode = "tcpf"',
+            'mode = "tcpf"\nschedule = "on_time"\nschedule_gain = 1.0\ncatch_up_max = 3.0\n'
+            "gamma_dot_max = 4.0\ngamma_ddot_max = 3.0",
+        )
+    )
+    assert main(["check", str(f), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert not any("infeasible" in w for w in r["warnings"])
+    assert r["schedule"]["predicted_lateness_s"] < 0.1
+    assert r["schedule"]["catch_up_gamma_dot"] == 4.0
+    # four times the path speed needs more thrust than at 1 (eq 9 along gamma_dot = 4)
+    need = r["schedule"]["catch_up_thrust_n"]
+    assert all(need[k] > p["thrust_needed_n"] for k, p in r["paths"].items())

@@ -6,18 +6,21 @@
 * path bounds b1,i = max |x_d'|, b2,i = max |x_d''| (eqs 5, 6) and the thrust that the path
   needs, |m g e3 + m x_d''| < f_max (eq 9);
 * the attitude domain Psi(R~(0)) < 1 (eq 34) for a vehicle hovering level at its take-off point;
-* the closest approach of two paths at equal gamma.
+* the closest approach of two paths at equal gamma;
+* when a fleet that waited for a vehicle held back arrives, under the relative or the on-time
+  schedule (:func:`schedule_prediction`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.coordination import laplacian
+from gcs.control.coordination import TCParams, bound_gamma_ddot, gamma_ddot, laplacian
 from gcs.control.path_following import GRAVITY, desired_frame
 from gcs.control.paths import PathSet
 from gcs.control.so3 import Array, psi, rotation_z
@@ -31,6 +34,8 @@ __all__ = [
     "path_bounds",
     "closest_approach",
     "initial_attitude_psi",
+    "SchedulePrediction",
+    "schedule_prediction",
 ]
 
 
@@ -95,12 +100,30 @@ class PathBounds:
     """Arc length of each path, m."""
 
 
-def path_bounds(paths: PathSet, mass: Array, samples: int = 2001) -> PathBounds:
+def path_bounds(
+    paths: PathSet,
+    mass: Array,
+    samples: int = 2001,
+    gamma_dot: float = 1.0,
+    gamma_ddot_max: float = 0.0,
+) -> PathBounds:
+    """The bounds of eqs 5, 6 and 9 along gamma = t; with ``gamma_dot`` and ``gamma_ddot_max``
+    the thrust is the largest of |m (x_d'' gamma_dot^2 +- x_d' gamma_ddot_max) + m g e3|: what a
+    vehicle needs at that speed-up (the chain rule's reference acceleration)."""
     grid = np.linspace(0.0, paths.duration_s, samples)
     d = paths.sample_derivatives(grid)
     speed = np.linalg.norm(d.x_d1, axis=2)
     acc = np.linalg.norm(d.x_d2, axis=2)
-    need = np.linalg.norm(mass[:, None, None] * (d.x_d2 + GRAVITY * np.array([0, 0, 1.0])), axis=2)
+    up = GRAVITY * np.array([0, 0, 1.0])
+    need = np.maximum(
+        *(
+            np.linalg.norm(
+                mass[:, None, None] * (d.x_d2 * gamma_dot**2 + sign * gamma_ddot_max * d.x_d1 + up),
+                axis=2,
+            )
+            for sign in (1.0, -1.0)
+        )
+    )
     k = np.argmax(need, axis=1)
     length = np.linalg.norm(np.diff(d.x_d, axis=1), axis=2).sum(axis=1)
     return PathBounds(speed.max(axis=1), acc.max(axis=1), need.max(axis=1), grid[k], length)
@@ -130,3 +153,51 @@ def initial_attitude_psi(
     R_c, _ = desired_frame(A, psi_d)
     R = rotation_z(psi_d)
     return psi(np.swapaxes(R_c, -1, -2) @ R)
+
+
+@dataclass(frozen=True)
+class SchedulePrediction:
+    arrival_s: float
+    """When gamma reaches the arrival gamma (inf: not before the end of the prediction), s."""
+    lateness_s: float
+    """arrival_s less the arrival of a fleet that keeps the schedule, s."""
+    back_on_clock_s: float | None
+    """First time after the last hold at which gamma is within 0.05 s of t (None: never)."""
+
+
+def schedule_prediction(
+    tc: TCParams,
+    holds: list[tuple[float, float]],
+    arrival_gamma: float,
+    horizon_s: float,
+    dt: float = 0.005,
+) -> SchedulePrediction:
+    """Eq 29 on one agent that stands for the fleet waiting for a vehicle held back: gamma is
+    frozen over each hold window [start, end) (the fleet waits for the held vehicle, which
+    alpha_bar stops), and in between follows the law with its bounds, L gamma = 0 and
+    alpha_bar = 0 (the held vehicle's own lag after its release is left out, so the arrival
+    is a lower bound). Relative schedule (k_t = 0): gamma_dot returns to 1 and the fleet is late
+    by the holds; on time: it catches up at up to 1 + catch_up_max as the bounds allow."""
+    gamma, gamma_dot, t = 0.0, 1.0, 0.0
+    zero = np.zeros(1)
+    last_end = max((e for _, e in holds), default=0.0)
+    back: float | None = None if holds else 0.0
+    arrival = math.inf
+    while t < horizon_s:
+        if any(s <= t < e for s, e in holds):
+            gamma_dot = 0.0
+        else:
+            g_raw = gamma_ddot(
+                np.array([gamma_dot]), zero, zero, zero, tc, schedule_error=np.array([gamma - t])
+            )
+            g_dd = float(bound_gamma_ddot(np.array([gamma_dot]), g_raw, tc)[0][0])
+            new_gd = min(max(gamma_dot + g_dd * dt, tc.gamma_dot_min), tc.gamma_dot_max)
+            gamma += 0.5 * (gamma_dot + new_gd) * dt
+            gamma_dot = new_gd
+        t += dt
+        if back is None and t >= last_end and abs(gamma - t) <= 0.05:
+            back = t
+        if gamma >= arrival_gamma:
+            arrival = t
+            break
+    return SchedulePrediction(arrival, arrival - arrival_gamma, back)

@@ -19,6 +19,22 @@ scales its consensus gains by s_i = min(1, tau_ref / tau_i), a -> a s_i^2 and d 
 where tau_i is the age of what it knows of its neighbours (:func:`delay_scale`): w tau and
 the damping ratio of the consensus modes then stay what they are at tau_ref. Coordination gets
 slower, not unstable, as the network gets worse, and returns to full strength when it heals.
+
+Schedule (not in the paper): eq 29 keeps the fleet together but not on the mission clock; a
+vehicle held back delays everyone, for good. ``schedule = "on_time"`` replaces the speed
+reference 1 of the b term by 1 - sigma(gamma_i - t),
+
+    gamma_ddot_i = -b (gamma_dot_i - 1 + sigma(gamma_i - t)) - ...,
+    sigma(e) = c tanh(k_t e / c),
+
+with k_t the schedule gain and c (``catch_up_max``) the largest speed-up it asks for
+(:func:`schedule_term`). Every agent has the same clock t, so the term is common to all of
+them: the Laplacian's disagreement modes keep the consensus of eq 29, and only the mean
+gamma is pulled to t. For that mean, e = gamma - t obeys e'' + b e' + b sigma(e) = 0 away from
+the bounds, with the Lyapunov function V = e'^2 / 2 + b int_0^e sigma, V' = -b e'^2 <= 0
+(sigma monotone and sector bounded): the fleet returns to the clock without overshoot when
+b^2 >= 4 b k_t (k_t <= b / 4, critically damped at k_t = 0.5 with b = 2), at a speed of at
+most 1 + c, and the bounds on gamma_dot and gamma_ddot still apply on top.
 """
 
 from __future__ import annotations
@@ -42,6 +58,7 @@ __all__ = [
     "bounded_gamma_dddot",
     "integrate_gamma",
     "filter_alpha",
+    "schedule_term",
     "delay_scale",
     "information_age",
 ]
@@ -77,6 +94,10 @@ class TCParams:
     """Time constant of a first-order low-pass on alpha_bar, s (0: none, the paper's law)."""
     delay_ref_s: float = 0.0
     """tau_ref of the delay scaling of a and d, s (0: none, the paper's law)."""
+    schedule_gain: float = 0.0
+    """k_t of the on-time schedule term, 1/s (0: relative, the paper's law)."""
+    catch_up_max: float = 1.0
+    """c: the on-time term asks for gamma_dot at most 1 + c (and at least 1 - c)."""
 
 
 def laplacian(adjacency: AnyArray) -> Array:
@@ -140,6 +161,16 @@ def alpha_bar_rate(
     )
 
 
+def schedule_term(schedule_error: Array | None, p: TCParams) -> tuple[Array | float, Array | float]:
+    """sigma(e) = c tanh(k_t e / c) of the on-time schedule and sigma'(e), for e = gamma - t;
+    (0, 0) when the schedule is relative (k_t = 0 or no error given)."""
+    if schedule_error is None or p.schedule_gain <= 0.0 or p.catch_up_max <= 0.0:
+        return 0.0, 0.0
+    c = p.catch_up_max
+    th = np.tanh(p.schedule_gain * schedule_error / c)
+    return c * th, p.schedule_gain * (1.0 - th**2)
+
+
 def gamma_ddot(
     gamma_dot: Array,
     L_gamma: Array,
@@ -147,17 +178,20 @@ def gamma_ddot(
     a_bar: Array,
     p: TCParams,
     scale: Array | float = 1.0,
+    schedule_error: Array | None = None,
 ) -> Array:
     """Eq 29, gamma_ddot = -b z - a (L gamma) - s_alpha alpha_bar with z = gamma_dot - 1, plus
     the optional consensus damping -d (L gamma_dot); ``scale`` is s_i of :func:`delay_scale`
-    (a s_i^2, d s_i).
+    (a s_i^2, d s_i). With the on-time schedule, z = gamma_dot - 1 + sigma(gamma - t)
+    (:func:`schedule_term`; ``schedule_error`` = gamma - t).
 
     Per eigenvalue lambda of L the consensus modes obey s^2 + (b + d lambda) s + a lambda = 0:
     with d = 0 a strong consensus (large a) is poorly damped unless b is large too, and a large
     b both fights alpha_bar and leaves a gap b / a between a stopped vehicle and the others.
     """
+    sigma, _ = schedule_term(schedule_error, p)
     return (
-        -p.b * (gamma_dot - 1.0)
+        -p.b * (gamma_dot - 1.0 + sigma)
         - p.a * scale**2 * L_gamma
         - p.d * scale * L_gamma_dot
         - p.alpha_scale * a_bar

@@ -24,6 +24,11 @@ get d_hat, each a documented option (``gains.disturbance``):
   translational loop m s^3 + k_v s^2 + k_x s + k_i, Routh asks k_v k_x > m k_i (27 N/(m s)
   for the defaults); it removes a steady e_x whatever its source, including a position
   estimate that drifts against the velocity estimate, which the observer does not see.
+  Conditional integration: e_x is integrated only while |e_x| <= 2 d_max / k_x, twice the
+  steady error the largest force within the bound leaves (the way to it overshoots); a larger
+  error is a transient (vehicle A's initial 2 m), which integrated winds the estimate up to
+  its bound: on ``square_swap_wind.toml`` A then overshot to 0.55 m after t = 3 s, against
+  0.30 m with the window (README, "Steady wind").
 
 Both are bounded, |d_hat| <= d_max (anti-windup: the observer's p_hat and the integral are
 held consistent with the bound), run only while the vehicle flies its references (they are
@@ -56,6 +61,8 @@ class DisturbanceParams:
     """Integral gain, N/(m s)."""
     max_n: float = 3.0
     """Bound on |d_hat|, N."""
+    window_m: float = np.inf
+    """integral: e_x is integrated only while |e_x| <= this, m (conditional integration)."""
 
 
 @dataclass(frozen=True)
@@ -110,7 +117,8 @@ def disturbance_step(
         p_hat = m * v - d_new / L  # consistent with the bound (anti-windup)
         inner_new = p_hat
     elif p.kind == "integral":
-        xi = s.inner + dt * e_x
+        near = np.linalg.norm(e_x, axis=1) <= p.window_m
+        xi = s.inner + dt * np.where(near[:, None], e_x, 0.0)
         d_new, k = _bounded(-p.k_i * xi, p.max_n)
         inner_new = xi * k[:, None]
     else:

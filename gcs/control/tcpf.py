@@ -29,6 +29,7 @@ from gcs.control.coordination import (
     bound_gamma_ddot,
     bounded_gamma_dddot,
     gamma_ddot,
+    schedule_term,
 )
 from gcs.control.path_following import (
     E3,
@@ -106,6 +107,7 @@ def tcpf_step(
     d_hat: Array | None = None,
     d_hat_dot: Array | None = None,
     heading: tuple[Array, Array] | None = None,
+    schedule_error: Array | None = None,
 ) -> TCPFOutput:
     """Thrust and body-rate commands and gamma_ddot for N vehicles (ENU / FLU).
 
@@ -116,7 +118,8 @@ def tcpf_step(
     delay factor s_i of :func:`gcs.control.coordination.delay_scale` (1: none). ``d_hat``
     (N, 3) is the steady force estimate, N, and ``d_hat_dot`` its rate where it is known
     (the integral's -k_i e_x; None: taken as constant in A_dot). ``heading`` = (psi_d,
-    psi_d_dot) overrides the constant ``p.psi_d``.
+    psi_d_dot) overrides the constant ``p.psi_d``. ``schedule_error`` is gamma - t for the
+    on-time schedule (:func:`gcs.control.coordination.schedule_term`; None: relative).
     """
     tc = p.tc
     coord = np.asarray(coordinated, dtype=bool)
@@ -130,7 +133,9 @@ def tcpf_step(
     filtered = tc.alpha_filter_s > 0.0 and alpha_filtered is not None
     a_used = alpha_filtered if filtered and alpha_filtered is not None else a_bar
     g_raw = np.where(
-        coord, gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc, consensus_scale), 0.0
+        coord,
+        gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc, consensus_scale, schedule_error),
+        0.0,
     )
     g_dd, dS_dg, dS_dgd = bound_gamma_ddot(gamma_dot, g_raw, tc)
     # 3. eq 7 and eq 27
@@ -163,7 +168,12 @@ def tcpf_step(
     else:
         a_bar_dot = alpha_bar_rate(ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1)
     # the -d (L gamma_ddot) part is left out: neighbours do not share their gamma_ddot
-    g_raw_dot = -tc.b * g_dd - tc.a * consensus_scale**2 * L_gamma_dot - tc.alpha_scale * a_bar_dot
+    _, sigma_rate = schedule_term(schedule_error, tc)
+    g_raw_dot = (
+        -tc.b * (g_dd + sigma_rate * (gamma_dot - 1.0))
+        - tc.a * consensus_scale**2 * L_gamma_dot
+        - tc.alpha_scale * a_bar_dot
+    )
     g_ddd = np.where(coord, bounded_gamma_dddot(g_raw_dot, g_dd, dS_dg, dS_dgd), 0.0)
     # 5. eq 28
     a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)

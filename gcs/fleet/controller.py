@@ -353,6 +353,7 @@ class FleetController:
             d_hat=dist.d_hat,
             d_hat_dot=self._d_hat_rate(e_x),
             heading=heading,
+            schedule_error=self.gamma - t,
         )
         out = self._touchdown_commands(t, out)
         self._f_prev = out.pf.f

@@ -111,6 +111,8 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
             gamma_ddot_max=c.gamma_ddot_max,
             alpha_filter_s=c.alpha_filter_s,
             delay_ref_s=c.delay_ref_s,
+            schedule_gain=c.schedule_gain if c.schedule == "on_time" else 0.0,
+            catch_up_max=c.catch_up_max,
         ),
     )
     hover = mass * GRAVITY / f_max if hover_throttle is None else np.asarray(hover_throttle)
@@ -128,6 +130,7 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
             tau_s=g.disturbance_tau_s,
             k_i=g.k_i,
             max_n=g.disturbance_max_n,
+            window_m=2.0 * g.disturbance_max_n / g.k_x,
         ),
         mass=mass,
         hover_throttle=hover,

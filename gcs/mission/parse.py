@@ -191,6 +191,9 @@ def _coordination(t: _Table) -> CoordinationConfig:
         ),
         alpha_filter_s=t.number("alpha_filter_s", d.alpha_filter_s, minimum=0.0, maximum=10.0),
         delay_ref_s=t.number("delay_ref_s", d.delay_ref_s, minimum=0.0, maximum=10.0),
+        schedule=t.string("schedule", d.schedule, ("relative", "on_time")),  # type: ignore[arg-type]
+        schedule_gain=t.number("schedule_gain", d.schedule_gain, minimum=0.0, maximum=100.0),
+        catch_up_max=t.number("catch_up_max", d.catch_up_max, minimum=0.0, maximum=9.0),
         extrapolate=t.boolean("extrapolate", d.extrapolate),
         stale_after_s=t.number("stale_after_s", d.stale_after_s, minimum=0.0, strict_min=True),
     )

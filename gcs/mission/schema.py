@@ -78,6 +78,14 @@ class CoordinationConfig:
     delay_ref_s: float = 0.15
     """tau_ref: consensus gains a, d are scaled down by (tau_ref / tau)^2, tau_ref / tau once
     the age tau of the neighbours' gamma exceeds it, s (0: no scaling, the paper's law)."""
+    schedule: Literal["relative", "on_time"] = "relative"
+    """"relative" (the paper): the fleet arrives together, late by whatever held it back;
+    "on_time": after a delay it also catches up with the mission clock, gamma -> t, at a
+    speed-up of at most ``catch_up_max`` (gcs.control.coordination.schedule_term)."""
+    schedule_gain: float = 0.5
+    """k_t of the on-time term, 1/s: the mean gamma returns to t critically damped at b / 4."""
+    catch_up_max: float = 1.0
+    """The largest gamma_dot - 1 the on-time term asks for (gamma_dot_max still applies)."""
     extrapolate: bool = True
     """Estimate a neighbour's gamma now as gamma_j + gamma_dot_j (t - t_sent)."""
     stale_after_s: float = 0.5
