@@ -13,11 +13,13 @@ import numpy as np
 
 from gcs.control.analysis import (
     closest_approach,
+    consensus_settling,
     initial_attitude_psi,
     path_bounds,
     persistency_of_excitation,
     schedule_prediction,
 )
+from gcs.control.coordination import laplacian
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.mission.errors import MissionError
 from gcs.mission.schema import Mission
@@ -140,6 +142,39 @@ def _schedule_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[
     return report
 
 
+def _consensus_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[str, Any] | None:
+    """How fast eq 29's consensus settles on the mission's graph, from the Laplacian averaged
+    over the link schedule (dropouts, session outages; message loss is left out: with
+    extrapolation a lossy link still counts as up) and the delay scaling at the network's delay
+    plus half the gamma period (:func:`consensus_settling`); a warning when it is slower than
+    the mission is long."""
+    n = len(plan.names)
+    if n < 2 or m.coordination.mode != "tcpf":
+        return None
+    c = m.coordination
+    sched = LinkSchedule(plan.names, m.network)
+    times = np.arange(0.0, m.mission.duration_s, 0.01)
+    L_mean = sum(laplacian(sched.adjacency(float(t))) for t in times) / len(times)
+    tau = m.network.delay_s + 0.5 / c.gamma_rate_hz
+    scale = min(1.0, c.delay_ref_s / tau) if c.delay_ref_s > 0 else 1.0
+    r = consensus_settling(np.asarray(L_mean), plan.params.tc, scale)
+    base = consensus_settling(laplacian(sched.base), plan.params.tc, scale)
+    if r.settling_s > m.mission.duration_s:
+        warnings.append(
+            f"the consensus settles in {r.settling_s:.0f} s (lambda_2 = {r.lambda_2:.4f} over "
+            f"the dropouts), longer than duration_s = {m.mission.duration_s:g} s: a "
+            "disagreement (a vehicle held back, a dropout) is not made up before the end; "
+            "add links (lambda_2 grows with them) or fly a longer mission"
+        )
+    return {
+        "lambda_2_base": base.lambda_2,
+        "lambda_2_mean": r.lambda_2,
+        "slowest_rate_per_s": r.rate,
+        "settling_s": r.settling_s,
+        "delay_scale": scale,
+    }
+
+
 def check_report(m: Mission) -> dict[str, Any]:
     """Everything ``gcs check`` prints, as a dict (also ``gcs check --json``)."""
     plan = validate_feasibility(m)
@@ -157,6 +192,7 @@ def check_report(m: Mission) -> dict[str, Any]:
     c = m.coordination
     warnings: list[str] = []
     schedule = _schedule_report(m, plan, warnings)
+    consensus = _consensus_report(m, plan, warnings)
     return {
         "mission": m.mission.name,
         "file": m.file,
@@ -210,6 +246,7 @@ def check_report(m: Mission) -> dict[str, Any]:
             "delay_s": m.network.delay_s,
         },
         "schedule": schedule,
+        "consensus": consensus,
         "warnings": warnings,
     }
 
@@ -258,6 +295,13 @@ def format_report(r: dict[str, Any]) -> str:
     if b:
         lines.append(
             f"  best bound: lambda_TC < {b['lambda_tc_bound']:.3e} 1/s with T = {b['T_s']:g} s"
+        )
+    cs = r["consensus"]
+    if cs:
+        lines.append(
+            f"consensus (eq 29's disagreement modes): lambda_2 {cs['lambda_2_base']:.4f} "
+            f"({cs['lambda_2_mean']:.4f} over the dropouts), slowest mode decays at "
+            f"{cs['slowest_rate_per_s']:.3f} 1/s: settles in {cs['settling_s']:.1f} s"
         )
     sc = r["schedule"]
     line = f"schedule: {sc['schedule']}, nominal arrival {sc['nominal_arrival_s']:.2f} s"

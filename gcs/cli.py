@@ -1,4 +1,5 @@
-"""The ``gcs`` command: ``check``, ``sim``, ``run``, ``plot``, ``variants`` and ``bench``.
+"""The ``gcs`` command: ``check``, ``sim``, ``run``, ``plot``, ``variants``, ``bench`` and
+``generate``.
 
 A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
 nothing is started before the mission has been validated.
@@ -238,6 +239,41 @@ def _bench_px4(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from gcs.mission.generate import RingSpec, ring_mission
+
+    spec = RingSpec(
+        count=args.count,
+        spacing_m=args.spacing_m,
+        slots=args.slots,
+        duration_s=args.duration_s,
+        loss_probability=args.loss,
+        dropouts=not args.no_dropouts,
+        hold_vehicle=None if args.hold_s <= 0 else 0,
+        hold_s=args.hold_s,
+        autopilot=args.autopilot,
+        reach=args.reach,
+    )
+    try:
+        text = ring_mission(spec)
+    except ValueError as exc:
+        print(f"gcs generate: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    if args.out is None:
+        print(text)
+        return 0
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        print(
+            f"gcs generate: --out {args.out!r}: no such folder {str(out.parent)!r}", file=sys.stderr
+        )
+        return EXIT_INVALID
+    out.write_text(text)
+    load_mission(out)  # what was written parses as a mission
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="gcs", description="TCPF ground control for quadrotor fleets")
     sub = p.add_subparsers(dest="command", required=True)
@@ -344,6 +380,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--repeat", type=int, default=1, help="with --px4: runs, each printed")
     b.set_defaults(func=_cmd_bench)
+    g = sub.add_parser("generate", help="write a generated N-vehicle mission file")
+    gsub = g.add_subparsers(dest="kind", required=True)
+    ring = gsub.add_parser("ring", help="N vehicles that follow one another around a circle")
+    ring.add_argument("--count", type=int, required=True, help="vehicles (>= 3)")
+    ring.add_argument("--out", help="mission file to write (default: standard output)")
+    ring.add_argument("--spacing-m", type=float, default=2.2, help="neighbours' distance")
+    ring.add_argument("--slots", type=int, default=4, help="spacings each vehicle flies")
+    ring.add_argument("--duration-s", type=float, default=12.0)
+    ring.add_argument("--loss", type=float, default=0.1, help="message loss probability")
+    ring.add_argument("--no-dropouts", action="store_true", help="no periodic link dropouts")
+    ring.add_argument(
+        "--hold-s", type=float, default=2.0, help="the first vehicle held mid-mission (0: none)"
+    )
+    ring.add_argument(
+        "--autopilot", default="first_order", choices=("ideal", "first_order", "rate_loop")
+    )
+    ring.add_argument(
+        "--reach", type=int, default=1, help="links to this many neighbours on either side"
+    )
+    ring.set_defaults(func=_cmd_generate)
     return p
 
 

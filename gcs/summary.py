@@ -85,10 +85,18 @@ def progress_along(paths: PathSet, pos: Array, samples: int = 1501) -> Array:
 def nominal_arrivals(paths: PathSet, arrival_radius_m: float, step_s: float = 1e-3) -> Array:
     """Per vehicle the first t at which x_d(t) is within arrival_radius_m of its end point: when
     a vehicle that keeps the schedule (gamma = t) arrives."""
-    grid = np.arange(0.0, paths.duration_s + step_s, step_s)
-    grid[-1] = min(grid[-1], paths.duration_s)
-    d = np.linalg.norm(paths.sample(grid) - paths.end_points()[:, None, :], axis=2)
-    return _first_within(grid, d.T, arrival_radius_m)
+    ends = paths.end_points()[:, None, :]
+    # a coarse pass finds the interval of the first crossing, a fine one within it
+    coarse = np.arange(0.0, paths.duration_s + 10 * step_s, 10 * step_s)
+    coarse[-1] = min(coarse[-1], paths.duration_s)
+    d = np.linalg.norm(paths.sample(coarse) - ends, axis=2)
+    t_hit = _first_within(coarse, d.T, arrival_radius_m)
+    out = np.full(len(paths), np.nan)
+    for i in np.flatnonzero(np.isfinite(t_hit)):
+        fine = np.arange(max(t_hit[i] - 10 * step_s, 0.0), t_hit[i] + 0.5 * step_s, step_s)
+        d_i = np.linalg.norm(paths.sample(fine)[i] - ends[i], axis=1)
+        out[i] = _first_within(fine, d_i[:, None], arrival_radius_m)[0]
+    return out
 
 
 def _first_within(times: Array, dist: Array, radius: float) -> Array:

@@ -8,7 +8,8 @@
 * the attitude domain Psi(R~(0)) < 1 (eq 34) for a vehicle hovering level at its take-off point;
 * the closest approach of two paths at equal gamma;
 * when a fleet that waited for a vehicle held back arrives, under the relative or the on-time
-  schedule (:func:`schedule_prediction`).
+  schedule (:func:`schedule_prediction`);
+* how fast the consensus of eq 29 settles on the mission's graph (:func:`consensus_settling`).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ __all__ = [
     "initial_attitude_psi",
     "SchedulePrediction",
     "schedule_prediction",
+    "ConsensusSettling",
+    "consensus_settling",
 ]
 
 
@@ -201,3 +204,33 @@ def schedule_prediction(
             arrival = t
             break
     return SchedulePrediction(arrival, arrival - arrival_gamma, back)
+
+
+@dataclass(frozen=True)
+class ConsensusSettling:
+    lambda_2: float
+    """Second-smallest eigenvalue of the graph's Laplacian (time-averaged over the dropouts)."""
+    rate: float
+    """Decay rate of the slowest disagreement mode, 1/s."""
+    settling_s: float
+    """4 / rate: the time for a disagreement to fall to 2 % of itself, s."""
+
+
+def consensus_settling(L_mean: Array, tc: TCParams, scale: float = 1.0) -> ConsensusSettling:
+    """The disagreement modes of eq 29 on a graph with Laplacian ``L_mean``: per eigenvalue
+    lambda > 0, s^2 + (b + d' lambda) s + a' lambda = 0 with a' = a scale^2 and d' = d scale
+    (``scale``: the delay scaling s_i of the consensus gains). The slowest decay over the
+    modes sets the settling time; on a ring of n, lambda_2 = 2 (1 - cos 2 pi / n) is 0.15 at
+    16 and 0.0096 at 64, so there the lambda_2 mode is overdamped and decays at about
+    a lambda_2 / b."""
+    lam = np.sort(np.linalg.eigvalsh(L_mean))[1:]
+    a, d = tc.a * scale**2, tc.d * scale
+    c1 = tc.b + d * lam
+    disc = c1**2 - 4.0 * a * lam
+    slow = np.where(disc >= 0.0, 0.5 * (c1 - np.sqrt(np.maximum(disc, 0.0))), 0.5 * c1)
+    rate = float(slow.min()) if lam.size else math.inf
+    return ConsensusSettling(
+        lambda_2=float(lam[0]) if lam.size else 0.0,
+        rate=rate,
+        settling_s=4.0 / rate if rate > 0 else math.inf,
+    )
