@@ -1,5 +1,5 @@
-"""The ``gcs`` command: ``check``, ``sim``, ``run``, ``plot``, ``variants``, ``bench`` and
-``generate``.
+"""The ``gcs`` command: ``check``, ``sim``, ``sweep``, ``run``, ``plot``, ``variants``,
+``bench`` and ``generate``.
 
 A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
 nothing is started before the mission has been validated.
@@ -26,11 +26,26 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _overrides(args: argparse.Namespace) -> dict[str, object]:
+    """--set KEY=VALUE ... and --seed S as key-path overrides of the mission file."""
+    from gcs.mission.overrides import parse_value
+
+    out: dict[str, object] = {}
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise MissionError(args.mission, "", f"--set {item!r}: expected KEY=VALUE")
+        out[key] = parse_value(value)
+    if args.seed is not None:
+        out["network.seed"] = args.seed
+    return out
+
+
 def _cmd_sim(args: argparse.Namespace) -> int:
     from gcs.check import validate_feasibility
     from gcs.sim.runner import run_sim
 
-    mission = load_mission(args.mission)
+    mission = load_mission(args.mission, _overrides(args))
     validate_feasibility(mission)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-sim"
     result = run_sim(mission, out)
@@ -239,6 +254,42 @@ def _bench_px4(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from gcs.sweep import format_table, parse_vary, plot_sweep, progress_bar, run_sweep
+
+    for flag, value in (("--runs", args.runs), ("--jobs", args.jobs)):
+        if value is not None and value < 1:
+            print(f"gcs sweep: {flag} must be at least 1 (got {value})", file=sys.stderr)
+            return EXIT_INVALID
+    try:
+        varies = [parse_vary(v) for v in args.vary]
+    except ValueError as exc:
+        print(f"gcs sweep: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        print(f"gcs sweep: --out {args.out!r} is a file, not a folder", file=sys.stderr)
+        return EXIT_INVALID
+    report = run_sweep(
+        args.mission,
+        args.runs,
+        varies,
+        seed=args.seed,
+        compare_clock=args.compare_clock,
+        jobs=args.jobs,
+        progress=progress_bar if sys.stderr.isatty() else None,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps(report, indent=2))
+    plot_sweep(report, out / "sweep.png")
+    print(format_table(report))
+    print(
+        f"{len(report['runs'])} runs in {report['wall_time_s']:.1f} s on {report['jobs']} "
+        f"processes; wrote {out / 'sweep.json'} and {out / 'sweep.png'}"
+    )
+    return 0
+
+
 def _cmd_generate(args: argparse.Namespace) -> int:
     from gcs.mission.generate import RingSpec, ring_mission
 
@@ -285,7 +336,31 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("mission")
     s.add_argument("--out", help="output folder (default runs/<name>-sim)")
     s.add_argument("--plot", action="store_true", help="also write the figures")
+    s.add_argument("--seed", type=int, help="the mission's network.seed (loss, estimator errors)")
+    s.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a value of the file by key path, e.g. vehicles[1].initial_position_m[0]=2.7",
+    )
     s.set_defaults(func=_cmd_sim)
+    sw = sub.add_parser("sweep", help="fly N seeded runs of a mission and print their statistics")
+    sw.add_argument("mission")
+    sw.add_argument("--runs", type=int, required=True)
+    sw.add_argument(
+        "--vary",
+        action="append",
+        default=[],
+        metavar="KEY=LOW:HIGH",
+        help="a value drawn uniformly per run, by key path (repeatable)",
+    )
+    sw.add_argument("--seed", type=int, default=0, help="run i has network.seed = SEED + i")
+    sw.add_argument("--out", required=True, help="folder for sweep.json and sweep.png")
+    sw.add_argument(
+        "--compare-clock", action="store_true", help="fly every seed with the clock baseline too"
+    )
+    sw.add_argument("--jobs", type=int, help="processes (default: the machine's cores)")
+    sw.set_defaults(func=_cmd_sweep)
     r = sub.add_parser("run", help="fly a mission: vehicles over MAVLink, gamma over zenoh")
     r.add_argument("mission")
     r.add_argument("--out", help="output folder (default runs/<name>-run)")

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 from gcs.mission.errors import MissionError
+from gcs.mission.overrides import apply_overrides
 from gcs.mission.schema import (
     CoordinationConfig,
     DisturbanceConfig,
@@ -422,8 +424,9 @@ def _security(t: _Table, file: str) -> SecurityConfig:
     return SecurityConfig(key_file, key_env)
 
 
-def load_mission(path: str | Path) -> Mission:
-    """Read and validate a mission file; every problem is a :class:`MissionError`."""
+def load_mission(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Mission:
+    """Read and validate a mission file; every problem is a :class:`MissionError`.
+    ``overrides`` set values by key path before validation (:mod:`gcs.mission.overrides`)."""
     p = Path(path)
     file = str(path)
     try:
@@ -438,4 +441,6 @@ def load_mission(path: str | Path) -> Mission:
         raise MissionError(file, "", "is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise MissionError(file, "", f"is not valid TOML: {exc}") from None
+    if overrides:
+        data = apply_overrides(data, overrides, file)
     return parse_mission(data, file)

@@ -1,0 +1,267 @@
+"""``gcs sweep MISSION --runs N``: N seeded runs of one mission by ``gcs sim``, and statistics.
+
+Run i flies the mission with ``network.seed`` = S + i (message loss, the estimator's errors)
+and, for each ``--vary KEY=LOW:HIGH``, a value drawn uniformly from [LOW, HIGH] by a generator
+seeded with S + i, so every run is reproduced exactly by
+``gcs sim MISSION --seed S+i --set KEY=VALUE ...`` with the values that ``sweep.json`` records.
+The runs are spread over the machine's cores (one process each at a time); each run's folder
+is written to a temporary place and removed, so only the figures stay. With
+``--compare-clock`` every seed is flown a second time with the clock baseline (gamma = t).
+
+``DIR/sweep.json``: ``runs`` (per run: ``seed``, ``mode``, ``vary``, ``status`` and the figures
+of :data:`FIGURES`; status ``invalid`` with the ``error`` for a combination of drawn values that
+cannot be flown), ``percentiles`` (per mode and figure: p50, p95, max over the runs that
+have the figure), ``statuses`` (counts per mode) and ``wall_time_s``; ``DIR/sweep.png``: the
+distributions.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.mission import MissionError, load_mission
+from gcs.mission.overrides import parse_key_path
+
+__all__ = [
+    "FIGURES",
+    "Vary",
+    "parse_vary",
+    "run_overrides",
+    "fly_run",
+    "percentiles",
+    "run_sweep",
+    "format_table",
+    "plot_sweep",
+    "progress_bar",
+]
+
+FIGURES = (
+    "arrival_spread_s",
+    "progress_spread_max_s",
+    "min_separation_m",
+    "gamma_spread_final",
+    "max_final_error_m",
+    "last_arrival_s",
+)
+"""The figures kept per run (those of ``summary.json``, maxima over the vehicles)."""
+
+
+@dataclass(frozen=True)
+class Vary:
+    key: str
+    low: float
+    high: float
+
+
+def parse_vary(text: str) -> Vary:
+    """``KEY=LOW:HIGH`` -> :class:`Vary`; ValueError saying what is wrong."""
+    key, sep, rng = text.partition("=")
+    low, sep2, high = rng.partition(":")
+    if not sep or not sep2:
+        raise ValueError(f"--vary {text!r}: expected KEY=LOW:HIGH")
+    parse_key_path(key)
+    try:
+        lo, hi = float(low), float(high)
+    except ValueError:
+        raise ValueError(f"--vary {text!r}: LOW and HIGH must be numbers") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+        raise ValueError(f"--vary {text!r}: needs finite LOW <= HIGH")
+    return Vary(key, lo, hi)
+
+
+def run_overrides(seed: int, varies: Sequence[Vary]) -> dict[str, Any]:
+    """The overrides of the run with this seed: the seed itself and the drawn variations."""
+    rng = np.random.default_rng([seed, 0x5EED])
+    out: dict[str, Any] = {"network.seed": seed}
+    for v in varies:
+        out[v.key] = float(rng.uniform(v.low, v.high))
+    return out
+
+
+def _largest(xs: list[Any]) -> float | None:
+    return None if not xs or any(x is None for x in xs) else float(max(xs))
+
+
+def fly_run(job: tuple[str, dict[str, Any], str]) -> dict[str, Any]:
+    """One run (in a worker process): (mission file, overrides, mode) -> its figures."""
+    import dataclasses
+
+    from gcs.check import validate_feasibility
+    from gcs.sim.runner import run_sim
+
+    file, overrides, mode = job
+    row: dict[str, Any] = {
+        "seed": overrides["network.seed"],
+        "mode": mode,
+        "vary": {k: v for k, v in overrides.items() if k != "network.seed"},
+    }
+    try:
+        m = load_mission(file, overrides)
+        if mode != m.coordination.mode:
+            coord = dataclasses.replace(m.coordination, mode="clock" if mode == "clock" else "tcpf")
+            m = dataclasses.replace(m, coordination=coord)
+        validate_feasibility(m)
+    except MissionError as exc:  # a combination of drawn values that cannot be flown
+        return {**row, "status": "invalid", "error": str(exc), **dict.fromkeys(FIGURES)}
+    tmp = Path(tempfile.mkdtemp(prefix="gcs-sweep-"))
+    try:
+        s = run_sim(m, tmp).summary
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    vs = list(s["vehicles"].values())
+    row["status"] = s["status"]
+    for k in ("arrival_spread_s", "progress_spread_max_s", "min_separation_m"):
+        row[k] = s[k]
+    row["gamma_spread_final"] = s["gamma_spread_final"]
+    row["max_final_error_m"] = _largest([v["final_position_error_m"] for v in vs])
+    row["last_arrival_s"] = _largest([v["arrival_time_s"] for v in vs])
+    for k in FIGURES:
+        x = row[k]
+        row[k] = None if x is None or not math.isfinite(x) else float(x)
+    return row
+
+
+def percentiles(runs: list[dict[str, Any]], mode: str) -> dict[str, dict[str, float | None]]:
+    """p50, p95 and max of each figure over the runs of ``mode`` that have it."""
+    out: dict[str, dict[str, float | None]] = {}
+    for k in FIGURES:
+        xs = np.array([r[k] for r in runs if r["mode"] == mode and r[k] is not None], dtype=float)
+        if xs.size == 0:
+            out[k] = {"p50": None, "p95": None, "max": None, "n": 0}
+        else:
+            out[k] = {
+                "p50": float(np.percentile(xs, 50)),
+                "p95": float(np.percentile(xs, 95)),
+                "max": float(xs.max()),
+                "n": int(xs.size),
+            }
+    return out
+
+
+def progress_bar(done: int, total: int) -> None:
+    """A progress bar on standard error (for a terminal)."""
+    width = 30
+    fill = int(width * done / max(total, 1))
+    sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{total} runs")
+    sys.stderr.flush()
+    if done == total:
+        sys.stderr.write("\n")
+
+
+def run_sweep(
+    file: str,
+    runs: int,
+    varies: Sequence[Vary],
+    seed: int = 0,
+    compare_clock: bool = False,
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    wall_clock: Callable[[], float] = time.perf_counter,
+) -> dict[str, Any]:
+    """Fly the runs and return the sweep's report (what ``sweep.json`` holds). The mission is
+    validated with every variation at both ends of its range before anything flies."""
+    base = load_mission(file)
+    for v in varies:
+        for end in (v.low, v.high):
+            load_mission(file, {v.key: end})
+    modes = [base.coordination.mode] + (["clock"] if compare_clock else [])
+    work = [(file, run_overrides(seed + i, varies), mode) for i in range(runs) for mode in modes]
+    t0 = wall_clock()
+    rows: list[dict[str, Any]] = []
+    n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(work)))
+    with ProcessPoolExecutor(max_workers=n_jobs) as pool:
+        for row in pool.map(fly_run, work):
+            rows.append(row)
+            if progress:
+                progress(len(rows), len(work))
+    wall = wall_clock() - t0
+    return {
+        "mission": base.mission.name,
+        "file": file,
+        "runs": rows,
+        "seeds": [seed, seed + runs - 1],
+        "vary": [{"key": v.key, "low": v.low, "high": v.high} for v in varies],
+        "percentiles": {mode: percentiles(rows, mode) for mode in modes},
+        "statuses": {
+            mode: {
+                st: sum(1 for r in rows if r["mode"] == mode and r["status"] == st)
+                for st in sorted({r["status"] for r in rows})
+            }
+            for mode in modes
+        },
+        "jobs": n_jobs,
+        "wall_time_s": wall,
+    }
+
+
+def _f(x: float | None, fmt: str) -> str:
+    return "n/a" if x is None else format(x, fmt)
+
+
+def format_table(report: dict[str, Any]) -> str:
+    """The README's table: per mode and figure p50 / p95 / max."""
+    lines = [
+        "| schedule | runs completed | arrival spread [s] p50 / p95 / max | progress spread max "
+        "[s] | min separation [m] p50 / p5 (min) | final gamma spread [s] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for mode, pc in report["percentiles"].items():
+        runs = [r for r in report["runs"] if r["mode"] == mode]
+        done = sum(1 for r in runs if r["status"] == "completed")
+        seps = np.array([r["min_separation_m"] for r in runs if r["min_separation_m"] is not None])
+        sep = (
+            f"{np.percentile(seps, 50):.2f} / {np.percentile(seps, 5):.2f} ({seps.min():.2f})"
+            if seps.size
+            else "n/a"
+        )
+
+        def trio(k: str, fmt: str, pc: dict[str, Any] = pc) -> str:
+            return " / ".join(_f(pc[k][q], fmt) for q in ("p50", "p95", "max"))
+
+        lines.append(
+            f"| {mode} | {done} of {len(runs)} | {trio('arrival_spread_s', '.2f')} | "
+            f"{trio('progress_spread_max_s', '.2f')} | {sep} | "
+            f"{trio('gamma_spread_final', '.1e')} |"
+        )
+    return "\n".join(lines)
+
+
+def plot_sweep(report: dict[str, Any], path: Path) -> None:
+    """Histograms of the figures, one colour per mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = ("arrival_spread_s", "progress_spread_max_s", "min_separation_m", "gamma_spread_final")
+    fig, axes = plt.subplots(1, len(keys), figsize=(4.0 * len(keys), 3.2))
+    for ax, k in zip(axes, keys, strict=True):
+        every = [r[k] for r in report["runs"] if r[k] is not None]
+        if not every:
+            continue
+        lo, hi = min(every), max(every)
+        pad = max(hi - lo, abs(hi), 1e-9) * 0.05
+        bins = np.linspace(lo - pad, hi + pad, 31)  # one set of bins for every mode
+        for mode in report["percentiles"]:
+            xs = [r[k] for r in report["runs"] if r["mode"] == mode and r[k] is not None]
+            if xs:
+                ax.hist(xs, bins=bins, alpha=0.6, label=mode)
+        ax.set_xlabel(k)
+        ax.set_ylabel("runs")
+    axes[0].legend()
+    fig.suptitle(f"{report['mission']}: {len(report['runs'])} runs")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
