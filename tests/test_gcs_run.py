@@ -214,6 +214,42 @@ def _running(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
+def spawned_simulators(out: Path) -> dict[int, list[bytes]]:
+    """pid -> argv of the vehicle-sim processes that the gcs run writing into ``out`` started."""
+    sims = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            with contextlib.suppress(OSError):
+                argv = (d / "cmdline").read_bytes().split(b"\0")
+                if b"vehicle_sim" in argv and str(out).encode() in b" ".join(argv):
+                    sims[int(d.name)] = argv
+    return sims
+
+
+def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
+    """A vehicle-sim that gcs run started and that ends (here kill -9) is known lost from its
+    exit, not after its telemetry timed out, and the line names its instance and its log."""
+    out = tmp_path / "run"
+    proc = start_gcs_run(CONFIGS / "square_swap.toml", out, *port_args())
+    try:
+        wait_for_log(out)
+        sims = spawned_simulators(out)
+        c = [pid for pid, argv in sims.items() if argv[argv.index(b"--instance") + 1] == b"2"]
+        assert len(sims) == 4 and len(c) == 1, sims
+        time.sleep(1.0)
+        os.kill(c[0], signal.SIGKILL)
+        _, err = proc.communicate(timeout=150)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    s = json.loads((out / "summary.json").read_text())
+    why = s["vehicles_lost"]["C"]
+    assert why.startswith("its vehicle-sim process (instance 2) exited with code -9"), why
+    assert str(out / "vehicles" / "instance2.log") in why
+    assert f"vehicle C lost: {why}" in err
+    assert_completed_but_for(s, "C", err)
+
+
 def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
     """kill -9 of gcs run mid-mission: the simulators it started fall back on PX4's offboard
     failsafe (Hold, then Land after SIM_OBL_LAND_T 10 s), disarm on the ground and then end,
@@ -223,12 +259,7 @@ def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
     sims: list[int] = []
     try:
         wait_for_log(out)
-        for d in Path("/proc").iterdir():
-            if d.name.isdigit():
-                with contextlib.suppress(OSError):
-                    argv = (d / "cmdline").read_bytes().split(b"\0")
-                    if b"vehicle_sim" in argv and str(out).encode() in b" ".join(argv):
-                        sims.append(int(d.name))
+        sims = list(spawned_simulators(out))
         assert len(sims) == 2, sims  # --count 2: two simulator processes
         time.sleep(2.0)
         proc.kill()

@@ -30,14 +30,14 @@ from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import build_plan
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
 from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
-from gcs.mission.schema import Mission
+from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.neighbours import NeighbourTable, ReceiveFilter
 from gcs.network.payload import GammaMessage, PayloadError, decode, encode, gamma_key
 from gcs.network.schedule import LinkSchedule
 from gcs.run.gamma_zenoh import AgentSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.px4_sitl import Px4Instance, spawn_px4
-from gcs.run.spawn import Ports, busy_simulator_ports, spawn_vehicles
+from gcs.run.spawn import Ports, busy_simulator_ports, group_vehicles, spawn_vehicles
 from gcs.summary import build_summary, controller_figures, write_summary
 from vehicle_sim.instance import MISSION_START_COMMAND
 from vehicle_sim.mavlink.codec import mavlink2
@@ -133,6 +133,9 @@ class FleetService:
             for v in self.local
         ]
         self.procs: list[asyncio.subprocess.Process] = []
+        self.proc_vehicles: list[list[VehicleConfig]] = []
+        """The vehicles each process of ``procs`` simulates (one group, or one PX4 instance)."""
+        self._exit_reported: set[int] = set()
         self.px4: list[Px4Instance] = []
         self.ctrl: FleetController | None = None
         self._disarm_tasks: dict[int, asyncio.Task[None]] = {}
@@ -177,6 +180,7 @@ class FleetService:
                 self.opt.px4_params,
                 self.opt.px4_ulog,
             )
+            self.proc_vehicles = [[v] for v in sorted(self.local, key=lambda v: v.instance)]
             if self.m.disturbances:
                 self._say(
                     "PX4 SIH has no wind or hold input: the mission's disturbances are not applied"
@@ -190,6 +194,7 @@ class FleetService:
                 self.opt.count,
                 self.signing_key,
             )
+            self.proc_vehicles = group_vehicles(self.local, max(1, self.opt.count))
         zb, zh = self.opt.zenoh_base_port, self.opt.zenoh_host
         for v in self.local:
             others = [endpoint(zh, zb, w.instance) for w in self.m.vehicles if w.name != v.name]
@@ -205,9 +210,30 @@ class FleetService:
             await s.open()
             self.sessions.append(s)
 
+    def _exited(self) -> list[tuple[int, list[VehicleConfig], int]]:
+        """Processes started here that have ended since last asked: (index, vehicles, code)."""
+        out = []
+        for k, p in enumerate(self.procs):
+            if p.returncode is not None and k not in self._exit_reported:
+                self._exit_reported.add(k)
+                out.append((k, self.proc_vehicles[k], p.returncode))
+        return out
+
+    def _exit_line(self, group: list[VehicleConfig], code: int) -> str:
+        first = group[0].instance
+        if self.opt.px4_dir is not None:
+            what, log = "PX4", self.opt.out_dir / "px4" / str(first) / "console.log"
+        else:
+            what, log = "vehicle-sim", self.opt.out_dir / "vehicles" / f"instance{first}.log"
+        return f"its {what} process (instance {first}) exited with code {code}; see {log}"
+
     async def _wait_heartbeats(self) -> None:
         end = self.clock() + self.opt.heartbeat_timeout_s
         while self.clock() < end:
+            for _, group, code in self._exited():
+                raise StartupError(
+                    ", ".join(v.name for v in group) + ": " + self._exit_line(group, code)
+                )
             for link in self.links:
                 link.send_heartbeat()
             if all(link.heartbeat is not None and link.odometry is not None for link in self.links):
@@ -543,14 +569,30 @@ class FleetService:
             # telemetry streams at 100+ Hz; heartbeats at 1 Hz, so they get 5 periods at least
             hb_limit = max(self.opt.vehicle_timeout_s, HEARTBEAT_TIMEOUT_MIN_S)
             if age_odo > self.opt.vehicle_timeout_s or age_hb > hb_limit:
-                ctrl.mark_lost(i)
-                self.table.forget(self.gidx[lk.name])
-                self._lost_at[lk.name] = now
-                self.lost[lk.name] = (
+                self._lose(
+                    ctrl,
+                    i,
+                    now,
                     f"no heartbeat for {age_hb:.2f} s / telemetry for {age_odo:.2f} s "
-                    f"at mission t = {t:.2f} s"
+                    f"at mission t = {t:.2f} s",
                 )
-                self._say(f"vehicle {lk.name} lost: {self.lost[lk.name]}")
+        # a simulator started here that has ended is known at once, without waiting for its
+        # telemetry to time out (and its log is named)
+        for _, group, code in self._exited():
+            for v in group:
+                i = self.local_names.index(v.name)
+                if ctrl.active[i]:
+                    self._lose(
+                        ctrl, i, now, f"{self._exit_line(group, code)}, at mission t = {t:.2f} s"
+                    )
+
+    def _lose(self, ctrl: FleetController, i: int, now: float, why: str) -> None:
+        name = self.links[i].name
+        ctrl.mark_lost(i)
+        self.table.forget(self.gidx[name])
+        self._lost_at[name] = now
+        self.lost[name] = why
+        self._say(f"vehicle {name} lost: {why}")
 
     def _hold(self, ctrl: FleetController, i: int, why: str) -> None:
         name = self.links[i].name
