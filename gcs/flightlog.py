@@ -68,6 +68,8 @@ COLUMNS = (
 
 
 _N_NUMERIC = len(COLUMNS) - 6  # all but t, vehicle, phase, clipped, links_up, neighbours
+_NUMERIC = [c for c in COLUMNS if c not in ("t", "vehicle", "phase", "links_up", "neighbours")]
+"""The numeric columns, in file order: the keys of a :class:`FlightLog`'s ``num``."""
 
 
 def _fmt(v: float) -> str:
@@ -75,7 +77,13 @@ def _fmt(v: float) -> str:
 
 
 class FlightLogWriter:
-    """Appends rows; flushes at least every ``flush_s`` of wall time and on close."""
+    """Appends rows; flushes at least every ``flush_s`` of wall time and on close.
+
+    With ``keep`` it also keeps every step in memory, so that :meth:`in_memory` gives the
+    :class:`FlightLog` that reading the file back would give (for one write per step and every
+    vehicle, as ``gcs sim`` writes), without parsing it and with the values' full precision
+    (the file holds 12 significant digits): the file is then an export.
+    """
 
     def __init__(
         self,
@@ -84,6 +92,7 @@ class FlightLogWriter:
         flush_s: float = 1.0,
         wall_clock: Callable[[], float] = time.monotonic,
         fleet_names: list[str] | None = None,
+        keep: bool = False,
     ) -> None:
         self.path = path
         self.names = names
@@ -96,9 +105,17 @@ class FlightLogWriter:
         self._clock = wall_clock
         self._last_flush = wall_clock()
         self.rows = 0
+        self._keep = keep
+        self._name_cache: dict[bytes, str] = {}
+        self._kept: list[tuple[float, NDArray[np.int64], Array, list[str], list[str]]] = []
 
     def _names(self, mask: NDArray[np.bool_]) -> str:
-        return "+".join(self.fleet_names[j] for j in np.flatnonzero(mask))
+        key = mask.tobytes()
+        text = self._name_cache.get(key)
+        if text is None:
+            text = "+".join(self.fleet_names[j] for j in np.flatnonzero(mask))
+            self._name_cache[key] = text
+        return text
 
     def write(
         self,
@@ -134,19 +151,31 @@ class FlightLogWriter:
                 step.d_hat,
                 step.psi_d,
             ]
-        ).tolist()
+        )
+        values = cols.tolist()
         lines = []
         for i, name in enumerate(self.names):
             if rows is not None and not rows[i]:
                 continue
             lines.append(
                 f"{t},{name},{PHASE_NAMES[int(step.phase[i])]},"
-                + (self._num_fmt % tuple(cols[i]))
+                + (self._num_fmt % tuple(values[i]))
                 + f",{int(bool(pf.thrust_clipped[i]))},{self._names(links_up[i])},"
                 + f"{self._names(step.linked[i])}\n"
             )
         self._fh.write("".join(lines))
         self.rows += len(lines)
+        if self._keep:
+            clipped = pf.thrust_clipped.astype(float)[:, None]
+            self._kept.append(
+                (
+                    float(t),  # the time as written (12 digits): 9.87, not 9.870000000000001
+                    step.phase.copy(),
+                    np.hstack([cols, clipped]),
+                    [self._names(m) for m in links_up],
+                    [self._names(m) for m in step.linked],
+                )
+            )
         now = self._clock()
         if now - self._last_flush >= self._flush_s:
             self.flush()
@@ -154,6 +183,20 @@ class FlightLogWriter:
 
     def flush(self) -> None:
         self._fh.flush()
+
+    def in_memory(self) -> FlightLog:
+        """The kept steps as a :class:`FlightLog` (``keep`` must have been set)."""
+        if not self._keep:
+            raise ValueError("FlightLogWriter(keep=True) keeps the steps")
+        t = np.array([k[0] for k in self._kept])
+        data = np.stack([k[2] for k in self._kept]) if self._kept else np.zeros((0, 0, 0))
+        phase = np.array(
+            [[PHASE_NAMES[int(p)] for p in k[1]] for k in self._kept], dtype=str
+        ).reshape(len(self._kept), len(self.names))
+        num = {c: data[:, :, j] for j, c in enumerate(_NUMERIC)} if self._kept else {}
+        return FlightLog(
+            list(self.names), t, phase, num, [k[3] for k in self._kept], [k[4] for k in self._kept]
+        )
 
     def close(self) -> None:
         if not self._fh.closed:

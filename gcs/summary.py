@@ -56,27 +56,47 @@ SETTLED_FROM_S = 3.0
 """Mission time after which the initial errors (vehicle A's 2 m) are taken as absorbed, s."""
 
 
-def progress_along(paths: PathSet, pos: Array, samples: int = 1501) -> Array:
-    """gamma of the closest path point for each (step, vehicle) position (T, N, 3) -> (T, N)."""
+def _project(X: Array, P0: Array, seg: Array) -> tuple[Array, Array]:
+    """Squared distances from each row of X (M, 3) to segments P0 + s seg (M, K, 3), and s."""
+    rel = X[:, None, :] - P0
+    s = np.clip((rel * seg).sum(axis=2) / np.maximum((seg**2).sum(axis=2), 1e-12), 0.0, 1.0)
+    return ((rel - s[..., None] * seg) ** 2).sum(axis=2), s
+
+
+def progress_along(paths: PathSet, pos: Array, samples: int = 1501, coarse: int = 10) -> Array:
+    """gamma of the closest path point for each (step, vehicle) position (T, N, 3) -> (T, N).
+
+    The path is a polyline of ``samples`` points; the nearest of its segments is looked for
+    among every ``coarse``-th point first, then among the fine segments on either side of the
+    nearest coarse one (for a smooth path that does not come back near itself, the same
+    segment a search of all of them finds, at a tenth of the cost)."""
     grid = np.linspace(0.0, paths.duration_s, samples)
     pts = paths.sample(grid)  # (N, G, 3)
     T, N, _ = pos.shape
     out = np.full((T, N), np.nan)
+    cidx = np.arange(0, samples, coarse)
+    if cidx[-1] != samples - 1:
+        cidx = np.append(cidx, samples - 1)
     for i in range(N):
         P = pts[i]
-        seg = P[1:] - P[:-1]
-        seg_len2 = np.maximum((seg**2).sum(axis=1), 1e-12)
+        C = P[cidx]
+        cseg = (C[1:] - C[:-1])[None]
         for start in range(0, T, 512):
             X = pos[start : start + 512, i]
             ok = np.all(np.isfinite(X), axis=1)
             if not ok.any():
                 continue
-            # projection of every position on every segment, then the nearest one
-            rel = X[ok, None, :] - P[None, :-1, :]
-            s = np.clip((rel * seg[None]).sum(axis=2) / seg_len2[None], 0.0, 1.0)
-            d2 = ((rel - s[..., None] * seg[None]) ** 2).sum(axis=2)
+            Xo = X[ok]
+            d2c, _ = _project(Xo, C[None, :-1, :], cseg)
+            kc = np.argmin(d2c, axis=1)
+            lo = cidx[np.maximum(kc - 1, 0)]
+            # fine segments from one coarse segment before to one after the nearest
+            width = 3 * coarse
+            fine = np.minimum(lo[:, None] + np.arange(width)[None, :], samples - 2)
+            d2, s = _project(Xo, P[fine], P[fine + 1] - P[fine])
             k = np.argmin(d2, axis=1)
-            g = grid[k] + s[np.arange(len(k)), k] * (grid[1] - grid[0])
+            rows = np.arange(len(k))
+            g = grid[fine[rows, k]] + s[rows, k] * (grid[1] - grid[0])
             block = out[start : start + 512, i]
             block[ok] = g
     return out

@@ -90,7 +90,9 @@ def test_a_flight_that_crosses_a_limit_of_the_mission_is_degraded(square_swap):
 
     again = judged("completed")
     assert again["status"] == "degraded"
-    assert again["min_separation_m"] == s["min_separation_m"]
+    # gcs sim's summary is computed from the steps in memory; log.csv, read back here, holds
+    # them to 12 significant digits
+    assert again["min_separation_m"] == pytest.approx(s["min_separation_m"], abs=1e-9)
     off = [n for n, v in s["vehicles"].items() if v["max_position_error_settled_m"] > limit]
     assert 0 < len(off) < 4 and len(again["warnings"]) == 1 + len(off)
     assert "came within 2.26 m" in again["warnings"][0]
@@ -397,3 +399,31 @@ def test_cli_check_says_when_an_on_time_catch_up_is_infeasible(tmp_path, capsys)
     # four times the path speed needs more thrust than at 1 (eq 9 along gamma_dot = 4)
     need = r["schedule"]["catch_up_thrust_n"]
     assert all(need[k] > p["thrust_needed_n"] for k, p in r["paths"].items())
+
+
+def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(tmp_path):
+    """gcs sim keeps every step in memory and computes the summary from it; log.csv read back
+    gives the same arrays to its 12 significant digits, and the same summary to 1e-9."""
+    from gcs.flightlog import FlightLogWriter
+
+    m = mission("square_swap_dropouts")
+    s = fly(m, tmp_path)
+    back = read_log(tmp_path / "log.csv")
+    plan = build_plan(m)
+    again = build_summary(
+        back,
+        plan.paths,
+        status=s["status"],
+        mode="sim",
+        coordination="tcpf",
+        section=m.mission,
+        sim_time_s=s["sim_time_s"],
+        wall_time_s=s["wall_time_s"],
+    )
+    for k in ("arrival_spread_s", "progress_spread_max_s", "min_separation_m"):
+        assert again[k] == pytest.approx(s[k], abs=1e-9)
+    assert again["gamma_spread_final"] == pytest.approx(s["gamma_spread_final"], abs=1e-9)
+    for name, v in s["vehicles"].items():
+        assert again["vehicles"][name]["arrival_time_s"] == v["arrival_time_s"]
+    with pytest.raises(ValueError):
+        FlightLogWriter(tmp_path / "other.csv", ["A"]).in_memory()  # keeps nothing unless asked

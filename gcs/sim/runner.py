@@ -21,7 +21,7 @@ import numpy as np
 
 from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import FlightPlan, build_plan
-from gcs.flightlog import FlightLogWriter, read_log
+from gcs.flightlog import FlightLogWriter
 from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import NeighbourTable, ReceiveFilter
@@ -86,7 +86,7 @@ def run_sim(
     gamma_every = max(1, round(sec.control_rate_hz / coord.gamma_rate_hz))
     seq = np.zeros(n, dtype=np.int64)
     sent = received = 0
-    log = FlightLogWriter(out_dir / "log.csv", names, wall_clock=wall_clock)
+    log = FlightLogWriter(out_dir / "log.csv", names, wall_clock=wall_clock, keep=True)
     status = "aborted"
     t = -plan.pre_s
     k = 0
@@ -124,9 +124,10 @@ def run_sim(
                         GammaMessage(name, int(seq[i]), t, step.gamma[i], step.gamma_dot[i])
                     )
                     sent += 1
+                    msg = decode(wire)  # frozen: one decoded message serves every receiver
                     for j in range(n):
                         if j != i:
-                            filt.offer(j, decode(wire), t)
+                            filt.offer(j, msg, t)
             log.write(step, x, v, rates_frd, thrust, schedule.adjacency(t))
             if ctrl.finished:
                 status = "completed"
@@ -157,7 +158,7 @@ def run_sim(
     for name, figs in controller_figures(ctrl.hover_throttle_estimate, names).items():
         vehicle_extra[name].update(figs)
     summary = build_summary(
-        read_log(out_dir / "log.csv"),
+        log.in_memory(),  # the figures from the steps as flown; log.csv is their export
         plan.paths,
         status=status,
         mode="sim",
