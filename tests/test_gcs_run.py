@@ -123,6 +123,24 @@ def test_run_steady_wind_neither_stalls_nor_biases_the_fleet(tmp_path):
     assert abs(last - max(v["arrival_time_s"] for v in windless["vehicles"].values())) < 0.5
 
 
+def test_run_says_live_when_two_vehicles_come_too_close(tmp_path):
+    """The held mission flown by the clock baseline, which flies A into B's way: gcs run says
+    so while it happens, one line in and one out per approach, and the closest distance it
+    reports is the summary's min separation (0.84 m measured)."""
+    import re
+
+    m = tmp_path / "clock.toml"
+    m.write_text(
+        (CONFIGS / "square_swap_held.toml").read_text().replace('mode = "tcpf"', 'mode = "clock"')
+    )
+    s = gcs_run(m, tmp_path / "run", "--count", "4", *port_args())
+    assert s["_rc"] == 1 and s["status"] == "degraded", s["_stderr"][-2000:]
+    err = s["_stderr"]
+    assert "gcs run: separation: vehicles A and B within " in err
+    closest = [float(c) for c in re.findall(r"apart again .* closest ([0-9.]+) m", err)]
+    assert closest and abs(min(closest) - s["min_separation_m"]) < 0.01
+
+
 def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     """square_swap_faults: 50 % loss, 200 ms delay, the dropouts, and C's zenoh session really
     closed at t = 4 s and opened again at t = 6 s. The fleet still arrives together (the

@@ -26,8 +26,9 @@ from typing import Any, TextIO
 import numpy as np
 
 from gcs.check import mission_signing_key
-from gcs.fleet.controller import FleetController
+from gcs.fleet.controller import FleetController, Phase
 from gcs.fleet.plan import build_plan
+from gcs.fleet.separation import SeparationWatch
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
 from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
 from gcs.mission.schema import Mission, VehicleConfig
@@ -442,6 +443,7 @@ class FleetService:
         limit = 3.0 * sec.duration_s + sec.hold_s + plan.land_s + 30.0
         last_progress = -math.inf
         local_cols = [self.gidx[nm] for nm in self.local_names]
+        watch = SeparationWatch(self.local_names, sec.min_separation_m)
         t_start = self.t_start_local
         assert t_start is not None
         try:
@@ -472,6 +474,9 @@ class FleetService:
                 landed = np.array([lk.landed for lk in self.links])
                 est = self.table.estimates(t)
                 step = ctrl.step(t, x, v, R, landed, est)
+                if np.any(step.phase == int(Phase.COORDINATED)):
+                    for line in watch.update(t, x):
+                        self._say(line)
                 pf = step.out.pf
                 rates, thrust = command_enu_to_mavlink(
                     pf.f, pf.omega_c, plan.mass, plan.hover_throttle
