@@ -197,3 +197,11 @@ def test_gcs_run_refuses_a_missing_key_and_an_unknown_shard(tmp_path: Path):
     g.write_text(GOOD)
     r = gcs_cli("run", str(g), "--vehicles", "A,Q", "--quiet", timeout=60)
     assert r.returncode == 2 and "--vehicles" in r.stderr and "'A,Q'" in r.stderr
+
+
+def test_final_lines_round_their_figures():
+    from gcs.cli import _fig
+
+    assert _fig(0.030151128800000038, ".2f") == "0.03"
+    assert _fig(2.2548019396918013, ".2f") == "2.25"
+    assert _fig(None, ".2f") == _fig(float("nan"), ".2f") == _fig(float("inf"), ".1f") == "n/a"
