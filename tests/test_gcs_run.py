@@ -60,13 +60,22 @@ def start_gcs_run(mission: Path, out: Path, *extra: str) -> subprocess.Popen[str
     )
 
 
-def wait_for_log(out: Path, marker: str = ",coordinated,", timeout: float = 90) -> None:
-    """Until the run's log shows ``marker`` (by default: the coordinated phase has begun)."""
+def wait_for_log(
+    out: Path,
+    marker: str = ",coordinated,",
+    timeout: float = 90,
+    proc: subprocess.Popen[str] | None = None,
+) -> None:
+    """Until the run's log shows ``marker`` (by default: the coordinated phase has begun); with
+    ``proc`` (the gcs run) a run that ended before is reported with what it said."""
     log = out / "log.csv"
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if log.exists() and marker in log.read_text()[-20000:]:
             return
+        if proc is not None and proc.poll() is not None:
+            _, err = proc.communicate()
+            raise AssertionError(f"gcs run ended ({proc.returncode}) before {marker!r}: {err}")
         time.sleep(0.2)
     raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
 
@@ -250,7 +259,7 @@ def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
     out = tmp_path / "run"
     proc = start_gcs_run(CONFIGS / "square_swap.toml", out, *port_args())
     try:
-        wait_for_log(out)
+        wait_for_log(out, proc=proc)
         sims = spawned_simulators(out)
         c = [pid for pid, argv in sims.items() if argv[argv.index(b"--instance") + 1] == b"2"]
         assert len(sims) == 4 and len(c) == 1, sims
@@ -276,7 +285,7 @@ def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
     proc = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "2", *port_args())
     sims: list[int] = []
     try:
-        wait_for_log(out)
+        wait_for_log(out, proc=proc)
         sims = list(spawned_simulators(out))
         assert len(sims) == 2, sims  # --count 2: two simulator processes
         time.sleep(2.0)
@@ -299,15 +308,19 @@ def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
                 os.kill(p, signal.SIGKILL)
 
 
-@pytest.mark.parametrize("held", ["vehicle", "ground"])
+@pytest.mark.parametrize("held", ["vehicle", "ground", "zenoh"])
 def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
     """A leftover simulator (or anything else) on a simulator's port would answer in place of
-    the one gcs run starts; on the ground's port the link cannot open: one line, exit 3,
-    naming the vehicle and the port, and no simulator started."""
+    the one gcs run starts; on the ground's port the link cannot open, on a zenoh port the
+    session cannot listen (that was a traceback after the simulators had started): one line,
+    exit 3, naming the vehicle and the port, and no simulator started."""
     ports = port_args()
-    port = int(ports[3 if held == "vehicle" else 1]) + 1  # vehicle B, instance 1
-    holder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    port = int(ports[{"vehicle": 3, "ground": 1, "zenoh": 5}[held]]) + 1  # vehicle B, instance 1
+    tcp = held == "zenoh"
+    holder = socket.socket(socket.AF_INET, socket.SOCK_STREAM if tcp else socket.SOCK_DGRAM)
     holder.bind(("127.0.0.1", port))
+    if tcp:
+        holder.listen()
     try:
         r = gcs_cli("run", CONFIGS / "square_swap.toml", "--out", tmp_path / "run", *ports)
     finally:
@@ -315,8 +328,14 @@ def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
     assert r.returncode == 3, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    assert lines[0].startswith("gcs run: ") and f"udp 127.0.0.1:{port}" in lines[0]
-    assert ("B (instance 1)" if held == "vehicle" else "B: cannot bind") in lines[0]
+    proto = "tcp" if tcp else "udp"
+    assert lines[0].startswith("gcs run: ") and f"{proto} 127.0.0.1:{port}" in lines[0]
+    expect = {
+        "vehicle": "B (instance 1)",
+        "ground": "B: cannot bind",
+        "zenoh": "B's zenoh session (instance 1)",
+    }[held]
+    assert expect in lines[0], lines[0]
     assert not (tmp_path / "run" / "vehicles").exists()  # nothing was started
 
 
@@ -515,7 +534,7 @@ def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
     out = tmp_path / "run"
     p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *port_args())
     try:
-        wait_for_log(out)
+        wait_for_log(out, proc=p)
         time.sleep(2.0)
         p.send_signal(signal.SIGINT)
         p.communicate(timeout=60)

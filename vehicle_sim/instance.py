@@ -113,9 +113,7 @@ class VehicleInstance:
         """A new OFFBOARD rate/thrust command for the inner loop, picked up by the host."""
 
     # --------------------------------------------------------------- inbound
-    def handle_datagram(
-        self, data: bytes, addr: tuple[str, int], link: str = "api"
-    ) -> list[bytes]:
+    def handle_datagram(self, data: bytes, addr: tuple[str, int], link: str = "api") -> list[bytes]:
         """The replies to one datagram, for its sender; ``link`` says which endpoint it came
         in by (the API link learns its ground program's address, the GCS link answers each)."""
         out: list[bytes] = []

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
+import zenoh
 
 from gcs.check import mission_signing_key
 from gcs.fleet.controller import FleetController, Phase
@@ -38,7 +39,13 @@ from gcs.network.schedule import LinkSchedule
 from gcs.run.gamma_zenoh import AgentSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.px4_sitl import Px4Instance, spawn_px4
-from gcs.run.spawn import Ports, busy_simulator_ports, group_vehicles, spawn_vehicles
+from gcs.run.spawn import (
+    Ports,
+    busy_simulator_ports,
+    busy_tcp_ports,
+    group_vehicles,
+    spawn_vehicles,
+)
 from gcs.summary import build_summary, controller_figures, write_summary
 from vehicle_sim.instance import MISSION_START_COMMAND
 from vehicle_sim.mavlink.codec import mavlink2
@@ -171,6 +178,15 @@ class FleetService:
             busy = busy_simulator_ports(self.local, self.opt.ports)
             if busy:  # before anything is started: a leftover would answer for the new one
                 raise StartupError("cannot start the simulators: " + "; ".join(busy))
+        zb, zh = self.opt.zenoh_base_port, self.opt.zenoh_host
+        busy = busy_tcp_ports(
+            [
+                (f"{v.name}'s zenoh session (instance {v.instance})", zh, zb + v.instance)
+                for v in self.local
+            ]
+        )
+        if busy:
+            raise StartupError("cannot open the zenoh sessions: " + "; ".join(busy))
         for link in self.links:
             await link.open()
         if self.opt.spawn and self.opt.px4_dir is not None:
@@ -196,7 +212,6 @@ class FleetService:
                 self.signing_key,
             )
             self.proc_vehicles = group_vehicles(self.local, max(1, self.opt.count))
-        zb, zh = self.opt.zenoh_base_port, self.opt.zenoh_host
         for v in self.local:
             others = [endpoint(zh, zb, w.instance) for w in self.m.vehicles if w.name != v.name]
             s = AgentSession(
@@ -208,7 +223,12 @@ class FleetService:
                 self._on_ready,
                 self.clock,
             )
-            await s.open()
+            try:
+                await s.open()
+            except zenoh.ZError as exc:  # taken since the check above, or not ours to listen on
+                raise StartupError(
+                    f"{v.name}'s zenoh session on {endpoint(zh, zb, v.instance)}: {exc}"
+                ) from None
             self.sessions.append(s)
 
     def _exited(self) -> list[tuple[int, list[VehicleConfig], int]]:

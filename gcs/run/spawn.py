@@ -121,6 +121,21 @@ def busy_simulator_ports(vehicles: list[VehicleConfig], ports: Ports) -> list[st
     return busy
 
 
+def busy_tcp_ports(wanted: list[tuple[str, str, int]]) -> list[str]:
+    """Of (who, host, port) the TCP ports that cannot be listened on now, one line each."""
+    busy = []
+    for who, host, port in wanted:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                probe.bind((host, port))
+            except OSError as exc:
+                busy.append(
+                    f"{who}: tcp {host}:{port} is held by another program ({exc.strerror or exc})"
+                )
+    return busy
+
+
 async def spawn_vehicles(
     m: Mission,
     vehicles: list[VehicleConfig],
