@@ -19,7 +19,7 @@ from gcs.control.analysis import (
     persistency_of_excitation,
     schedule_prediction,
 )
-from gcs.control.coordination import laplacian
+from gcs.control.coordination import delay_scale, laplacian
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.mission.errors import MissionError
 from gcs.mission.schema import Mission
@@ -142,7 +142,9 @@ def _schedule_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[
     return report
 
 
-def _consensus_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[str, Any] | None:
+def _consensus_report(
+    m: Mission, plan: FlightPlan, sched: LinkSchedule, warnings: list[str]
+) -> dict[str, Any] | None:
     """How fast eq 29's consensus settles on the mission's graph, from the Laplacian averaged
     over the link schedule (dropouts, session outages; message loss is left out: with
     extrapolation a lossy link still counts as up) and the delay scaling at the network's delay
@@ -152,11 +154,10 @@ def _consensus_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict
     if n < 2 or m.coordination.mode != "tcpf":
         return None
     c = m.coordination
-    sched = LinkSchedule(plan.names, m.network)
     times = np.arange(0.0, m.mission.duration_s, 0.01)
     L_mean = sum(laplacian(sched.adjacency(float(t))) for t in times) / len(times)
     tau = m.network.delay_s + 0.5 / c.gamma_rate_hz
-    scale = min(1.0, c.delay_ref_s / tau) if c.delay_ref_s > 0 else 1.0
+    scale = float(delay_scale(np.array([tau]), plan.params.tc)[0])
     r = consensus_settling(np.asarray(L_mean), plan.params.tc, scale)
     base = consensus_settling(laplacian(sched.base), plan.params.tc, scale)
     if r.settling_s > m.mission.duration_s:
@@ -192,7 +193,7 @@ def check_report(m: Mission) -> dict[str, Any]:
     c = m.coordination
     warnings: list[str] = []
     schedule = _schedule_report(m, plan, warnings)
-    consensus = _consensus_report(m, plan, warnings)
+    consensus = _consensus_report(m, plan, sched, warnings)
     return {
         "mission": m.mission.name,
         "file": m.file,

@@ -44,6 +44,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, object]:
 def _cmd_sim(args: argparse.Namespace) -> int:
     from gcs.check import validate_feasibility
     from gcs.sim.runner import run_sim
+    from gcs.summary import format_figure as fig
 
     mission = load_mission(args.mission, _overrides(args))
     validate_feasibility(mission)
@@ -51,10 +52,10 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     result = run_sim(mission, out)
     s = result.summary
     print(
-        f"{s['status']}: arrival spread {_fig(s['arrival_spread_s'], '.2f')} s, progress spread "
-        f"max {_fig(s['progress_spread_max_s'], '.3f')} s, min separation "
-        f"{_fig(s['min_separation_m'], '.3f')} m, gamma spread "
-        f"{_fig(s['gamma_spread_final'], '.2e')} s, {_fig(s['real_time_factor'], '.1f')}x real time"
+        f"{s['status']}: arrival spread {fig(s['arrival_spread_s'], '.2f')} s, progress spread "
+        f"max {fig(s['progress_spread_max_s'], '.3f')} s, min separation "
+        f"{fig(s['min_separation_m'], '.3f')} m, gamma spread "
+        f"{fig(s['gamma_spread_final'], '.2e')} s, {fig(s['real_time_factor'], '.1f')}x real time"
     )
     _print_warnings(s)
     print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}")
@@ -162,23 +163,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _print_run(s: dict, out: Path) -> None:
+    from gcs.summary import format_figure as fig
+
     lat = s["control"]["latency_ms"]
     print(
-        f"{s['status']}: arrival spread {_fig(s.get('arrival_spread_s'), '.2f')} s, min "
-        f"separation {_fig(s.get('min_separation_m'), '.2f')} m, latency p50 "
-        f"{_fig(lat['p50'], '.1f')} ms p99 {_fig(lat['p99'], '.1f')} ms, "
+        f"{s['status']}: arrival spread {fig(s.get('arrival_spread_s'), '.2f')} s, min "
+        f"separation {fig(s.get('min_separation_m'), '.2f')} m, latency p50 "
+        f"{fig(lat['p50'], '.1f')} ms p99 {fig(lat['p99'], '.1f')} ms, "
         f"deadline misses {s['control']['deadline_misses']}, lost {list(s['vehicles_lost'])}, "
         f"held {list(s['vehicles_held'])}"
     )
     _print_warnings(s)
     print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}", flush=True)
-
-
-def _fig(x: object, fmt: str) -> str:
-    """A figure of a final line, rounded; "n/a" where the summary has none (never arrived)."""
-    if not isinstance(x, int | float) or x != x or x in (float("inf"), float("-inf")):
-        return "n/a"
-    return format(x, fmt)
 
 
 def _print_warnings(s: dict) -> None:

@@ -49,11 +49,28 @@ __all__ = [
     "build_summary",
     "write_summary",
     "controller_figures",
+    "largest_over_vehicles",
+    "format_figure",
     "SETTLED_FROM_S",
 ]
 
 SETTLED_FROM_S = 3.0
 """Mission time after which the initial errors (vehicle A's 2 m) are taken as absorbed, s."""
+
+
+def largest_over_vehicles(s: dict[str, Any], key: str) -> float | None:
+    """The largest of a per-vehicle figure of summary ``s``; None if a vehicle has none (never
+    arrived, lost) or there is no vehicle."""
+    vals = [v[key] for v in s["vehicles"].values()]
+    return None if not vals or any(x is None for x in vals) else float(max(vals))
+
+
+def format_figure(x: object, fmt: str) -> str:
+    """A figure for a table or a final line, rounded; "n/a" where there is none (None, NaN,
+    infinite)."""
+    if not isinstance(x, int | float) or not math.isfinite(x):
+        return "n/a"
+    return format(x, fmt)
 
 
 def _project(X: Array, P0: Array, seg: Array) -> tuple[Array, Array]:

@@ -33,6 +33,7 @@ import numpy as np
 
 from gcs.mission import MissionError, load_mission
 from gcs.mission.overrides import parse_key_path
+from gcs.summary import format_figure, largest_over_vehicles
 
 __all__ = [
     "FIGURES",
@@ -90,10 +91,6 @@ def run_overrides(seed: int, varies: Sequence[Vary]) -> dict[str, Any]:
     return out
 
 
-def _largest(xs: list[Any]) -> float | None:
-    return None if not xs or any(x is None for x in xs) else float(max(xs))
-
-
 def fly_run(job: tuple[str, dict[str, Any], str]) -> dict[str, Any]:
     """One run (in a worker process): (mission file, overrides, mode) -> its figures."""
     import dataclasses
@@ -120,13 +117,12 @@ def fly_run(job: tuple[str, dict[str, Any], str]) -> dict[str, Any]:
         s = run_sim(m, tmp).summary
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    vs = list(s["vehicles"].values())
     row["status"] = s["status"]
     for k in ("arrival_spread_s", "progress_spread_max_s", "min_separation_m"):
         row[k] = s[k]
     row["gamma_spread_final"] = s["gamma_spread_final"]
-    row["max_final_error_m"] = _largest([v["final_position_error_m"] for v in vs])
-    row["last_arrival_s"] = _largest([v["arrival_time_s"] for v in vs])
+    row["max_final_error_m"] = largest_over_vehicles(s, "final_position_error_m")
+    row["last_arrival_s"] = largest_over_vehicles(s, "arrival_time_s")
     for k in FIGURES:
         x = row[k]
         row[k] = None if x is None or not math.isfinite(x) else float(x)
@@ -206,10 +202,6 @@ def run_sweep(
     }
 
 
-def _f(x: float | None, fmt: str) -> str:
-    return "n/a" if x is None else format(x, fmt)
-
-
 def format_table(report: dict[str, Any]) -> str:
     """The README's table: per mode and figure p50 / p95 / max."""
     lines = [
@@ -228,7 +220,7 @@ def format_table(report: dict[str, Any]) -> str:
         )
 
         def trio(k: str, fmt: str, pc: dict[str, Any] = pc) -> str:
-            return " / ".join(_f(pc[k][q], fmt) for q in ("p50", "p95", "max"))
+            return " / ".join(format_figure(pc[k][q], fmt) for q in ("p50", "p95", "max"))
 
         lines.append(
             f"| {mode} | {done} of {len(runs)} | {trio('arrival_spread_s', '.2f')} | "

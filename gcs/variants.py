@@ -12,13 +12,14 @@ output.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from gcs.mission.schema import CoordinationConfig, GainsConfig, Mission
 from gcs.sim.runner import run_sim
+from gcs.summary import format_figure as fig
+from gcs.summary import largest_over_vehicles
 
 __all__ = ["VARIANTS", "run_variants", "format_table"]
 
@@ -102,16 +103,6 @@ def run_variants(m: Mission, out_root: Path | None = None) -> list[tuple[str, di
     return results
 
 
-def _f(x: float | None, fmt: str) -> str:
-    return "n/a" if x is None or not math.isfinite(x) else format(x, fmt)
-
-
-def _largest(xs: Any) -> float | None:
-    """The largest of per-vehicle figures; None if any is missing (never arrived, lost)."""
-    vals = list(xs)
-    return None if any(x is None for x in vals) else max(vals)
-
-
 def format_table(results: list[tuple[str, dict[str, Any]]]) -> str:
     lines = [
         "| variant | status | progress spread max [s] | min separation [m] | "
@@ -120,14 +111,13 @@ def format_table(results: list[tuple[str, dict[str, Any]]]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, s in results:
-        vs = s["vehicles"].values()
-        err = _largest(v["final_position_error_m"] for v in vs)
-        arrival = _largest(v["arrival_time_s"] for v in vs)
-        e_x = _largest(v["max_position_error_settled_m"] for v in vs)
+        err = largest_over_vehicles(s, "final_position_error_m")
+        arrival = largest_over_vehicles(s, "arrival_time_s")
+        e_x = largest_over_vehicles(s, "max_position_error_settled_m")
         lines.append(
-            f"| {name} | {s['status']} | {_f(s['progress_spread_max_s'], '.3f')} | "
-            f"{_f(s['min_separation_m'], '.3f')} | {_f(s['arrival_spread_s'], '.2f')} | "
-            f"{_f(arrival, '.2f')} | {_f(e_x, '.3f')} | "
-            f"{_f(s['gamma_spread_final'], '.1e')} | {_f(err, '.4f')} |"
+            f"| {name} | {s['status']} | {fig(s['progress_spread_max_s'], '.3f')} | "
+            f"{fig(s['min_separation_m'], '.3f')} | {fig(s['arrival_spread_s'], '.2f')} | "
+            f"{fig(arrival, '.2f')} | {fig(e_x, '.3f')} | "
+            f"{fig(s['gamma_spread_final'], '.1e')} | {fig(err, '.4f')} |"
         )
     return "\n".join(lines)

@@ -200,8 +200,10 @@ def test_gcs_run_refuses_a_missing_key_and_an_unknown_shard(tmp_path: Path):
 
 
 def test_final_lines_round_their_figures():
-    from gcs.cli import _fig
+    from gcs.summary import format_figure
 
-    assert _fig(0.030151128800000038, ".2f") == "0.03"
-    assert _fig(2.2548019396918013, ".2f") == "2.25"
-    assert _fig(None, ".2f") == _fig(float("nan"), ".2f") == _fig(float("inf"), ".1f") == "n/a"
+    assert format_figure(0.030151128800000038, ".2f") == "0.03"
+    assert format_figure(2.2548019396918013, ".2f") == "2.25"
+    nan, inf = float("nan"), float("inf")
+    assert format_figure(None, ".2f") == format_figure(nan, ".2f") == format_figure(inf, ".1f")
+    assert format_figure(inf, ".1f") == "n/a"

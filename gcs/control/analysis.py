@@ -21,7 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.coordination import TCParams, bound_gamma_ddot, gamma_ddot, laplacian
+from gcs.control.coordination import (
+    TCParams,
+    bound_gamma_ddot,
+    gamma_ddot,
+    integrate_gamma,
+    laplacian,
+)
 from gcs.control.path_following import GRAVITY, desired_frame
 from gcs.control.paths import PathSet
 from gcs.control.so3 import Array, psi, rotation_z
@@ -181,26 +187,22 @@ def schedule_prediction(
     alpha_bar = 0 (the held vehicle's own lag after its release is left out, so the arrival
     is a lower bound). Relative schedule (k_t = 0): gamma_dot returns to 1 and the fleet is late
     by the holds; on time: it catches up at up to 1 + catch_up_max as the bounds allow."""
-    gamma, gamma_dot, t = 0.0, 1.0, 0.0
+    gamma, gamma_dot, t = np.zeros(1), np.ones(1), 0.0
     zero = np.zeros(1)
     last_end = max((e for _, e in holds), default=0.0)
     back: float | None = None if holds else 0.0
     arrival = math.inf
     while t < horizon_s:
         if any(s <= t < e for s, e in holds):
-            gamma_dot = 0.0
+            gamma_dot = zero
         else:
-            g_raw = gamma_ddot(
-                np.array([gamma_dot]), zero, zero, zero, tc, schedule_error=np.array([gamma - t])
-            )
-            g_dd = float(bound_gamma_ddot(np.array([gamma_dot]), g_raw, tc)[0][0])
-            new_gd = min(max(gamma_dot + g_dd * dt, tc.gamma_dot_min), tc.gamma_dot_max)
-            gamma += 0.5 * (gamma_dot + new_gd) * dt
-            gamma_dot = new_gd
+            g_raw = gamma_ddot(gamma_dot, zero, zero, zero, tc, schedule_error=gamma - t)
+            g_dd = bound_gamma_ddot(gamma_dot, g_raw, tc)[0]
+            gamma, gamma_dot = integrate_gamma(gamma, gamma_dot, g_dd, dt, tc)
         t += dt
-        if back is None and t >= last_end and abs(gamma - t) <= 0.05:
+        if back is None and t >= last_end and abs(float(gamma[0]) - t) <= 0.05:
             back = t
-        if gamma >= arrival_gamma:
+        if gamma[0] >= arrival_gamma:
             arrival = t
             break
     return SchedulePrediction(arrival, arrival - arrival_gamma, back)

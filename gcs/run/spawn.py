@@ -110,14 +110,12 @@ def busy_simulator_ports(vehicles: list[VehicleConfig], ports: Ports) -> list[st
         for what, port in wanted:
             if port is None:
                 continue
-            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-                try:
-                    probe.bind((ports.host, port))
-                except OSError as exc:
-                    busy.append(
-                        f"{v.name} (instance {v.instance}): udp {ports.host}:{port} for {what} "
-                        f"is held by another program ({exc.strerror or exc})"
-                    )
+            exc = _bind_error(socket.SOCK_DGRAM, ports.host, port)
+            if exc is not None:
+                busy.append(
+                    f"{v.name} (instance {v.instance}): udp {ports.host}:{port} for {what} "
+                    f"is held by another program ({exc.strerror or exc})"
+                )
     return busy
 
 
@@ -125,15 +123,25 @@ def busy_tcp_ports(wanted: list[tuple[str, str, int]]) -> list[str]:
     """Of (who, host, port) the TCP ports that cannot be listened on now, one line each."""
     busy = []
     for who, host, port in wanted:
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            try:
-                probe.bind((host, port))
-            except OSError as exc:
-                busy.append(
-                    f"{who}: tcp {host}:{port} is held by another program ({exc.strerror or exc})"
-                )
+        exc = _bind_error(socket.SOCK_STREAM, host, port)
+        if exc is not None:
+            busy.append(
+                f"{who}: tcp {host}:{port} is held by another program ({exc.strerror or exc})"
+            )
     return busy
+
+
+def _bind_error(kind: int, host: str, port: int) -> OSError | None:
+    """Why a socket of this kind cannot bind host:port now (None: it can). A TCP probe sets
+    SO_REUSEADDR, as listeners do, so a port in TIME_WAIT counts as free."""
+    with socket.socket(socket.AF_INET, kind) as probe:
+        if kind == socket.SOCK_STREAM:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            return exc
+    return None
 
 
 async def spawn_vehicles(
