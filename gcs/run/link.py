@@ -8,6 +8,7 @@ resolves COMMAND_ACK and PARAM_VALUE replies for the service's awaited requests.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -20,14 +21,18 @@ from numpy.typing import NDArray
 from gcs.control.so3 import quat_to_rot
 from gcs.run.bootwatch import BootWatch
 from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from vehicle_sim.mavlink.hot import HotDecoder, single_frame_msgid
 from vehicle_sim.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 
-__all__ = ["VehicleLink", "Odometry", "LinkError"]
+__all__ = ["VehicleLink", "Odometry", "LinkError", "ODOMETRY_ROW"]
 
 GCS_SYSID = 255
 GCS_COMPID = 190
 MAV_FRAME_BODY_FRD = 12
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+ODOMETRY_ROW = 13
+"""An ODOMETRY sample as the control loop takes it: position NED (3), velocity NED (3),
+unit quaternion NED->FRD (4), body rates FRD (3)."""
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 
 
@@ -86,6 +91,17 @@ PX4_ONBOARD_EXTRAS = (
 """Messages PX4 v1.16 streams on its onboard (API) link that the ground service does not use."""
 
 
+UNUSED_STREAMS = (
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    mavlink2.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+)
+"""Streams of the API link at tens of Hz that the service does not use (ODOMETRY has all)."""
+
+
 class LinkError(RuntimeError):
     pass
 
@@ -100,6 +116,11 @@ class Odometry:
     arrival: float
     """Local clock when its datagram arrived, s."""
 
+    @classmethod
+    def from_row(cls, row: tuple[float, ...], time_usec: int, arrival: float) -> Odometry:
+        a = np.array(row, dtype=float)
+        return cls(a[0:3], a[3:6], a[6:10], a[10:13], time_usec, arrival)
+
 
 class _Protocol(asyncio.DatagramProtocol):
     def __init__(self, link: VehicleLink) -> None:
@@ -110,6 +131,11 @@ class _Protocol(asyncio.DatagramProtocol):
 
     def error_received(self, exc: Exception) -> None:
         self.link.errors("send error", type(exc).__name__)
+
+
+def _rotate(q: tuple[float, ...], v: tuple[float, ...]) -> tuple[float, ...]:
+    """R(q) v: FRD -> NED for a unit quaternion (w, x, y, z)."""
+    return tuple(float(c) for c in quat_to_rot(np.array(q)) @ np.array(v))
 
 
 class VehicleLink:
@@ -140,10 +166,18 @@ class VehicleLink:
             sign_outgoing(self.mav, signing_key, link_id=0)
             verifier = Verifier(signing_key)
         self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, verifier)
+        self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], verifier)
         self.transport: asyncio.DatagramTransport | None = None
-        self.odometry: Odometry | None = None
+        self.odometry_row: tuple[float, ...] | None = None
+        """The newest valid ODOMETRY (ODOMETRY_ROW floats), as plain floats: at 100s of
+        samples a second per vehicle, numpy arrays are made only for those that are used."""
+        self.odometry_usec = 0
+        self.odometry_at = -math.inf
+        """Local clock when the newest valid ODOMETRY's datagram arrived, s."""
+        self._odometry_arrays: Odometry | None = None
         self.heartbeat: Any = None
         self.heartbeat_at = -math.inf
+        self.first_heartbeat_at: float | None = None
         self.landed_state = 0
         self.ready_to_arm: bool | None = None
         """The pre-arm bit of the newest SYS_STATUS (None: the vehicle reports none)."""
@@ -172,6 +206,13 @@ class VehicleLink:
             "STATUSTEXT",
             *PX4_ONBOARD_EXTRAS,
         }
+        self._ignored_ids = frozenset(
+            getattr(mavlink2, f"MAVLINK_MSG_ID_{n}")
+            for n in self._known_ignored
+            if hasattr(mavlink2, f"MAVLINK_MSG_ID_{n}")
+        )
+        self.ignored = 0
+        """Datagrams of one message that the service does not use, dropped unparsed."""
 
     async def open(self) -> None:
         loop = asyncio.get_running_loop()
@@ -198,6 +239,17 @@ class VehicleLink:
     def on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         now = self.clock()
         self.datagrams_in += 1
+        if single_frame_msgid(data) in self._ignored_ids:
+            self.ignored += 1  # not parsed: at 64 vehicles they cost more than ODOMETRY did
+            return
+        hot = self.hot.decode(data)
+        if hot is not None:  # ODOMETRY, the stream that counts (vehicle_sim.mavlink.hot)
+            if hot.sysid != self.sysid:
+                self.errors("message from another system", f"sysid {hot.sysid}")
+            else:
+                f = hot.fields  # wire order: time, x y z, q, v, rates, covariances, frames
+                self._odometry_sample(f[0], f[1:8], f[8:11], f[11:14], f[57], now)
+            return
         for msg in self.parser.parse(data):
             if msg.get_srcSystem() != self.sysid:
                 self.errors("message from another system", f"sysid {msg.get_srcSystem()}")
@@ -209,28 +261,51 @@ class VehicleLink:
                 self.errors("unhandled message", msg.get_type())
 
     def _odometry(self, m: Any, now: float) -> None:
-        q = np.array(m.q, dtype=float)
-        v = np.array([m.vx, m.vy, m.vz], dtype=float)
-        if m.child_frame_id == MAV_FRAME_BODY_FRD:
-            v = quat_to_rot(q) @ v
-        vals = np.array([m.x, m.y, m.z, *q, *v, m.rollspeed, m.pitchspeed, m.yawspeed])
-        if not np.all(np.isfinite(vals)) or np.linalg.norm(q) < 0.5:
+        pose = (m.x, m.y, m.z, *m.q)
+        vel = (m.vx, m.vy, m.vz)
+        rates = (m.rollspeed, m.pitchspeed, m.yawspeed)
+        self._odometry_sample(m.time_usec, pose, vel, rates, m.child_frame_id, now)
+
+    def _odometry_sample(
+        self,
+        time_usec: int,
+        pose: tuple[float, ...],
+        vel: tuple[float, ...],
+        rates: tuple[float, ...],
+        child_frame: int,
+        now: float,
+    ) -> None:
+        """pose: x y z (NED) and q (NED -> FRD); vel in NED, or in FRD when ``child_frame`` is
+        BODY_FRD (PX4); plain floats, checked without numpy (this runs for every sample)."""
+        vals = (*pose, *vel, *rates)
+        qn = math.sqrt(pose[3] ** 2 + pose[4] ** 2 + pose[5] ** 2 + pose[6] ** 2)
+        if not all(math.isfinite(x) for x in vals) or qn < 0.5:
             self.errors("invalid odometry", "non-finite or zero quaternion")
             return
-        self.odometry = Odometry(
-            np.array([m.x, m.y, m.z], dtype=float),
-            v,
-            q / np.linalg.norm(q),
-            np.array([m.rollspeed, m.pitchspeed, m.yawspeed], dtype=float),
-            m.time_usec,
-            now,
-        )
-        if self.boot.feed(m.time_usec * 1e-6, now):
+        q = tuple(c / qn for c in pose[3:])
+        if child_frame == MAV_FRAME_BODY_FRD:
+            vel = _rotate(q, vel)
+        self.odometry_row = (*pose[:3], *vel, *q, *rates)
+        self.odometry_usec = time_usec
+        self.odometry_at = now
+        self._odometry_arrays = None
+        if self.boot.feed(time_usec * 1e-6, now):
             self.restarted_at = now
+
+    @property
+    def odometry(self) -> Odometry | None:
+        """The newest valid ODOMETRY as arrays (made once per sample, when asked for)."""
+        if self._odometry_arrays is None and self.odometry_row is not None:
+            self._odometry_arrays = Odometry.from_row(
+                self.odometry_row, self.odometry_usec, self.odometry_at
+            )
+        return self._odometry_arrays
 
     def _heartbeat(self, m: Any, now: float) -> None:
         self.heartbeat = m
         self.heartbeat_at = now
+        if self.first_heartbeat_at is None:
+            self.first_heartbeat_at = now
 
     def _extended_sys_state(self, m: Any, now: float) -> None:
         self.landed_state = m.landed_state
@@ -259,6 +334,17 @@ class VehicleLink:
         keep_up_with_wall_clock(self.mav)
         if self.transport is not None:
             self.transport.sendto(msg.pack(self.mav), self.vehicle_addr)
+
+    async def configure_streams(self, odometry_hz: float) -> None:
+        """ODOMETRY at ``odometry_hz``, and the streams of UNUSED_STREAMS off (on PX4 and
+        vehicle-sim alike, SET_MESSAGE_INTERVAL -1 on this link only; a refusal is no error:
+        such messages are dropped unparsed anyway)."""
+        await self.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 1e6 / odometry_hz)
+        for msg_id in UNUSED_STREAMS:
+            with contextlib.suppress(LinkError):
+                await self.command(
+                    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0, timeout=0.5
+                )
 
     @property
     def armed(self) -> bool:

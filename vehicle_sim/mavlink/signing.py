@@ -100,16 +100,21 @@ class Verifier:
 
     def check(self, msg: Any) -> str | None:
         """None if acceptable, else the kind of rejection."""
-        buf = bytes(msg.get_msgbuf())
+        return self.check_frame(
+            bytes(msg.get_msgbuf()), msg.get_type(), msg.get_srcSystem(), msg.get_srcComponent()
+        )
+
+    def check_frame(self, buf: bytes, msg_type: str, sysid: int, compid: int) -> str | None:
+        """The same check on one frame's bytes (for decoders that build no pymavlink object)."""
         signed = len(buf) > 13 and buf[0] == mavlink2.PROTOCOL_MARKER_V2 and buf[2] & 0x01
         if not signed:
-            return None if msg.get_type() in self.allow_unsigned else "unsigned message"
+            return None if msg_type in self.allow_unsigned else "unsigned message"
         expected = hashlib.sha256(self._key + buf[:-6]).digest()[:6]
         if not hmac.compare_digest(expected, buf[-6:]):
             return "bad signature"
         link_id = buf[-13]
         ts = int.from_bytes(buf[-12:-6], "little")
-        stream = (link_id, msg.get_srcSystem(), msg.get_srcComponent())
+        stream = (link_id, sysid, compid)
         last = self._streams.get(stream)
         if last is not None and ts <= last:
             return "replayed or old signature timestamp"

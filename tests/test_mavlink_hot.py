@@ -1,0 +1,145 @@
+"""The hot-message decoder against pymavlink: the same fields for every ODOMETRY pymavlink
+accepts, and None (pymavlink's path) for everything it must not take on its own."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as m2
+
+from gcs.run.link import VehicleLink
+from vehicle_sim.mavlink.hot import HotDecoder, crc16
+from vehicle_sim.mavlink.signing import Verifier, sign_outgoing
+
+KEY = bytes(range(32))
+ODO = m2.MAVLink_odometry_message
+floats = st.floats(width=32, allow_nan=False, allow_infinity=False)
+
+
+def _odometry(mav: m2.MAVLink, vals: list[float], frame: int = 1, tail: int = 0) -> bytes:
+    msg = mav.odometry_encode(
+        123_456_789,
+        1,
+        frame,
+        *vals[0:3],
+        [1.0, *vals[3:6]],
+        *vals[6:12],
+        vals[12:33] + [0.0] * (21 - len(vals[12:33])),
+        [math.nan] * 21,
+        tail,
+        0,
+        tail,
+    )
+    return bytes(msg.pack(mav))
+
+
+def _pymavlink_fields(data: bytes) -> tuple:
+    """The fields of pymavlink's message, in wire order."""
+    rx = m2.MAVLink(None, 255, 190)
+    (m,) = rx.parse_buffer(data)
+    return (
+        m.time_usec,
+        m.x,
+        m.y,
+        m.z,
+        *m.q,
+        m.vx,
+        m.vy,
+        m.vz,
+        m.rollspeed,
+        m.pitchspeed,
+        m.yawspeed,
+        *m.pose_covariance,
+        *m.velocity_covariance,
+        m.frame_id,
+        m.child_frame_id,
+        m.reset_counter,
+        m.estimator_type,
+        m.quality,
+    )
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(floats, min_size=12, max_size=33), st.integers(0, 1), st.integers(1, 250))
+def test_same_fields_as_pymavlink(vals, tail, sysid):
+    """Trailing zeros are cut by MAVLink 2 (tail = 0 cuts the last fields): padded back."""
+    data = _odometry(m2.MAVLink(None, sysid, 1), vals, tail=tail)
+    hot = HotDecoder([ODO]).decode(data)
+    assert hot is not None
+    assert (hot.msgid, hot.sysid, hot.compid) == (331, sysid, 1)
+    want = _pymavlink_fields(data)
+    assert len(hot.fields) == len(want)
+    for a, b in zip(hot.fields, want, strict=True):
+        assert a == b or (math.isnan(a) and math.isnan(b))
+
+
+def test_what_goes_to_pymavlink_instead():
+    mav = m2.MAVLink(None, 1, 1)
+    data = _odometry(mav, [0.5] * 12)
+    dec = HotDecoder([ODO])
+    assert dec.decode(data) is not None
+    bad = bytearray(data)
+    bad[20] ^= 0x01
+    assert dec.decode(bytes(bad)) is None  # bad CRC
+    assert dec.decode(data + data) is None  # two frames in one datagram
+    assert dec.decode(data[:-1]) is None  # torn
+    hb = bytes(mav.heartbeat_encode(2, 12, 0, 0, 3).pack(mav))
+    assert dec.decode(hb) is None  # not a hot message
+    assert dec.decode(b"") is None and dec.decode(bytes(300)) is None
+    v1 = bytearray(data)
+    v1[0] = 0xFE
+    assert dec.decode(bytes(v1)) is None
+
+
+def test_crc16_is_mavlinks():
+    from pymavlink.generator.mavcrc import x25crc_slow
+
+    for _ in range(50):
+        buf = random.randbytes(random.randint(1, 300))
+        assert crc16(buf) == x25crc_slow(buf).crc
+
+
+def test_signed_frames_are_verified_as_pymavlink_messages_are():
+    tx = m2.MAVLink(None, 1, 1)
+    sign_outgoing(tx, KEY, 0)
+    good = _odometry(tx, [0.25] * 12)
+    v = Verifier(KEY)
+    dec = HotDecoder([ODO], v)
+    assert dec.decode(good) is not None
+    assert dec.decode(good) is None  # replay: left to pymavlink's path, which counts it
+    rx = m2.MAVLink(None, 255, 190)
+    assert v.check(rx.parse_buffer(good)[0]) == "replayed or old signature timestamp"
+    plain = _odometry(m2.MAVLink(None, 1, 1), [0.25] * 12)
+    assert dec.decode(plain) is None  # unsigned ODOMETRY with a key set
+    wrong = m2.MAVLink(None, 1, 1)
+    sign_outgoing(wrong, bytes(32), 0)
+    assert dec.decode(_odometry(wrong, [0.25] * 12)) is None
+    fresh = _odometry(tx, [0.25] * 12)
+    assert dec.decode(fresh) is not None  # the rejected ones left the stream's clock alone
+
+
+@pytest.mark.parametrize("frame", [1, 12])
+def test_link_takes_the_same_odometry_either_way(frame):
+    """The link's fast path and its pymavlink path (the frame made unreadable for the first
+    by a second message in the datagram) keep the same sample; BODY_FRD velocity rotated."""
+    mav = m2.MAVLink(None, 3, 1)
+    vals = [1.0, -2.0, -3.0, 0.1, 0.2, 0.3, 0.5, -0.25, 0.125, 0.01, 0.02, 0.03]
+    data = _odometry(mav, vals, frame=frame)
+    hb = bytes(mav.heartbeat_encode(2, 12, 0, 0, 3).pack(mav))
+    fast = VehicleLink("A", 3, 0, ("127.0.0.1", 0))
+    slow = VehicleLink("A", 3, 0, ("127.0.0.1", 0))
+    fast.on_datagram(data, ("127.0.0.1", 1))
+    slow.on_datagram(data + hb, ("127.0.0.1", 1))
+    assert fast.odometry_row is not None and slow.odometry_row is not None
+    assert fast.odometry_row == pytest.approx(slow.odometry_row, abs=1e-12)
+    assert slow.heartbeat is not None
+    fo = fast.odometry
+    assert fo is not None and fo.time_usec == 123_456_789
+    assert abs(float((fo.q_ned_frd**2).sum()) - 1.0) < 1e-12
+    other = VehicleLink("B", 4, 0, ("127.0.0.1", 0))
+    other.on_datagram(data, ("127.0.0.1", 1))
+    assert other.odometry_row is None and other.errors.counts["message from another system"] == 1
