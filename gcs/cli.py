@@ -12,8 +12,13 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gcs.mission import MissionError, load_mission
+
+if TYPE_CHECKING:
+    from gcs.mission.schema import Mission
+    from gcs.run.spawn import Ports
 
 EXIT_INVALID = 2
 
@@ -76,7 +81,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from gcs.run.link import LinkError
     from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
     from gcs.run.service import RunOptions, StartupError, run_mission
-    from gcs.run.spawn import Ports
+    from gcs.run.spawn import PX4_LAYOUT
 
     mission = load_mission(args.mission)
     validate_feasibility(mission)
@@ -86,7 +91,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         try:
             build = px4_dir(args.px4)
             extra = tuple(parse_param(p) for p in args.px4_param)
-            default_ports = args.ground_port_base == 14540 and args.vehicle_port_base == 14580
+            default_ports = args.ground_port_base in (
+                None,
+                PX4_LAYOUT.ground_base,
+            ) and args.vehicle_port_base in (None, PX4_LAYOUT.vehicle_base)
             check_px4_mission(mission, list(mission.vehicles), default_ports)
         except Px4Error as exc:
             print(f"gcs run: {exc}", file=sys.stderr)
@@ -106,6 +114,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"names no vehicle of the mission ({', '.join(names)})",
                 args.vehicles,
             )
+    ports = _run_ports(args, mission, shard, build is None and not args.no_spawn)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
     if args.repeat < 1:
         raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
@@ -114,9 +123,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         vehicles=shard,
         spawn=not args.no_spawn,
         count=args.count,
-        ports=Ports(
-            args.ground_port_base, args.vehicle_port_base, args.host, args.sim_gcs_port_base
-        ),
+        ports=ports,
         zenoh_host=args.zenoh_host,
         zenoh_base_port=args.zenoh_base_port,
         vehicle_timeout_s=args.vehicle_timeout_s,
@@ -160,6 +167,45 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"gcs run: cannot open sockets: {exc.strerror or exc}", file=sys.stderr)
         return 1
     return 0 if all(st == "completed" for st in statuses) else 1
+
+
+def _run_ports(
+    args: argparse.Namespace, mission: Mission, shard: tuple[str, ...] | None, sim: bool
+) -> Ports:
+    """PX4's port layout; for a fleet of vehicle-sim started here that it does not hold
+    (more than 10 vehicles), a wide one, said on stderr. Given bases that clash are refused
+    (exit 2), naming the option, its value and the clash."""
+    import dataclasses
+
+    from gcs.run.spawn import PX4_LAYOUT, WIDE_LAYOUT, Ports, port_clashes
+
+    flown = [v.instance for v in mission.vehicles if shard is None or v.name in shard]
+    given = args.ground_port_base is not None or args.vehicle_port_base is not None
+    gcs_base = args.sim_gcs_port_base if sim else 0
+
+    def layout(base: Ports) -> Ports:
+        return Ports(
+            base.ground_base if args.ground_port_base is None else args.ground_port_base,
+            base.vehicle_base if args.vehicle_port_base is None else args.vehicle_port_base,
+            args.host,
+            gcs_base,
+        )
+
+    ports = layout(PX4_LAYOUT)
+    clashes = port_clashes(ports, flown)
+    if clashes and sim and not given:
+        ports = layout(WIDE_LAYOUT)
+        print(
+            f"gcs run: {len(flown)} vehicles do not fit PX4's ports ({clashes[0]}): ground "
+            f"{ports.ground_base}+i, vehicles {ports.vehicle_base}+i",
+            file=sys.stderr,
+        )
+        clashes = port_clashes(ports, flown)
+    if clashes:
+        key = "--vehicle-port-base" if args.vehicle_port_base is not None else "--ground-port-base"
+        value = args.vehicle_port_base if key == "--vehicle-port-base" else args.ground_port_base
+        raise MissionError(args.mission, key, f"the ports clash: {clashes[0]}", value)
+    return dataclasses.replace(ports, sim_gcs_base=args.sim_gcs_port_base)
 
 
 def _print_run(s: dict, out: Path) -> None:
@@ -377,8 +423,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--count", type=int, default=1, help="vehicles per vehicle-sim process")
     r.add_argument("--host", default="127.0.0.1", help="address of the vehicles' MAVLink ports")
-    r.add_argument("--ground-port-base", type=int, default=14540)
-    r.add_argument("--vehicle-port-base", type=int, default=14580)
+    r.add_argument(
+        "--ground-port-base",
+        type=int,
+        help="the ground's UDP port for instance i is BASE+i (default: PX4's 14540, or 15000 "
+        "for a fleet started here that PX4's layout does not hold)",
+    )
+    r.add_argument(
+        "--vehicle-port-base",
+        type=int,
+        help="vehicle instance i binds BASE+i (default: PX4's 14580, or 16000 as above)",
+    )
     r.add_argument(
         "--sim-gcs-port-base",
         type=int,

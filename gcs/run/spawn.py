@@ -18,7 +18,16 @@ from gcs.mission.schema import Mission, VehicleConfig
 from gcs.vehicles import estimator_seed
 from vehicle_sim.mavlink.signing import KEY_ENV
 
-__all__ = ["Ports", "group_vehicles", "config_toml", "spawn_vehicles", "busy_simulator_ports"]
+__all__ = [
+    "Ports",
+    "PX4_LAYOUT",
+    "WIDE_LAYOUT",
+    "port_clashes",
+    "group_vehicles",
+    "config_toml",
+    "spawn_vehicles",
+    "busy_simulator_ports",
+]
 
 
 @dataclass(frozen=True)
@@ -40,6 +49,38 @@ class Ports:
     def sim_gcs(self, instance: int) -> int | None:
         """vehicle-sim's GCS link port for the instance, None without one."""
         return self.sim_gcs_base + instance if self.sim_gcs_base else None
+
+
+QGC_PORT = 14550
+"""Where PX4 SITL's GCS links (and vehicle-sim's) stream: QGroundControl's UDP port."""
+PX4_LAYOUT = Ports()
+WIDE_LAYOUT = Ports(15000, 16000)
+"""For fleets that PX4's layout does not hold, started here: ground 15000+i, vehicle 16000+i
+(up to 1,000 vehicles, below the ephemeral ports)."""
+
+
+def port_clashes(ports: Ports, instances: list[int]) -> list[str]:
+    """Ports that two uses of one layout would share, one line each: PX4's layout puts the
+    ground of instance 40 on the vehicle port of instance 0, and the ground of instance 10 on
+    QGroundControl's 14550, which every GCS link streams to."""
+    uses: dict[int, str] = {}
+    if ports.sim_gcs_base:
+        uses[QGC_PORT] = "QGroundControl's port, which the simulators' GCS links stream to"
+    clashes = []
+    for i in sorted(instances):
+        for what, port in (
+            ("the ground port", ports.ground(i)),
+            ("the vehicle port", ports.vehicle(i)),
+            ("the GCS link port", ports.sim_gcs(i)),
+        ):
+            if port is None:
+                continue
+            mine = f"{what} of instance {i}"
+            if port in uses:
+                clashes.append(f"udp {port} is both {uses[port]} and {mine}")
+            else:
+                uses[port] = mine
+    return clashes
 
 
 def group_vehicles(vehicles: list[VehicleConfig], count: int) -> list[list[VehicleConfig]]:
