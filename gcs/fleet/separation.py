@@ -10,6 +10,7 @@ this is for whoever watches the flight while it happens. No I/O, no clock of its
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from gcs.control.so3 import Array
 
@@ -21,8 +22,10 @@ class SeparationWatch:
         self.names = list(names)
         self.limit_m = limit_m
         self.rearm = rearm
-        self._close: dict[tuple[int, int], tuple[float, float]] = {}
-        """Pair -> (mission time it came within the limit, closest distance so far)."""
+        self._close: dict[int, tuple[float, float]] = {}
+        """Pair (its index in the upper triangle) -> (mission time it came within the limit,
+        closest distance so far)."""
+        self._iu: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
         self.events = 0
         """Approaches seen (pairs that came within the limit)."""
 
@@ -32,29 +35,36 @@ class SeparationWatch:
         n = len(self.names)
         if self.limit_m <= 0.0 or n < 2:
             return []
-        iu = np.triu_indices(n, 1)
+        iu = self._pairs(n)
         d = np.linalg.norm(x[iu[0]] - x[iu[1]], axis=1)
+        # only the pairs near the limit, or being watched, are looked at one by one
+        near = np.flatnonzero(d <= self.limit_m * self.rearm).tolist()
         lines = []
-        for i, j, dist in zip(iu[0].tolist(), iu[1].tolist(), d.tolist(), strict=True):
+        for k in sorted(set(near) | set(self._close)):
+            dist = float(d[k])
             if not np.isfinite(dist):
                 continue
-            key = (i, j)
-            a, b = self.names[i], self.names[j]
-            if key in self._close:
-                since, closest = self._close[key]
+            a, b = self.names[iu[0][k]], self.names[iu[1][k]]
+            if k in self._close:
+                since, closest = self._close[k]
                 if dist > self.limit_m * self.rearm:
-                    del self._close[key]
+                    del self._close[k]
                     lines.append(
                         f"separation: vehicles {a} and {b} apart again at mission t = {t:.2f} s "
                         f"after {t - since:.2f} s, closest {closest:.2f} m"
                     )
                 else:
-                    self._close[key] = (since, min(closest, dist))
+                    self._close[k] = (since, min(closest, dist))
             elif dist < self.limit_m:
-                self._close[key] = (t, dist)
+                self._close[k] = (t, dist)
                 self.events += 1
                 lines.append(
                     f"separation: vehicles {a} and {b} within {dist:.2f} m at mission "
                     f"t = {t:.2f} s (mission.min_separation_m = {self.limit_m:g})"
                 )
         return lines
+
+    def _pairs(self, n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        if self._iu is None:
+            self._iu = np.triu_indices(n, 1)
+        return self._iu
