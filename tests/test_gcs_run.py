@@ -14,11 +14,13 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import common as m2
 
 from gcs.flightlog import FlightLog, read_log
 from gcs.mission import load_mission
@@ -78,6 +80,22 @@ def wait_for_log(
             raise AssertionError(f"gcs run ended ({proc.returncode}) before {marker!r}: {err}")
         time.sleep(0.2)
     raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
+
+
+def act_mid_flight(
+    out: Path, act: Callable[[Path], None], *extra: str
+) -> tuple[dict[str, Any], str]:
+    """Fly square_swap; 1 s into the coordinated phase ``act(out)``; the summary and stderr."""
+    proc = start_gcs_run(CONFIGS / "square_swap.toml", out, *extra)
+    try:
+        wait_for_log(out, proc=proc)
+        time.sleep(1.0)
+        act(out)
+        _, err = proc.communicate(timeout=150)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return json.loads((out / "summary.json").read_text()), err
 
 
 def min_coordinated_z(log: FlightLog) -> float:
@@ -256,25 +274,44 @@ def spawned_simulators(out: Path) -> dict[int, list[bytes]]:
 def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
     """A vehicle-sim that gcs run started and that ends (here kill -9) is known lost from its
     exit, not after its telemetry timed out, and the line names its instance and its log."""
-    out = tmp_path / "run"
-    proc = start_gcs_run(CONFIGS / "square_swap.toml", out, *port_args())
-    try:
-        wait_for_log(out, proc=proc)
+
+    def kill_c(out: Path) -> None:
         sims = spawned_simulators(out)
         c = [pid for pid, argv in sims.items() if argv[argv.index(b"--instance") + 1] == b"2"]
         assert len(sims) == 4 and len(c) == 1, sims
-        time.sleep(1.0)
         os.kill(c[0], signal.SIGKILL)
-        _, err = proc.communicate(timeout=150)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    s = json.loads((out / "summary.json").read_text())
+
+    out = tmp_path / "run"
+    s, err = act_mid_flight(out, kill_c, *port_args())
     why = s["vehicles_lost"]["C"]
     assert why.startswith("its vehicle-sim process (instance 2) exited with code -9"), why
     assert str(out / "vehicles" / "instance2.log") in why
     assert f"vehicle C lost: {why}" in err
     assert_completed_but_for(s, "C", err)
+
+
+def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
+    """Another ground station (here pymavlink on C's GCS link, as QGroundControl's user would)
+    switches C to Hold mid-flight: gcs run sees the mode in C's heartbeat, says so, keeps C out
+    of the graph and sends it nothing more; the others finish."""
+    ports = port_args()
+    gcs_base = int(ports[ports.index("--sim-gcs-port-base") + 1])
+
+    def hold_c(out: Path) -> None:
+        qgc = m2.MAVLink(None, 255, 190)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            hold = qgc.command_long_encode(3, 1, 176, 0, 1.0, 4.0, 3.0, 0, 0, 0, 0)  # AUTO LOITER
+            for _ in range(3):
+                sock.sendto(hold.pack(qgc), ("127.0.0.1", gcs_base + 2))
+                time.sleep(0.05)
+
+    s, err = act_mid_flight(tmp_path / "run", hold_c, *ports)
+    why = s["vehicles_held"]["C"]
+    assert why.startswith("left OFFBOARD for AUTO at mission t = "), why
+    assert f"vehicle C held out of the coordinated phase: {why}" in err
+    assert list(s["vehicles_held"]) == ["C"] and not s["vehicles_lost"]
+    assert_completed_but_for(s, "C", err)
+    assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
 
 
 def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
@@ -370,9 +407,12 @@ def test_two_shards_coordinate_over_zenoh_only(tmp_path):
         for p in (a, b):
             if p.poll() is None:
                 p.kill()
+    said = {k: (p.stderr.read() if p.stderr else "")[-2000:] for k, p in (("ab", a), ("cd", b))}
+    for k in said:
+        assert (tmp_path / k / "summary.json").exists(), said
     sa = json.loads((tmp_path / "ab" / "summary.json").read_text())
     sb = json.loads((tmp_path / "cd" / "summary.json").read_text())
-    assert ra == 0 and rb == 0, (a.stderr.read() if a.stderr else "")[-2000:]
+    assert ra == 0 and rb == 0, said
     assert sa["shard"] == ["A", "B"] and sb["shard"] == ["C", "D"]
     # gamma crossed between the shards: each received more than its own pair exchanges
     assert sa["network"]["gamma_received"] > 0 and sb["network"]["gamma_received"] > 0

@@ -1,12 +1,18 @@
-"""gamma between agents over zenoh, in peer mode, one session per agent.
+"""gamma between agents over zenoh, in peer mode: one session for the agents of a process,
+and a session of its own for an agent whose session a mission scripts to close.
 
 Key expressions: ``tcpf/<mission>/gamma/<vehicle>`` for gamma payloads
 (:mod:`gcs.network.payload`) and ``tcpf/<mission>/ready/<vehicle>`` for the start barrier.
-Every agent listens on ``tcp/<host>:<base + instance>`` and connects to every other vehicle's
-endpoint, so that shards of one fleet in separate processes (or hosts, with ``--zenoh-host``)
-find each other with multicast scouting off. Samples arrive on zenoh's threads and are handed
-to the event loop with ``call_soon_threadsafe``; nothing zenoh does blocks the loop (sessions
-are opened and closed in an executor).
+Each agent still publishes on its own key and uses only its linked neighbours' messages (the
+receive filter's base graph), so agents stay peers whether they share a session or not; a
+session only carries them. A session listens on ``tcp/<host>:<base + instance>`` for each of its
+vehicles and connects to every other vehicle's endpoint, so shards of one fleet in separate
+processes (or hosts, with ``--zenoh-host``) find each other with multicast scouting off.
+
+One session per agent, as before, cost a zenoh runtime each: 74 threads and ~80 % of a core at
+32 vehicles. Samples arrive on zenoh's threads and are handed to the event loop with
+``call_soon_threadsafe``, once per sample for all the session's agents; nothing zenoh does
+blocks the loop (sessions are opened and closed in an executor).
 """
 
 from __future__ import annotations
@@ -19,38 +25,40 @@ from typing import Any
 
 import zenoh
 
-__all__ = ["AgentSession", "endpoint"]
+__all__ = ["GammaSession", "endpoint"]
 
 
 def endpoint(host: str, base_port: int, instance: int) -> str:
     return f"tcp/{host}:{base_port + instance}"
 
 
-class AgentSession:
+class GammaSession:
     def __init__(
         self,
         mission: str,
-        vehicle: str,
-        listen: str,
+        vehicles: list[str],
+        listen: list[str],
         connect: list[str],
-        on_gamma: Callable[[str, bytes, float], None],
+        on_gamma: Callable[[tuple[str, ...], bytes, float], None],
         on_ready: Callable[[str, float], None],
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
-        self.mission, self.vehicle = mission, vehicle
+        self.mission = mission
+        self.vehicles = tuple(vehicles)
+        """The agents this session carries (they receive every sample it gets)."""
         self.listen, self.connect = listen, connect
         self.on_gamma, self.on_ready = on_gamma, on_ready
         self.clock = clock
         self.session: Any = None
-        self._pub: Any = None
-        self._ready_pub: Any = None
+        self._pubs: dict[str, Any] = {}
+        self._ready_pubs: dict[str, Any] = {}
         self._subs: list[Any] = []
         self.sent = 0
 
     def _config(self) -> zenoh.Config:
         c = zenoh.Config()
         c.insert_json5("mode", '"peer"')
-        c.insert_json5("listen/endpoints", json.dumps([self.listen]))
+        c.insert_json5("listen/endpoints", json.dumps(self.listen))
         c.insert_json5("connect/endpoints", json.dumps(self.connect))
         c.insert_json5("scouting/multicast/enabled", "false")
         return c
@@ -59,12 +67,14 @@ class AgentSession:
         loop = asyncio.get_running_loop()
         self.session = await loop.run_in_executor(None, lambda: zenoh.open(self._config()))
         base = f"tcpf/{self.mission}"
-        self._pub = self.session.declare_publisher(f"{base}/gamma/{self.vehicle}")
-        self._ready_pub = self.session.declare_publisher(f"{base}/ready/{self.vehicle}")
+        for v in self.vehicles:
+            self._pubs[v] = self.session.declare_publisher(f"{base}/gamma/{v}")
+            self._ready_pubs[v] = self.session.declare_publisher(f"{base}/ready/{v}")
+        receivers = self.vehicles
 
         def gamma_cb(sample: Any) -> None:
             data = bytes(sample.payload.to_bytes())
-            loop.call_soon_threadsafe(self.on_gamma, self.vehicle, data, self.clock())
+            loop.call_soon_threadsafe(self.on_gamma, receivers, data, self.clock())
 
         def ready_cb(sample: Any) -> None:
             who = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -77,20 +87,27 @@ class AgentSession:
         self._subs.append(self.session.declare_subscriber(f"{base}/gamma/*", gamma_cb))
         self._subs.append(self.session.declare_subscriber(f"{base}/ready/*", ready_cb))
 
-    def publish(self, payload: bytes) -> None:
-        if self._pub is not None:
-            self._pub.put(payload)
+    @property
+    def is_open(self) -> bool:
+        return self.session is not None
+
+    def publish(self, vehicle: str, payload: bytes) -> None:
+        pub = self._pubs.get(vehicle)
+        if pub is not None:
+            pub.put(payload)
             self.sent += 1
 
-    def announce_ready(self, wall_time: float) -> None:
-        if self._ready_pub is not None:
-            self._ready_pub.put(repr(wall_time).encode())
+    def announce_ready(self, vehicle: str, wall_time: float) -> None:
+        pub = self._ready_pubs.get(vehicle)
+        if pub is not None:
+            pub.put(repr(wall_time).encode())
 
     async def close(self) -> None:
         if self.session is None:
             return
         session, self.session = self.session, None
-        self._pub = self._ready_pub = None
+        self._pubs.clear()
+        self._ready_pubs.clear()
         for s in self._subs:
             s.undeclare()
         self._subs.clear()

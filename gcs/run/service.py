@@ -18,10 +18,10 @@ import dataclasses
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, TypeVar
 
 import numpy as np
 import zenoh
@@ -36,7 +36,7 @@ from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.neighbours import NeighbourTable, ReceiveFilter
 from gcs.network.payload import GammaMessage, PayloadError, decode, encode, gamma_key
 from gcs.network.schedule import LinkSchedule
-from gcs.run.gamma_zenoh import AgentSession, endpoint
+from gcs.run.gamma_zenoh import GammaSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.px4_sitl import Px4Instance, spawn_px4
 from gcs.run.spawn import (
@@ -59,9 +59,21 @@ HEARTBEAT_TIMEOUT_MIN_S = 5.0
 heartbeat lost twice in a row (a full socket buffer under load) must not lose a vehicle."""
 ORIGIN_TOLERANCE_M = 0.5
 GAMMA_FUTURE_TOLERANCE_S = 1.0  # clocks of shards on other hosts may differ a little
-ODOMETRY_PER_CONTROL = 4  # ODOMETRY is requested at 4x the control rate (400 Hz at 100 Hz)
+ODOMETRY_PER_CONTROL = 4
+"""ODOMETRY is asked for at 4x the control rate, so that the newest sample is never much older
+than a fraction of a period; PX4 (and vehicle-sim) send it at most at EKF2's 100 Hz."""
+IDLE_SETPOINT_S = 0.02
+"""Zero-rate setpoints before the take-off: 50 Hz (PX4 wants more than 2 Hz for OFFBOARD)."""
+T = TypeVar("T")
 READY_SILENT_S = 3.0
 """A vehicle that sends no SYS_STATUS for this long after connecting reports no pre-arm state."""
+
+
+def _mode_name(main_mode: int) -> str:
+    try:
+        return MainMode(main_mode).name
+    except ValueError:
+        return f"main mode {main_mode}"
 
 
 class StartupError(RuntimeError):
@@ -147,7 +159,9 @@ class FleetService:
         self.px4: list[Px4Instance] = []
         self.ctrl: FleetController | None = None
         self._disarm_tasks: dict[int, asyncio.Task[None]] = {}
-        self.sessions: list[AgentSession] = []
+        self.sessions: list[GammaSession] = []
+        self.session_of: dict[str, GammaSession] = {}
+        """The zenoh session that carries each hosted vehicle's gamma (gcs.run.gamma_zenoh)."""
         self.ready: dict[str, float] = {}
         sub = dataclasses.replace(m, vehicles=tuple(self.local))
         self.sub_mission = sub
@@ -167,10 +181,24 @@ class FleetService:
         self.t_start_local: float | None = None
         self.aborting = False
         self.origin_ned = np.zeros((len(self.local), 3))
-        self._session_up = [True] * len(self.local)
-        self._session_tasks: list[asyncio.Task[None] | None] = [None] * len(self.local)
+        self._session_up = dict.fromkeys(self.local_names, True)
+        self._session_tasks: dict[str, asyncio.Task[None]] = {}
+        self.scripted = sorted({o.vehicle for o in m.network.session_outages} & set(local))
+        """Hosted vehicles whose session the mission closes and reopens: each has its own."""
+        self.listeners: dict[str, list[int]] = {
+            n: [
+                r
+                for r, rn in enumerate(self.local_names)
+                if self.schedule.base[self.gidx[rn], self.gidx[n]]
+            ]
+            for n in names
+        }
+        """Sender -> the rows of the hosted agents that have it as a neighbour."""
         self.outages: list[dict[str, Any]] = []
         """Scripted zenoh session outages of hosted vehicles, as they happened."""
+        self._idle: asyncio.Task[None] | None = None
+        self.pre_s = 0.0
+        """Take-off time before mission t = 0, s (from the plan)."""
 
     # ------------------------------------------------------------ start-up
     async def _open(self) -> None:
@@ -212,12 +240,17 @@ class FleetService:
                 self.signing_key,
             )
             self.proc_vehicles = group_vehicles(self.local, max(1, self.opt.count))
-        for v in self.local:
-            others = [endpoint(zh, zb, w.instance) for w in self.m.vehicles if w.name != v.name]
-            s = AgentSession(
+        shared = [v for v in self.local if v.name not in self.scripted]
+        groups = [shared] if shared else []
+        groups += [[v] for v in self.local if v.name in self.scripted]
+        for group in groups:
+            mine = {v.name for v in group}
+            listen = [endpoint(zh, zb, v.instance) for v in group]
+            others = [endpoint(zh, zb, w.instance) for w in self.m.vehicles if w.name not in mine]
+            s = GammaSession(
                 self.m.mission.name,
-                v.name,
-                endpoint(zh, zb, v.instance),
+                [v.name for v in group],
+                listen,
                 others,
                 self._on_gamma,
                 self._on_ready,
@@ -226,10 +259,9 @@ class FleetService:
             try:
                 await s.open()
             except zenoh.ZError as exc:  # taken since the check above, or not ours to listen on
-                raise StartupError(
-                    f"{v.name}'s zenoh session on {endpoint(zh, zb, v.instance)}: {exc}"
-                ) from None
+                raise StartupError(f"zenoh session on {', '.join(listen)}: {exc}") from None
             self.sessions.append(s)
+            self.session_of.update((v.name, s) for v in group)
 
     def _exited(self) -> list[tuple[int, list[VehicleConfig], int]]:
         """Processes started here that have ended since last asked: (index, vehicles, code)."""
@@ -299,11 +331,38 @@ class FleetService:
             )
 
     async def _stream_idle(self, seconds: float) -> None:
-        end = self.clock() + seconds
-        while self.clock() < end:
+        """Wait while zero-rate setpoints stream (in a task of their own from the first
+        command to the take-off: OFFBOARD needs a steady stream, and PX4 falls back on its
+        failsafe after COM_OF_LOSS_T without one, even while the ground waits for replies)."""
+        if self._idle is None or self._idle.done():
+            self._idle = asyncio.create_task(self._idle_setpoints())
+        await asyncio.sleep(seconds)
+
+    async def _idle_setpoints(self) -> None:
+        while True:
             for link in self.links:
                 link.send_rates(np.zeros(3), 0.0)
-            await asyncio.sleep(0.02)
+            await asyncio.sleep(IDLE_SETPOINT_S)
+
+    async def _stop_idle(self) -> None:
+        if self._idle is not None:
+            self._idle.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._idle
+            self._idle = None
+
+    async def _each(self, step: Callable[[VehicleLink], Awaitable[T]]) -> list[T]:
+        """``step`` for every vehicle at once: a dead link costs its own timeout, not the
+        others' (one after another, 64 vehicles took seconds, past PX4's offboard timeout).
+        Every vehicle's failure is said, in one line."""
+        got = await asyncio.gather(*(step(lk) for lk in self.links), return_exceptions=True)
+        bad = [g for g in got if isinstance(g, BaseException)]
+        for g in bad:
+            if not isinstance(g, (StartupError, LinkError)):
+                raise g
+        if bad:
+            raise StartupError("; ".join(str(g) for g in bad))
+        return got  # type: ignore[return-value]
 
     async def _wait_ready_to_arm(self) -> None:
         """Until every vehicle that reports its pre-arm checks (SYS_STATUS, as PX4 does) says
@@ -321,22 +380,25 @@ class FleetService:
             f"pre-arm checks not passed within {self.opt.ready_timeout_s:g} s: {', '.join(bad)}"
         )
 
+    async def _arm(self, link: VehicleLink) -> None:
+        r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        end = self.clock() + 5.0
+        while r == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED and self.clock() < end:
+            await asyncio.sleep(0.5)  # PX4: a check that is about to pass
+            r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        if r != mavlink2.MAV_RESULT_ACCEPTED:
+            raise StartupError(f"{link.name}: arming refused (MAV_RESULT {r})")
+
+    async def _offboard(self, link: VehicleLink) -> None:
+        r = await link.command(mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(OFFBOARD), 0.0)
+        if r != mavlink2.MAV_RESULT_ACCEPTED:
+            raise StartupError(f"{link.name}: OFFBOARD refused (MAV_RESULT {r})")
+
     async def _arm_and_offboard(self) -> None:
         await self._stream_idle(0.3)
         await self._wait_ready_to_arm()
-        for link in self.links:
-            r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-            end = self.clock() + 5.0
-            while r == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED and self.clock() < end:
-                await self._stream_idle(0.5)  # PX4: a check that is about to pass
-                r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-            if r != mavlink2.MAV_RESULT_ACCEPTED:
-                raise StartupError(f"{link.name}: arming refused (MAV_RESULT {r})")
-        for link in self.links:
-            link.send_rates(np.zeros(3), 0.0)
-            r = await link.command(mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(OFFBOARD), 0.0)
-            if r != mavlink2.MAV_RESULT_ACCEPTED:
-                raise StartupError(f"{link.name}: OFFBOARD refused (MAV_RESULT {r})")
+        await self._each(self._arm)
+        await self._each(self._offboard)
         end = self.clock() + 3.0
         while self.clock() < end:
             await self._stream_idle(0.1)
@@ -349,20 +411,22 @@ class FleetService:
         if who in self.gidx:
             self.ready[who] = wall
 
+    def _announce_ready(self) -> None:
+        for n in self.local_names:
+            self.session_of[n].announce_ready(n, self.ready[n])
+
     async def _start_barrier(self) -> float:
         now_wall = time.time()
         for n in self.local_names:
             self.ready[n] = now_wall
         end = self.clock() + self.opt.start_timeout_s
         while True:
-            for s in self.sessions:
-                s.announce_ready(self.ready[s.vehicle])
+            self._announce_ready()
             if all(n in self.ready for n in self.all_names):
                 # a few more announcements so that late peers see ours, then a common start
                 for _ in range(3):
                     await self._stream_idle(0.1)
-                    for s in self.sessions:
-                        s.announce_ready(self.ready[s.vehicle])
+                    self._announce_ready()
                 return max(self.ready.values()) + 0.5
             if self.clock() > end:
                 missing = [n for n in self.all_names if n not in self.ready]
@@ -374,9 +438,10 @@ class FleetService:
         self.stats.gamma_rejected += 1
         self.stats.gamma_rejected_by_kind[kind] = self.stats.gamma_rejected_by_kind.get(kind, 0) + 1
 
-    def _on_gamma(self, receiver: str, data: bytes, arrival: float) -> None:
-        """A zenoh sample for agent ``receiver``: authenticated, fresh and from the fleet, or
-        rejected and counted; then through the link schedule, loss and delay."""
+    def _on_gamma(self, receivers: tuple[str, ...], data: bytes, arrival: float) -> None:
+        """A zenoh sample for the agents ``receivers`` of one session: authenticated, fresh and
+        from the fleet, or rejected and counted (once); then, for each of them that has the
+        sender as a neighbour, through the link schedule, loss and delay."""
         try:
             msg = decode(data, self.gamma_key)
         except PayloadError as exc:
@@ -384,7 +449,6 @@ class FleetService:
             return
         if self.t0_wall is None:
             return
-        self._note_recovery(receiver, msg.sender)
         if msg.sender not in self.gidx:
             self._reject_gamma("unknown sender")
             return
@@ -393,44 +457,50 @@ class FleetService:
         if age > self.m.coordination.stale_after_s or age < -GAMMA_FUTURE_TOLERANCE_S:
             self._reject_gamma("stale or future send time")
             return
-        self.filter.offer(self.gidx[receiver], msg, now)
+        for row in self.listeners[msg.sender]:
+            receiver = self.local_names[row]
+            if receiver in receivers:
+                if self.outages:
+                    self._note_recovery(receiver, msg.sender)
+                self.filter.offer(self.gidx[receiver], msg, now)
 
     # ------------------------------------------------- scripted session outages
     def _script_sessions(self, t: float) -> None:
         """Close or reopen the zenoh session of a hosted vehicle as ``session_outages`` say;
         the work runs in tasks (zenoh's calls in an executor), never in the control tick."""
         down = self.schedule.session_down(t)
-        for i, s in enumerate(self.sessions):
-            up = not down[self.gidx[s.vehicle]]
-            if up == self._session_up[i]:
+        for name in self.scripted:
+            up = not down[self.gidx[name]]
+            if up == self._session_up[name]:
                 continue
-            self._session_up[i] = up
+            self._session_up[name] = up
             if up:
-                rec = next(o for o in reversed(self.outages) if o["vehicle"] == s.vehicle)
+                rec = next(o for o in reversed(self.outages) if o["vehicle"] == name)
                 rec["reopened_at_s"] = t
             else:
                 self.outages.append(
                     {
-                        "vehicle": s.vehicle,
+                        "vehicle": name,
                         "closed_at_s": t,
                         "reopened_at_s": None,
                         "first_gamma_after_reopen_s": None,
                     }
                 )
-            self._say(f"zenoh session of {s.vehicle} {'reopened' if up else 'closed'} (scripted)")
-            self._session_tasks[i] = asyncio.create_task(
-                self._set_session(s, up, self._session_tasks[i])
+            self._say(f"zenoh session of {name} {'reopened' if up else 'closed'} (scripted)")
+            self._session_tasks[name] = asyncio.create_task(
+                self._set_session(self.session_of[name], up, self._session_tasks.get(name))
             )
 
     async def _set_session(
-        self, s: AgentSession, up: bool, before: asyncio.Task[None] | None
+        self, s: GammaSession, up: bool, before: asyncio.Task[None] | None
     ) -> None:
         if before is not None:
             await before
         try:
             await (s.open() if up else s.close())
         except Exception as exc:  # zenoh's own error: the vehicle flies on without gamma
-            self._say(f"zenoh session of {s.vehicle}: {'open' if up else 'close'} failed: {exc}")
+            what = f"{'open' if up else 'close'} failed"
+            self._say(f"zenoh session of {', '.join(s.vehicles)}: {what}: {exc}")
 
     def _note_recovery(self, receiver: str, sender: str) -> None:
         """How long after its reopening a session first heard a neighbour again."""
@@ -479,18 +549,15 @@ class FleetService:
                 self._script_sessions(t)
                 for receiver, msg in self.filter.due(t):
                     row = self.row_of_global[receiver]
-                    if not self._session_up[row]:
+                    if not self._session_up[self.local_names[row]]:
                         continue  # in flight to a session that has closed since: lost
                     if self.table.receive(row, msg, t):
                         self.stats.gamma_received += 1
                     elif msg.sender != self.local_names[row]:
                         self._reject_gamma("replayed or out of order")
                 self._watch_vehicles(ctrl, now)
-                odo = [lk.odometry for lk in self.links]
-                pos = np.array([o.pos_ned for o in odo]) + self.origin_ned  # type: ignore[union-attr]
-                vel = np.array([o.vel_ned for o in odo])  # type: ignore[union-attr]
-                q = np.array([o.q_ned_frd for o in odo])  # type: ignore[union-attr]
-                x, v, R = state_ned_to_enu(pos, vel, q)
+                odo = np.array([lk.odometry_row for lk in self.links])
+                x, v, R = state_ned_to_enu(odo[:, 0:3] + self.origin_ned, odo[:, 3:6], odo[:, 6:10])
                 landed = np.array([lk.landed for lk in self.links])
                 est = self.table.estimates(t)
                 step = ctrl.step(t, x, v, R, landed, est)
@@ -505,7 +572,7 @@ class FleetService:
                 for i, lk in enumerate(self.links):
                     if ctrl.active[i] and step.armed[i]:
                         lk.send_rates(rates[i], float(thrust[i]))
-                        self.stats.latencies_ms.append((sent_at - odo[i].arrival) * 1e3)  # type: ignore[union-attr]
+                        self.stats.latencies_ms.append((sent_at - lk.odometry_at) * 1e3)
                     elif ctrl.active[i] and lk.armed:
                         # landed (its land detector said so): zero thrust until disarmed
                         lk.send_rates(np.zeros(3), 0.0)
@@ -516,19 +583,20 @@ class FleetService:
                     # sequence numbers follow mission time (ms), so a restarted shard goes on
                     # where it was instead of being taken for a replay
                     seq = max(seq + 1, int((t + 1000.0) * 1000.0))
-                    for i, s in enumerate(self.sessions):
+                    for i, name in enumerate(self.local_names):
                         if ctrl.active[i]:
-                            s.publish(
+                            self.session_of[name].publish(
+                                name,
                                 encode(
                                     GammaMessage(
-                                        s.vehicle,
+                                        name,
                                         seq,
                                         t,
                                         float(step.gamma[i]),
                                         float(step.gamma_dot[i]),
                                     ),
                                     self.gamma_key,
-                                )
+                                ),
                             )
                 adj = self.schedule.adjacency(t)[local_cols]
                 log.write(step, x, v, rates, thrust, adj)
@@ -583,14 +651,22 @@ class FleetService:
                 )
                 continue
             if lk.name in self.lost:
-                odo, since = lk.odometry, self._lost_at[lk.name]
-                if lk.heartbeat_at > since and odo is not None and odo.arrival > since:
+                since = self._lost_at[lk.name]
+                if lk.heartbeat_at > since and lk.odometry_at > since:
                     self._hold(ctrl, i, f"answered again at mission t = {t:.2f} s after its loss")
                 continue
             if not ctrl.active[i]:
                 continue
+            if lk.armed and lk.main_mode != OFFBOARD and lk.heartbeat_at > start:
+                self._hold(
+                    ctrl,
+                    i,
+                    f"left OFFBOARD for {_mode_name(lk.main_mode)} at mission t = {t:.2f} s "
+                    "(its autopilot's failsafe, or another ground station): it flies itself",
+                )
+                continue
             age_hb = now - lk.heartbeat_at
-            age_odo = now - (lk.odometry.arrival if lk.odometry else -math.inf)
+            age_odo = now - lk.odometry_at
             # telemetry streams at 100+ Hz; heartbeats at 1 Hz, so they get 5 periods at least
             hb_limit = max(self.opt.vehicle_timeout_s, HEARTBEAT_TIMEOUT_MIN_S)
             if age_odo > self.opt.vehicle_timeout_s or age_hb > hb_limit:
@@ -646,7 +722,9 @@ class FleetService:
         print(("\r\x1b[2K" + line) if tty else line, end="" if tty else "\n", file=out, flush=True)
 
     async def _land_all(self) -> None:
-        for lk in self.links:
+        await self._stop_idle()
+
+        async def land(lk: VehicleLink) -> None:
             with contextlib.suppress(LinkError):
                 await lk.command(
                     mavlink2.MAV_CMD_DO_SET_MODE,
@@ -656,6 +734,8 @@ class FleetService:
                     timeout=0.5,
                     retries=2,
                 )
+
+        await self._each(land)
         end = self.clock() + 20.0
         while self.clock() < end and not all(
             lk.landed or lk.heartbeat_at < self.clock() - 2 for lk in self.links
@@ -666,10 +746,12 @@ class FleetService:
         self.landed_at_exit = {lk.name: lk.landed for lk in self.links}
 
     async def _disarm_all(self) -> None:
-        for lk in self.links:
+        async def disarm(lk: VehicleLink) -> None:
             if lk.armed:
                 with contextlib.suppress(LinkError):
                     await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, timeout=0.5)
+
+        await self._each(disarm)
 
     async def run(self) -> dict[str, Any]:
         wall0 = self.clock()
@@ -680,20 +762,22 @@ class FleetService:
             await self._open()
             await self._wait_heartbeats()
             self._align_origins()
-            self.hover = np.array([await lk.read_param("MPC_THR_HOVER") for lk in self.links])
-            self.loss_t = [await lk.read_param("COM_OF_LOSS_T") for lk in self.links]
+            odometry_hz = ODOMETRY_PER_CONTROL * self.m.mission.control_rate_hz
+            await self._each(lambda lk: lk.configure_streams(odometry_hz))
+            self.hover = np.array(await self._each(lambda lk: lk.read_param("MPC_THR_HOVER")))
+            self.loss_t = await self._each(lambda lk: lk.read_param("COM_OF_LOSS_T"))
             await self._arm_and_offboard()
             start_wall = await self._start_barrier()
-            plan_pre = build_plan(self.sub_mission, self.hover).pre_s
+            plan_pre = self.pre_s = build_plan(self.sub_mission, self.hover).pre_s
             self.t0_wall = start_wall + plan_pre  # mission t = 0, on the shared wall clock
-            # tell the simulators when t = 0 is; and ask for ODOMETRY fast enough that the
-            # newest sample is never much older than a fraction of a control period
-            odo_us = 1e6 / (ODOMETRY_PER_CONTROL * self.m.mission.control_rate_hz)
-            for lk in self.links:
-                await lk.command(MISSION_START_COMMAND, self.t0_wall - time.time(), timeout=0.5)
-                await lk.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, odo_us, timeout=0.5)
+            # tell the simulators when t = 0 is
+            t0 = self.t0_wall
+            await self._each(
+                lambda lk: lk.command(MISSION_START_COMMAND, t0 - time.time(), timeout=0.5)
+            )
             while time.time() < start_wall:
-                await self._stream_idle(0.01)
+                await asyncio.sleep(0.01)
+            await self._stop_idle()
             self.t_start_local = self.clock()
             status, t_end = await self._fly(plan_pre)
             t_end += plan_pre  # simulated time counts from the take-off
@@ -713,14 +797,25 @@ class FleetService:
         wall = self.clock() - wall0
         return self._summary(status, t_end, wall, reason)
 
+    def _startup_figures(self) -> dict[str, float | None]:
+        """From the first vehicle's first heartbeat: to the take-off, and to mission t = 0."""
+        firsts = [lk.first_heartbeat_at for lk in self.links if lk.first_heartbeat_at is not None]
+        if not firsts or self.t_start_local is None:
+            return {"first_heartbeat_to_takeoff_s": None, "first_heartbeat_to_t0_s": None}
+        takeoff = self.t_start_local - min(firsts)
+        return {
+            "first_heartbeat_to_takeoff_s": takeoff,
+            "first_heartbeat_to_t0_s": takeoff + self.pre_s,
+        }
+
     async def _close(self) -> None:
+        await self._stop_idle()
         for dtask in self._disarm_tasks.values():
             with contextlib.suppress(Exception):
                 await dtask
-        for task in self._session_tasks:
-            if task is not None:
-                with contextlib.suppress(Exception):
-                    await task
+        for task in self._session_tasks.values():
+            with contextlib.suppress(Exception):
+                await task
         for s in self.sessions:
             await s.close()
         for lk in self.links:
@@ -771,6 +866,7 @@ class FleetService:
                 "gamma_authenticated": self.gamma_key is not None,
                 "session_outages": self.outages,
             },
+            "startup": self._startup_figures(),
             "vehicles_lost": dict(self.lost),
             "vehicles_held": dict(self.held),
             "landed_at_exit": getattr(self, "landed_at_exit", None),
