@@ -97,6 +97,7 @@ def disturbance_step(
     f_prev: Array,
     b3_prev: Array,
     drag: Array | None = None,
+    resync: bool = False,
 ) -> DisturbanceState:
     """Advance the estimate over dt (ENU). ``active``: flying its references (estimate runs);
     ``frozen``: keep the estimate as it is; elsewhere (on the ground) it is reset.
@@ -104,7 +105,10 @@ def disturbance_step(
     ``f_prev`` and ``b3_prev`` are the thrust commanded over the interval (eq 27, N) and the
     body z axis it acted along; ``v`` the velocity now; ``e_x`` the position error now;
     ``drag`` the linear drag coefficient the law feeds forward (N per m/s), so that the
-    observer estimates what is left beside it.
+    observer estimates what is left beside it. ``resync``: the interval is not known (the
+    ground loop stalled for longer than it integrates over; the vehicle flew on with older
+    commands meanwhile): the observer keeps d_hat and takes the momentum it sees now, instead
+    of reading the unknown interval's momentum change as a force.
     """
     m = mass[:, None]
     if p.kind == "observer":
@@ -112,10 +116,12 @@ def disturbance_step(
         known = f_prev[:, None] * b3_prev - m * GRAVITY * E3
         if drag is not None:
             known = known - drag[:, None] * v
-        p_hat = s.inner + dt * (known + s.d_hat)
-        d_new, _ = _bounded(L * (m * v - p_hat), p.max_n)
-        p_hat = m * v - d_new / L  # consistent with the bound (anti-windup)
-        inner_new = p_hat
+        if resync:
+            d_new = s.d_hat
+        else:
+            p_hat = s.inner + dt * (known + s.d_hat)
+            d_new, _ = _bounded(L * (m * v - p_hat), p.max_n)
+        inner_new = m * v - d_new / L  # consistent with the bound (anti-windup)
     elif p.kind == "integral":
         near = np.linalg.norm(e_x, axis=1) <= p.window_m
         xi = s.inner + dt * np.where(near[:, None], e_x, 0.0)

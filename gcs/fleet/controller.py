@@ -72,6 +72,16 @@ class ControlStep:
 _TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST, _HELD, _TOUCHDOWN = (int(p) for p in Phase)
 AGE_FILTER_S = 1.0
 """Time constant of the low-pass on the information age, s (delay scaling)."""
+MAX_STEP_S = 1.0
+"""The longest interval a step integrates over (gamma, the filters), s. After a stall of the
+ground loop (up to COM_OF_LOSS_T, beyond which the autopilot's failsafe flies), the vehicle is
+where its last commands took it meanwhile, and gamma goes on from where the elapsed time puts
+it. With a cap of 0.1 s, one 300 ms stall left the references behind the vehicles (0.19 m),
+eq 29 raced to catch up with gamma_ddot at its bound and the fleet arrived 2 s early; over the
+elapsed time: 0.05 m and on time (gcs bench --run). Longer stalls count as this long."""
+STALL_S = 0.1
+"""An interval longer than this is a stall: the force observer re-syncs instead of reading the
+unknown interval's momentum change as a force, s."""
 TOUCHDOWN_GAP_M = 0.1
 """Touchdown: the vehicle is this far above its (descending) landing reference, m ..."""
 TOUCHDOWN_CLIMB_MPS = -0.1
@@ -113,6 +123,7 @@ class FleetController:
         self.land_start_s: float | None = None
         self._land: PathSet | None = None
         self._t_prev: float | None = None
+        self._stalled = False
         self._g_ddot = np.zeros(n)
         self._alpha_f = np.zeros(n)
         self._alpha_bar = np.zeros(n)
@@ -180,6 +191,7 @@ class FleetController:
             self._f_prev,
             self._b3_prev,
             plan.params.drag,
+            resync=self._stalled,
         )
         if t >= 0.0 and not self._hover_estimated:
             self._hover_estimated = True
@@ -296,7 +308,8 @@ class FleetController:
         n = self.n
         t_prev = self._t_prev
         self._t_prev = t
-        dt_step = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), 0.1)
+        dt_step = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), MAX_STEP_S)
+        self._stalled = t_prev is not None and t - t_prev > STALL_S
         v, self._blend = blend_velocity(
             self._blend, x, v, dt_step, plan.mission.gains.velocity_blend_s
         )

@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -102,6 +103,9 @@ UNUSED_STREAMS = (
 """Streams of the API link at tens of Hz that the service does not use (ODOMETRY has all)."""
 
 
+RECV_BYTES = 65535
+
+
 class LinkError(RuntimeError):
     pass
 
@@ -120,17 +124,6 @@ class Odometry:
     def from_row(cls, row: tuple[float, ...], time_usec: int, arrival: float) -> Odometry:
         a = np.array(row, dtype=float)
         return cls(a[0:3], a[3:6], a[6:10], a[10:13], time_usec, arrival)
-
-
-class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, link: VehicleLink) -> None:
-        self.link = link
-
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        self.link.on_datagram(data, addr)
-
-    def error_received(self, exc: Exception) -> None:
-        self.link.errors("send error", type(exc).__name__)
 
 
 def _rotate(q: tuple[float, ...], v: tuple[float, ...]) -> tuple[float, ...]:
@@ -167,7 +160,7 @@ class VehicleLink:
             verifier = Verifier(signing_key)
         self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, verifier)
         self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], verifier)
-        self.transport: asyncio.DatagramTransport | None = None
+        self.sock: socket.socket | None = None
         self.odometry_row: tuple[float, ...] | None = None
         """The newest valid ODOMETRY (ODOMETRY_ROW floats), as plain floats: at 100s of
         samples a second per vehicle, numpy arrays are made only for those that are used."""
@@ -215,21 +208,41 @@ class VehicleLink:
         """Datagrams of one message that the service does not use, dropped unparsed."""
 
     async def open(self) -> None:
-        loop = asyncio.get_running_loop()
+        """Bind the ground end. Its reader takes every datagram that is waiting each time the
+        socket is readable (asyncio's datagram transport takes one per turn of the loop): after
+        a stall of the ground service the next tick sees the newest ODOMETRY, not the oldest of
+        those that queued up meanwhile."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            tr, _ = await loop.create_datagram_endpoint(
-                lambda: _Protocol(self), local_addr=(self.bind_host, self.ground_port)
-            )
+            sock.setblocking(False)
+            sock.bind((self.bind_host, self.ground_port))
         except OSError as exc:
+            sock.close()
             raise LinkError(
                 f"{self.name}: cannot bind udp {self.bind_host}:{self.ground_port} "
                 f"(the ground end of its link): {exc.strerror or exc}"
             ) from exc
-        self.transport = tr
+        self.sock = sock
+        asyncio.get_running_loop().add_reader(sock.fileno(), self._drain)
+
+    def _drain(self) -> None:
+        sock = self.sock
+        while sock is not None:
+            try:
+                data, addr = sock.recvfrom(RECV_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:  # ICMP port unreachable reported on a later receive
+                self.errors("send error", type(exc).__name__)
+                continue
+            self.on_datagram(data, addr)
 
     def close(self) -> None:
-        if self.transport is not None:
-            self.transport.close()
+        if self.sock is not None:
+            with contextlib.suppress(RuntimeError):  # the loop is already closed
+                asyncio.get_running_loop().remove_reader(self.sock.fileno())
+            self.sock.close()
+            self.sock = None
         futures: list[asyncio.Future[Any]] = [*self._acks.values(), *self._params.values()]
         for f in futures:
             if not f.done():
@@ -332,8 +345,11 @@ class VehicleLink:
     # --------------------------------------------------------------- outbound
     def _send(self, msg: Any) -> None:
         keep_up_with_wall_clock(self.mav)
-        if self.transport is not None:
-            self.transport.sendto(msg.pack(self.mav), self.vehicle_addr)
+        if self.sock is not None:
+            try:
+                self.sock.sendto(msg.pack(self.mav), self.vehicle_addr)
+            except OSError as exc:  # a full buffer or an unreachable port: a lost datagram
+                self.errors("send error", type(exc).__name__)
 
     async def configure_streams(self, odometry_hz: float) -> None:
         """ODOMETRY at ``odometry_hz``, and the streams of UNUSED_STREAMS off (on PX4 and
