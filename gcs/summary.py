@@ -1,9 +1,10 @@
 """``summary.json``: the figures of one flight, computed from its log (the same for sim and run).
 
 * ``arrival_time_s``: first t >= 0 at which a vehicle is within ``arrival_radius_m`` of its end
-  point; ``arrival_spread_s``: the largest difference between those times; per vehicle
-  ``schedule_slip_s``: its arrival time less the nominal one (when x_d(t) itself comes within
-  ``arrival_radius_m`` of the end: gamma = t, the schedule), > 0 late.
+  point, once it has been beyond it (a closed path starts at its end); ``arrival_spread_s``:
+  the largest difference between those times; per vehicle ``schedule_slip_s``: its arrival
+  time less the nominal one (when x_d(t) itself comes within ``arrival_radius_m`` of the end:
+  gamma = t, the schedule), > 0 late.
 * ``progress_spread_max_s``: over the coordinated phase, the largest gap between the vehicles'
   physical progress along their paths, where progress is the gamma of the point of the path
   closest to the vehicle (in seconds of path time).
@@ -126,14 +127,21 @@ def nominal_arrivals(paths: PathSet, arrival_radius_m: float, step_s: float = 1e
     # a coarse pass finds the interval of the first crossing, a fine one within it
     coarse = np.arange(0.0, paths.duration_s + 10 * step_s, 10 * step_s)
     coarse[-1] = min(coarse[-1], paths.duration_s)
-    d = np.linalg.norm(paths.sample(coarse) - ends, axis=2)
-    t_hit = _first_within(coarse, d.T, arrival_radius_m)
+    d = _once_away(np.linalg.norm(paths.sample(coarse) - ends, axis=2).T, arrival_radius_m)
+    t_hit = _first_within(coarse, d, arrival_radius_m)
     out = np.full(len(paths), np.nan)
     for i in np.flatnonzero(np.isfinite(t_hit)):
         fine = np.arange(max(t_hit[i] - 10 * step_s, 0.0), t_hit[i] + 0.5 * step_s, step_s)
         d_i = np.linalg.norm(paths.sample(fine)[i] - ends[i], axis=1)
         out[i] = _first_within(fine, d_i[:, None], arrival_radius_m)[0]
     return out
+
+
+def _once_away(dist: Array, radius: float) -> Array:
+    """dist (T, N) to the end point, infinite until the first step at which it is beyond the
+    radius: a closed path (a full ring) starts at its end, and has not arrived there then."""
+    left = np.maximum.accumulate(dist > radius, axis=0)
+    return np.where(left, dist, np.inf)
 
 
 def _first_within(times: Array, dist: Array, radius: float) -> Array:
@@ -179,7 +187,9 @@ def build_summary(
     dist_end = np.linalg.norm(pos - ends[None], axis=2)
     ex_all = np.linalg.norm(log.vec("ex"), axis=2)  # |e_x| of every (step, vehicle)
     arrival_radius_m = section.arrival_radius_m
-    arrivals = _first_within(t, np.where(after0[:, None], dist_end, np.inf), arrival_radius_m)
+    arrivals = _first_within(
+        t, _once_away(np.where(after0[:, None], dist_end, 0.0), arrival_radius_m), arrival_radius_m
+    )
     nominal = nominal_arrivals(paths, arrival_radius_m)
     arr = arrivals[flown]
     arrival_spread = float(_spread(arr)) if np.all(np.isfinite(arr)) else math.nan
