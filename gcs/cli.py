@@ -273,11 +273,35 @@ def _cmd_autopilots(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.run:
+        return _bench_run(args)
     if args.px4 is not None:
         return _bench_px4(args)
     from gcs.bench import run_benchmarks
 
     return run_benchmarks(Path(args.mission), quick=args.quick)
+
+
+def _bench_run(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from gcs.bench_run import default_cases, run_cases
+
+    try:
+        sizes = tuple(int(x) for x in args.sizes.split(",") if x.strip())
+    except ValueError:
+        sizes = ()
+    if not sizes or min(sizes) < 3:
+        raise MissionError(
+            "--sizes", "", "expected ring sizes of 3 or more, such as 4,16", args.sizes
+        )
+    with tempfile.TemporaryDirectory() as work:
+        rows = run_cases(
+            default_cases(Path(work), sizes, args.quick), Path(args.keep) if args.keep else None
+        )
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
+    return 0
 
 
 def _bench_px4(args: argparse.Namespace) -> int:
@@ -514,6 +538,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--position-only", action="store_true", help="with --px4: PX4 gets positions only"
     )
     b.add_argument("--repeat", type=int, default=1, help="with --px4: runs, each printed")
+    b.add_argument(
+        "--run",
+        action="store_true",
+        help="instead: gcs run's figures for ring fleets of --sizes, and square_swap beside "
+        "busy processes and with the service frozen once",
+    )
+    b.add_argument("--sizes", default="4,16,32,64", help="with --run: fleet sizes")
+    b.add_argument("--json", help="with --run: also write the rows to this file")
+    b.add_argument("--keep", help="with --run: keep every run's folder under KEEP")
     b.set_defaults(func=_cmd_bench)
     g = sub.add_parser("generate", help="write a generated N-vehicle mission file")
     gsub = g.add_subparsers(dest="kind", required=True)

@@ -24,24 +24,14 @@ from pymavlink.dialects.v20 import common as m2
 
 from gcs.flightlog import FlightLog, read_log
 from gcs.mission import load_mission
-from gcs.run.spawn import config_toml
+from gcs.run.spawn import config_toml, free_port_args
 from tests.helpers import CONFIGS, fly, gcs_cli, mission
-from vehicle_sim.netutil import free_port_block
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
 
 
 def port_args(n: int = 8) -> list[str]:
-    return [
-        "--ground-port-base",
-        str(free_port_block(n)),
-        "--vehicle-port-base",
-        str(free_port_block(n)),
-        "--zenoh-base-port",
-        str(free_port_block(n, socket.SOCK_STREAM)),
-        "--sim-gcs-port-base",
-        str(free_port_block(n)),
-    ]
+    return free_port_args(n)
 
 
 def gcs_run(mission: Path, out: Path, *extra: str, timeout: float = 200) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import resource
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -374,11 +375,14 @@ class VehicleHost:
         self.gcs_transports[inst.row] = tr
 
     def report(self) -> str:
+        ru = resource.getrusage(resource.RUSAGE_SELF)
         lines = [
             f"physics: {self.stats.steps} steps at {1 / self.dt:.0f} Hz, "
             f"{self.stats.late_steps} late, {self.stats.skipped_steps} skipped, "
             f"max lag {self.stats.max_lag_s * 1e3:.1f} ms; datagrams in {self.stats.datagrams_in}, "
-            f"out {self.stats.datagrams_out}"
+            f"out {self.stats.datagrams_out}",
+            # read by gcs bench --run (one line, this form)
+            f"process: cpu {ru.ru_utime + ru.ru_stime:.2f} s, max rss {ru.ru_maxrss / 1024:.1f} MB",
         ]
         for inst in self.instances:
             c = dict(inst.errors.counts)

@@ -16,6 +16,7 @@ import asyncio
 import contextlib
 import dataclasses
 import math
+import resource
 import sys
 import time
 from collections.abc import Awaitable, Callable
@@ -67,6 +68,12 @@ IDLE_SETPOINT_S = 0.02
 T = TypeVar("T")
 READY_SILENT_S = 3.0
 """A vehicle that sends no SYS_STATUS for this long after connecting reports no pre-arm state."""
+
+
+def _process_figures() -> dict[str, float]:
+    """This process's CPU time and peak memory so far (the simulators report their own)."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return {"cpu_s": ru.ru_utime + ru.ru_stime, "max_rss_mb": ru.ru_maxrss / 1024}
 
 
 def _mode_name(main_mode: int) -> str:
@@ -867,6 +874,7 @@ class FleetService:
                 "session_outages": self.outages,
             },
             "startup": self._startup_figures(),
+            "process": _process_figures(),
             "vehicles_lost": dict(self.lost),
             "vehicles_held": dict(self.held),
             "landed_at_exit": getattr(self, "landed_at_exit", None),

@@ -17,12 +17,14 @@ from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.vehicles import estimator_seed
 from vehicle_sim.mavlink.signing import KEY_ENV
+from vehicle_sim.netutil import free_port_block
 
 __all__ = [
     "Ports",
     "PX4_LAYOUT",
     "WIDE_LAYOUT",
     "port_clashes",
+    "free_port_args",
     "group_vehicles",
     "config_toml",
     "spawn_vehicles",
@@ -57,6 +59,21 @@ PX4_LAYOUT = Ports()
 WIDE_LAYOUT = Ports(15000, 16000)
 """For fleets that PX4's layout does not hold, started here: ground 15000+i, vehicle 16000+i
 (up to 1,000 vehicles, below the ephemeral ports)."""
+
+
+def free_port_args(n: int, gcs_links: bool = True) -> list[str]:
+    """gcs run's port options with every port of n instances on free loopback ports (tests,
+    benchmarks, runs side by side); without ``gcs_links`` the simulators get no GCS link."""
+    return [
+        "--ground-port-base",
+        str(free_port_block(n)),
+        "--vehicle-port-base",
+        str(free_port_block(n)),
+        "--zenoh-base-port",
+        str(free_port_block(n, socket.SOCK_STREAM)),
+        "--sim-gcs-port-base",
+        str(free_port_block(n)) if gcs_links else "0",
+    ]
 
 
 def port_clashes(ports: Ports, instances: list[int]) -> list[str]:

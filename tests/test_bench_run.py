@@ -1,0 +1,46 @@
+"""gcs bench --run reads what the simulators and the service report about their processes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from gcs.bench_run import _SIM_LINE, RunCase, _figures
+from vehicle_sim.host import InstanceConfig, VehicleHost
+from vehicle_sim.instance import Ports
+
+
+def test_simulator_report_line_is_the_one_the_bench_reads(tmp_path: Path):
+    host = VehicleHost([InstanceConfig(0, 1, Ports("127.0.0.1", 0, "127.0.0.1", 0))])
+    ((cpu, rss),) = _SIM_LINE.findall(host.report())
+    assert float(cpu) > 0.0 and float(rss) > 10.0
+
+
+def test_figures_from_a_summary_and_the_simulator_logs(tmp_path: Path):
+    summary = {
+        "status": "completed",
+        "arrival_spread_s": 0.01,
+        "min_separation_m": 2.2,
+        "max_position_error_settled_m": 0.05,
+        "wall_time_s": 20.0,
+        "control": {
+            "deadline_misses": 3,
+            "steps": 2000,
+            "tick_lateness_ms": {"p50": 1.0, "p99": 9.0},
+            "latency_ms": {"p50": 4.0, "p99": 12.0},
+        },
+        "startup": {"first_heartbeat_to_takeoff_s": 3.5},
+        "process": {"cpu_s": 4.0, "max_rss_mb": 70.0},
+        "vehicles": {"A": {"arrival_time_s": 9.7}, "B": {"arrival_time_s": 9.8}},
+        "vehicles_lost": {},
+    }
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    (tmp_path / "vehicles").mkdir()
+    for k in (0, 1):
+        (tmp_path / "vehicles" / f"instance{k}.log").write_text(
+            "physics: ...\nprocess: cpu 5.00 s, max rss 40.0 MB\ninstance 0 (sysid 1): 9\n"
+        )
+    row = _figures(RunCase("x", Path("m.toml"), 2, 1), tmp_path, 0, False)
+    assert row["service_cpu_per_vehicle"] == 4.0 / 20.0 / 2
+    assert row["sim_cpu_per_vehicle"] == 10.0 / 20.0 / 2
+    assert row["last_arrival_s"] == 9.8 and row["deadline_misses"] == 3
