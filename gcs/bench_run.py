@@ -7,7 +7,9 @@ process flying spawned ``vehicle-sim`` processes over loopback, as a user runs i
   simulator processes each (``--count N/2``);
 - ``configs/square_swap.toml`` on a quiet machine, beside K busy processes of the same
   priority (K = 2, 4: each a Python loop that never sleeps), and with the ground service frozen
-  once (SIGSTOP, then SIGCONT 100, 300 or 500 ms later, 3 s into the coordinated phase).
+  once (SIGSTOP, then SIGCONT 100, 300 or 500 ms later, 3 s into the coordinated phase);
+- the largest ring and square_swap beside 4 busy processes again with ``--no-realtime``
+  (the control loop at normal priority, gcs.run.realtime).
 
 Per row: the summary's status, arrival spread, min separation, coordinated-phase max ||e_x||,
 last arrival, deadline misses, tick lateness and command latency p50/p99, the take-off after the
@@ -51,6 +53,8 @@ class RunCase:
     """Vehicles per vehicle-sim process."""
     busy: int = 0
     freeze_ms: float = 0.0
+    realtime: bool = True
+    """False: gcs run --no-realtime."""
 
 
 def default_cases(work: Path, sizes: tuple[int, ...], quick: bool) -> list[RunCase]:
@@ -59,10 +63,25 @@ def default_cases(work: Path, sizes: tuple[int, ...], quick: bool) -> list[RunCa
         path = work / f"ring{n}.toml"
         path.write_text(ring_mission(RingSpec(count=n, hold_vehicle=None)), encoding="utf-8")
         cases.append(RunCase(f"ring {n}", path, n, max(1, math.ceil(n / 2))))
+    if not quick:
+        n = max(sizes)
+        cases.append(
+            RunCase(
+                f"ring {n}, --no-realtime",
+                work / f"ring{n}.toml",
+                n,
+                math.ceil(n / 2),
+                realtime=False,
+            )
+        )
     sq = Path("configs/square_swap.toml")
     cases.append(RunCase("square_swap quiet", sq, 4, 1))
     for k in (2,) if quick else (2, 4):
         cases.append(RunCase(f"square_swap, {k} busy", sq, 4, 1, busy=k))
+    if not quick:
+        cases.append(
+            RunCase("square_swap, 4 busy, --no-realtime", sq, 4, 1, busy=4, realtime=False)
+        )
     for ms in (300,) if quick else (100, 300, 500):
         cases.append(RunCase(f"square_swap, frozen {ms} ms", sq, 4, 1, freeze_ms=ms))
     return cases
@@ -91,6 +110,7 @@ def fly(case: RunCase, out: Path) -> dict[str, Any]:
         "--count",
         str(case.count),
         *free_port_args(case.vehicles, gcs_links=False),
+        *([] if case.realtime else ["--no-realtime"]),
     ]
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(case.busy)]
     out.mkdir(parents=True, exist_ok=True)

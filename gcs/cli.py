@@ -130,6 +130,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         heartbeat_timeout_s=args.heartbeat_timeout_s,
         align_origins=args.align_origins,
         progress=None if args.quiet else sys.stdout,
+        realtime=not args.no_realtime,
         px4_dir=build,
         px4_params=extra,
         px4_ulog=args.px4_ulog,
@@ -492,6 +493,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--px4-ulog", action="store_true", help="with --px4: keep PX4's ulog files")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="leave the control loop at normal priority (by default it asks for SCHED_FIFO, or "
+        "nice -10, where the system allows; what it got is said at start)",
+    )
     r.add_argument(
         "--repeat",
         type=int,

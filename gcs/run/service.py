@@ -40,6 +40,7 @@ from gcs.network.schedule import LinkSchedule
 from gcs.run.gamma_zenoh import GammaSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.px4_sitl import Px4Instance, spawn_px4
+from gcs.run.realtime import raise_priority
 from gcs.run.spawn import (
     Ports,
     busy_simulator_ports,
@@ -112,6 +113,8 @@ class RunOptions:
     """Let PX4 write its ulog files (off by default)."""
     ready_timeout_s: float = 60.0
     """How long the vehicles may take to pass their pre-arm checks (PX4: EKF2 aligning)."""
+    realtime: bool = True
+    """Raise the control loop's scheduling priority where allowed (gcs.run.realtime)."""
 
 
 @dataclass
@@ -204,6 +207,8 @@ class FleetService:
         self.outages: list[dict[str, Any]] = []
         """Scripted zenoh session outages of hosted vehicles, as they happened."""
         self._idle: asyncio.Task[None] | None = None
+        self.priority = "normal priority"
+        """The control loop's scheduling, as granted (gcs.run.realtime)."""
         self.pre_s = 0.0
         """Take-off time before mission t = 0, s (from the plan)."""
 
@@ -762,6 +767,9 @@ class FleetService:
 
     async def run(self) -> dict[str, Any]:
         wall0 = self.clock()
+        if self.opt.realtime:
+            self.priority = raise_priority()
+            self._say(f"control loop at {self.priority}")
         status, t_end = "aborted", 0.0
         reason = ""
         self.opt.out_dir.mkdir(parents=True, exist_ok=True)
@@ -861,6 +869,7 @@ class FleetService:
                 },
                 "steps": self.stats.steps,
                 "rate_hz": self.m.mission.control_rate_hz,
+                "priority": self.priority,
             },
             "network": {
                 "gamma_sent": sum(s.sent for s in self.sessions),
