@@ -186,7 +186,7 @@ def run_cases(cases: list[RunCase], keep: Path | None = None) -> list[dict[str, 
 
 
 HEADER = (
-    f"{'case':<28} {'status':<10} {'spread':>6} {'min sep':>7} {'max ex':>6} {'last':>6} "
+    f"{'case':<36} {'status':<10} {'spread':>6} {'min sep':>7} {'max ex':>6} {'last':>6} "
     f"{'misses':>11} {'late p50/p99':>13} {'lat p50/p99':>12} {'t/o':>5} "
     f"{'svc cpu/v':>9} {'sim cpu/v':>9} {'svc MB':>6}"
 )
@@ -198,12 +198,12 @@ def _pct(x: float | None) -> str:
 
 def print_row(r: dict[str, Any]) -> None:
     if "deadline_misses" not in r:
-        print(f"{r['case']:<28} {r['status']}", flush=True)
+        print(f"{r['case']:<36} {r['status']}", flush=True)
         return
     late, lat = r["lateness_ms"], r["latency_ms"]
     misses = f"{r['deadline_misses']}/{r['steps']}"
     print(
-        f"{r['case']:<28} {r['status']:<10} {fig(r['arrival_spread_s'], '.2f'):>6} "
+        f"{r['case']:<36} {r['status']:<10} {fig(r['arrival_spread_s'], '.2f'):>6} "
         f"{fig(r['min_separation_m'], '.2f'):>7} {fig(r['max_path_error_m'], '.2f'):>6} "
         f"{fig(r['last_arrival_s'], '.2f'):>6} {misses:>11} "
         f"{fig(late[0], '.1f') + '/' + fig(late[1], '.0f'):>13} "
