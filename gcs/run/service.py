@@ -28,14 +28,13 @@ import numpy as np
 import zenoh
 
 from gcs.check import mission_signing_key
-from gcs.fleet.controller import FleetController, Phase
+from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import build_plan
-from gcs.fleet.separation import SeparationWatch
+from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
-from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
 from gcs.mission.schema import Mission, VehicleConfig
-from gcs.network.neighbours import NeighbourTable, ReceiveFilter
-from gcs.network.payload import GammaMessage, PayloadError, decode, encode, gamma_key
+from gcs.network.neighbours import ReceiveFilter
+from gcs.network.payload import PayloadError, decode, encode, gamma_key
 from gcs.network.schedule import LinkSchedule
 from gcs.run.gamma_zenoh import GammaSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
@@ -168,6 +167,7 @@ class FleetService:
         self._exit_reported: set[int] = set()
         self.px4: list[Px4Instance] = []
         self.ctrl: FleetController | None = None
+        self.tick: FleetTick | None = None
         self._disarm_tasks: dict[int, asyncio.Task[None]] = {}
         self.sessions: list[GammaSession] = []
         self.session_of: dict[str, GammaSession] = {}
@@ -175,13 +175,11 @@ class FleetService:
         self.ready: dict[str, float] = {}
         sub = dataclasses.replace(m, vehicles=tuple(self.local))
         self.sub_mission = sub
-        c = m.coordination
         self.schedule = LinkSchedule(names, m.network)
         seed = m.network.seed * 1000 + sum(self.gidx[n] for n in self.local_names)
         self.filter = ReceiveFilter(
             self.schedule, m.network.loss_probability, m.network.delay_s, seed
         )
-        self.table = NeighbourTable(names, c.extrapolate, c.stale_after_s, self.local_names)
         self.stats = _Stats()
         self.lost: dict[str, str] = {}
         self._lost_at: dict[str, float] = {}
@@ -529,23 +527,22 @@ class FleetService:
 
     # ----------------------------------------------------------- the loop
     async def _fly(self, pre_s: float) -> tuple[str, float]:
+        """The control loop: timing, session outages and gamma delivery, the vehicles' watch,
+        then one :class:`gcs.fleet.tick.FleetTick` (no I/O) and its outputs sent, published
+        and logged."""
         plan = build_plan(self.sub_mission, self.hover)
-        ctrl = FleetController(plan)
-        self.ctrl = ctrl
+        tick = self.tick = FleetTick(self.m, plan, self.local_names, self.origin_ned)
+        self.ctrl = tick.ctrl
         sec = self.m.mission
         dt = 1.0 / sec.control_rate_hz
-        gamma_every = max(1, round(sec.control_rate_hz / self.m.coordination.gamma_rate_hz))
         log = FlightLogWriter(
             self.opt.out_dir / "log.csv", self.local_names, fleet_names=self.all_names
         )
-        seq = 0
         k = 0
-        gamma_slot = -1  # gamma is shared once per gamma_every ticks, also across skipped ones
         status = "aborted"
         limit = 3.0 * sec.duration_s + sec.hold_s + plan.land_s + 30.0
         last_progress = -math.inf
         local_cols = [self.gidx[nm] for nm in self.local_names]
-        watch = SeparationWatch(self.local_names, sec.min_separation_m)
         t_start = self.t_start_local
         assert t_start is not None
         try:
@@ -559,64 +556,47 @@ class FleetService:
                     self.stats.deadline_misses += 1
                 t = self._mission_time()
                 self._script_sessions(t)
-                for receiver, msg in self.filter.due(t):
-                    row = self.row_of_global[receiver]
-                    if not self._session_up[self.local_names[row]]:
-                        continue  # in flight to a session that has closed since: lost
-                    if self.table.receive(row, msg, t):
-                        self.stats.gamma_received += 1
-                    elif msg.sender != self.local_names[row]:
-                        self._reject_gamma("replayed or out of order")
-                self._watch_vehicles(ctrl, now)
-                odo = np.array([lk.odometry_row for lk in self.links])
-                x, v, R = state_ned_to_enu(odo[:, 0:3] + self.origin_ned, odo[:, 3:6], odo[:, 6:10])
-                landed = np.array([lk.landed for lk in self.links])
-                est = self.table.estimates(t)
-                step = ctrl.step(t, x, v, R, landed, est)
-                if np.any(step.phase == int(Phase.COORDINATED)):
-                    for line in watch.update(t, x):
-                        self._say(line)
-                pf = step.out.pf
-                rates, thrust = command_enu_to_mavlink(
-                    pf.f, pf.omega_c, plan.mass, plan.hover_throttle
+                # in flight to a session that has closed since: lost
+                due = [
+                    (self.row_of_global[r], msg)
+                    for r, msg in self.filter.due(t)
+                    if self._session_up[self.local_names[self.row_of_global[r]]]
+                ]
+                self._watch_vehicles(now)
+                out = tick(
+                    k,
+                    TickIn(
+                        t,
+                        np.array([lk.odometry_row for lk in self.links]),
+                        np.array([lk.landed for lk in self.links]),
+                        np.array([lk.armed for lk in self.links]),
+                        due,
+                    ),
                 )
+                self.stats.gamma_received += out.received
+                for _ in range(out.replayed):
+                    self._reject_gamma("replayed or out of order")
+                for line in out.separation:
+                    self._say(line)
                 sent_at = self.clock()
                 for i, lk in enumerate(self.links):
-                    if ctrl.active[i] and step.armed[i]:
-                        lk.send_rates(rates[i], float(thrust[i]))
+                    if out.command[i]:
+                        lk.send_rates(out.rates_frd[i], float(out.thrust[i]))
                         self.stats.latencies_ms.append((sent_at - lk.odometry_at) * 1e3)
-                    elif ctrl.active[i] and lk.armed:
+                    elif out.idle[i]:
                         # landed (its land detector said so): zero thrust until disarmed
                         lk.send_rates(np.zeros(3), 0.0)
                         self._disarm_once(i)
                 self.stats.step_ms.append((self.clock() - now) * 1e3)
-                if k // gamma_every != gamma_slot and t >= 0.0:
-                    gamma_slot = k // gamma_every
-                    # sequence numbers follow mission time (ms), so a restarted shard goes on
-                    # where it was instead of being taken for a replay
-                    seq = max(seq + 1, int((t + 1000.0) * 1000.0))
-                    for i, name in enumerate(self.local_names):
-                        if ctrl.active[i]:
-                            self.session_of[name].publish(
-                                name,
-                                encode(
-                                    GammaMessage(
-                                        name,
-                                        seq,
-                                        t,
-                                        float(step.gamma[i]),
-                                        float(step.gamma_dot[i]),
-                                    ),
-                                    self.gamma_key,
-                                ),
-                            )
+                for msg in out.gamma_out:
+                    self.session_of[msg.sender].publish(msg.sender, encode(msg, self.gamma_key))
                 adj = self.schedule.adjacency(t)[local_cols]
-                log.write(step, x, v, rates, thrust, adj)
+                log.write(out.step, out.x, out.v, out.rates_frd, out.thrust, adj)
                 self.stats.steps += 1
                 if now - last_progress >= 0.5:
-                    self._progress(step, x, est.linked)
+                    self._progress(out.step, out.x, out.estimates.linked)
                     last_progress = now
-                if ctrl.finished:
+                if tick.ctrl.finished:
                     status = "completed"
                     break
                 if self.aborting:
@@ -645,18 +625,19 @@ class FleetService:
 
         self._disarm_tasks[i] = asyncio.create_task(disarm())
 
-    def _watch_vehicles(self, ctrl: FleetController, now: float) -> None:
+    def _watch_vehicles(self, now: float) -> None:
         """Lost: heartbeat or telemetry stopped. Held: the autopilot restarted (its boot time
         went back), or a lost vehicle answers again. Either way it leaves the graph; a held
         vehicle is reported and gets no setpoints, so it is never flown again silently."""
         t = self._mission_time()
         start = self.t_start_local if self.t_start_local is not None else -math.inf
+        assert self.tick is not None
+        ctrl = self.tick.ctrl
         for i, lk in enumerate(self.links):
             if lk.name in self.held:
                 continue
             if lk.restarted_at is not None and lk.restarted_at > start:
                 self._hold(
-                    ctrl,
                     i,
                     f"autopilot restarted: its boot time went back {lk.boot.last_jump_s:.1f} s "
                     f"against the ground clock, at mission t = {t:.2f} s",
@@ -665,13 +646,12 @@ class FleetService:
             if lk.name in self.lost:
                 since = self._lost_at[lk.name]
                 if lk.heartbeat_at > since and lk.odometry_at > since:
-                    self._hold(ctrl, i, f"answered again at mission t = {t:.2f} s after its loss")
+                    self._hold(i, f"answered again at mission t = {t:.2f} s after its loss")
                 continue
             if not ctrl.active[i]:
                 continue
             if lk.armed and lk.main_mode != OFFBOARD and lk.heartbeat_at > start:
                 self._hold(
-                    ctrl,
                     i,
                     f"left OFFBOARD for {_mode_name(lk.main_mode)} at mission t = {t:.2f} s "
                     "(its autopilot's failsafe, or another ground station): it flies itself",
@@ -683,7 +663,6 @@ class FleetService:
             hb_limit = max(self.opt.vehicle_timeout_s, HEARTBEAT_TIMEOUT_MIN_S)
             if age_odo > self.opt.vehicle_timeout_s or age_hb > hb_limit:
                 self._lose(
-                    ctrl,
                     i,
                     now,
                     f"no heartbeat for {age_hb:.2f} s / telemetry for {age_odo:.2f} s "
@@ -695,22 +674,20 @@ class FleetService:
             for v in group:
                 i = self.local_names.index(v.name)
                 if ctrl.active[i]:
-                    self._lose(
-                        ctrl, i, now, f"{self._exit_line(group, code)}, at mission t = {t:.2f} s"
-                    )
+                    self._lose(i, now, f"{self._exit_line(group, code)}, at mission t = {t:.2f} s")
 
-    def _lose(self, ctrl: FleetController, i: int, now: float, why: str) -> None:
+    def _lose(self, i: int, now: float, why: str) -> None:
         name = self.links[i].name
-        ctrl.mark_lost(i)
-        self.table.forget(self.gidx[name])
+        assert self.tick is not None
+        self.tick.lose(i)
         self._lost_at[name] = now
         self.lost[name] = why
         self._say(f"vehicle {name} lost: {why}")
 
-    def _hold(self, ctrl: FleetController, i: int, why: str) -> None:
+    def _hold(self, i: int, why: str) -> None:
         name = self.links[i].name
-        ctrl.mark_held(i)
-        self.table.forget(self.gidx[name])
+        assert self.tick is not None
+        self.tick.hold(i)
         self.held[name] = why
         self._say(f"vehicle {name} held out of the coordinated phase: {why}")
 
@@ -768,8 +745,7 @@ class FleetService:
     async def run(self) -> dict[str, Any]:
         wall0 = self.clock()
         if self.opt.realtime:
-            self.priority = raise_priority()
-            self._say(f"control loop at {self.priority}")
+            self.priority = raise_priority()  # said at the take-off (a failed start says one line)
         status, t_end = "aborted", 0.0
         reason = ""
         self.opt.out_dir.mkdir(parents=True, exist_ok=True)
@@ -794,6 +770,7 @@ class FleetService:
                 await asyncio.sleep(0.01)
             await self._stop_idle()
             self.t_start_local = self.clock()
+            self._say(f"take-off; control loop at {self.priority}")
             status, t_end = await self._fly(plan_pre)
             t_end += plan_pre  # simulated time counts from the take-off
             if status == "completed":

@@ -1,0 +1,126 @@
+"""One control period of the ground service, without I/O: what ``gcs run`` does at each tick
+between reading its sockets and writing to them.
+
+In (:class:`TickIn`): mission time t, the newest ODOMETRY of every hosted vehicle (NED rows of
+``gcs.run.link.ODOMETRY_ROW`` floats), which are landed (their autopilots' land detectors),
+which are armed (their heartbeats), and the gamma messages due now (after the receive filter).
+Out (:class:`TickOut`): the ENU state, the control step (the log's row), a SET_ATTITUDE_TARGET
+(body rates FRD, normalized thrust) for each vehicle to be commanded, the landed vehicles that
+get zero thrust and a disarm, the gamma messages to publish, and the separation lines.
+
+The state between ticks is the controller's (:class:`gcs.fleet.controller.FleetController`),
+what each agent has heard (:class:`gcs.network.neighbours.NeighbourTable`), the separation
+watch and the gamma sequence. No clock, socket or task: tests drive it in-process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control.so3 import Array, BoolArray
+from gcs.fleet.controller import ControlStep, FleetController, Phase
+from gcs.fleet.plan import FlightPlan
+from gcs.fleet.separation import SeparationWatch
+from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
+from gcs.mission.schema import Mission
+from gcs.network.neighbours import Estimates, NeighbourTable
+from gcs.network.payload import GammaMessage
+
+__all__ = ["FleetTick", "TickIn", "TickOut"]
+
+
+@dataclass(frozen=True)
+class TickIn:
+    t: float
+    """Mission time, s (0 = start of the coordinated phase)."""
+    odometry_ned: Array
+    """(N, 13): position NED, velocity NED, quaternion NED->FRD, body rates FRD, per vehicle."""
+    landed: BoolArray
+    armed: BoolArray
+    gamma: list[tuple[int, GammaMessage]]
+    """Messages delivered now: (row of the hosted receiver, message)."""
+
+
+@dataclass(frozen=True)
+class TickOut:
+    step: ControlStep
+    x: Array
+    v: Array
+    estimates: Estimates
+    rates_frd: Array
+    """(N, 3) body rates for SET_ATTITUDE_TARGET, rad/s."""
+    thrust: Array
+    """(N,) normalized thrust for SET_ATTITUDE_TARGET."""
+    command: BoolArray
+    """Vehicles that get (rates_frd, thrust)."""
+    idle: BoolArray
+    """Vehicles that landed and are still armed: zero thrust, and a disarm."""
+    gamma_out: list[GammaMessage]
+    separation: list[str]
+    received: int
+    """Messages of ``TickIn.gamma`` stored (newer than what the receiver had)."""
+    replayed: int
+    """Messages of another vehicle not newer than what the receiver had (replays)."""
+
+
+class FleetTick:
+    def __init__(self, m: Mission, plan: FlightPlan, local: list[str], origin_ned: Array) -> None:
+        c = m.coordination
+        names = [v.name for v in m.vehicles]
+        self.local = list(local)
+        self.col = [names.index(n) for n in local]
+        self.plan = plan
+        self.ctrl = FleetController(plan)
+        self.table = NeighbourTable(names, c.extrapolate, c.stale_after_s, self.local)
+        self.watch = SeparationWatch(self.local, m.mission.min_separation_m)
+        self.origin_ned = origin_ned
+        self.gamma_every = max(1, round(m.mission.control_rate_hz / c.gamma_rate_hz))
+        self._seq = 0
+        self._slot = -1
+        """gamma is shared once per gamma_every ticks, also across skipped ones."""
+
+    def lose(self, row: int) -> None:
+        self.ctrl.mark_lost(row)
+        self.table.forget(self.col[row])
+
+    def hold(self, row: int) -> None:
+        self.ctrl.mark_held(row)
+        self.table.forget(self.col[row])
+
+    def __call__(self, k: int, inp: TickIn) -> TickOut:
+        """Tick k of the control grid (k counts periods from the take-off)."""
+        t = inp.t
+        received = replayed = 0
+        for row, msg in inp.gamma:
+            if self.table.receive(row, msg, t):
+                received += 1
+            elif msg.sender != self.local[row]:
+                replayed += 1
+        odo = inp.odometry_ned
+        x, v, R = state_ned_to_enu(odo[:, 0:3] + self.origin_ned, odo[:, 3:6], odo[:, 6:10])
+        est = self.table.estimates(t)
+        ctrl = self.ctrl
+        step = ctrl.step(t, x, v, R, inp.landed, est)
+        lines = self.watch.update(t, x) if np.any(step.phase == int(Phase.COORDINATED)) else []
+        pf = step.out.pf
+        rates, thrust = command_enu_to_mavlink(
+            pf.f, pf.omega_c, self.plan.mass, self.plan.hover_throttle
+        )
+        command = ctrl.active & step.armed
+        idle = ctrl.active & ~step.armed & inp.armed
+        gamma_out = []
+        if k // self.gamma_every != self._slot and t >= 0.0:
+            self._slot = k // self.gamma_every
+            # sequence numbers follow mission time (ms), so a restarted shard goes on where it
+            # was instead of being taken for a replay
+            self._seq = max(self._seq + 1, int((t + 1000.0) * 1000.0))
+            gamma_out = [
+                GammaMessage(n, self._seq, t, float(step.gamma[i]), float(step.gamma_dot[i]))
+                for i, n in enumerate(self.local)
+                if ctrl.active[i]
+            ]
+        return TickOut(
+            step, x, v, est, rates, thrust, command, idle, gamma_out, lines, received, replayed
+        )
