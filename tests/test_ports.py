@@ -44,3 +44,36 @@ def test_clashing_bases_are_refused_before_anything_starts(tmp_path):
     )
     assert line.endswith("(got 21002)")
     assert not (tmp_path / "run").exists()
+
+
+def _args(**kw):
+    import argparse
+
+    base = dict(
+        mission="m.toml",
+        ground_port_base=None,
+        vehicle_port_base=None,
+        host="127.0.0.1",
+        sim_gcs_port_base=18570,
+    )
+    return argparse.Namespace(**{**base, **kw})
+
+
+def test_a_large_spawned_fleet_gets_the_wide_layout_and_says_so(capsys, tmp_path):
+    from gcs.cli import _run_ports
+    from gcs.mission import load_mission
+    from gcs.mission.generate import RingSpec, ring_mission
+
+    path = tmp_path / "ring16.toml"
+    path.write_text(ring_mission(RingSpec(count=16, hold_vehicle=None)))
+    ring = load_mission(path)
+    ports = _run_ports(_args(), ring, None, sim=True)
+    assert (ports.ground_base, ports.vehicle_base, ports.sim_gcs_base) == (15000, 16000, 18570)
+    err = capsys.readouterr().err
+    assert err.startswith("gcs run: 16 vehicles do not fit PX4's ports (udp 14550 is both")
+    # PX4 SITL or vehicles already running: PX4's layout, which holds 16 without GCS links
+    ports = _run_ports(_args(), ring, None, sim=False)
+    assert (ports.ground_base, ports.vehicle_base) == (14540, 14580)
+    square = load_mission(CONFIGS / "square_swap.toml")
+    assert _run_ports(_args(), square, None, sim=True).ground_base == 14540
+    assert capsys.readouterr().err == ""
