@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from vehicle_sim.config import ConfigError, number, params_from_table
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.model import AUTOPILOTS, ESTIMATORS, DisturbanceWindow, QuadParams
@@ -34,22 +35,10 @@ ORPHAN_MAX_S = 60.0
 log = logging.getLogger("vehicle_sim")
 
 
-class ConfigError(ValueError):
-    pass
-
-
-def _num(where: str, key: str, v: Any, lo: float | None = None) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ConfigError(f"{where}: {key}: must be a finite number (got {v!r})")
-    if lo is not None and v < lo:
-        raise ConfigError(f"{where}: {key}: must be >= {lo:g} (got {v!r})")
-    return float(v)
-
-
 def _vec(where: str, key: str, v: Any) -> tuple[float, float, float]:
     if not isinstance(v, list) or len(v) != 3:
         raise ConfigError(f"{where}: {key}: must be a list of 3 numbers (got {v!r})")
-    a, b, c = (_num(where, key, x) for x in v)
+    a, b, c = (number(where, key, x) for x in v)
     return (a, b, c)
 
 
@@ -68,47 +57,6 @@ def load_config(path: Path) -> dict[str, Any]:
     return data
 
 
-def _params(where: str, table: dict[str, Any], base: QuadParams) -> QuadParams:
-    allowed = {
-        "mass_kg",
-        "max_thrust_n",
-        "autopilot",
-        "autopilot_tau_s",
-        "command_delay_s",
-        "drag_n_s_per_m",
-        "estimator",
-    }
-    for k in table:
-        if k not in allowed:
-            raise ConfigError(f"{where}: vehicle.{k}: unknown key")
-    kw: dict[str, Any] = {}
-    if "mass_kg" in table:
-        kw["mass_kg"] = _num(where, "vehicle.mass_kg", table["mass_kg"], 0.01)
-    if "max_thrust_n" in table:
-        kw["motor_max_thrust_n"] = (
-            _num(where, "vehicle.max_thrust_n", table["max_thrust_n"], 0.01) / 4
-        )
-    for key, choices in (("autopilot", AUTOPILOTS), ("estimator", ESTIMATORS)):
-        if key in table:
-            if table[key] not in choices:
-                raise ConfigError(
-                    f"{where}: vehicle.{key}: must be one of {', '.join(choices)}"
-                    f" (got {table[key]!r})"
-                )
-            kw[key] = table[key]
-    if "autopilot_tau_s" in table:
-        kw["autopilot_tau_s"] = _num(
-            where, "vehicle.autopilot_tau_s", table["autopilot_tau_s"], 1e-3
-        )
-    if "command_delay_s" in table:
-        kw["command_delay_s"] = _num(where, "vehicle.command_delay_s", table["command_delay_s"], 0)
-    if "drag_n_s_per_m" in table:
-        kw["drag_n_s_per_m"] = _num(where, "vehicle.drag_n_s_per_m", table["drag_n_s_per_m"], 0)
-    from dataclasses import replace
-
-    return replace(base, **kw)
-
-
 def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
     base = QuadParams(
         autopilot=args.autopilot,
@@ -125,7 +73,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
         path = Path(args.config)
         where = str(path)
         data = load_config(path)
-        base = _params(where, data.get("vehicle", {}), base)
+        base = params_from_table(where, data.get("vehicle", {}), base)
         for k, e in enumerate(data.get("instances", [])):
             w = f"{where}: instances[{k}]"
             inst = e.get("instance")
@@ -134,13 +82,13 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             if "initial_ned_m" in e:
                 positions[inst] = _vec(w, "initial_ned_m", e["initial_ned_m"])
             if "yaw_deg" in e:
-                yaws[inst] = math.radians(_num(w, "yaw_deg", e["yaw_deg"]))
+                yaws[inst] = math.radians(number(w, "yaw_deg", e["yaw_deg"]))
         for k, d in enumerate(data.get("disturbances", [])):
             w = f"{where}: disturbances[{k}]"
             kind = d.get("kind")
             if kind not in ("wind", "hold"):
                 raise ConfigError(f"{w}.kind: must be 'wind' or 'hold' (got {kind!r})")
-            start, end = _num(w, "start_s", d.get("start_s")), _num(w, "end_s", d.get("end_s"))
+            start, end = number(w, "start_s", d.get("start_s")), number(w, "end_s", d.get("end_s"))
             if end <= start:
                 raise ConfigError(f"{w}.end_s: must be after start_s (got {end!r})")
             force = _vec(w, "force_ned_n", d["force_ned_n"]) if kind == "wind" else (0.0, 0.0, 0.0)

@@ -15,7 +15,8 @@ import numpy as np
 
 from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission, VehicleConfig
-from gcs.vehicles import estimator_seed
+from gcs.vehicles import estimator_seed, quad_params
+from vehicle_sim.config import params_table
 from vehicle_sim.mavlink.signing import KEY_ENV
 from vehicle_sim.netutil import free_port_block
 
@@ -117,18 +118,15 @@ def _f(x: float) -> str:
 
 
 def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
-    p = group[0].params
+    """vehicle-sim's config for a group of vehicles that share their parameters: [vehicle] is
+    the QuadParams that gcs sim flies for them (gcs.vehicles, vehicle_sim.config)."""
+    params = quad_params(m)[m.vehicles.index(group[0])]
     lines = [
         "# written by gcs run: this process's vehicles, in the simulator's NED frame",
         "[vehicle]",
-        f"mass_kg = {_f(p.mass_kg)}",
-        f"max_thrust_n = {_f(p.max_thrust_n)}",
-        f'autopilot = "{p.autopilot}"',
-        f"autopilot_tau_s = {_f(p.autopilot_tau_s)}",
-        f"command_delay_s = {_f(p.command_delay_s)}",
-        f"drag_n_s_per_m = {_f(p.drag_n_s_per_m)}",
-        f'estimator = "{p.estimator}"',
     ]
+    for key, value in params_table(params).items():
+        lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {_f(value)}")
     for v in group:
         ned = enu_to_ned(np.array(v.initial_position_m))
         lines += [
