@@ -25,7 +25,7 @@ from typing import Any
 
 from vehicle_sim.config import ConfigError, number, params_from_table
 from vehicle_sim.host import InstanceConfig, VehicleHost
-from vehicle_sim.instance import Ports
+from vehicle_sim.instance import QGC_PORT, Ports
 from vehicle_sim.model import AUTOPILOTS, ESTIMATORS, DisturbanceWindow, QuadParams
 
 EXIT_INVALID = 2
@@ -169,8 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--gcs-remote-port",
         type=int,
-        default=14550,
-        help="where the GCS link streams: QGroundControl listens on 14550 (the default)",
+        default=QGC_PORT,
+        help=f"where the GCS link streams: QGroundControl listens on {QGC_PORT} (the default)",
     )
     p.add_argument("--no-gcs-link", action="store_true", help="only the API link")
     p.add_argument(

@@ -123,7 +123,6 @@ class FleetController:
         self.land_start_s: float | None = None
         self._land: PathSet | None = None
         self._t_prev: float | None = None
-        self._stalled = False
         self._g_ddot = np.zeros(n)
         self._alpha_f = np.zeros(n)
         self._alpha_bar = np.zeros(n)
@@ -170,7 +169,9 @@ class FleetController:
         return heading_turn(self._psi_0, plan.params.psi_d, t, t_a, 0.0, self._timing)
 
     # ------------------------------------------------------- disturbance
-    def _update_disturbance(self, t: float, dt: float, v: Array, e_x: Array) -> DisturbanceState:
+    def _update_disturbance(
+        self, t: float, dt: float, v: Array, e_x: Array, stalled: bool
+    ) -> DisturbanceState:
         """Advance d_hat: it runs from the settle hover before t = 0 until the touchdown (where
         it is frozen), and is reset on the ground and for vehicles out of the fleet."""
         plan = self.plan
@@ -191,7 +192,7 @@ class FleetController:
             self._f_prev,
             self._b3_prev,
             plan.params.drag,
-            resync=self._stalled,
+            resync=stalled,
         )
         if t >= 0.0 and not self._hover_estimated:
             self._hover_estimated = True
@@ -309,7 +310,7 @@ class FleetController:
         t_prev = self._t_prev
         self._t_prev = t
         dt_step = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), MAX_STEP_S)
-        self._stalled = t_prev is not None and t - t_prev > STALL_S
+        stalled = t_prev is not None and t - t_prev > STALL_S
         v, self._blend = blend_velocity(
             self._blend, x, v, dt_step, plan.mission.gains.velocity_blend_s
         )
@@ -349,7 +350,7 @@ class FleetController:
         # the TC law keeps gamma_dot = 1 outside the coordinated phase
         gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
         e_x = ref.x_d - x
-        dist = self._update_disturbance(t, dt_step, v, e_x)
+        dist = self._update_disturbance(t, dt_step, v, e_x, stalled)
         heading = self._heading(t, R)
         out = tcpf_step(
             ref,

@@ -2,7 +2,7 @@
 between reading its sockets and writing to them.
 
 In (:class:`TickIn`): mission time t, the newest ODOMETRY of every hosted vehicle (NED rows of
-``gcs.run.link.ODOMETRY_ROW`` floats), which are landed (their autopilots' land detectors),
+``gcs.run.link.VehicleLink.odometry_row``), which are landed (their autopilots' land detectors),
 which are armed (their heartbeats), and the gamma messages due now (after the receive filter).
 Out (:class:`TickOut`): the ENU state, the control step (the log's row), a SET_ATTITUDE_TARGET
 (body rates FRD, normalized thrust) for each vehicle to be commanded, the landed vehicles that

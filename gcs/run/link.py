@@ -25,15 +25,12 @@ from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, ne
 from vehicle_sim.mavlink.hot import HotDecoder, single_frame_msgid
 from vehicle_sim.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 
-__all__ = ["VehicleLink", "Odometry", "LinkError", "ODOMETRY_ROW"]
+__all__ = ["VehicleLink", "Odometry", "LinkError"]
 
 GCS_SYSID = 255
 GCS_COMPID = 190
 MAV_FRAME_BODY_FRD = 12
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
-ODOMETRY_ROW = 13
-"""An ODOMETRY sample as the control loop takes it: position NED (3), velocity NED (3),
-unit quaternion NED->FRD (4), body rates FRD (3)."""
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 
 
@@ -162,7 +159,8 @@ class VehicleLink:
         self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], verifier)
         self.sock: socket.socket | None = None
         self.odometry_row: tuple[float, ...] | None = None
-        """The newest valid ODOMETRY (ODOMETRY_ROW floats), as plain floats: at 100s of
+        """The newest valid ODOMETRY as the control loop takes it, 13 plain floats: position
+        NED (3), velocity NED (3), unit quaternion NED->FRD (4), body rates FRD (3). At 100s of
         samples a second per vehicle, numpy arrays are made only for those that are used."""
         self.odometry_usec = 0
         self.odometry_at = -math.inf

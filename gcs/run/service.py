@@ -29,7 +29,7 @@ import zenoh
 
 from gcs.check import mission_signing_key
 from gcs.fleet.controller import FleetController
-from gcs.fleet.plan import build_plan
+from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
 from gcs.mission.schema import Mission, VehicleConfig
@@ -207,8 +207,8 @@ class FleetService:
         self._idle: asyncio.Task[None] | None = None
         self.priority = "normal priority"
         """The control loop's scheduling, as granted (gcs.run.realtime)."""
-        self.pre_s = 0.0
-        """Take-off time before mission t = 0, s (from the plan)."""
+        self.plan: FlightPlan | None = None
+        """The flight plan, built once the vehicles' hover throttles are read."""
 
     # ------------------------------------------------------------ start-up
     async def _open(self) -> None:
@@ -526,11 +526,10 @@ class FleetService:
         return time.time() - self.t0_wall
 
     # ----------------------------------------------------------- the loop
-    async def _fly(self, pre_s: float) -> tuple[str, float]:
+    async def _fly(self, plan: FlightPlan) -> tuple[str, float]:
         """The control loop: timing, session outages and gamma delivery, the vehicles' watch,
         then one :class:`gcs.fleet.tick.FleetTick` (no I/O) and its outputs sent, published
         and logged."""
-        plan = build_plan(self.sub_mission, self.hover)
         tick = self.tick = FleetTick(self.m, plan, self.local_names, self.origin_ned)
         self.ctrl = tick.ctrl
         sec = self.m.mission
@@ -759,8 +758,8 @@ class FleetService:
             self.loss_t = await self._each(lambda lk: lk.read_param("COM_OF_LOSS_T"))
             await self._arm_and_offboard()
             start_wall = await self._start_barrier()
-            plan_pre = self.pre_s = build_plan(self.sub_mission, self.hover).pre_s
-            self.t0_wall = start_wall + plan_pre  # mission t = 0, on the shared wall clock
+            plan = self.plan = build_plan(self.sub_mission, self.hover)
+            self.t0_wall = start_wall + plan.pre_s  # mission t = 0, on the shared wall clock
             # tell the simulators when t = 0 is
             t0 = self.t0_wall
             await self._each(
@@ -771,8 +770,8 @@ class FleetService:
             await self._stop_idle()
             self.t_start_local = self.clock()
             self._say(f"take-off; control loop at {self.priority}")
-            status, t_end = await self._fly(plan_pre)
-            t_end += plan_pre  # simulated time counts from the take-off
+            status, t_end = await self._fly(plan)
+            t_end += plan.pre_s  # simulated time counts from the take-off
             if status == "completed":
                 await self._disarm_all()
                 self.landed_at_exit = {lk.name: lk.landed for lk in self.links}
@@ -792,12 +791,12 @@ class FleetService:
     def _startup_figures(self) -> dict[str, float | None]:
         """From the first vehicle's first heartbeat: to the take-off, and to mission t = 0."""
         firsts = [lk.first_heartbeat_at for lk in self.links if lk.first_heartbeat_at is not None]
-        if not firsts or self.t_start_local is None:
+        if not firsts or self.t_start_local is None or self.plan is None:
             return {"first_heartbeat_to_takeoff_s": None, "first_heartbeat_to_t0_s": None}
         takeoff = self.t_start_local - min(firsts)
         return {
             "first_heartbeat_to_takeoff_s": takeoff,
-            "first_heartbeat_to_t0_s": takeoff + self.pre_s,
+            "first_heartbeat_to_t0_s": takeoff + self.plan.pre_s,
         }
 
     async def _close(self) -> None:
@@ -824,7 +823,7 @@ class FleetService:
 
     def _summary(self, status: str, sim_time: float, wall: float, reason: str) -> dict[str, Any]:
         log_path = self.opt.out_dir / "log.csv"
-        plan = build_plan(self.sub_mission)
+        plan = self.plan or build_plan(self.sub_mission)  # the paths, also after a failed start
         lat = self.stats.latencies_ms
         extra = {
             "control": {

@@ -17,6 +17,7 @@ from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.vehicles import estimator_seed, quad_params
 from vehicle_sim.config import params_table
+from vehicle_sim.instance import QGC_PORT
 from vehicle_sim.mavlink.signing import KEY_ENV
 from vehicle_sim.netutil import free_port_block
 
@@ -54,8 +55,6 @@ class Ports:
         return self.sim_gcs_base + instance if self.sim_gcs_base else None
 
 
-QGC_PORT = 14550
-"""Where PX4 SITL's GCS links (and vehicle-sim's) stream: QGroundControl's UDP port."""
 PX4_LAYOUT = Ports()
 WIDE_LAYOUT = Ports(15000, 16000)
 """For fleets that PX4's layout does not hold, started here: ground 15000+i, vehicle 16000+i
