@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.mission import MissionError, load_mission
+from gcs.viewer import DEFAULT_PORT as DEFAULT_FOXGLOVE_PORT
 
 if TYPE_CHECKING:
     from gcs.mission.schema import Mission
@@ -54,7 +55,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     mission = load_mission(args.mission, _overrides(args))
     validate_feasibility(mission)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-sim"
-    result = run_sim(mission, out)
+    result = run_sim(mission, out, mcap=not args.no_mcap)
     s = result.summary
     print(
         f"{s['status']}: arrival spread {fig(s['arrival_spread_s'], '.2f')} s, progress spread "
@@ -63,7 +64,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         f"{fig(s['gamma_spread_final'], '.2e')} s, {fig(s['real_time_factor'], '.1f')}x real time"
     )
     _print_warnings(s)
-    print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}")
+    _print_wrote(out)
     if args.plot:
         from gcs.plot import plot_run
 
@@ -82,6 +83,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
     from gcs.run.service import RunOptions, StartupError, run_mission
     from gcs.run.spawn import PX4_LAYOUT
+    from gcs.viewer.recorder import LiveView
 
     mission = load_mission(args.mission)
     validate_feasibility(mission)
@@ -118,6 +120,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
     if args.repeat < 1:
         raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
+    live = None
+    if args.foxglove is not None:
+        if not 0 <= args.foxglove <= 65535:
+            raise MissionError(args.mission, "--foxglove", "is not a port", args.foxglove)
+        live = LiveView(args.foxglove_host, args.foxglove)
     opt = RunOptions(
         out_dir=out,
         vehicles=shard,
@@ -134,6 +141,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         px4_dir=build,
         px4_params=extra,
         px4_ulog=args.px4_ulog,
+        foxglove=live,
+        mcap=not args.no_mcap,
     )
     runs = [out] if args.repeat == 1 else [out / f"{k + 1:02d}" for k in range(args.repeat)]
 
@@ -221,7 +230,13 @@ def _print_run(s: dict, out: Path) -> None:
         f"held {list(s['vehicles_held'])}"
     )
     _print_warnings(s)
-    print(f"wrote {out / 'summary.json'} and {out / 'log.csv'}", flush=True)
+    _print_wrote(out)
+
+
+def _print_wrote(out: Path) -> None:
+    """The run's files that are there (flight.mcap unless --no-mcap)."""
+    files = [out / f for f in ("summary.json", "log.csv", "flight.mcap") if (out / f).is_file()]
+    print("wrote " + ", ".join(str(f) for f in files), flush=True)
 
 
 def _print_warnings(s: dict) -> None:
@@ -413,6 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="output folder (default runs/<name>-sim)")
     s.add_argument("--plot", action="store_true", help="also write the figures")
     s.add_argument("--seed", type=int, help="the mission's network.seed (loss, estimator errors)")
+    s.add_argument("--no-mcap", action="store_true", help="do not write flight.mcap")
     s.add_argument(
         "--set",
         action="append",
@@ -493,6 +509,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--px4-ulog", action="store_true", help="with --px4: keep PX4's ulog files")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=DEFAULT_FOXGLOVE_PORT,
+        metavar="PORT",
+        help="serve the flight live to Foxglove (WebSocket, ws://HOST:PORT; PORT defaults to "
+        f"{DEFAULT_FOXGLOVE_PORT}, Foxglove's own default)",
+    )
+    r.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        help="address the live view listens on (default loopback only; 0.0.0.0 for all)",
+    )
+    r.add_argument("--no-mcap", action="store_true", help="do not write flight.mcap")
     r.add_argument(
         "--no-realtime",
         action="store_true",

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from gcs.control.so3 import Array
 from gcs.fleet.controller import ControlStep, Phase
 
-__all__ = ["COLUMNS", "FlightLogWriter", "FlightLog", "read_log"]
+__all__ = ["COLUMNS", "FlightLogWriter", "FlightLog", "StepRecord", "read_log"]
 
 PHASE_NAMES = {p.value: p.name.lower() for p in Phase}
 _VEC = {
@@ -70,6 +70,25 @@ COLUMNS = (
 _N_NUMERIC = len(COLUMNS) - 6  # all but t, vehicle, phase, clipped, links_up, neighbours
 _NUMERIC = [c for c in COLUMNS if c not in ("t", "vehicle", "phase", "links_up", "neighbours")]
 """The numeric columns, in file order: the keys of a :class:`FlightLog`'s ``num``."""
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What one control step logs, in ``log.csv`` and in ``flight.mcap`` (gcs.viewer)."""
+
+    step: ControlStep
+    x: Array
+    """(N, 3) positions, ENU m (what the controller read)."""
+    v: Array
+    """(N, 3) velocities, ENU m/s."""
+    R: Array
+    """(N, 3, 3) attitudes, body FLU in ENU."""
+    rates_frd: Array
+    """(N, 3) body rates sent, FRD rad/s."""
+    thrust_norm: Array
+    """(N,) normalized thrust sent."""
+    links_up: NDArray[np.bool_]
+    """(N, fleet) links the schedule has up now, row i hearing column j."""
 
 
 def _fmt(v: float) -> str:
@@ -117,17 +136,9 @@ class FlightLogWriter:
             self._name_cache[key] = text
         return text
 
-    def write(
-        self,
-        step: ControlStep,
-        x: Array,
-        v: Array,
-        rates_frd: Array,
-        thrust_norm: Array,
-        links_up: NDArray[np.bool_],
-        rows: NDArray[np.bool_] | None = None,
-    ) -> None:
+    def write(self, rec: StepRecord, rows: NDArray[np.bool_] | None = None) -> None:
         """Rows for every vehicle (or those in ``rows``) at one control step."""
+        step, links_up = rec.step, rec.links_up
         pf = step.out.pf
         t = _fmt(step.t)
         cols = np.column_stack(
@@ -137,8 +148,8 @@ class FlightLogWriter:
                 step.out.gamma_ddot,
                 step.out.alpha_bar,
                 step.L_gamma,
-                x,
-                v,
+                rec.x,
+                rec.v,
                 step.x_d,
                 pf.e_x,
                 pf.e_v,
@@ -146,8 +157,8 @@ class FlightLogWriter:
                 pf.psi,
                 pf.f,
                 pf.omega_c,
-                thrust_norm,
-                rates_frd,
+                rec.thrust_norm,
+                rec.rates_frd,
                 step.d_hat,
                 step.psi_d,
             ]

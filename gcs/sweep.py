@@ -114,7 +114,7 @@ def fly_run(job: tuple[str, dict[str, Any], str]) -> dict[str, Any]:
         return {**row, "status": "invalid", "error": str(exc), **dict.fromkeys(FIGURES)}
     tmp = Path(tempfile.mkdtemp(prefix="gcs-sweep-"))
     try:
-        s = run_sim(m, tmp).summary
+        s = run_sim(m, tmp, mcap=False).summary  # the folder is removed: no flight.mcap
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     row["status"] = s["status"]

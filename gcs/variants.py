@@ -99,7 +99,8 @@ def run_variants(m: Mission, out_root: Path | None = None) -> list[tuple[str, di
         gains = dataclasses.replace(m.gains, **{**_GAIN_DEFAULTS, **over.pop("gains", {})})
         coord = dataclasses.replace(m.coordination, **{**_DEFAULTS, **over})
         mm = dataclasses.replace(m, coordination=coord, gains=gains)
-        results.append((name, run_sim(mm, root / f"v{k:02d}").summary))
+        s = run_sim(mm, root / f"v{k:02d}", mcap=out_root is not None)  # kept: with its mcap
+        results.append((name, s.summary))
     return results
 
 

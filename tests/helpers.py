@@ -35,7 +35,8 @@ def with_vehicle_params(m: Mission, **kw: Any) -> Mission:
 
 
 def fly(m: Mission, out: Path) -> dict[str, Any]:
-    return run_sim(m, out).summary
+    """gcs sim's summary; without flight.mcap, which tests/test_foxglove.py checks."""
+    return run_sim(m, out, mcap=False).summary
 
 
 def gcs_cli(*args: Any, timeout: float = 60) -> subprocess.CompletedProcess[str]:

@@ -4,6 +4,7 @@ these machines are shared and noisy."""
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import json
 import os
@@ -25,7 +26,11 @@ from pymavlink.dialects.v20 import common as m2
 from gcs.flightlog import FlightLog, read_log
 from gcs.mission import load_mission
 from gcs.run.spawn import config_toml, free_port_args
+from gcs.viewer.recorder import MCAP_NAME
+from gcs.viewer.series import SCHEMA_NAME
+from tests.foxglove_reading import live_messages, log_rows, read_mcap, ros2_decoder
 from tests.helpers import CONFIGS, fly, gcs_cli, mission
+from vehicle_sim.netutil import free_port_block
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
 
@@ -107,12 +112,51 @@ def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1) -> None:
     assert n["gamma_sent"] > 0 and n["gamma_received"] > 0
 
 
-def test_run_square_swap(tmp_path):
-    s = gcs_run(CONFIGS / "square_swap.toml", tmp_path / "run", "--count", "4", *port_args())
-    assert s["_rc"] == 0, s["_stderr"][-2000:]
+def test_run_square_swap_served_live_to_foxglove_and_in_flight_mcap(tmp_path):
+    out = tmp_path / "run"
+    port = free_port_block(1, socket.SOCK_STREAM)
+    proc = start_gcs_run(
+        CONFIGS / "square_swap.toml", out, "--count", "4", "--foxglove", str(port), *port_args()
+    )
+    try:
+        # a client that connects before the take-off, as a user opens Foxglove and then flies
+        channels, live = asyncio.run(live_messages(port, ("/vehicles/A", "/tf"), 100))
+        received_at = time.time()
+        _, err = proc.communicate(timeout=200)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err[-3000:]
+    assert f"Foxglove live view on ws://127.0.0.1:{port}" in err
+    s = json.loads((out / "summary.json").read_text())
     check_figures(s)
     assert s["vehicles_lost"] == {}
-    assert (tmp_path / "run" / "log.csv").stat().st_size > 100_000
+    # live: the channels with their schemas, and the state as it flew, stamped in wall time
+    a = channels["/vehicles/A"]
+    assert (a["encoding"], a["schemaEncoding"], a["schemaName"]) == ("cdr", "ros2msg", SCHEMA_NAME)
+    assert (channels["/tf"]["schemaName"], channels["/tf"]["encoding"]) == (
+        "foxglove.FrameTransforms",
+        "protobuf",
+    )
+    decode = ros2_decoder(SCHEMA_NAME, a["schema"])
+    states = [(ts, decode(p)) for ts, p in live["/vehicles/A"]]
+    assert all(m.vehicle == "A" for _, m in states)
+    assert all(abs(ts / 1e9 - m.wall_time) < 1e-6 for ts, m in states)
+    assert all(0 < received_at - m.wall_time < 120 for _, m in states)
+    ts_live = [m.t for _, m in states]
+    assert ts_live == sorted(ts_live)
+    # the file: every step of every vehicle of log.csv, in wall time; the live ones among them
+    rows = log_rows(out / "log.csv")
+    got = read_mcap(out / MCAP_NAME, ("/vehicles/A",))
+    assert {n: got.counts[f"/vehicles/{n}"] for n in rows} == {n: len(r) for n, r in rows.items()}
+    assert got.counts["/tf"] == got.counts["/links"] == len(rows["A"]) == s["control"]["steps"]
+    assert got.counts == got.stat_counts
+    in_file = {ns: m for ns, m in got.decoded["/vehicles/A"]}
+    for ts, m in states:
+        assert in_file[ts].t == m.t and in_file[ts].gamma == m.gamma
+    first = got.decoded["/vehicles/A"][0][1]
+    assert first.t == pytest.approx(float(rows["A"][0]["t"]), abs=1e-9)
 
 
 def test_run_dropouts_loss_lag_gust(tmp_path):

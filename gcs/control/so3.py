@@ -120,47 +120,27 @@ def quat_to_rot(q: Array) -> Array:
 
 
 def rot_to_quat(R: Array) -> Array:
-    """Rotation matrix to unit quaternion (w, x, y, z) with w >= 0 (Shepperd's method)."""
+    """Rotation matrix to unit quaternion (w, x, y, z) with w >= 0 (Shepperd's method: from
+    the largest of trace, R00, R11, R22, batched over any leading axes)."""
     R = np.asarray(R, dtype=float)
-    flat = R.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for k, M in enumerate(flat):
-        tr = M[0, 0] + M[1, 1] + M[2, 2]
-        diag = (tr, M[0, 0], M[1, 1], M[2, 2])
-        i = int(np.argmax(diag))
-        if i == 0:
-            s = 2.0 * np.sqrt(max(1.0 + tr, 0.0))
-            q = (
-                0.25 * s,
-                (M[2, 1] - M[1, 2]) / s,
-                (M[0, 2] - M[2, 0]) / s,
-                (M[1, 0] - M[0, 1]) / s,
-            )
-        elif i == 1:
-            s = 2.0 * np.sqrt(max(1.0 + M[0, 0] - M[1, 1] - M[2, 2], 0.0))
-            q = (
-                (M[2, 1] - M[1, 2]) / s,
-                0.25 * s,
-                (M[0, 1] + M[1, 0]) / s,
-                (M[0, 2] + M[2, 0]) / s,
-            )
-        elif i == 2:
-            s = 2.0 * np.sqrt(max(1.0 + M[1, 1] - M[0, 0] - M[2, 2], 0.0))
-            q = (
-                (M[0, 2] - M[2, 0]) / s,
-                (M[0, 1] + M[1, 0]) / s,
-                0.25 * s,
-                (M[1, 2] + M[2, 1]) / s,
-            )
-        else:
-            s = 2.0 * np.sqrt(max(1.0 + M[2, 2] - M[0, 0] - M[1, 1], 0.0))
-            q = (
-                (M[1, 0] - M[0, 1]) / s,
-                (M[0, 2] + M[2, 0]) / s,
-                (M[1, 2] + M[2, 1]) / s,
-                0.25 * s,
-            )
-        qa = np.array(q)
-        qa /= np.linalg.norm(qa)
-        out[k] = qa if qa[0] >= 0 else -qa
+    M = R.reshape(-1, 3, 3)
+    r00, r11, r22 = M[:, 0, 0], M[:, 1, 1], M[:, 2, 2]
+    d10, d02, d21 = M[:, 1, 0] - M[:, 0, 1], M[:, 0, 2] - M[:, 2, 0], M[:, 2, 1] - M[:, 1, 2]
+    s01, s02, s12 = M[:, 0, 1] + M[:, 1, 0], M[:, 0, 2] + M[:, 2, 0], M[:, 1, 2] + M[:, 2, 1]
+    tr = r00 + r11 + r22
+    which = np.argmax(np.stack([tr, r00, r11, r22]), axis=0)
+    # the branch's own component is s / 4, the others the differences and sums over s
+    big = np.stack([1.0 + tr, 1.0 + r00 - r11 - r22, 1.0 + r11 - r00 - r22, 1.0 + r22 - r00 - r11])
+    s = 2.0 * np.sqrt(np.maximum(big[which, np.arange(len(M))], 0.0))
+    cand = np.stack(
+        [
+            np.stack([0.25 * s, d21 / s, d02 / s, d10 / s], axis=-1),
+            np.stack([d21 / s, 0.25 * s, s01 / s, s02 / s], axis=-1),
+            np.stack([d02 / s, s01 / s, 0.25 * s, s12 / s], axis=-1),
+            np.stack([d10 / s, s02 / s, s12 / s, 0.25 * s], axis=-1),
+        ]
+    )
+    out = cand[which, np.arange(len(M))]
+    out /= np.linalg.norm(out, axis=-1, keepdims=True)
+    out[out[:, 0] < 0] *= -1.0
     return out.reshape(R.shape[:-2] + (4,))

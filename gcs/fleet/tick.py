@@ -48,6 +48,8 @@ class TickOut:
     step: ControlStep
     x: Array
     v: Array
+    R: Array
+    """(N, 3, 3) attitudes, body FLU in ENU."""
     estimates: Estimates
     rates_frd: Array
     """(N, 3) body rates for SET_ATTITUDE_TARGET, rad/s."""
@@ -122,5 +124,5 @@ class FleetTick:
                 if ctrl.active[i]
             ]
         return TickOut(
-            step, x, v, est, rates, thrust, command, idle, gamma_out, lines, received, replayed
+            step, x, v, R, est, rates, thrust, command, idle, gamma_out, lines, received, replayed
         )

@@ -31,7 +31,7 @@ from gcs.check import mission_signing_key
 from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick, TickIn
-from gcs.flightlog import PHASE_NAMES, FlightLogWriter, read_log
+from gcs.flightlog import PHASE_NAMES, FlightLogWriter, StepRecord, read_log
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.neighbours import ReceiveFilter
 from gcs.network.payload import PayloadError, decode, encode, gamma_key
@@ -48,6 +48,7 @@ from gcs.run.spawn import (
     spawn_vehicles,
 )
 from gcs.summary import build_summary, controller_figures, write_summary
+from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder, LiveView
 from vehicle_sim.instance import MISSION_START_COMMAND
 from vehicle_sim.mavlink.codec import mavlink2
 from vehicle_sim.px4.modes import AutoSubMode, MainMode
@@ -114,6 +115,10 @@ class RunOptions:
     """How long the vehicles may take to pass their pre-arm checks (PX4: EKF2 aligning)."""
     realtime: bool = True
     """Raise the control loop's scheduling priority where allowed (gcs.run.realtime)."""
+    foxglove: LiveView | None = None
+    """Serve the flight live over Foxglove's WebSocket protocol (``--foxglove``)."""
+    mcap: bool = True
+    """Write ``flight.mcap``."""
 
 
 @dataclass
@@ -209,9 +214,34 @@ class FleetService:
         """The control loop's scheduling, as granted (gcs.run.realtime)."""
         self.plan: FlightPlan | None = None
         """The flight plan, built once the vehicles' hover throttles are read."""
+        self.recorder: FoxgloveRecorder | None = None
+        """flight.mcap and the live view, from the start-up on."""
 
     # ------------------------------------------------------------ start-up
+    def _open_recorder(self) -> None:
+        """flight.mcap and the live server, before anything else starts (a port in use is one
+        line, and nothing half-started)."""
+        if not self.opt.mcap and self.opt.foxglove is None:
+            return
+        live = self.opt.foxglove
+        try:
+            self.recorder = FoxgloveRecorder(
+                self.local_names,
+                None,
+                mcap_path=self.opt.out_dir / MCAP_NAME if self.opt.mcap else None,
+                fleet_names=self.all_names,
+                live=live,
+                server_name=f"gcs run {self.m.mission.name}",
+            )
+        except RuntimeError as exc:  # the SDK's bind error, "FoxgloveError: Failed to bind ..."
+            assert live is not None
+            why = str(exc).split(": ", 1)[-1]
+            raise StartupError(f"cannot serve Foxglove on {live.host}:{live.port}: {why}") from None
+        if live is not None:
+            self._say(f"Foxglove live view on ws://{live.host}:{self.recorder.port}")
+
     async def _open(self) -> None:
+        self._open_recorder()
         if self.opt.spawn and self.opt.px4_dir is None:
             busy = busy_simulator_ports(self.local, self.opt.ports)
             if busy:  # before anything is started: a leftover would answer for the new one
@@ -590,7 +620,12 @@ class FleetService:
                 for msg in out.gamma_out:
                     self.session_of[msg.sender].publish(msg.sender, encode(msg, self.gamma_key))
                 adj = self.schedule.adjacency(t)[local_cols]
-                log.write(out.step, out.x, out.v, out.rates_frd, out.thrust, adj)
+                logged = StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj)
+                log.write(logged)
+                if self.recorder is not None:  # log time: wall time, as mission time has it
+                    assert self.t0_wall is not None
+                    wall_t = self.t0_wall + t
+                    self.recorder.write(logged, round(wall_t * 1e9), wall_t)
                 self.stats.steps += 1
                 if now - last_progress >= 0.5:
                     self._progress(out.step, out.x, out.estimates.linked)
@@ -759,6 +794,8 @@ class FleetService:
             await self._arm_and_offboard()
             start_wall = await self._start_barrier()
             plan = self.plan = build_plan(self.sub_mission, self.hover)
+            if self.recorder is not None:
+                self.recorder.paths = plan.paths
             self.t0_wall = start_wall + plan.pre_s  # mission t = 0, on the shared wall clock
             # tell the simulators when t = 0 is
             t0 = self.t0_wall
@@ -811,6 +848,8 @@ class FleetService:
             await s.close()
         for lk in self.links:
             lk.close()
+        if self.recorder is not None:
+            self.recorder.close()
         for p in self.procs:
             if p.returncode is None:
                 p.terminate()

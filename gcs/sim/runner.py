@@ -21,7 +21,7 @@ import numpy as np
 
 from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import FlightPlan, build_plan
-from gcs.flightlog import FlightLogWriter
+from gcs.flightlog import FlightLogWriter, StepRecord
 from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import NeighbourTable, ReceiveFilter
@@ -29,6 +29,7 @@ from gcs.network.payload import GammaMessage, decode, encode
 from gcs.network.schedule import LinkSchedule
 from gcs.summary import build_summary, controller_figures, write_summary
 from gcs.vehicles import disturbance_windows, estimator_seed, quad_params
+from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 from vehicle_sim.model import BOOT_YAW_NED_RAD, QuadrotorFleet
 from vehicle_sim.px4.land_detector import LandDetector
 
@@ -54,8 +55,10 @@ def run_sim(
     *,
     wall_clock: Callable[[], float] = time.perf_counter,
     physics_hz: float = PHYSICS_MIN_HZ,
+    mcap: bool = True,
 ) -> SimResult:
-    """Fly the mission in lockstep; write ``log.csv`` and ``summary.json`` into out_dir."""
+    """Fly the mission in lockstep; write ``log.csv``, ``summary.json`` and (with ``mcap``)
+    ``flight.mcap`` into out_dir."""
     out_dir.mkdir(parents=True, exist_ok=True)
     wall0 = wall_clock()
     models = quad_params(mission)
@@ -87,6 +90,7 @@ def run_sim(
     seq = np.zeros(n, dtype=np.int64)
     sent = received = 0
     log = FlightLogWriter(out_dir / "log.csv", names, wall_clock=wall_clock, keep=True)
+    rec = FoxgloveRecorder(names, plan.paths, mcap_path=out_dir / MCAP_NAME) if mcap else None
     status = "aborted"
     t = -plan.pre_s
     k = 0
@@ -128,7 +132,10 @@ def run_sim(
                     for j in range(n):
                         if j != i:
                             filt.offer(j, msg, t)
-            log.write(step, x, v, rates_frd, thrust, schedule.adjacency(t))
+            logged = StepRecord(step, x, v, R, rates_frd, thrust, schedule.adjacency(t))
+            log.write(logged)
+            if rec is not None:  # log time: the simulation's, from the take-off
+                rec.write(logged, round(k * dt * 1e9))
             if ctrl.finished:
                 status = "completed"
                 break
@@ -137,6 +144,8 @@ def run_sim(
             k += 1
     finally:
         log.close()
+        if rec is not None:
+            rec.close()
     wall = wall_clock() - wall0
     sim_time = t + plan.pre_s
     bounds = fleet.tracking_bounds()

@@ -1,0 +1,162 @@
+"""``/vehicles/<name>``: one vehicle's state at one control step, for Foxglove's Plot panel.
+
+The message is a ROS 2 message definition (schema encoding ``ros2msg``, named
+``tcpf/msg/VehicleState``) in CDR (``cdr``), which Foxglove, the MCAP readers
+(``mcap-ros2-support``) and ROS 2 tools decode without our code. CDR holds the 35 numbers as
+raw little-endian float64, so a step of 64 vehicles is 64 byte copies rather than 2,500 numbers
+printed as text (JSON cost as much as the CSV log: about 1 ms a step at 64 vehicles).
+
+Plot paths are the field names: ``/vehicles/A.gamma``, ``/vehicles/A.e_x``,
+``/vehicles/A.position.z``. Frames and units as in ``log.csv`` (:mod:`gcs.flightlog`).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.fleet.controller import Phase
+from gcs.flightlog import StepRecord
+
+__all__ = ["SCHEMA_NAME", "SCHEMA_TEXT", "SCALARS", "VECTORS", "SeriesEncoder", "vehicle_topic"]
+
+SCHEMA_NAME = "tcpf/msg/VehicleState"
+SCALARS = {
+    "t": "mission time, s (0 starts the coordinated phase)",
+    "wall_time": "gcs run: wall time, s since 1970 (NaN in gcs sim)",
+    "gamma": "virtual time gamma_i, s",
+    "gamma_dot": "its rate",
+    "gamma_ddot": "gamma_ddot of eq 29, 1/s",
+    "alpha_bar": "alpha_bar_i of eq 29",
+    "laplacian_gamma": "(L gamma)_i of eq 29 as this agent saw it, s",
+    "e_x": "||e_x|| of eq 2, m",
+    "e_v": "||e_v|| of eq 3, m/s",
+    "e_r": "||e_R|| of eq 12",
+    "psi": "Psi(R~) of eq 11",
+    "f_n": "thrust of eq 27 (after clipping), N",
+    "thrust_norm": "normalized thrust sent, 0..1",
+    "psi_d": "desired heading, ENU rad",
+}
+VECTORS = {
+    "position": "position, ENU m",
+    "velocity": "velocity, ENU m/s",
+    "x_d": "reference x_d(gamma), ENU m",
+    "e_x_vec": "e_x of eq 2, ENU m",
+    "omega_c": "body-rate command of eq 28, FLU rad/s",
+    "rates_frd": "body rates sent in SET_ATTITUDE_TARGET, FRD rad/s",
+    "d_hat": "steady force estimate, ENU N",
+}
+SCHEMA_TEXT = (
+    "\n".join(f"float64 {k}  # {d}" for k, d in SCALARS.items())
+    + "\n"
+    + "\n".join(f"tcpf/Vec3 {k}  # {d}" for k, d in VECTORS.items())
+    + "\nbool clipped  # eq 27 was clipped to [0, f_max]"
+    + "\nuint32 links_up_count"
+    + "\nuint32 neighbours_count"
+    + "\nstring vehicle"
+    + "\nstring phase  # as in log.csv"
+    + "\nstring[] links_up  # neighbours whose link the schedule has up now"
+    + "\nstring[] neighbours  # neighbours used in eq 29 now (heard from recently)"
+    + "\n" + "=" * 80 + "\nMSG: tcpf/Vec3\nfloat64 x\nfloat64 y\nfloat64 z\n"
+)  # fmt: skip
+"""The ``ros2msg`` definition of :data:`SCHEMA_NAME`, with the one type it uses."""
+
+_CDR_LE = b"\x00\x01\x00\x00"
+"""CDR's encapsulation header: plain CDR, little endian."""
+_N_FLOATS = len(SCALARS) + 3 * len(VECTORS)
+_FIXED = _N_FLOATS * 8  # bytes of the floats, after the header; a multiple of 8
+_PHASES = {p.value: p.name.lower() for p in Phase}
+
+
+def vehicle_topic(name: str) -> str:
+    return f"/vehicles/{name}"
+
+
+def _pad(offset: int) -> bytes:
+    """Zeros that bring a CDR offset (counted after the header) to a multiple of 4."""
+    return b"\x00" * (-offset % 4)
+
+
+def _string(text: str, offset: int) -> bytes:
+    raw = text.encode() + b"\x00"
+    return _pad(offset) + struct.pack("<I", len(raw)) + raw
+
+
+def _strings(items: Sequence[str], offset: int) -> bytes:
+    out = _pad(offset) + struct.pack("<I", len(items))
+    for s in items:
+        out += _string(s, offset + len(out))
+    return out
+
+
+class SeriesEncoder:
+    """Encodes ``/vehicles/<name>`` for the vehicles ``names``; link masks' columns are
+    ``fleet_names``. The strings' bytes are cached by content and alignment."""
+
+    def __init__(self, names: Sequence[str], fleet_names: Sequence[str]) -> None:
+        self.names = list(names)
+        self.fleet_names = list(fleet_names)
+        self._cache: dict[tuple[object, int], bytes] = {}
+
+    def _list(self, mask: NDArray[np.bool_], offset: int) -> bytes:
+        key = ("list", mask.tobytes())
+        got = self._cache.get((key, offset % 4))
+        if got is None:
+            chosen = [self.fleet_names[j] for j in np.flatnonzero(mask)]
+            got = self._cache[(key, offset % 4)] = _strings(chosen, offset)
+        return got
+
+    def encode(self, rec: StepRecord, wall_time: float | None = None) -> list[bytes]:
+        """One message per vehicle of ``names``, in their order."""
+        step, links_up = rec.step, rec.links_up
+        pf = step.out.pf
+        n = len(self.names)
+        floats = np.column_stack(
+            [
+                np.full(n, step.t),
+                np.full(n, np.nan if wall_time is None else wall_time),
+                step.gamma,
+                step.gamma_dot,
+                step.out.gamma_ddot,
+                step.out.alpha_bar,
+                step.L_gamma,
+                np.linalg.norm(pf.e_x, axis=1),
+                np.linalg.norm(pf.e_v, axis=1),
+                np.linalg.norm(pf.e_R, axis=1),
+                pf.psi,
+                pf.f,
+                rec.thrust_norm,
+                step.psi_d,
+                rec.x,
+                rec.v,
+                step.x_d,
+                pf.e_x,
+                pf.omega_c,
+                rec.rates_frd,
+                step.d_hat,
+            ]
+        ).astype("<f8", copy=False)
+        raw = floats.tobytes()
+        up_n = links_up.sum(axis=1).tolist()
+        used_n = step.linked.sum(axis=1).tolist()
+        clipped = pf.thrust_clipped.tolist()
+        out = []
+        for i, name in enumerate(self.names):
+            # bool, two uint32 (aligned to 4 after the bool), then the strings
+            body = struct.pack("<?3xII", clipped[i], up_n[i], used_n[i])
+            off = _FIXED + len(body)
+            for part in (("vehicle", name), ("phase", _PHASES[int(step.phase[i])])):
+                s = self._cache.get((part, off % 4))
+                if s is None:
+                    s = self._cache[(part, off % 4)] = _string(part[1], off)
+                body += s
+                off += len(s)
+            for mask in (links_up[i], step.linked[i]):
+                s = self._list(mask, off)
+                body += s
+                off += len(s)
+            out.append(_CDR_LE + raw[i * _FIXED : (i + 1) * _FIXED] + body)
+        return out
