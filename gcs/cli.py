@@ -235,7 +235,8 @@ def _print_run(s: dict, out: Path) -> None:
 
 def _print_wrote(out: Path) -> None:
     """The run's files that are there (flight.mcap unless --no-mcap)."""
-    files = [out / f for f in ("summary.json", "log.csv", "flight.mcap") if (out / f).is_file()]
+    names = ("summary.json", "log.csv", "flight.mcap", "foxglove-layout.json")
+    files = [out / f for f in names if (out / f).is_file()]
     print("wrote " + ", ".join(str(f) for f in files), flush=True)
 
 
@@ -401,19 +402,35 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"gcs generate: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    if args.out is None:
-        print(text)
-        return 0
-    out = Path(args.out)
-    if not out.parent.is_dir():
-        print(
-            f"gcs generate: --out {args.out!r}: no such folder {str(out.parent)!r}", file=sys.stderr
-        )
+    out = _write_text("generate", args.out, text)
+    if out is None:
         return EXIT_INVALID
-    out.write_text(text)
-    load_mission(out)  # what was written parses as a mission
-    print(f"wrote {out}")
+    if out.name:
+        load_mission(out)  # what was written parses as a mission
     return 0
+
+
+def _write_text(command: str, dest: str | None, text: str) -> Path | None:
+    """``text`` to the file ``dest`` (said), or to standard output without one (Path("")).
+    None, said in one line, when the file's folder does not exist."""
+    if dest is None:
+        print(text, end="" if text.endswith("\n") else "\n")
+        return Path("")
+    out = Path(dest)
+    if not out.parent.is_dir():
+        print(f"gcs {command}: --out {dest!r}: no such folder {str(out.parent)!r}", file=sys.stderr)
+        return None
+    out.write_text(text, encoding="utf-8")
+    print(f"wrote {out}")
+    return out
+
+
+def _cmd_layout(args: argparse.Namespace) -> int:
+    from gcs.viewer.layout import layout_json
+
+    mission = load_mission(args.mission)
+    names = [v.name for v in mission.vehicles]
+    return 0 if _write_text("layout", args.out, layout_json(names)) is not None else EXIT_INVALID
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -586,6 +603,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", help="with --run: also write the rows to this file")
     b.add_argument("--keep", help="with --run: keep every run's folder under KEEP")
     b.set_defaults(func=_cmd_bench)
+    lay = sub.add_parser(
+        "layout", help="write the Foxglove layout for a mission's flight.mcap and live view"
+    )
+    lay.add_argument("mission")
+    lay.add_argument("--out", help="layout file to write (default: standard output)")
+    lay.set_defaults(func=_cmd_layout)
     g = sub.add_parser("generate", help="write a generated N-vehicle mission file")
     gsub = g.add_subparsers(dest="kind", required=True)
     ring = gsub.add_parser("ring", help="N vehicles that follow one another around a circle")

@@ -6,21 +6,24 @@ the file against the run's log.csv. gcs run's file and its live view: tests/test
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 
+from gcs.cli import main
 from gcs.fleet.plan import build_plan
 from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import StepRecord
 from gcs.frames import enu_to_ned
 from gcs.mission import load_mission
 from gcs.sim.runner import run_sim
-from gcs.viewer.recorder import MCAP_NAME, MISSION_EVERY_S, FoxgloveRecorder
-from gcs.viewer.series import SCHEMA_NAME
+from gcs.viewer.layout import panel_ids, plot_paths
+from gcs.viewer.recorder import LAYOUT_NAME, MCAP_NAME, MISSION_EVERY_S, FoxgloveRecorder
+from gcs.viewer.series import SCALARS, SCHEMA_NAME
 from tests.foxglove_reading import log_rows, read_mcap
-from tests.helpers import CONFIGS
+from tests.helpers import CONFIGS, ROOT
 
 SCENE = {
     "/tf": ("foxglove.FrameTransforms", "protobuf"),
@@ -105,6 +108,35 @@ def test_steps_of_the_tick_read_back_field_for_field(tmp_path):
     # the links: every pair up but A-B, once each: 5 lines, 10 points
     _, lk = got.decoded["/links"][0]
     assert len(lk.entities[0].lines[0].points) == 10
+    # beside the file, the layout for these vehicles: what it plots is in the file
+    layout = json.loads((tmp_path / LAYOUT_NAME).read_text())
+    check_layout(layout)
+    fields = set(SCALARS) | {"links_up_count", "neighbours_count"}
+    for path in plot_paths(layout):
+        topic, field = path.rsplit(".", 1)
+        assert topic in got.counts and field in fields, path
+    for topic, cfg in layout["configById"][panel_ids(layout["layout"])[0]]["topics"].items():
+        assert got.counts[topic] > 0 and cfg["visible"]
+
+
+def check_layout(layout: dict) -> None:
+    """Every panel that the tree (and each tab's tree) shows is configured, and only those."""
+    shown = panel_ids(layout["layout"])
+    for pid in list(shown):
+        if pid.startswith("Tab!"):
+            for tab in layout["configById"][pid]["tabs"]:
+                shown += panel_ids(tab["layout"])
+    assert sorted(shown) == sorted(layout["configById"])
+    assert [p.split("!")[0] for p in panel_ids(layout["layout"])] == ["3D", "Tab"]
+
+
+def test_the_repository_layout_is_the_one_gcs_layout_writes(tmp_path):
+    assert (
+        main(["layout", str(CONFIGS / "square_swap.toml"), "--out", str(tmp_path / "l.json")]) == 0
+    )
+    committed = (ROOT / "docs" / "foxglove-layout.json").read_text()
+    assert committed == (tmp_path / "l.json").read_text()
+    check_layout(json.loads(committed))
 
 
 @pytest.mark.slow

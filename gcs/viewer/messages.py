@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from gcs.control.paths import PathSet
 from gcs.control.so3 import Array, rot_to_quat
 
-__all__ = ["WORLD_FRAME", "Scene", "colour", "stamp"]
+__all__ = ["WORLD_FRAME", "Scene", "colour", "colour_hex", "stamp"]
 
 WORLD_FRAME = "world"
 """The mission's ENU frame (x east, y north, z up), Foxglove's own convention."""
@@ -65,10 +65,14 @@ def stamp(ns: int) -> Timestamp:
     return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
-def colour(k: int, alpha: float = 1.0) -> Color:
+def colour_hex(k: int) -> str:
     """Vehicle k's colour: matplotlib's C{k % 10}, as ``gcs plot`` draws it."""
-    h = _CYCLE[k % len(_CYCLE)]
-    return Color(r=int(h[0:2], 16) / 255, g=int(h[2:4], 16) / 255, b=int(h[4:6], 16) / 255, a=alpha)
+    return "#" + _CYCLE[k % len(_CYCLE)]
+
+
+def colour(k: int, alpha: float = 1.0) -> Color:
+    h = colour_hex(k)
+    return Color(r=int(h[1:3], 16) / 255, g=int(h[3:5], 16) / 255, b=int(h[5:7], 16) / 255, a=alpha)
 
 
 def _point(p: Sequence[float]) -> Point3:

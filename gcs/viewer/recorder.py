@@ -33,10 +33,20 @@ from gcs.control.paths import PathSet
 from gcs.flightlog import StepRecord
 from gcs.viewer import DEFAULT_PORT, series
 from gcs.viewer import messages as fm
+from gcs.viewer.layout import layout_json
 
-__all__ = ["FoxgloveRecorder", "LiveView", "MCAP_NAME", "DEFAULT_PORT", "MISSION_EVERY_S"]
+__all__ = [
+    "FoxgloveRecorder",
+    "LiveView",
+    "MCAP_NAME",
+    "LAYOUT_NAME",
+    "DEFAULT_PORT",
+    "MISSION_EVERY_S",
+]
 
 MCAP_NAME = "flight.mcap"
+LAYOUT_NAME = "foxglove-layout.json"
+"""Written beside flight.mcap: the layout of :mod:`gcs.viewer.layout` for these vehicles."""
 MISSION_EVERY_S = 1.0
 """``/mission`` is logged at the first step and again every this many seconds of mission
 time: a client that connects mid-flight, or a seek in a file, finds it within that."""
@@ -93,6 +103,7 @@ class FoxgloveRecorder:
         self._next_mission = -np.inf
         self._writer = None
         if mcap_path is not None:
+            (mcap_path.parent / LAYOUT_NAME).write_text(layout_json(self.names), encoding="utf-8")
             self._writer = foxglove.open_mcap(
                 mcap_path,
                 allow_overwrite=True,
