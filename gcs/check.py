@@ -192,6 +192,12 @@ def check_report(m: Mission) -> dict[str, Any]:
     best = max(pe, key=lambda r: r.lambda_tc_bound) if pe else None
     c = m.coordination
     warnings: list[str] = []
+    if n > 1 and d < m.mission.min_separation_m:
+        warnings.append(
+            f"paths {names[i]} and {names[j]} come within {d:.2f} m of each other at equal gamma "
+            f"({g:.2f} s), below mission.min_separation_m {m.mission.min_separation_m:g} m: the "
+            "fleet flies that close when it keeps together"
+        )
     schedule = _schedule_report(m, plan, warnings)
     consensus = _consensus_report(m, plan, sched, warnings)
     return {

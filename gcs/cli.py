@@ -79,6 +79,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import signal
 
     from gcs.check import validate_feasibility
+    from gcs.run.gamma_zenoh import valid_endpoint
     from gcs.run.link import LinkError
     from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
     from gcs.run.service import RunOptions, StartupError, run_mission
@@ -120,6 +121,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
     if args.repeat < 1:
         raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
+    for ep in args.zenoh_router:
+        if not valid_endpoint(ep):
+            raise MissionError(args.mission, "--zenoh-router", "is not tcp/HOST:PORT", ep)
     live = None
     if args.foxglove is not None:
         if not 0 <= args.foxglove <= 65535:
@@ -133,6 +137,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         ports=ports,
         zenoh_host=args.zenoh_host,
         zenoh_base_port=args.zenoh_base_port,
+        zenoh_router=tuple(args.zenoh_router),
         vehicle_timeout_s=args.vehicle_timeout_s,
         heartbeat_timeout_s=args.heartbeat_timeout_s,
         align_origins=args.align_origins,
@@ -425,6 +430,52 @@ def _write_text(command: str, dest: str | None, text: str) -> Path | None:
     return out
 
 
+def _cmd_router(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    import zenoh
+
+    from gcs.run.gamma_zenoh import router_config, valid_endpoint
+
+    listen = args.listen or ["tcp/0.0.0.0:7447"]
+    for ep in listen:
+        if not valid_endpoint(ep):
+            print(f"gcs router: --listen {ep!r}: is not tcp/HOST:PORT", file=sys.stderr)
+            return EXIT_INVALID
+    try:
+        session = zenoh.open(router_config(listen))
+    except zenoh.ZError as exc:
+        print(f"gcs router: cannot listen on {', '.join(listen)}: {exc}", file=sys.stderr)
+        return 3
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    print(f"gcs router: zenoh router listening on {', '.join(listen)}", flush=True)
+    stop.wait()
+    session.close()
+    return 0
+
+
+def _cmd_results(args: argparse.Namespace) -> int:
+    from gcs.results import ResultsError, find_blocks, regenerate
+
+    path = Path(args.file)
+    if not path.is_file():
+        print(f"gcs results: {args.file}: no such file", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        blocks = find_blocks(path, path.read_text(encoding="utf-8").splitlines())
+        if args.list:
+            for b in blocks:
+                print(b.command)
+            return 0
+        return 1 if regenerate(path, args.only) else 0
+    except ResultsError as exc:
+        print(f"gcs results: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+
+
 def _cmd_layout(args: argparse.Namespace) -> int:
     from gcs.viewer.layout import layout_json
 
@@ -501,6 +552,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--zenoh-host", default="127.0.0.1")
     r.add_argument("--zenoh-base-port", type=int, default=7447)
+    r.add_argument(
+        "--zenoh-router",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="connect to this zenoh router (tcp/HOST:PORT, repeatable) as a client instead of "
+        "peering on --zenoh-host: how shards on other hosts meet (see gcs router)",
+    )
     r.add_argument("--vehicle-timeout-s", type=float, default=1.5)
     r.add_argument("--heartbeat-timeout-s", type=float, default=15.0)
     r.add_argument(
@@ -603,6 +662,21 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", help="with --run: also write the rows to this file")
     b.add_argument("--keep", help="with --run: keep every run's folder under KEEP")
     b.set_defaults(func=_cmd_bench)
+    ro = sub.add_parser("router", help="run a zenoh router that shards on several hosts connect to")
+    ro.add_argument(
+        "--listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="where to listen (tcp/HOST:PORT, repeatable; default tcp/0.0.0.0:7447)",
+    )
+    ro.set_defaults(func=_cmd_router)
+    res = sub.add_parser(
+        "results", help="make a Markdown file's measured tables again with their commands"
+    )
+    res.add_argument("file", help="e.g. docs/results.md")
+    res.add_argument("--only", help="the blocks whose command contains this text")
+    res.add_argument("--list", action="store_true", help="print the blocks' commands")
+    res.set_defaults(func=_cmd_results)
     lay = sub.add_parser(
         "layout", help="write the Foxglove layout for a mission's flight.mcap and live view"
     )

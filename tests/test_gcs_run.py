@@ -30,6 +30,7 @@ from gcs.viewer.recorder import MCAP_NAME
 from gcs.viewer.series import SCHEMA_NAME
 from tests.foxglove_reading import live_messages, log_rows, read_mcap, ros2_decoder
 from tests.helpers import CONFIGS, fly, gcs_cli, mission
+from tests.shards import assert_they_waited_for_b, fly_shards
 from vehicle_sim.netutil import free_port_block
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
@@ -411,50 +412,8 @@ def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
 
 
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):
-    ports = port_args()
-    cmd = [
-        sys.executable,
-        "-m",
-        "gcs",
-        "run",
-        str(CONFIGS / "square_swap_held.toml"),
-        "--quiet",
-        "--count",
-        "2",
-        *ports,
-    ]
-    a = subprocess.Popen(
-        [*cmd, "--vehicles", "A,B", "--out", str(tmp_path / "ab")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    b = subprocess.Popen(
-        [*cmd, "--vehicles", "C,D", "--out", str(tmp_path / "cd")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        ra, rb = a.wait(timeout=200), b.wait(timeout=200)
-    finally:
-        for p in (a, b):
-            if p.poll() is None:
-                p.kill()
-    said = {k: (p.stderr.read() if p.stderr else "")[-2000:] for k, p in (("ab", a), ("cd", b))}
-    for k in said:
-        assert (tmp_path / k / "summary.json").exists(), said
-    sa = json.loads((tmp_path / "ab" / "summary.json").read_text())
-    sb = json.loads((tmp_path / "cd" / "summary.json").read_text())
-    assert ra == 0 and rb == 0, said
-    assert sa["shard"] == ["A", "B"] and sb["shard"] == ["C", "D"]
-    # gamma crossed between the shards: each received more than its own pair exchanges
-    assert sa["network"]["gamma_received"] > 0 and sb["network"]["gamma_received"] > 0
-    # B is held back 3 s in shard AB; C and D (the other process) waited for it
-    gamma_end = {**{k: v for k, v in sa["vehicles"].items()}, **sb["vehicles"]}
-    arrivals = [v["arrival_time_s"] for v in gamma_end.values()]
-    assert max(arrivals) - min(arrivals) < 0.3, arrivals
-    assert min(arrivals) > 11.0  # everyone slowed down: the clock would arrive at about 10 s
+    sa, sb = fly_shards(tmp_path, ["--count", "2", *port_args()], [], [])
+    assert_they_waited_for_b(sa, sb)
 
 
 def vehicle_argv(m: Any, v: Any, cfg_dir: Path, gbase: int, vbase: int) -> list[str]:

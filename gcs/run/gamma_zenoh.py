@@ -7,7 +7,9 @@ Each agent still publishes on its own key and uses only its linked neighbours' m
 receive filter's base graph), so agents stay peers whether they share a session or not; a
 session only carries them. A session listens on ``tcp/<host>:<base + instance>`` for each of its
 vehicles and connects to every other vehicle's endpoint, so shards of one fleet in separate
-processes (or hosts, with ``--zenoh-host``) find each other with multicast scouting off.
+processes find each other with multicast scouting off. Shards on separate hosts (or network
+namespaces) instead connect as clients to a zenoh router (``gcs run --zenoh-router``, the
+router ``gcs router``) and listen on nothing: the router is all they need to reach.
 
 One session per agent, as before, cost a zenoh runtime each: 74 threads and ~80 % of a core at
 32 vehicles. Samples arrive on zenoh's threads and are handed to the event loop with
@@ -25,11 +27,27 @@ from typing import Any
 
 import zenoh
 
-__all__ = ["GammaSession", "endpoint"]
+__all__ = ["GammaSession", "endpoint", "router_config", "valid_endpoint"]
 
 
 def endpoint(host: str, base_port: int, instance: int) -> str:
     return f"tcp/{host}:{base_port + instance}"
+
+
+def valid_endpoint(text: str) -> bool:
+    """A zenoh locator such as ``tcp/10.0.0.1:7447`` (protocol, host, port)."""
+    proto, sep, rest = text.partition("/")
+    host, colon, port = rest.rpartition(":")
+    return bool(sep and colon and proto.isalpha() and host and port.isdigit())
+
+
+def router_config(listen: list[str]) -> zenoh.Config:
+    """A zenoh router listening on ``listen``, multicast scouting off (``gcs router``)."""
+    c = zenoh.Config()
+    c.insert_json5("mode", '"router"')
+    c.insert_json5("listen/endpoints", json.dumps(listen))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    return c
 
 
 class GammaSession:
@@ -42,8 +60,12 @@ class GammaSession:
         on_gamma: Callable[[tuple[str, ...], bytes, float], None],
         on_ready: Callable[[str, float], None],
         clock: Callable[[], float] = time.perf_counter,
+        mode: str = "peer",
     ) -> None:
         self.mission = mission
+        self.mode = mode
+        """"peer" (listen on our endpoints, connect to the others') or "client" (connect to
+        a zenoh router only, listen on nothing)."""
         self.vehicles = tuple(vehicles)
         """The agents this session carries (they receive every sample it gets)."""
         self.listen, self.connect = listen, connect
@@ -57,7 +79,7 @@ class GammaSession:
 
     def _config(self) -> zenoh.Config:
         c = zenoh.Config()
-        c.insert_json5("mode", '"peer"')
+        c.insert_json5("mode", json.dumps(self.mode))
         c.insert_json5("listen/endpoints", json.dumps(self.listen))
         c.insert_json5("connect/endpoints", json.dumps(self.connect))
         c.insert_json5("scouting/multicast/enabled", "false")

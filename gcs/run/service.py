@@ -98,6 +98,9 @@ class RunOptions:
     ports: Ports = Ports()
     zenoh_host: str = "127.0.0.1"
     zenoh_base_port: int = 7447
+    zenoh_router: tuple[str, ...] = ()
+    """Zenoh routers to connect to as a client (``--zenoh-router``): shards on other hosts meet
+    there. Empty: peers on ``tcp/<zenoh_host>:<zenoh_base_port + instance>``."""
     heartbeat_timeout_s: float = 15.0
     vehicle_timeout_s: float = 1.5
     """A vehicle whose heartbeat or telemetry stops for longer is marked lost."""
@@ -247,8 +250,11 @@ class FleetService:
             if busy:  # before anything is started: a leftover would answer for the new one
                 raise StartupError("cannot start the simulators: " + "; ".join(busy))
         zb, zh = self.opt.zenoh_base_port, self.opt.zenoh_host
+        router = list(self.opt.zenoh_router)
         busy = busy_tcp_ports(
-            [
+            []
+            if router
+            else [
                 (f"{v.name}'s zenoh session (instance {v.instance})", zh, zb + v.instance)
                 for v in self.local
             ]
@@ -285,8 +291,10 @@ class FleetService:
         groups += [[v] for v in self.local if v.name in self.scripted]
         for group in groups:
             mine = {v.name for v in group}
-            listen = [endpoint(zh, zb, v.instance) for v in group]
-            others = [endpoint(zh, zb, w.instance) for w in self.m.vehicles if w.name not in mine]
+            listen = [] if router else [endpoint(zh, zb, v.instance) for v in group]
+            others = router or [
+                endpoint(zh, zb, w.instance) for w in self.m.vehicles if w.name not in mine
+            ]
             s = GammaSession(
                 self.m.mission.name,
                 [v.name for v in group],
@@ -295,11 +303,13 @@ class FleetService:
                 self._on_gamma,
                 self._on_ready,
                 self.clock,
+                "client" if router else "peer",
             )
             try:
                 await s.open()
             except zenoh.ZError as exc:  # taken since the check above, or not ours to listen on
-                raise StartupError(f"zenoh session on {', '.join(listen)}: {exc}") from None
+                where = f"to {', '.join(router)}" if router else f"on {', '.join(listen)}"
+                raise StartupError(f"zenoh session {where}: {exc}") from None
             self.sessions.append(s)
             self.session_of.update((v.name, s) for v in group)
 

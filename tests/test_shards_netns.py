@@ -1,0 +1,115 @@
+"""Two shards of one fleet on two "hosts": network namespaces of their own, each with its own
+veth address, that reach nothing but a zenoh router (``gcs router``) in the namespace that
+made them. Each shard's vehicles speak MAVLink on its own address. Skipped, saying why, where
+namespaces cannot be made (not root, no ``ip``)."""
+
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from gcs.run.spawn import free_port_args
+from tests.shards import assert_they_waited_for_b, fly_shards
+from vehicle_sim.netutil import free_port_block
+
+pytestmark = [pytest.mark.timeout(300), pytest.mark.slow]
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
+
+
+@pytest.fixture
+def two_hosts() -> Iterator[list[tuple[str, str, str]]]:
+    """Two namespaces, each (name, its address, the router's address on its link)."""
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        pytest.skip("network namespaces need root and iproute2's ip")
+    tag = f"{os.getpid() % 10000}{random.randrange(100)}"
+    net = random.randrange(16, 250)
+    hosts, made = [], []
+    try:
+        for k in (1, 2):
+            ns, veth = f"tcpf{tag}h{k}", f"tv{tag}h{k}"
+            _ip("netns", "add", ns)
+            made.append(("netns", ns))
+            _ip("link", "add", veth, "type", "veth", "peer", "name", f"{veth}n")
+            made.append(("link", veth))
+            _ip("link", "set", f"{veth}n", "netns", ns)
+            _ip("addr", "add", f"10.{net}.{k}.1/24", "dev", veth)
+            _ip("link", "set", veth, "up")
+            _ip("-n", ns, "addr", "add", f"10.{net}.{k}.2/24", "dev", f"{veth}n")
+            _ip("-n", ns, "link", "set", f"{veth}n", "up")
+            _ip("-n", ns, "link", "set", "lo", "up")
+            hosts.append((ns, f"10.{net}.{k}.2", f"10.{net}.{k}.1"))
+    except subprocess.CalledProcessError as exc:
+        _remove(made)
+        pytest.skip(f"cannot make network namespaces here: {exc.stderr.strip()}")
+    try:
+        yield hosts
+    finally:
+        _remove(made)
+
+
+def _remove(made: list[tuple[str, str]]) -> None:
+    for kind, name in reversed(made):
+        if kind == "link":
+            subprocess.run(["ip", "link", "del", name], capture_output=True)
+        else:
+            subprocess.run(["ip", "netns", "del", name], capture_output=True)
+
+
+def _listening(host: str, port: int, timeout: float = 20.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        with socket.socket() as s:
+            if s.connect_ex((host, port)) == 0:
+                return
+        time.sleep(0.1)
+    raise AssertionError(f"no router on {host}:{port} after {timeout} s")
+
+
+def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, two_hosts):
+    (ns_a, addr_a, router_a), (ns_b, addr_b, router_b) = two_hosts
+    port = free_port_block(1, socket.SOCK_STREAM)
+    router = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "router", "--listen", f"tcp/0.0.0.0:{port}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _listening(router_a, port)
+        # the hosts cannot reach each other: only the router, each on its own link
+        code = (
+            "import socket; s = socket.socket(); s.settimeout(1); "
+            f"print(s.connect_ex(({addr_b!r}, {port})))"
+        )
+        probe = subprocess.run(
+            ["ip", "netns", "exec", ns_a, sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+        )
+        assert probe.stdout.strip() != "0", "the two namespaces reach each other directly"
+        sa, sb = fly_shards(
+            tmp_path,
+            ["--count", "2", *free_port_args(4)],
+            ["--host", addr_a, "--zenoh-router", f"tcp/{router_a}:{port}"],
+            ["--host", addr_b, "--zenoh-router", f"tcp/{router_b}:{port}"],
+            (["ip", "netns", "exec", ns_a], ["ip", "netns", "exec", ns_b]),
+        )
+    finally:
+        router.terminate()
+        out, err = router.communicate(timeout=20)
+    assert router.returncode == 0, err
+    assert f"zenoh router listening on tcp/0.0.0.0:{port}" in out
+    assert_they_waited_for_b(sa, sb)
+    arrivals = [v["arrival_time_s"] for v in {**sa["vehicles"], **sb["vehicles"]}.values()]
+    assert max(arrivals) - min(arrivals) < 0.1, arrivals
