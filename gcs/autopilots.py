@@ -7,8 +7,8 @@ and ``rate_loop`` (PX4's rate controller on SIH's moments); the PX4 row is ``gcs
 Every row is a real ``gcs run`` in a process of its own: separate vehicle processes, MAVLink
 over UDP, zenoh; the table shows how late the service's ticks were (p99), the machine's
 load as the flight saw it: past ~60 ms of lateness the PX4-like rate loop loses the attitude
-(README, "Flying PX4"). The
-README's PX4 table is this command's output; ``--json FILE`` keeps the figures (the CI test
+(docs/results.md, "Flying PX4"). The
+docs/results.md's PX4 table is this command's output; ``--json FILE`` keeps the figures (the CI test
 ``tests/test_px4_reference.py`` compares vehicle-sim against the PX4 figures kept there).
 """
 

@@ -203,7 +203,7 @@ def run_sweep(
 
 
 def format_table(report: dict[str, Any]) -> str:
-    """The README's table: per mode and figure p50 / p95 / max."""
+    """The table of docs/results.md: per mode and figure p50 / p95 / max."""
     lines = [
         "| schedule | runs completed | arrival spread [s] p50 / p95 / max | progress spread max "
         "[s] | min separation [m] p50 / p5 (min) | final gamma spread [s] |",

@@ -5,7 +5,7 @@ bounds on gamma_dot, scale on alpha_bar, the a/b balance, consensus damping d, a
 alpha_bar, the delay scaling), the steady force estimates of the path-following law
 (``gains.disturbance``) and the on-time schedule, each run by ``gcs sim`` with everything else
 in the file unchanged. Rows built on the paper's law have neither the delay scaling nor the
-bound on gamma_ddot; the others have the defaults. The README's tables are this command's
+bound on gamma_ddot; the others have the defaults. The tables of docs/results.md are this command's
 output.
 """
 

@@ -95,7 +95,7 @@ def test_cli_generate_writes_a_mission_or_refuses_in_one_line(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_16_ring_without_a_hold_flies_as_the_small_missions_do(tmp_path):
     """gcs sim of the generated 16-ring with dropouts and loss but nobody held: completed,
-    together (measured 0.00 s) and apart (2.20 m); the held case is README, "Large sparse
+    together (measured 0.00 s) and apart (2.20 m); the held case is docs/results.md, "Large sparse
     fleets", where its targets are missed and why."""
     from tests.helpers import fly
 

@@ -2,7 +2,7 @@
 autopilot our users fly. Skipped, saying why, unless ``TCPF_PX4_SITL`` names a PX4 SITL build
 folder (``bin/px4``, ``etc/``); CI has none.
 
-What PX4 bounds (README, "Flying PX4"): every position the ground service sees is EKF2's
+What PX4 bounds (docs/results.md, "Flying PX4"): every position the ground service sees is EKF2's
 estimate, whose errors (4-7 cm per axis, wandering over ~1 s; SIH's GNSS says it is good to
 0.9 m where its noise is 0.2 m, and EKF2 weighs it by what it says) the law cannot tell from
 motion. Near its end a path moves 1 cm in its last second (the septic timing law), so a few

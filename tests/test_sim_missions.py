@@ -137,7 +137,7 @@ def test_steady_wind_on_one_vehicle_neither_stalls_nor_biases_the_fleet(tmp_path
     default) the fleet arrives as without wind; eq 27 as printed leaves e_x ~ F / k_x, which
     eq 29 reads as lag, and the fleet crawls (66 s in gcs variants, not flown here: the drag
     test above shows the crawl); the integral of e_x removes the bias too, later and with more
-    overshoot (README, "Steady wind")."""
+    overshoot (docs/results.md, "Steady wind")."""
     windless = fly(mission("square_swap"), tmp_path / "windless")
     wind = fly(mission("square_swap_wind"), tmp_path / "wind")
     assert wind["status"] == "completed" and wind["arrival_spread_s"] < 0.1
@@ -183,7 +183,7 @@ def test_without_delay_scaling_200_ms_leaves_the_consensus_ringing(tmp_path):
     gamma_ddot bound lifted, so that only the consensus law differs, fixed gains leave the
     fleet's gamma a quarter second apart when the last vehicle reaches the end, the scaled
     gains under 0.02 s. (The default bound on |gamma_ddot| also caps the ringing of fixed
-    gains at this delay, to about 0.016 s; at 300 ms they ring through it, README.)"""
+    gains at this delay, to about 0.016 s; at 300 ms they ring through it, docs/results.md.)"""
     m = with_network(mission("square_swap_dropouts"), loss_probability=0.5, delay_s=0.2)
     m = with_coordination(m, gamma_ddot_max=1000.0)
     scaled = fly(m, tmp_path / "scaled")

@@ -28,7 +28,7 @@ get d_hat, each a documented option (``gains.disturbance``):
   steady error the largest force within the bound leaves (the way to it overshoots); a larger
   error is a transient (vehicle A's initial 2 m), which integrated winds the estimate up to
   its bound: on ``square_swap_wind.toml`` A then overshot to 0.55 m after t = 3 s, against
-  0.30 m with the window (README, "Steady wind").
+  0.30 m with the window (docs/results.md, "Steady wind").
 
 Both are bounded, |d_hat| <= d_max (anti-windup: the observer's p_hat and the integral are
 held consistent with the bound), run only while the vehicle flies its references (they are

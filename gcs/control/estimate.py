@@ -4,7 +4,8 @@ Eqs 2 and 3 take e_v as the rate of e_x: the PD structure of A (eq 7) and the Ly
 function (40) assume that the velocity fed back is the derivative of the position fed back.
 An autopilot's estimator need not deliver that. PX4's EKF2 corrects its position towards GNSS
 between fusions while its velocity carries its own errors: on PX4 SIH the position estimate's
-rate and the velocity estimate differ by 0.05-0.3 m/s for seconds at a time (README, PX4).
+rate and the velocity estimate differ by 0.05-0.3 m/s for seconds at a time (docs/results.md,
+"Flying PX4").
 Fed back as they are, a velocity that says "moving" while the position stands still is met by
 k_x e_x = k_v v: a steady offset of k_v/k_x times the inconsistency, which eq 29 then reads as
 lag. The complementary estimate

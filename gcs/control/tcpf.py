@@ -78,7 +78,7 @@ class FleetParams:
     A/m - g e3 (the acceleration A asks for; equal when b3 = b3c). The measured b3 closes a
     second attitude loop of gain k_v/m through omega_D, which a delay of 30 ms between state
     and command already destabilizes with a PX4-like rate loop; "commanded" keeps it out and
-    flies through 50 ms (README, Results)."""
+    flies through 50 ms (docs/results.md)."""
 
 
 @dataclass(frozen=True)

@@ -122,7 +122,7 @@ class GainsConfig:
     """Time constant over which the velocity fed back is made consistent with the position
     estimate (gcs.control.estimate), s; 0: the velocity as the vehicle reports it. On PX4
     SIH 0.5 s took the largest |e_x| after t = 3 s from 0.22-0.32 m to 0.10-0.23 m, and 0.1 s
-    to 0.11-0.15 m, with final errors of 0.02-0.13 m instead of up to 0.18 m (README)."""
+    to 0.11-0.15 m, with final errors of 0.02-0.13 m instead of up to 0.18 m (docs/results.md)."""
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ reach PX4 as ``PX4_PARAM_<NAME>=<value>`` in its environment:
   defaults are tuned for real IMUs and a drifting barometer, not for SIH's accelerometer
   noise (0.5 / 1.7 / 1.4 m/s^2 per axis when armed) and its drift-free barometer (1 Pa), and
   with them EKF2's position and velocity disagree by 0.1-0.3 m/s and its height wanders by up
-  to a metre over a flight (README, "Flying PX4");
+  to a metre over a flight (docs/results.md, "Flying PX4");
 * no ulog file (SDLOG_MODE -1) unless asked for;
 * whatever the user adds with ``--px4-param NAME=VALUE``, last.
 

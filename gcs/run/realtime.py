@@ -7,7 +7,7 @@ is said at start and kept in the summary (``control.priority``). The loop sleeps
 ticks, so a real-time priority cannot starve the machine. The threads it makes (zenoh's) and
 the simulators it starts inherit the priority: they are the vehicles' autopilots, which run
 real-time on a vehicle. Measured on the 64-vehicle ring, two vehicle-sim processes, this 2-core
-VM (README "gcs run at scale"):
+VM (docs/results.md, "gcs run at scale"):
 
 - normal priority: deadline misses 53-198 in about 2,100 ticks (median 143 of eight runs),
   arrival spread 0.05-0.23 s;
@@ -18,7 +18,7 @@ VM (README "gcs run at scale"):
 
 Measured and not kept: freezing the collector's heap after the start-up (``gc.freeze``), and
 switching the collector off for the flight; neither changed the deadline misses of the
-64-vehicle ring beyond the run-to-run spread of this VM (README, "gcs run at scale").
+64-vehicle ring beyond the run-to-run spread of this VM (docs/results.md, "gcs run at scale").
 """
 
 from __future__ import annotations
