@@ -5,6 +5,8 @@
    N = 1, 4, 16, 64, 256, side by side with rotorpy's ``SE3Control.update`` (a per-vehicle
    geometric controller) called on the same states, as a ratio. rotorpy is a benchmark-only
    extra: ``pip install .[bench]``.
+3. What recording a step costs: ``flight.mcap`` (gcs.viewer's recorder) against ``log.csv``'s
+   writer on the same steps of gcs run's tick, for 4 and 64 vehicles.
 """
 
 from __future__ import annotations
@@ -128,6 +130,55 @@ def control_step_costs(repeats: int) -> list[tuple[int, float, float | None]]:
     return rows
 
 
+def recording_costs(steps: int = 300) -> list[tuple[int, float, float]]:
+    """(vehicles, log.csv writer us/step, flight.mcap recorder us/step), best of 3 each."""
+    import tomllib
+
+    from gcs.fleet.plan import build_plan
+    from gcs.fleet.tick import FleetTick, TickIn
+    from gcs.flightlog import FlightLogWriter, StepRecord
+    from gcs.frames import enu_to_ned
+    from gcs.mission import parse_mission
+    from gcs.mission.generate import RingSpec, ring_mission
+    from gcs.network.schedule import LinkSchedule
+    from gcs.viewer.recorder import FoxgloveRecorder
+
+    out = []
+    for n in (4, 64):
+        text = ring_mission(RingSpec(count=n, hold_vehicle=None))
+        m = parse_mission(tomllib.loads(text), f"ring{n}.toml")
+        names = [v.name for v in m.vehicles]
+        plan = build_plan(m)
+        tick = FleetTick(m, plan, names, np.zeros((n, 3)))
+        pos = enu_to_ned(np.array([v.initial_position_m for v in m.vehicles], dtype=float))
+        q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        odo = np.hstack([pos, np.zeros((n, 3)), q, np.zeros((n, 3))])
+        flags = np.zeros(n, dtype=bool)
+        links = LinkSchedule(names, m.network).base  # the ring's links, all up
+        dt = 1.0 / m.mission.control_rate_hz
+        recs = []
+        for k in range(steps):
+            o = tick(k, TickIn(-plan.pre_s + k * dt, odo, flags, ~flags, []))
+            recs.append(StepRecord(o.step, o.x, o.v, o.R, o.rates_frd, o.thrust, links))
+        best_csv = best_mcap = np.inf
+        with tempfile.TemporaryDirectory() as d:
+            for r in range(3):
+                log = FlightLogWriter(Path(d) / f"log{r}.csv", names)
+                t0 = time.perf_counter()
+                for rec in recs:
+                    log.write(rec)
+                log.close()
+                best_csv = min(best_csv, (time.perf_counter() - t0) / steps)
+                fox = FoxgloveRecorder(names, plan.paths, mcap_path=Path(d) / f"f{r}.mcap")
+                t0 = time.perf_counter()
+                for k, rec in enumerate(recs):
+                    fox.write(rec, k * 10_000_000)
+                fox.close()
+                best_mcap = min(best_mcap, (time.perf_counter() - t0) / steps)
+        out.append((n, best_csv * 1e6, best_mcap * 1e6))
+    return out
+
+
 def real_time_factor(mission_path: Path, runs: int) -> list[float]:
     m = load_mission(mission_path)
     out = []
@@ -155,4 +206,9 @@ def run_benchmarks(mission_path: Path, quick: bool = False) -> int:
             print(f"{n:>5}  {ours:>15.1f}  {peer:>24.1f}  {peer / ours:>6.1f}x")
     if rows and rows[0][2] is not None:
         print("ratio = rotorpy time / ours (> 1: the batched step is cheaper per vehicle)")
+    print("\nrecording one control step (best of 3 over 300 steps of gcs run's tick):")
+    print(f"{'N':>5}  {'log.csv [us]':>13}  {'flight.mcap [us]':>17}  {'ratio':>7}")
+    for n, csv_us, mcap_us in recording_costs():
+        print(f"{n:>5}  {csv_us:>13.0f}  {mcap_us:>17.0f}  {mcap_us / csv_us:>6.2f}x")
+    print("ratio = flight.mcap / log.csv (the recorder against the CSV writer)")
     return 0

@@ -55,6 +55,8 @@ class RunCase:
     freeze_ms: float = 0.0
     realtime: bool = True
     """False: gcs run --no-realtime."""
+    mcap: bool = True
+    """False: gcs run --no-mcap (what writing flight.mcap costs the loop)."""
 
 
 def default_cases(work: Path, sizes: tuple[int, ...], quick: bool) -> list[RunCase]:
@@ -73,6 +75,9 @@ def default_cases(work: Path, sizes: tuple[int, ...], quick: bool) -> list[RunCa
                 math.ceil(n / 2),
                 realtime=False,
             )
+        )
+        cases.append(
+            RunCase(f"ring {n}, --no-mcap", work / f"ring{n}.toml", n, math.ceil(n / 2), mcap=False)
         )
     sq = Path("configs/square_swap.toml")
     cases.append(RunCase("square_swap quiet", sq, 4, 1))
@@ -111,6 +116,7 @@ def fly(case: RunCase, out: Path) -> dict[str, Any]:
         str(case.count),
         *free_port_args(case.vehicles, gcs_links=False),
         *([] if case.realtime else ["--no-realtime"]),
+        *([] if case.mcap else ["--no-mcap"]),
     ]
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(case.busy)]
     out.mkdir(parents=True, exist_ok=True)

@@ -105,9 +105,12 @@ def test_steps_of_the_tick_read_back_field_for_field(tmp_path):
         # the quaternion turns the body's x axis where R's first column points
         fwd = [1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)]
         assert fwd == pytest.approx(R[:, 0].tolist(), abs=1e-9)
-    # the links: every pair up but A-B, once each: 5 lines, 10 points
+    # the links: every pair up but A-B, once each: 5 lines between the 4 vehicles' points
     _, lk = got.decoded["/links"][0]
-    assert len(lk.entities[0].lines[0].points) == 10
+    line = lk.entities[0].lines[0]
+    pairs = {tuple(sorted(line.indices[k : k + 2])) for k in range(0, len(line.indices), 2)}
+    assert pairs == {(0, 2), (0, 3), (1, 2), (1, 3), (2, 3)} and len(line.indices) == 10
+    assert [p.x for p in line.points] == pytest.approx(outs[0].x[:, 0].tolist())
     # beside the file, the layout for these vehicles: what it plots is in the file
     layout = json.loads((tmp_path / LAYOUT_NAME).read_text())
     check_layout(layout)
@@ -166,7 +169,7 @@ def test_gcs_sim_writes_flight_mcap_that_matches_its_log(tmp_path):
         assert "+".join(msg.links_up) == r["links_up"]
         assert "+".join(msg.neighbours) == r["neighbours"]
     # the dropouts show in the scene: fewer lines while links are down
-    lines = {len(u.entities[0].lines[0].points) // 2 for _, u in got.decoded["/links"]}
+    lines = {len(u.entities[0].lines[0].indices) // 2 for _, u in got.decoded["/links"]}
     assert len(lines) > 1
     # the same mission gives the same file, byte for byte
     run_sim(m, tmp_path / "b")

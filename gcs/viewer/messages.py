@@ -186,12 +186,13 @@ class Scene:
         column. A pair is drawn once, if either end hears the other."""
         up = links_up[:, np.asarray(cols)]
         pairs = np.argwhere(np.triu(up | up.T, k=1))
-        pts = x.tolist()
+        # one point per vehicle and the pairs as indices into them: 64 points, not 4,032
         line = LinePrimitive(
             type=LinePrimitiveLineType.LineList,
             thickness=1.5,
             scale_invariant=True,
-            points=[_point(pts[i]) for ij in pairs.tolist() for i in ij],
+            points=[_point(p) for p in x.tolist()] if len(pairs) else [],
+            indices=pairs.ravel().tolist(),
             color=_LINK_COLOUR,
         )
         return SceneUpdate(
