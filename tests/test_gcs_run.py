@@ -411,6 +411,26 @@ def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
     assert not (tmp_path / "run" / "vehicles").exists()  # nothing was started
 
 
+def test_a_live_view_port_in_use_is_one_line_before_anything_starts(tmp_path):
+    port = free_port_block(1, socket.SOCK_STREAM)
+    holder = socket.socket()
+    holder.bind(("127.0.0.1", port))
+    holder.listen()
+    try:
+        r = gcs_cli(
+            "run", CONFIGS / "square_swap.toml", "--out", tmp_path / "run",
+            "--foxglove", port, *port_args(),
+        )  # fmt: skip
+    finally:
+        holder.close()
+    assert r.returncode == 3, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert lines[0].startswith(f"gcs run: cannot serve Foxglove on 127.0.0.1:{port}: "), lines
+    assert not (tmp_path / "run" / "vehicles").exists()  # nothing was started
+    assert not (tmp_path / "run" / MCAP_NAME).exists()
+
+
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):
     sa, sb = fly_shards(tmp_path, ["--count", "2", *port_args()], [], [])
     assert_they_waited_for_b(sa, sb)

@@ -236,10 +236,13 @@ class FleetService:
                 live=live,
                 server_name=f"gcs run {self.m.mission.name}",
             )
-        except RuntimeError as exc:  # the SDK's bind error, "FoxgloveError: Failed to bind ..."
-            assert live is not None
+        except RuntimeError as exc:  # the SDK's errors, e.g. "FoxgloveError: Failed to bind ..."
             why = str(exc).split(": ", 1)[-1]
-            raise StartupError(f"cannot serve Foxglove on {live.host}:{live.port}: {why}") from None
+            if live is not None and "bind" in why:
+                raise StartupError(
+                    f"cannot serve Foxglove on {live.host}:{live.port}: {why}"
+                ) from None
+            raise StartupError(f"cannot write {self.opt.out_dir / MCAP_NAME}: {why}") from None
         if live is not None:
             self._say(f"Foxglove live view on ws://{live.host}:{self.recorder.port}")
 

@@ -101,6 +101,11 @@ class FoxgloveRecorder:
         self.scene: fm.Scene | None = None
         self.messages = 0
         self._next_mission = -np.inf
+        self.server = None
+        if live is not None:
+            self.server = foxglove.start_server(
+                name=server_name, host=live.host, port=live.port, context=self.ctx
+            )
         self._writer = None
         if mcap_path is not None:
             (mcap_path.parent / LAYOUT_NAME).write_text(layout_json(self.names), encoding="utf-8")
@@ -112,11 +117,6 @@ class FoxgloveRecorder:
                 writer_options=MCAPWriteOptions(
                     compression=MCAPCompression.Zstd, compression_threads=0, profile=PROFILE
                 ),
-            )
-        self.server = None
-        if live is not None:
-            self.server = foxglove.start_server(
-                name=server_name, host=live.host, port=live.port, context=self.ctx
             )
 
     @property
