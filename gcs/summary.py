@@ -209,6 +209,12 @@ def build_summary(
                 f"vehicles {names[iu[0][j]]} and {names[iu[1][j]]} came within {min_sep:.2f} m "
                 f"of each other at t = {float(t[coord_rows][k]):.2f} s "
                 f"(mission.min_separation_m = {section.min_separation_m:g})"
+                + (
+                    f"; below mission.hold_separation_m = {section.hold_separation_m:g}, "
+                    "where gcs run holds the fleet"
+                    if min_sep < section.hold_separation_m
+                    else ""
+                )
             )
         rms_ex = np.sqrt(np.nanmean(ex_all[coord_rows] ** 2, axis=0))
     else:

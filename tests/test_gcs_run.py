@@ -349,6 +349,83 @@ def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
     assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
 
 
+class GcsLinkListener(threading.Thread):
+    """What a ground station on the simulators' GCS links sees: it says hello on each
+    vehicle's GCS port (vehicle-sim, like PX4, then streams to the sender) and records every
+    HEARTBEAT's mode and every LOCAL_POSITION_NED, per system id."""
+
+    def __init__(self, gcs_base: int, instances: range) -> None:
+        super().__init__(daemon=True)
+        self.targets = [("127.0.0.1", gcs_base + i) for i in instances]
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.1)
+        self.stop = threading.Event()
+        self.modes: dict[int, list[tuple[int, int]]] = {}
+        """sysid -> (PX4 main mode, sub mode) as they changed."""
+        self.speeds: dict[int, list[tuple[tuple[int, int], float]]] = {}
+        """sysid -> (mode then, horizontal speed m/s) per LOCAL_POSITION_NED."""
+
+    def run(self) -> None:
+        mav = m2.MAVLink(None, 254, 190)
+        hello = m2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(mav)
+        last = 0.0
+        while not self.stop.is_set():
+            if time.monotonic() - last > 0.5:
+                for t in self.targets:
+                    self.sock.sendto(hello, t)
+                last = time.monotonic()
+            try:
+                data = self.sock.recv(4096)
+            except TimeoutError:
+                continue
+            for msg in mav.parse_buffer(data) or []:
+                sysid = msg.get_srcSystem()
+                modes = self.modes.setdefault(sysid, [])
+                if msg.get_type() == "HEARTBEAT":
+                    mode = ((msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF)
+                    if not modes or modes[-1] != mode:
+                        modes.append(mode)
+                elif msg.get_type() == "LOCAL_POSITION_NED" and modes:
+                    speed = float(np.hypot(msg.vx, msg.vy))
+                    self.speeds.setdefault(sysid, []).append((modes[-1], speed))
+
+
+def test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it(tmp_path):
+    """square_swap's vehicles pass 2.26 m apart; with mission.hold_separation_m = 2.3 that is a
+    breach: gcs run says so, switches every vehicle to the autopilot's Hold, where it brakes
+    and stays, lands them all after the mission's hold time, and the flight is aborted."""
+    m = tmp_path / "tight.toml"
+    m.write_text(
+        (CONFIGS / "square_swap.toml")
+        .read_text()
+        .replace("[mission]\n", "[mission]\nmin_separation_m = 2.5\nhold_separation_m = 2.3\n")
+    )
+    ports = port_args()
+    listener = GcsLinkListener(int(ports[ports.index("--sim-gcs-port-base") + 1]), range(4))
+    listener.start()
+    try:
+        s = gcs_run(m, tmp_path / "run", "--count", "4", *ports)
+    finally:
+        listener.stop.set()
+        listener.join(timeout=5)
+    err = s["_stderr"]
+    assert s["_rc"] == 1 and s["status"] == "aborted", err[-2000:]
+    held = s["fleet_held"]
+    assert held["distance_m"] < 2.3 and held["limit_m"] == 2.3 and len(held["pair"]) == 2
+    assert s["reason"].startswith(f"separation: vehicles {held['pair'][0]} and {held['pair'][1]}")
+    assert s["reason"].endswith("below mission.hold_separation_m = 2.3: holding the fleet")
+    assert f"gcs run: {s['reason']}" in err
+    assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
+    offboard, hold, land = (6, 0), (4, 3), (4, 6)
+    for sysid in (1, 2, 3, 4):
+        modes = listener.modes[sysid]  # it boots in Hold (AUTO.LOITER), as PX4 does
+        assert offboard in modes and modes[modes.index(offboard) :] == [offboard, hold, land]
+        # in Hold it braked and stood: the last samples before the landing
+        in_hold = [v for mode, v in listener.speeds[sysid] if mode == hold]
+        assert in_hold and max(in_hold[-5:]) < 0.2, in_hold
+
+
 def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
     """kill -9 of gcs run mid-mission: the simulators it started fall back on PX4's offboard
     failsafe (Hold, then Land after SIM_OBL_LAND_T 10 s), disarm on the ground and then end,

@@ -76,7 +76,9 @@ class FleetTick:
         self.plan = plan
         self.ctrl = FleetController(plan)
         self.table = NeighbourTable(names, c.extrapolate, c.stale_after_s, self.local)
-        self.watch = SeparationWatch(self.local, m.mission.min_separation_m)
+        self.watch = SeparationWatch(
+            self.local, m.mission.min_separation_m, hold_m=m.mission.hold_separation_m
+        )
         self.origin_ned = origin_ned
         self.gamma_every = max(1, round(m.mission.control_rate_hz / c.gamma_rate_hz))
         self._seq = 0

@@ -155,6 +155,12 @@ def _mission_section(t: _Table) -> MissionSection:
     if not all(c.isalnum() or c in "-_" for c in name):
         raise t.error("name", "may contain only letters, digits, '-' and '_'", name)
     rate = t.number("control_rate_hz", 100.0, minimum=10.0, maximum=1000.0)
+    min_sep = t.number("min_separation_m", d.min_separation_m, minimum=0.0)
+    hold_sep = t.number("hold_separation_m", d.hold_separation_m, minimum=0.0)
+    if hold_sep > 0.0 and min_sep > 0.0 and hold_sep >= min_sep:
+        raise t.error(
+            "hold_separation_m", f"must be below min_separation_m ({min_sep:g})", hold_sep
+        )
     return MissionSection(
         name=name,
         duration_s=t.number("duration_s", minimum=0.0, strict_min=True),
@@ -167,10 +173,11 @@ def _mission_section(t: _Table) -> MissionSection:
         takeoff_speed_mps=t.number("takeoff_speed_mps", 0.8, minimum=0.05, maximum=5.0),
         settle_s=t.number("settle_s", 1.5, minimum=0.0),
         land_speed_mps=t.number("land_speed_mps", 0.5, minimum=0.05, maximum=3.0),
-        min_separation_m=t.number("min_separation_m", d.min_separation_m, minimum=0.0),
+        min_separation_m=min_sep,
         max_path_error_m=t.number(
             "max_path_error_m", d.max_path_error_m, minimum=0.0, strict_min=True
         ),
+        hold_separation_m=hold_sep,
     )
 
 

@@ -42,6 +42,10 @@ class MissionSection:
     max_path_error_m: float = 0.5
     """A vehicle farther than this from x_d(gamma) in the coordinated phase, once the initial
     errors are absorbed (t >= 3 s), makes the flight ``degraded`` (gcs.summary), m."""
+    hold_separation_m: float = 0.5
+    """Two vehicles closer than this in the coordinated phase of ``gcs run``: the fleet is
+    held (every vehicle switched to the autopilot's Hold, then landed where it is) and the
+    flight ``aborted``, m; 0: never. Below ``min_separation_m``. ``gcs sim`` reports it."""
 
 
 @dataclass(frozen=True)

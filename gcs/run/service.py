@@ -30,6 +30,7 @@ import zenoh
 from gcs.check import mission_signing_key
 from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import FlightPlan, build_plan
+from gcs.fleet.separation import Breach
 from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, StepRecord, read_log
 from gcs.mission.schema import Mission, VehicleConfig
@@ -56,6 +57,7 @@ from vehicle_sim.px4.modes import AutoSubMode, MainMode
 __all__ = ["RunOptions", "run_mission", "StartupError"]
 
 OFFBOARD, AUTO, AUTO_LAND = int(MainMode.OFFBOARD), int(MainMode.AUTO), int(AutoSubMode.LAND)
+AUTO_LOITER = int(AutoSubMode.LOITER)
 HEARTBEAT_TIMEOUT_MIN_S = 5.0
 """5 heartbeat periods: the 100+ Hz telemetry is the proof of life that counts; a 1 Hz
 heartbeat lost twice in a row (a full socket buffer under load) must not lose a vehicle."""
@@ -196,6 +198,8 @@ class FleetService:
         self.t0_wall: float | None = None
         self.t_start_local: float | None = None
         self.aborting = False
+        self.fleet_hold: Breach | None = None
+        """Two vehicles came closer than mission.hold_separation_m: the fleet was held."""
         self.origin_ned = np.zeros((len(self.local), 3))
         self._session_up = dict.fromkeys(self.local_names, True)
         self._session_tasks: dict[str, asyncio.Task[None]] = {}
@@ -620,6 +624,9 @@ class FleetService:
                     self._reject_gamma("replayed or out of order")
                 for line in out.separation:
                     self._say(line)
+                if tick.watch.breach is not None and self.fleet_hold is None:
+                    self.fleet_hold = tick.watch.breach  # the loop ends after this tick
+                    self.aborting = True
                 sent_at = self.clock()
                 for i, lk in enumerate(self.links):
                     if out.command[i]:
@@ -757,21 +764,35 @@ class FleetService:
         line = f"t {step.t:6.2f}  " + "  ".join(parts)
         print(("\r\x1b[2K" + line) if tty else line, end="" if tty else "\n", file=out, flush=True)
 
-    async def _land_all(self) -> None:
-        await self._stop_idle()
+    async def _set_mode_all(self, sub_mode: int) -> None:
+        """Every vehicle to AUTO.<sub_mode> at once (a dead link costs its own timeout only)."""
 
-        async def land(lk: VehicleLink) -> None:
+        async def switch(lk: VehicleLink) -> None:
             with contextlib.suppress(LinkError):
                 await lk.command(
                     mavlink2.MAV_CMD_DO_SET_MODE,
                     1.0,
                     float(AUTO),
-                    float(AUTO_LAND),
+                    float(sub_mode),
                     timeout=0.5,
                     retries=2,
                 )
 
-        await self._each(land)
+        await self._each(switch)
+
+    async def _hold_all(self) -> None:
+        """The fleet held: every vehicle to the autopilot's Hold (it brakes and keeps its
+        position), for the mission's hold time, before the landing."""
+        await self._set_mode_all(AUTO_LOITER)
+        end = self.clock() + self.m.mission.hold_s
+        while self.clock() < end:
+            for lk in self.links:
+                lk.send_heartbeat()
+            await asyncio.sleep(0.1)
+
+    async def _land_all(self) -> None:
+        await self._stop_idle()
+        await self._set_mode_all(AUTO_LAND)
         end = self.clock() + 20.0
         while self.clock() < end and not all(
             lk.landed or lk.heartbeat_at < self.clock() - 2 for lk in self.links
@@ -826,6 +847,9 @@ class FleetService:
                 await self._disarm_all()
                 self.landed_at_exit = {lk.name: lk.landed for lk in self.links}
             else:
+                if self.fleet_hold is not None:
+                    reason = self.fleet_hold.line()
+                    await self._hold_all()
                 await self._land_all()
         except asyncio.CancelledError:
             reason = "interrupted"
@@ -914,6 +938,14 @@ class FleetService:
             "process": _process_figures(),
             "vehicles_lost": dict(self.lost),
             "vehicles_held": dict(self.held),
+            "fleet_held": None
+            if self.fleet_hold is None
+            else {
+                "at_s": self.fleet_hold.t,
+                "pair": list(self.fleet_hold.pair),
+                "distance_m": self.fleet_hold.distance_m,
+                "limit_m": self.fleet_hold.limit_m,
+            },
             "landed_at_exit": getattr(self, "landed_at_exit", None),
             "shard": self.local_names,
             "autopilot": (
