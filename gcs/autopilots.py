@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from gcs.mission import Mission, load_mission
+from gcs.netutil import free_port_block
 from gcs.run.service import RunOptions, run_mission
 from gcs.run.spawn import Ports
-from vehicle_sim.netutil import free_port_block
 
 __all__ = ["ROWS", "fly_row", "figures", "format_table"]
 

@@ -48,7 +48,7 @@ def _connected(adj: np.ndarray) -> bool:
 
 def mission_signing_key(m: Mission) -> bytes | None:
     """The mission's MAVLink signing key, or None; a MissionError if it cannot be loaded."""
-    from vehicle_sim.mavlink.signing import SigningKeyError, load_key
+    from gcs.mavlink.signing import SigningKeyError, load_key
 
     sec = m.security
     if not sec.signing:

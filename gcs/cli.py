@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.mavlink.conventions import GCS_LINK_BASE
 from gcs.mission import MissionError, load_mission
 from gcs.viewer import DEFAULT_PORT as DEFAULT_FOXGLOVE_PORT
 
@@ -546,7 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--sim-gcs-port-base",
         type=int,
-        default=18570,
+        default=GCS_LINK_BASE,
         help="GCS links of the vehicle-sim processes started here: instance i binds BASE+i "
         "and streams to 14550 for QGroundControl, as PX4 SITL does (0: none)",
     )

@@ -30,13 +30,13 @@ import numpy as np
 from gcs.fleet.plan import build_plan
 from gcs.flightlog import read_log
 from gcs.frames import enu_to_ned, yaw_enu_to_ned
+from gcs.mavlink.codec import mavlink2
+from gcs.mavlink.px4_modes import AutoSubMode, MainMode
 from gcs.mission import Mission, load_mission
 from gcs.run.link import VehicleLink
 from gcs.run.px4_sitl import spawn_px4
 from gcs.run.service import RunOptions, run_mission
 from gcs.run.spawn import Ports
-from vehicle_sim.mavlink.codec import mavlink2
-from vehicle_sim.px4.modes import AutoSubMode, MainMode
 
 __all__ = ["PeerResult", "run_px4_peer"]
 

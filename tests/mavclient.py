@@ -13,7 +13,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from vehicle_sim.netutil import free_port_block
+from gcs.netutil import free_port_block
 
 
 class GroundLink:

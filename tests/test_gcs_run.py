@@ -25,13 +25,13 @@ from pymavlink.dialects.v20 import common as m2
 
 from gcs.flightlog import FlightLog, read_log
 from gcs.mission import load_mission
+from gcs.netutil import free_port_block
 from gcs.run.spawn import config_toml, free_port_args
 from gcs.viewer.recorder import MCAP_NAME
 from gcs.viewer.series import SCHEMA_NAME
 from tests.foxglove_reading import live_messages, log_rows, read_mcap, ros2_decoder
 from tests.helpers import CONFIGS, fly, gcs_cli, mission
 from tests.shards import assert_they_waited_for_b, fly_shards
-from vehicle_sim.netutil import free_port_block
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
 

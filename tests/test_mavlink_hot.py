@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as m2
 
+from gcs.mavlink.hot import HotDecoder, crc16
+from gcs.mavlink.signing import Verifier, sign_outgoing
 from gcs.run.link import VehicleLink
-from vehicle_sim.mavlink.hot import HotDecoder, crc16
-from vehicle_sim.mavlink.signing import Verifier, sign_outgoing
 
 KEY = bytes(range(32))
 ODO = m2.MAVLink_odometry_message

@@ -125,7 +125,7 @@ async def read_over_the_gcs_link(gcs_port: int) -> dict:
 
 @pytest.mark.timeout(120)
 def test_mavsdk_reads_the_vehicle_over_its_gcs_link_as_qgroundcontrol_would():
-    from vehicle_sim.netutil import free_port_block
+    from gcs.netutil import free_port_block
 
     gcs_bind, gcs_remote = free_port_block(1), free_port_block(1)
     args = ("--gcs-bind-port", str(gcs_bind), "--gcs-remote-port", str(gcs_remote))

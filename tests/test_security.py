@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
+from gcs.mavlink.signing import Verifier, sign_outgoing, signing_timestamp
 from tests.helpers import CONFIGS
 from tests.test_gcs_run import check_figures, port_args, start_gcs_run, wait_for_log
-from vehicle_sim.mavlink.signing import Verifier, sign_outgoing, signing_timestamp
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
 KEY = bytes(range(100, 132))

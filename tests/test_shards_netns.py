@@ -16,9 +16,9 @@ from collections.abc import Iterator
 
 import pytest
 
+from gcs.netutil import free_port_block
 from gcs.run.spawn import free_port_args
 from tests.shards import assert_they_waited_for_b, fly_shards
-from vehicle_sim.netutil import free_port_block
 
 pytestmark = [pytest.mark.timeout(300), pytest.mark.slow]
 

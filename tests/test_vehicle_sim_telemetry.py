@@ -7,13 +7,13 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.control.so3 import quat_to_rot
 from gcs.frames import ned_to_enu, rot_ned_frd_to_enu_flu, state_ned_to_enu
+from gcs.mavlink.codec import new_mav
+from gcs.mavlink.px4_modes import HOLD, LAND, OFFBOARD
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.mavlink import telemetry
-from vehicle_sim.mavlink.codec import new_mav
 from vehicle_sim.model import QuadParams
 from vehicle_sim.px4.commander import Commander, Result, Setpoint
-from vehicle_sim.px4.modes import HOLD, LAND, OFFBOARD
 from vehicle_sim.px4.params import ParamTable
 
 

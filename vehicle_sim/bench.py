@@ -21,10 +21,10 @@ import subprocess
 import sys
 import time
 
+from gcs.netutil import free_port_block
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.model import QuadParams
-from vehicle_sim.netutil import free_port_block
 
 TELEMETRY_HZ_PER_VEHICLE = 100 + 100 + 50 + 4  # ODOMETRY, ATTITUDE_QUATERNION, LPN, 1 Hz x 4
 

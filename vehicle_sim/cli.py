@@ -23,9 +23,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from gcs.mavlink.conventions import GCS_LINK_BASE, QGC_PORT
 from vehicle_sim.config import ConfigError, number, params_from_table
 from vehicle_sim.host import InstanceConfig, VehicleHost
-from vehicle_sim.instance import QGC_PORT, Ports
+from vehicle_sim.instance import Ports
 from vehicle_sim.model import AUTOPILOTS, ESTIMATORS, DisturbanceWindow, QuadParams
 
 EXIT_INVALID = 2
@@ -96,7 +97,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             windows.setdefault(target, []).append(DisturbanceWindow(0, kind, start, end, force))
     key = None
     if args.signing_key_file or args.signing_key_env:
-        from vehicle_sim.mavlink.signing import SigningKeyError, load_key
+        from gcs.mavlink.signing import SigningKeyError, load_key
 
         try:
             key = load_key(args.signing_key_file, args.signing_key_env)
@@ -120,7 +121,11 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             )
         gcs = None
         if not args.no_gcs_link:
-            gbind = args.gcs_bind_port if args.gcs_bind_port is not None else 18570 + args.instance
+            gbind = (
+                args.gcs_bind_port
+                if args.gcs_bind_port is not None
+                else GCS_LINK_BASE + args.instance
+            )
             gcs = Ports(
                 args.bind_host,
                 gbind + k,

@@ -18,13 +18,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.mavlink.px4_modes import TAKEOFF
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
 from vehicle_sim.model.quadrotor import quat_to_rot
 from vehicle_sim.px4.commander import Commander
 from vehicle_sim.px4.land_detector import LandDetector, LandDetectorParams
-from vehicle_sim.px4.modes import TAKEOFF
 from vehicle_sim.px4.params import ParamTable
 from vehicle_sim.px4.position_control import attitude_rates, position_control
 

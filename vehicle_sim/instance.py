@@ -15,14 +15,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from gcs.mavlink.conventions import MISSION_START_COMMAND
+from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
+from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from vehicle_sim.mavlink import telemetry
-from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
-from vehicle_sim.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from vehicle_sim.px4.commander import FORCE_DISARM, Commander, Result, Setpoint
-from vehicle_sim.px4.modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
 from vehicle_sim.px4.params import INT32, ParamTable
 
-__all__ = ["VehicleInstance", "Ports", "QGC_PORT"]
+__all__ = ["VehicleInstance", "Ports"]
 
 log = logging.getLogger("vehicle_sim")
 
@@ -30,11 +31,6 @@ ATTITUDE_IGNORE = 128
 THROTTLE_IGNORE = 64
 ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE = 1, 2, 4
 MAX_RATE = 20.0  # rad/s: larger body-rate setpoints are clamped (and counted)
-MISSION_START_COMMAND = 31010  # MAV_CMD_USER_1: "mission t = 0 is param1 s from now"
-
-
-QGC_PORT = 14550
-"""Where PX4 SITL's GCS links (and vehicle-sim's) stream: QGroundControl's UDP port."""
 
 
 @dataclass(frozen=True)

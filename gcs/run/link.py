@@ -20,10 +20,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.control.so3 import quat_to_rot
+from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from gcs.mavlink.hot import HotDecoder, single_frame_msgid
+from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from gcs.run.bootwatch import BootWatch
-from vehicle_sim.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
-from vehicle_sim.mavlink.hot import HotDecoder, single_frame_msgid
-from vehicle_sim.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 
 __all__ = ["VehicleLink", "Odometry", "LinkError"]
 
@@ -254,7 +254,7 @@ class VehicleLink:
             self.ignored += 1  # not parsed: at 64 vehicles they cost more than ODOMETRY did
             return
         hot = self.hot.decode(data)
-        if hot is not None:  # ODOMETRY, the stream that counts (vehicle_sim.mavlink.hot)
+        if hot is not None:  # ODOMETRY, the stream that counts (gcs.mavlink.hot)
             if hot.sysid != self.sysid:
                 self.errors("message from another system", f"sysid {hot.sysid}")
             else:

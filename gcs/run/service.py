@@ -33,6 +33,9 @@ from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.separation import Breach
 from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import PHASE_NAMES, FlightLogWriter, StepRecord, read_log
+from gcs.mavlink.codec import mavlink2
+from gcs.mavlink.conventions import MISSION_START_COMMAND
+from gcs.mavlink.px4_modes import AutoSubMode, MainMode
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.neighbours import ReceiveFilter
 from gcs.network.payload import PayloadError, decode, encode, gamma_key
@@ -50,9 +53,6 @@ from gcs.run.spawn import (
 )
 from gcs.summary import build_summary, controller_figures, write_summary
 from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder, LiveView
-from vehicle_sim.instance import MISSION_START_COMMAND
-from vehicle_sim.mavlink.codec import mavlink2
-from vehicle_sim.px4.modes import AutoSubMode, MainMode
 
 __all__ = ["RunOptions", "run_mission", "StartupError"]
 

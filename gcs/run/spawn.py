@@ -14,12 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from gcs.frames import enu_to_ned
+from gcs.mavlink.conventions import GCS_LINK_BASE, QGC_PORT
+from gcs.mavlink.signing import KEY_ENV
 from gcs.mission.schema import Mission, VehicleConfig
-from gcs.vehicles import estimator_seed, quad_params
-from vehicle_sim.config import params_table
-from vehicle_sim.instance import QGC_PORT
-from vehicle_sim.mavlink.signing import KEY_ENV
-from vehicle_sim.netutil import free_port_block
+from gcs.netutil import free_port_block
 
 __all__ = [
     "Ports",
@@ -41,7 +39,7 @@ class Ports:
     ground_base: int = 14540
     vehicle_base: int = 14580
     host: str = "127.0.0.1"
-    sim_gcs_base: int = 18570
+    sim_gcs_base: int = GCS_LINK_BASE
     """vehicle-sim's GCS link for instance i (QGroundControl's, as PX4 SITL's; 0: none)."""
 
     def ground(self, instance: int) -> int:
@@ -119,6 +117,10 @@ def _f(x: float) -> str:
 def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
     """vehicle-sim's config for a group of vehicles that share their parameters: [vehicle] is
     the QuadParams that gcs sim flies for them (gcs.vehicles, vehicle_sim.config)."""
+    # imported here: flying PX4 (or vehicles already running) loads nothing of vehicle_sim
+    from gcs.vehicles import quad_params
+    from vehicle_sim.config import params_table
+
     params = quad_params(m)[m.vehicles.index(group[0])]
     lines = [
         "# written by gcs run: this process's vehicles, in the simulator's NED frame",
@@ -212,6 +214,8 @@ async def spawn_vehicles(
     A signing key goes to the simulators through their environment, never on a command line
     (which any local user can read) or into a file of the run folder.
     """
+    from gcs.vehicles import estimator_seed  # (as in config_toml)
+
     env = dict(os.environ)
     key_args: list[str] = []
     if signing_key is not None:

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vehicle_sim.mavlink.codec import mavlink2
-from vehicle_sim.px4.modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
+from gcs.mavlink.codec import mavlink2
+from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
 
 __all__ = [
     "Snapshot",

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from vehicle_sim.px4.modes import HOLD, LAND, OFFBOARD, SUPPORTED, TAKEOFF, FlightMode
+from gcs.mavlink.px4_modes import HOLD, LAND, OFFBOARD, SUPPORTED, TAKEOFF, FlightMode
 from vehicle_sim.px4.params import ParamTable
 
 __all__ = ["Commander", "Result", "FORCE_DISARM"]

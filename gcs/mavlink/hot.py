@@ -4,7 +4,7 @@ At 64 vehicles the ground receives thousands of ODOMETRY a second. pymavlink's p
 message object for each: about 15 us here, a quarter of a core at 16,000 a second. This
 decoder reads a datagram that holds exactly one MAVLink 2 frame of one of its message ids. It
 checks the frame's length and its CRC (with the message's CRC_EXTRA from pymavlink's
-dialect), and, with a key, the signature (:class:`vehicle_sim.mavlink.signing.Verifier`, the
+dialect), and, with a key, the signature (:class:`gcs.mavlink.signing.Verifier`, the
 same check as for pymavlink's messages). It then unpacks the payload with the dialect's own
 struct layout, zero-padded because MAVLink 2 drops trailing zero bytes. Anything else returns
 None and goes through pymavlink, which classifies and counts it: other messages, several frames
@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 
 from pymavlink.generator import mavcrc
 
-from vehicle_sim.mavlink.codec import mavlink2
+from gcs.mavlink.codec import mavlink2
 
 __all__ = ["HotDecoder", "HotFrame", "crc16", "single_frame_msgid"]
 

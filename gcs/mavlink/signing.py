@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from vehicle_sim.mavlink.codec import mavlink2
+from gcs.mavlink.codec import mavlink2
 
 __all__ = [
     "load_key",

@@ -59,7 +59,7 @@ class DatagramParser:
         self.errors = errors
         self.verifier = verifier
         """With a signing key: an object whose ``check(msg)`` returns None or a rejection kind
-        (:class:`vehicle_sim.mavlink.signing.Verifier`)."""
+        (:class:`gcs.mavlink.signing.Verifier`)."""
 
     def _reset(self) -> None:
         m = self.mav

@@ -1,0 +1,16 @@
+"""The numbers both sides of the link agree on, beyond MAVLink's own."""
+
+from __future__ import annotations
+
+__all__ = ["GCS_LINK_BASE", "MISSION_START_COMMAND", "QGC_PORT"]
+
+MISSION_START_COMMAND = 31010
+"""MAV_CMD_USER_1 from the ground service: "mission t = 0 is param1 s from now". vehicle-sim
+keeps its disturbance windows in mission time by it; PX4 answers it UNSUPPORTED, which the
+service accepts."""
+
+QGC_PORT = 14550
+"""Where PX4 SITL's GCS links (and vehicle-sim's) stream: QGroundControl's UDP port."""
+
+GCS_LINK_BASE = 18570
+"""PX4 SITL's GCS link of instance i binds udp GCS_LINK_BASE + i (and vehicle-sim's does)."""
