@@ -81,8 +81,19 @@ def wait_for_log(
 def act_mid_flight(
     out: Path, act: Callable[[Path], None], *extra: str
 ) -> tuple[dict[str, Any], str]:
-    """Fly square_swap; 1 s into the coordinated phase ``act(out)``; the summary and stderr."""
-    proc = start_gcs_run(CONFIGS / "square_swap.toml", out, *extra)
+    """Fly square_swap; 1 s into the coordinated phase ``act(out)``; the summary and stderr.
+
+    The fleet hold is off (``hold_separation_m = 0``): a vehicle stopped 1 s in stands where
+    A's path passes 0.495-0.497 m from it (measured), at the hold's default limit of 0.5 m,
+    so whether the fleet were held would be a matter of millimetres; these tests are about
+    the one vehicle, and test_two_vehicles_below_the_hold_separation_... about the hold."""
+    mission = out.parent / "square_swap_no_hold.toml"
+    mission.write_text(
+        (CONFIGS / "square_swap.toml")
+        .read_text()
+        .replace("[mission]\n", "[mission]\nhold_separation_m = 0.0\n")
+    )
+    proc = start_gcs_run(mission, out, *extra)
     try:
         wait_for_log(out, proc=proc)
         time.sleep(1.0)

@@ -148,8 +148,16 @@ def _pct(xs: list[float], q: float) -> float | None:
 
 
 class FleetService:
-    def __init__(self, m: Mission, opt: RunOptions, clock: Callable[[], float] = time.perf_counter):
-        self.m, self.opt, self.clock = m, opt, clock
+    def __init__(
+        self,
+        m: Mission,
+        opt: RunOptions,
+        clock: Callable[[], float] = time.perf_counter,
+        wall_clock: Callable[[], float] = time.time,
+    ):
+        """``clock`` times the loop (monotonic); ``wall_clock`` is the one the shards share
+        (seconds since 1970): the start barrier, mission time, the logs' wall times."""
+        self.m, self.opt, self.clock, self.wall_clock = m, opt, clock, wall_clock
         names = [v.name for v in m.vehicles]
         local = list(opt.vehicles) if opt.vehicles else names
         self.all_names = names
@@ -473,7 +481,7 @@ class FleetService:
             self.session_of[n].announce_ready(n, self.ready[n])
 
     async def _start_barrier(self) -> float:
-        now_wall = time.time()
+        now_wall = self.wall_clock()
         for n in self.local_names:
             self.ready[n] = now_wall
         end = self.clock() + self.opt.start_timeout_s
@@ -570,7 +578,7 @@ class FleetService:
     def _mission_time(self) -> float:
         """Mission time t (0 = start of the coordinated phase) from the shared wall clock."""
         assert self.t0_wall is not None
-        return time.time() - self.t0_wall
+        return self.wall_clock() - self.t0_wall
 
     # ----------------------------------------------------------- the loop
     async def _fly(self, plan: FlightPlan) -> tuple[str, float]:
@@ -834,9 +842,9 @@ class FleetService:
             # tell the simulators when t = 0 is
             t0 = self.t0_wall
             await self._each(
-                lambda lk: lk.command(MISSION_START_COMMAND, t0 - time.time(), timeout=0.5)
+                lambda lk: lk.command(MISSION_START_COMMAND, t0 - self.wall_clock(), timeout=0.5)
             )
-            while time.time() < start_wall:
+            while self.wall_clock() < start_wall:
                 await asyncio.sleep(0.01)
             await self._stop_idle()
             self.t_start_local = self.clock()
