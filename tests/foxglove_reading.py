@@ -15,7 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import websockets
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoders
 from mcap_ros2._dynamic import generate_dynamic
 from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
@@ -64,6 +67,26 @@ def read_mcap(path: Path, decode: tuple[str, ...] = ()) -> Mcap:
                 decoded[channel.topic].append((message.log_time, obj))
         out.decoded = dict(decoded)
     return out
+
+
+def read_truncated(path: Path) -> tuple[Counter[str], int]:
+    """A file its writer did not finish (killed): messages per topic in the chunks that were
+    complete, and the last log time among them. MCAP's stream reader reads records in order
+    and stops at the chunk being written when the writer died."""
+    counts: Counter[str] = Counter()
+    last = 0
+    topics: dict[int, str] = {}
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Channel):
+                    topics[rec.id] = rec.topic
+                elif isinstance(rec, Message):
+                    counts[topics[rec.channel_id]] += 1
+                    last = max(last, rec.log_time)
+        except McapError:
+            pass  # the chunk being written
+    return counts, last
 
 
 def log_rows(path: Path) -> dict[str, list[dict[str, str]]]:

@@ -29,7 +29,13 @@ from gcs.netutil import free_port_block
 from gcs.run.spawn import config_toml, free_port_args
 from gcs.viewer.recorder import MCAP_NAME
 from gcs.viewer.series import SCHEMA_NAME
-from tests.foxglove_reading import live_messages, log_rows, read_mcap, ros2_decoder
+from tests.foxglove_reading import (
+    live_messages,
+    log_rows,
+    read_mcap,
+    read_truncated,
+    ros2_decoder,
+)
 from tests.helpers import CONFIGS, fly, gcs_cli, mission
 from tests.shards import assert_they_waited_for_b, fly_shards
 
@@ -460,6 +466,14 @@ def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
         for log in (out / "vehicles").glob("instance*.log"):
             text = log.read_text()
             assert "exiting without the process that started it: every vehicle disarmed" in text
+        # the logs of the killed service: log.csv flushed within a second, flight.mcap's
+        # chunks but the one it was writing
+        rows = log_rows(out / "log.csv")["A"]
+        counts, _ = read_truncated(out / MCAP_NAME)
+        kept = counts["/vehicles/A"]
+        assert kept > 0 and abs(counts["/tf"] - kept) <= 1, counts
+        lost_s = (len(rows) - kept) / 100.0  # control steps at 100 Hz
+        assert lost_s < 1.5, (len(rows), kept)
     finally:
         if proc.poll() is None:
             proc.kill()

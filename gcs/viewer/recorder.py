@@ -51,6 +51,10 @@ MISSION_EVERY_S = 1.0
 """``/mission`` is logged at the first step and again every this many seconds of mission
 time: a client that connects mid-flight, or a seek in a file, finds it within that."""
 PROFILE = "tcpf"
+CHUNK_BYTES = 256 * 1024
+"""Chunks of this many bytes before compression: a crash loses the chunk being written, and
+the chunks before it read back (the file's summary is written at the end). At 4 vehicles that
+is under a second of flight, as the CSV's flush is; the SDK's default of 1 MiB was 3 s."""
 
 
 @dataclass(frozen=True)
@@ -115,7 +119,10 @@ class FoxgloveRecorder:
                 context=self.ctx,
                 # one thread, so that the file is the same for the same steps
                 writer_options=MCAPWriteOptions(
-                    compression=MCAPCompression.Zstd, compression_threads=0, profile=PROFILE
+                    compression=MCAPCompression.Zstd,
+                    compression_threads=0,
+                    profile=PROFILE,
+                    chunk_size=CHUNK_BYTES,
                 ),
             )
 
