@@ -54,7 +54,8 @@ PROFILE = "tcpf"
 CHUNK_BYTES = 256 * 1024
 """Chunks of this many bytes before compression: a crash loses the chunk being written, and
 the chunks before it read back (the file's summary is written at the end). At 4 vehicles that
-is under a second of flight, as the CSV's flush is; the SDK's default of 1 MiB was 3 s."""
+is under a second of flight, as the CSV's flush is (killed 14 s in: 0.09 s lost; with the
+SDK's default of 1 MiB, 1.9 s)."""
 
 
 @dataclass(frozen=True)
