@@ -298,6 +298,11 @@ def _cmd_autopilots(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.run:
         return _bench_run(args)
+    if args.batch:
+        from gcs.bench_batch import batch_rows, format_batch
+
+        print(format_batch(batch_rows(quick=args.quick)))
+        return 0
     if args.px4 is not None:
         return _bench_px4(args)
     from gcs.bench import run_benchmarks
@@ -658,6 +663,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="instead: gcs run's figures for ring fleets of --sizes, and square_swap beside "
         "busy processes and with the service frozen once",
+    )
+    b.add_argument(
+        "--batch",
+        action="store_true",
+        help="instead: the physics' vehicle-steps per second for 4, 64 and 1024 vehicles, "
+        "against rotorpy's batched simulator (pip install 'rotorpy[batched]>=2.1,<3')",
     )
     b.add_argument("--sizes", default="4,16,32,64", help="with --run: fleet sizes")
     b.add_argument("--json", help="with --run: also write the rows to this file")

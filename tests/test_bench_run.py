@@ -44,3 +44,14 @@ def test_figures_from_a_summary_and_the_simulator_logs(tmp_path: Path):
     assert row["service_cpu_per_vehicle"] == 4.0 / 20.0 / 2
     assert row["sim_cpu_per_vehicle"] == 10.0 / 20.0 / 2
     assert row["last_arrival_s"] == 9.8 and row["deadline_misses"] == 3
+
+
+def test_the_batched_physics_benchmark_steps_our_fleet_and_says_when_rotorpy_is_missing():
+    from gcs.bench_batch import format_batch, ours
+
+    rate = ours(4, steps=5, repeats=1)
+    assert rate > 0.0
+    text = format_batch([(4, 4 * rate, None)])
+    assert "(rotorpy[batched] not installed)" in text and "ratio =" not in text
+    text = format_batch([(4, 4 * rate, 2 * rate)])
+    assert text.splitlines()[-2].endswith("2.0x") and text.endswith("more vehicles a second)")
