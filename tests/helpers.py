@@ -8,10 +8,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from gcs.mission import Mission, load_mission
 from gcs.sim.runner import run_sim
 
 ROOT = Path(__file__).resolve().parent.parent
+REALTIME = pytest.mark.xdist_group("realtime")
+"""Tests that fly real processes in real time (gcs run, vehicle-sim, MAVSDK): with
+``pytest -n 2 --dist loadgroup`` they run one after another on one worker, beside the other
+worker's in-process tests, so that two fleets never share the two cores (two at once left
+arrival spreads of 0.14 s and shards that exited 1)."""
 CONFIGS = ROOT / "configs"
 
 

@@ -42,8 +42,9 @@ def fly_shards(
     said = {k: (p.stderr.read() if p.stderr else "")[-2000:] for k, p in procs.items()}
     for k in procs:
         assert (out / k / "summary.json").exists(), said
-    assert codes == {"ab": 0, "cd": 0}, said
     sa, sb = (json.loads((out / k / "summary.json").read_text()) for k in ("ab", "cd"))
+    how = {k: (s["status"], s.get("warnings"), said[k]) for k, s in (("ab", sa), ("cd", sb))}
+    assert codes == {"ab": 0, "cd": 0}, how
     return sa, sb
 
 

@@ -36,10 +36,10 @@ from tests.foxglove_reading import (
     read_truncated,
     ros2_decoder,
 )
-from tests.helpers import CONFIGS, fly, gcs_cli, mission
+from tests.helpers import CONFIGS, REALTIME, fly, gcs_cli, mission
 from tests.shards import assert_they_waited_for_b, fly_shards
 
-pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
+pytestmark = [pytest.mark.timeout(240), pytest.mark.slow, REALTIME]
 
 
 def port_args(n: int = 8) -> list[str]:
@@ -84,22 +84,27 @@ def wait_for_log(
     raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
 
 
-def act_mid_flight(
-    out: Path, act: Callable[[Path], None], *extra: str
-) -> tuple[dict[str, Any], str]:
-    """Fly square_swap; 1 s into the coordinated phase ``act(out)``; the summary and stderr.
-
-    The fleet hold is off (``hold_separation_m = 0``): a vehicle stopped 1 s in stands where
-    A's path passes 0.495-0.497 m from it (measured), at the hold's default limit of 0.5 m,
-    so whether the fleet were held would be a matter of millimetres; these tests are about
-    the one vehicle, and test_two_vehicles_below_the_hold_separation_... about the hold."""
-    mission = out.parent / "square_swap_no_hold.toml"
+def square_swap_without_hold(folder: Path) -> Path:
+    """square_swap with the fleet hold off (``hold_separation_m = 0``), for the tests that stop
+    one vehicle mid-flight: it stands where another's path passes 0.495-0.499 m from it
+    (measured), at the hold's default limit of 0.5 m, so whether the fleet would be held is a
+    matter of millimetres. Those tests are about the one vehicle; the hold has its own
+    (test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it)."""
+    mission = folder / "square_swap_no_hold.toml"
     mission.write_text(
         (CONFIGS / "square_swap.toml")
         .read_text()
         .replace("[mission]\n", "[mission]\nhold_separation_m = 0.0\n")
     )
-    proc = start_gcs_run(mission, out, *extra)
+    return mission
+
+
+def act_mid_flight(
+    out: Path, act: Callable[[Path], None], *extra: str
+) -> tuple[dict[str, Any], str]:
+    """Fly square_swap (without the fleet hold); 1 s into the coordinated phase ``act(out)``;
+    the summary and stderr."""
+    proc = start_gcs_run(square_swap_without_hold(out.parent), out, *extra)
     try:
         wait_for_log(out, proc=proc)
         time.sleep(1.0)
@@ -562,7 +567,8 @@ def fly_and_act_on_c(
 ) -> tuple[dict[str, Any], str]:
     """square_swap with one vehicle-sim process per vehicle; ``act(procs, argv)`` runs three
     seconds into the coordinated phase, ``after(gbase, vbase)`` once gcs run has exited and
-    before the simulators are stopped. Returns the summary and gcs run's stderr."""
+    before the simulators are stopped. Returns the summary and gcs run's stderr. Without the
+    fleet hold, as act_mid_flight."""
     m = load_mission(CONFIGS / "square_swap.toml")
     ports = port_args()
     gbase, vbase = int(ports[1]), int(ports[3])
@@ -574,7 +580,7 @@ def fly_and_act_on_c(
         for n, a in argv.items()
     }
     run = start_gcs_run(
-        CONFIGS / "square_swap.toml", tmp_path / "run", "--no-spawn", *extra, *ports
+        square_swap_without_hold(tmp_path), tmp_path / "run", "--no-spawn", *extra, *ports
     )
     try:
         wait_for_log(tmp_path / "run")

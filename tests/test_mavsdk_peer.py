@@ -11,9 +11,10 @@ from typing import Any
 
 import pytest
 
+from tests.helpers import REALTIME
 from tests.mavclient import vehicle_sim
 
-pytestmark = pytest.mark.slow  # flies whole missions or real processes (pyproject.toml)
+pytestmark = [pytest.mark.slow, REALTIME]  # real processes (pyproject.toml)
 
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 

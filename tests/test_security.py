@@ -16,10 +16,10 @@ import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from gcs.mavlink.signing import Verifier, sign_outgoing, signing_timestamp
-from tests.helpers import CONFIGS
+from tests.helpers import CONFIGS, REALTIME
 from tests.test_gcs_run import check_figures, port_args, start_gcs_run, wait_for_log
 
-pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
+pytestmark = [pytest.mark.timeout(240), pytest.mark.slow, REALTIME]
 KEY = bytes(range(100, 132))
 
 

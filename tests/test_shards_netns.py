@@ -18,9 +18,10 @@ import pytest
 
 from gcs.netutil import free_port_block
 from gcs.run.spawn import free_port_args
+from tests.helpers import REALTIME
 from tests.shards import assert_they_waited_for_b, fly_shards
 
-pytestmark = [pytest.mark.timeout(300), pytest.mark.slow]
+pytestmark = [pytest.mark.timeout(300), pytest.mark.slow, REALTIME]
 
 
 def _ip(*args: str) -> None:
