@@ -22,7 +22,7 @@ import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO, TypeVar
+from typing import Any, TextIO, TypeVar, cast
 
 import numpy as np
 import zenoh
@@ -417,17 +417,24 @@ class FleetService:
             self._idle = None
 
     async def _each(self, step: Callable[[VehicleLink], Awaitable[T]]) -> list[T]:
-        """``step`` for every vehicle at once: a dead link costs its own timeout, not the
-        others' (one after another, 64 vehicles took seconds, past PX4's offboard timeout).
-        Every vehicle's failure is said, in one line."""
-        got = await asyncio.gather(*(step(lk) for lk in self.links), return_exceptions=True)
-        bad = [g for g in got if isinstance(g, BaseException)]
-        for g in bad:
-            if not isinstance(g, (StartupError, LinkError)):
-                raise g
-        if bad:
-            raise StartupError("; ".join(str(g) for g in bad))
-        return got  # type: ignore[return-value]
+        """``step`` for every vehicle at once, one task each in a TaskGroup: a dead link costs
+        its own timeout, not the others' (one after another, 64 vehicles took seconds, past
+        PX4's offboard timeout). Every vehicle runs its step to the end and every failure is
+        said, in one line; anything else than a vehicle's failure is raised as it is."""
+        failed: list[BaseException] = []
+
+        async def one(lk: VehicleLink) -> T | None:
+            try:
+                return await step(lk)
+            except (StartupError, LinkError) as exc:
+                failed.append(exc)
+                return None
+
+        async with asyncio.TaskGroup() as tg:
+            tasks = [tg.create_task(one(lk)) for lk in self.links]
+        if failed:
+            raise StartupError("; ".join(str(g) for g in failed))
+        return [cast(T, t.result()) for t in tasks]  # none failed: every one returned
 
     async def _wait_ready_to_arm(self) -> None:
         """Until every vehicle that reports its pre-arm checks (SYS_STATUS, as PX4 does) says
