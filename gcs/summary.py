@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from gcs.control.paths import PathSet
 from gcs.control.so3 import Array
@@ -162,6 +163,27 @@ def _spread(a: Array) -> Array:
     return np.asarray(np.nanmax(a, axis=-1) - np.nanmin(a, axis=-1))
 
 
+def _closest_pair(
+    P: Array, iu: tuple[NDArray[np.intp], NDArray[np.intp]], block: int = 256
+) -> tuple[float, int, int]:
+    """The smallest distance between two vehicles over the steps of P (T, N, 3): (distance,
+    step, pair index in ``iu``), NaN positions left out, (nan, -1, -1) when there is none.
+    Block by block over the steps and over the pairs of ``iu`` only: all N x N distances at
+    once were 300 MB at 64 vehicles, most of gcs sim's peak memory."""
+    best, at, pair = math.inf, -1, -1
+    if iu[0].size == 0:
+        return math.nan, at, pair
+    for s in range(0, len(P), block):
+        d = np.linalg.norm(P[s : s + block, iu[0]] - P[s : s + block, iu[1]], axis=2)
+        if np.isnan(d).all():
+            continue
+        m = float(np.nanmin(d))
+        if m < best:  # strictly: the first step of the closest approach, as one argmin
+            k, j = np.unravel_index(int(np.nanargmin(d)), d.shape)
+            best, at, pair = m, s + int(k), int(j)
+    return (best if at >= 0 else math.nan), at, pair
+
+
 def build_summary(
     log: FlightLog,
     paths: PathSet,
@@ -198,13 +220,9 @@ def build_summary(
     if coord_rows.any():
         spread = _spread(progress_along(paths, pos[coord_rows])[:, flown])
         progress_spread_max = float(np.nanmax(spread))
-        P = pos[coord_rows]
-        d = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=3)
         iu = np.triu_indices(len(names), 1)
-        pairs = d[:, iu[0], iu[1]]
-        min_sep = float(np.nanmin(pairs)) if iu[0].size else math.nan
+        min_sep, k, j = _closest_pair(pos[coord_rows], iu)
         if iu[0].size and min_sep < section.min_separation_m:
-            k, j = np.unravel_index(int(np.nanargmin(pairs)), pairs.shape)
             warnings.append(
                 f"vehicles {names[iu[0][j]]} and {names[iu[1][j]]} came within {min_sep:.2f} m "
                 f"of each other at t = {float(t[coord_rows][k]):.2f} s "
