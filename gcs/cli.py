@@ -413,27 +413,26 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"gcs generate: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    out = _write_text("generate", args.out, text)
-    if out is None:
+    if not _write_text("generate", args.out, text):
         return EXIT_INVALID
-    if out.name:
-        load_mission(out)  # what was written parses as a mission
+    if args.out is not None:
+        load_mission(args.out)  # what was written parses as a mission
     return 0
 
 
-def _write_text(command: str, dest: str | None, text: str) -> Path | None:
-    """``text`` to the file ``dest`` (said), or to standard output without one (Path("")).
-    None, said in one line, when the file's folder does not exist."""
+def _write_text(command: str, dest: str | None, text: str) -> bool:
+    """``text`` to the file ``dest`` (said), or to standard output without one. False, said
+    in one line, when the file's folder does not exist."""
     if dest is None:
         print(text, end="" if text.endswith("\n") else "\n")
-        return Path("")
+        return True
     out = Path(dest)
     if not out.parent.is_dir():
         print(f"gcs {command}: --out {dest!r}: no such folder {str(out.parent)!r}", file=sys.stderr)
-        return None
+        return False
     out.write_text(text, encoding="utf-8")
     print(f"wrote {out}")
-    return out
+    return True
 
 
 def _cmd_router(args: argparse.Namespace) -> int:
@@ -487,7 +486,7 @@ def _cmd_layout(args: argparse.Namespace) -> int:
 
     mission = load_mission(args.mission)
     names = [v.name for v in mission.vehicles]
-    return 0 if _write_text("layout", args.out, layout_json(names)) is not None else EXIT_INVALID
+    return 0 if _write_text("layout", args.out, layout_json(names)) else EXIT_INVALID
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -104,7 +104,6 @@ class FoxgloveRecorder:
         ]
         self.encoder = series.SeriesEncoder(self.names, self.fleet_names)
         self.scene: fm.Scene | None = None
-        self.messages = 0
         self._next_mission = -np.inf
         self.server = None
         if live is not None:
@@ -142,14 +141,12 @@ class FoxgloveRecorder:
         if step.t >= self._next_mission:
             self.mission.log(self.scene.mission(ns), log_time=ns)
             self._next_mission = step.t + MISSION_EVERY_S
-            self.messages += 1
         self.tf.log(self.scene.transforms(x, rec.R, ns), log_time=ns)
         self.references.log(self.scene.references(step.x_d, ns), log_time=ns)
         self.links.log(self.scene.links(x, rec.links_up, self.cols, ns), log_time=ns)
         msgs = self.encoder.encode(rec, wall_time)
         for ch, msg in zip(self.series, msgs, strict=True):
             ch.base.log(msg, ns)
-        self.messages += 3 + len(msgs)
 
     def close(self) -> None:
         """Finish the file (its summary and index) and stop the server; safe to call twice."""
