@@ -135,9 +135,8 @@ def recording_costs(steps: int = 300) -> list[tuple[int, float, float]]:
     import tomllib
 
     from gcs.fleet.plan import build_plan
-    from gcs.fleet.tick import FleetTick, TickIn
+    from gcs.fleet.tick import FleetTick, TickIn, standing_odometry
     from gcs.flightlog import FlightLogWriter, StepRecord
-    from gcs.frames import enu_to_ned
     from gcs.mission import parse_mission
     from gcs.mission.generate import RingSpec, ring_mission
     from gcs.network.schedule import LinkSchedule
@@ -150,9 +149,7 @@ def recording_costs(steps: int = 300) -> list[tuple[int, float, float]]:
         names = [v.name for v in m.vehicles]
         plan = build_plan(m)
         tick = FleetTick(m, plan, names, np.zeros((n, 3)))
-        pos = enu_to_ned(np.array([v.initial_position_m for v in m.vehicles], dtype=float))
-        q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-        odo = np.hstack([pos, np.zeros((n, 3)), q, np.zeros((n, 3))])
+        odo = standing_odometry(m)
         flags = np.zeros(n, dtype=bool)
         links = LinkSchedule(names, m.network).base  # the ring's links, all up
         dt = 1.0 / m.mission.control_rate_hz

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 from gcs.mavlink.conventions import GCS_LINK_BASE
 from gcs.mission import MissionError, load_mission
 from gcs.viewer import DEFAULT_PORT as DEFAULT_FOXGLOVE_PORT
+from gcs.viewer import LAYOUT_NAME, MCAP_NAME
 
 if TYPE_CHECKING:
     from gcs.mission.schema import Mission
@@ -241,7 +242,7 @@ def _print_run(s: dict, out: Path) -> None:
 
 def _print_wrote(out: Path) -> None:
     """The run's files that are there (flight.mcap unless --no-mcap)."""
-    names = ("summary.json", "log.csv", "flight.mcap", "foxglove-layout.json")
+    names = ("summary.json", "log.csv", MCAP_NAME, LAYOUT_NAME)
     files = [out / f for f in names if (out / f).is_file()]
     print("wrote " + ", ".join(str(f) for f in files), flush=True)
 

@@ -14,9 +14,8 @@ import pytest
 
 from gcs.cli import main
 from gcs.fleet.plan import build_plan
-from gcs.fleet.tick import FleetTick, TickIn
+from gcs.fleet.tick import FleetTick, TickIn, standing_odometry
 from gcs.flightlog import StepRecord
-from gcs.frames import enu_to_ned
 from gcs.mission import load_mission
 from gcs.sim.runner import run_sim
 from gcs.viewer.layout import panel_ids, plot_paths
@@ -47,13 +46,11 @@ def test_steps_of_the_tick_read_back_field_for_field(tmp_path):
     names = [v.name for v in m.vehicles]
     plan = build_plan(m)
     tick = FleetTick(m, plan, names, np.zeros((4, 3)))
-    pos = enu_to_ned(np.array([v.initial_position_m for v in m.vehicles], dtype=float))
+    odo = standing_odometry(m)
     # A pitched 20 degrees (about east), B turned 180 degrees about down: their quaternions
     # take other branches of the conversion than the level ones
-    q = np.tile([1.0, 0.0, 0.0, 0.0], (4, 1))
-    q[0] = [math.cos(math.radians(10)), 0.0, math.sin(math.radians(10)), 0.0]
-    q[1] = [0.0, 0.0, 0.0, 1.0]
-    odo = np.hstack([pos, np.zeros((4, 3)), q, np.zeros((4, 3))])
+    odo[0, 6:10] = [math.cos(math.radians(10)), 0.0, math.sin(math.radians(10)), 0.0]
+    odo[1, 6:10] = [0.0, 0.0, 0.0, 1.0]
     flags = np.zeros(4, dtype=bool)
     links = np.ones((4, 4), dtype=bool) & ~np.eye(4, dtype=bool)
     links[0, 1] = links[1, 0] = False

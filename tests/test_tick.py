@@ -5,19 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.fleet.plan import build_plan
-from gcs.fleet.tick import FleetTick, TickIn
-from gcs.frames import enu_to_ned
+from gcs.fleet.tick import FleetTick, TickIn, standing_odometry
 from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage
 from tests.helpers import CONFIGS
-
-
-def _standing(m) -> np.ndarray:
-    """ODOMETRY rows of vehicles standing where the mission puts them, facing north."""
-    pos = enu_to_ned(np.array([v.initial_position_m for v in m.vehicles], dtype=float))
-    n = len(pos)
-    q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-    return np.hstack([pos, np.zeros((n, 3)), q, np.zeros((n, 3))])
 
 
 def test_commands_gamma_and_received_messages_of_each_tick():
@@ -26,7 +17,7 @@ def test_commands_gamma_and_received_messages_of_each_tick():
     plan = build_plan(m)
     tick = FleetTick(m, plan, names, np.zeros((4, 3)))
     dt = 1.0 / m.mission.control_rate_hz
-    odo, flags = _standing(m), np.zeros(4, dtype=bool)
+    odo, flags = standing_odometry(m), np.zeros(4, dtype=bool)
     k0 = round(plan.pre_s / dt)  # the tick at mission t = 0
     published: list[list[GammaMessage]] = []
     for k in range(k0 + 30):

@@ -23,12 +23,12 @@ from gcs.control.so3 import Array, BoolArray
 from gcs.fleet.controller import ControlStep, FleetController, Phase
 from gcs.fleet.plan import FlightPlan
 from gcs.fleet.separation import SeparationWatch
-from gcs.frames import command_enu_to_mavlink, state_ned_to_enu
+from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import Estimates, NeighbourTable
 from gcs.network.payload import GammaMessage
 
-__all__ = ["FleetTick", "TickIn", "TickOut"]
+__all__ = ["FleetTick", "TickIn", "TickOut", "standing_odometry"]
 
 
 @dataclass(frozen=True)
@@ -128,3 +128,12 @@ class FleetTick:
         return TickOut(
             step, x, v, R, est, rates, thrust, command, idle, gamma_out, lines, received, replayed
         )
+
+
+def standing_odometry(m: Mission) -> Array:
+    """``TickIn.odometry_ned`` of vehicles standing still where the mission puts them, facing
+    north (identity attitude NED -> FRD): the tick driven without vehicles (tests, gcs bench)."""
+    pos = enu_to_ned(np.array([v.initial_position_m for v in m.vehicles], dtype=float))
+    n = len(pos)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    return np.hstack([pos, np.zeros((n, 3)), q, np.zeros((n, 3))])

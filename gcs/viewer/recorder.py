@@ -31,7 +31,7 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from gcs.control.paths import PathSet
 from gcs.flightlog import StepRecord
-from gcs.viewer import DEFAULT_PORT, series
+from gcs.viewer import DEFAULT_PORT, LAYOUT_NAME, MCAP_NAME, series
 from gcs.viewer import messages as fm
 from gcs.viewer.layout import layout_json
 
@@ -44,9 +44,6 @@ __all__ = [
     "MISSION_EVERY_S",
 ]
 
-MCAP_NAME = "flight.mcap"
-LAYOUT_NAME = "foxglove-layout.json"
-"""Written beside flight.mcap: the layout of :mod:`gcs.viewer.layout` for these vehicles."""
 MISSION_EVERY_S = 1.0
 """``/mission`` is logged at the first step and again every this many seconds of mission
 time: a client that connects mid-flight, or a seek in a file, finds it within that."""
