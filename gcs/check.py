@@ -198,6 +198,13 @@ def check_report(m: Mission) -> dict[str, Any]:
             f"({g:.2f} s), below mission.min_separation_m {m.mission.min_separation_m:g} m: the "
             "fleet flies that close when it keeps together"
         )
+    keep = m.mission.keep_apart_distance_m
+    if n > 1 and m.mission.min_separation_m <= d < keep:
+        warnings.append(
+            f"paths {names[i]} and {names[j]} come within {d:.2f} m of each other at equal gamma "
+            f"({g:.2f} s), below the keep-apart distance {keep:g} m (mission.keep_apart_m): the "
+            "barrier will brake the vehicles off their schedule where they do"
+        )
     schedule = _schedule_report(m, plan, warnings)
     consensus = _consensus_report(m, plan, sched, warnings)
     return {
@@ -233,6 +240,7 @@ def check_report(m: Mission) -> dict[str, Any]:
             "pair": [names[i], names[j]] if n > 1 else [],
             "gamma_s": g,
         },
+        "keep_apart": {"distance_m": keep, "rate": m.mission.keep_apart_rate},
         "attitude_domain_ok": bool(np.all(psi0 < 1.0)),
         "persistency_of_excitation": [
             {
@@ -283,6 +291,13 @@ def format_report(r: dict[str, Any]) -> str:
             f"closest approach at equal gamma: {ca['distance_m']:.2f} m "
             f"({ca['pair'][0]}-{ca['pair'][1]} at gamma = {ca['gamma_s']:.2f} s)"
         )
+    ka = r["keep_apart"]
+    lines.append(
+        f"keep-apart barrier: every vehicle brakes to stay {ka['distance_m']:g} m from the others "
+        f"(rate {ka['rate']:g}/s: a closing of v m/s stops within v/{ka['rate']:g} m)"
+        if ka["distance_m"] > 0
+        else "keep-apart barrier: off (mission.keep_apart_m = 0)"
+    )
     lines.append(
         "attitude domain (eq 34): "
         + (

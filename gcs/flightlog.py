@@ -20,6 +20,7 @@ thrust_norm        normalized thrust sent (0..1); rate_x, rate_y, rate_z the rat
 dhat_x, _y, _z     steady force estimate d_hat subtracted from A (gcs.control.disturbance), ENU N
 psi_d              desired heading, ENU rad (turns from the initial heading before t = 0)
 clipped            1 if eq 27 was clipped to [0, f_max]
+kept_apart         1 if the keep-apart barrier changed A (gcs.control.keep_apart)
 links_up           neighbours whose link the schedule has up now, '+'-separated
 neighbours         neighbours used in eq 29 now (heard from recently), '+'-separated
 =================  ===========================================================================
@@ -63,11 +64,11 @@ COLUMNS = (
     + list(_VEC["rate"])
     + list(_VEC["dhat"])
     + ["psi_d"]
-    + ["clipped", "links_up", "neighbours"]
+    + ["clipped", "kept_apart", "links_up", "neighbours"]
 )
 
 
-_N_NUMERIC = len(COLUMNS) - 6  # all but t, vehicle, phase, clipped, links_up, neighbours
+_N_NUMERIC = len(COLUMNS) - 7  # all but t, vehicle, phase, the flags, links_up, neighbours
 _NUMERIC = [c for c in COLUMNS if c not in ("t", "vehicle", "phase", "links_up", "neighbours")]
 """The numeric columns, in file order: the keys of a :class:`FlightLog`'s ``num``."""
 
@@ -171,18 +172,19 @@ class FlightLogWriter:
             lines.append(
                 f"{t},{name},{PHASE_NAMES[int(step.phase[i])]},"
                 + (self._num_fmt % tuple(values[i]))
-                + f",{int(bool(pf.thrust_clipped[i]))},{self._names(links_up[i])},"
+                + f",{int(bool(pf.thrust_clipped[i]))},{int(bool(step.out.kept_apart[i]))},"
+                + f"{self._names(links_up[i])},"
                 + f"{self._names(step.linked[i])}\n"
             )
         self._fh.write("".join(lines))
         self.rows += len(lines)
         if self._keep:
-            clipped = pf.thrust_clipped.astype(float)[:, None]
+            flags = np.column_stack([pf.thrust_clipped, step.out.kept_apart]).astype(float)
             self._kept.append(
                 (
                     float(t),  # the time as written (12 digits): 9.87, not 9.870000000000001
                     step.phase.copy(),
-                    np.hstack([cols, clipped]),
+                    np.hstack([cols, flags]),
                     [self._names(m) for m in links_up],
                     [self._names(m) for m in step.linked],
                 )

@@ -16,6 +16,8 @@
   smallest gamma_dot over the coordinated phase from t = ``settled_from_s`` (3 s) on, per
   vehicle and over the fleet: a flight that went badly (a vehicle far off its path, a fleet
   that crawled) shows there even when it arrived together.
+* ``kept_apart_s`` (per vehicle): how long the keep-apart barrier (gcs.control.keep_apart)
+  braked the vehicle, s.
 * ``coordinated_phase_s``: from t = 0 until every gamma reached duration_s (nominal:
   duration_s); ``landing_s``: from the start of the landing until the last vehicle was done
   (landed by its autopilot's land detector), per vehicle ``landed_after_s``.
@@ -241,6 +243,13 @@ def build_summary(
     settled = (log.phase == "coordinated") & (t >= SETTLED_FROM_S)[:, None]
     max_ex_settled = np.where(settled, ex_all, -np.inf).max(axis=0, initial=-np.inf)
     gd_min_settled = np.where(settled, log.num["gamma_dot"], np.inf).min(axis=0, initial=np.inf)
+    kept = log.num.get("kept_apart")
+    step_s = np.diff(t, append=t[-1]) if len(t) else t
+    kept_s = (
+        np.nansum(np.nan_to_num(kept) * step_s[:, None], axis=0)
+        if kept is not None
+        else np.zeros(len(names))
+    )
     for i, n in enumerate(names):
         # a vehicle lost or held is reported as such; its path is not its own any more
         if flown[i] and max_ex_settled[i] > section.max_path_error_m:
@@ -248,6 +257,11 @@ def build_summary(
                 f"vehicle {n} was {max_ex_settled[i]:.2f} m off its path after "
                 f"t = {SETTLED_FROM_S:g} s (mission.max_path_error_m = "
                 f"{section.max_path_error_m:g})"
+                + (
+                    f"; the keep-apart barrier braked it for {kept_s[i]:.2f} s"
+                    if kept_s[i] > 0.0
+                    else ""
+                )
             )
     coord_t = t[coord_rows & after0]
     land_rows = np.any(np.isin(log.phase, ("land", "touchdown")), axis=1)
@@ -276,6 +290,7 @@ def build_summary(
             "max_position_error_settled_m": _none_if_nan(float(max_ex_settled[i])),
             "gamma_dot_min_settled": _none_if_nan(float(gd_min_settled[i])),
             "landed_after_s": _none_if_nan(float(landed_after[i])),
+            "kept_apart_s": float(kept_s[i]),
         }
         if vehicle_extra and n in vehicle_extra:
             vehicles[n].update(vehicle_extra[n])

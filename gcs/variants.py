@@ -3,10 +3,10 @@
 The paper's literal law, the clock baseline and the documented remedies (chain-rule reference,
 bounds on gamma_dot, scale on alpha_bar, the a/b balance, consensus damping d, a low-pass on
 alpha_bar, the delay scaling), the steady force estimates of the path-following law
-(``gains.disturbance``) and the on-time schedule, each run by ``gcs sim`` with everything else
-in the file unchanged. Rows built on the paper's law have neither the delay scaling nor the
-bound on gamma_ddot; the others have the defaults. The tables of docs/results.md are this command's
-output.
+(``gains.disturbance``), the on-time schedule and the keep-apart barrier off, each run by
+``gcs sim`` with everything else in the file unchanged. Rows built on the paper's law have
+neither the delay scaling nor the bound on gamma_ddot; the others have the defaults. The tables
+of docs/results.md are this command's output.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from gcs.mission.schema import CoordinationConfig, GainsConfig, Mission
+from gcs.mission.schema import CoordinationConfig, GainsConfig, Mission, MissionSection
 from gcs.sim.runner import run_sim
 from gcs.summary import format_figure as fig
 from gcs.summary import largest_over_vehicles
@@ -34,9 +34,13 @@ _PAPER = {
     "gamma_ddot_max": 1000.0,
 }
 
+_UNKEPT = {"keep_apart_m": 0.0}
+
 VARIANTS: list[tuple[str, dict[str, Any]]] = [
-    # coordination overrides; a "gains" entry holds overrides of the path-following gains
+    # coordination overrides; a "gains" entry holds overrides of the path-following gains, a
+    # "mission" entry those of the [mission] table
     ("clock baseline (gamma = t)", {"mode": "clock"}),
+    ("clock baseline, keep-apart barrier off", {"mode": "clock", "mission": _UNKEPT}),
     ("paper, literal law (a 1, b 2)", {**_PAPER, **_UNBOUNDED}),
     ("literal + gamma_dot in [0, 2]", dict(_PAPER)),
     ("chain rule, a 1, b 2", {**_PAPER, "reference": "chain_rule"}),
@@ -64,6 +68,7 @@ VARIANTS: list[tuple[str, dict[str, Any]]] = [
     ("default, no force estimate (eq 27 as printed)", {"gains": {"disturbance": "none"}}),
     ("default, integral of e_x for the force", {"gains": {"disturbance": "integral"}}),
     ("default, on-time schedule", {"schedule": "on_time"}),
+    ("default, keep-apart barrier off", {"mission": _UNKEPT}),
     ("default: chain rule, a 20, b 2, d 4, s 3, delay scaling, observer", {}),
 ]
 
@@ -88,6 +93,10 @@ _DEFAULTS = {
     )
 }
 _GAIN_DEFAULTS = {"disturbance": GainsConfig().disturbance}
+_MISSION_DEFAULTS = {
+    "keep_apart_m": MissionSection.keep_apart_m,
+    "keep_apart_rate": MissionSection.keep_apart_rate,
+}
 
 
 def run_variants(m: Mission, out_root: Path | None = None) -> list[tuple[str, dict[str, Any]]]:
@@ -97,8 +106,9 @@ def run_variants(m: Mission, out_root: Path | None = None) -> list[tuple[str, di
     for k, (name, overrides) in enumerate(VARIANTS):
         over = dict(overrides)
         gains = dataclasses.replace(m.gains, **{**_GAIN_DEFAULTS, **over.pop("gains", {})})
+        section = dataclasses.replace(m.mission, **{**_MISSION_DEFAULTS, **over.pop("mission", {})})
         coord = dataclasses.replace(m.coordination, **{**_DEFAULTS, **over})
-        mm = dataclasses.replace(m, coordination=coord, gains=gains)
+        mm = dataclasses.replace(m, mission=section, coordination=coord, gains=gains)
         s = run_sim(mm, root / f"v{k:02d}", mcap=out_root is not None)  # kept: with its mcap
         results.append((name, s.summary))
     return results

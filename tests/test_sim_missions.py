@@ -219,10 +219,16 @@ def test_tcpf_keeps_a_held_back_fleet_together(tmp_path):
     tcpf = fly(m, tmp_path / "tcpf")
     clock = fly(with_coordination(m, mode="clock"), tmp_path / "clock")
     assert tcpf["status"] == "completed" and tcpf["warnings"] == []
-    # the clock flies on without B: the summary says what that cost (0.84 m, 4.12 m measured)
+    # the clock flies on without B: the summary says what that cost. The keep-apart barrier
+    # brakes A behind the held B (1.38 m apart, A 1.04 m off its path, measured); without it
+    # A comes within 0.84 m of B
     assert clock["status"] == "degraded"
-    assert any(w.startswith("vehicles A and B came within") for w in clock["warnings"])
+    assert clock["min_separation_m"] > m.mission.min_separation_m
+    assert any(w.startswith("vehicle A was") for w in clock["warnings"])
     assert any(w.startswith("vehicle B was") for w in clock["warnings"])
+    unkept = dataclasses.replace(m, mission=dataclasses.replace(m.mission, keep_apart_m=0.0))
+    clock_unkept = fly(with_coordination(unkept, mode="clock"), tmp_path / "clock_unkept")
+    assert any(w.startswith("vehicles A and B came within") for w in clock_unkept["warnings"])
     assert tcpf["progress_spread_max_s"] < 0.5 * clock["progress_spread_max_s"]
     assert tcpf["min_separation_m"] > clock["min_separation_m"] + 0.5
     # the paper's literal law does not (DESIGN section 2): measured, not assumed

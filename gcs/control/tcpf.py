@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from gcs.control.coordination import (
     TCParams,
@@ -31,6 +32,7 @@ from gcs.control.coordination import (
     gamma_ddot,
     schedule_term,
 )
+from gcs.control.keep_apart import KeepApartParams, keep_apart
 from gcs.control.path_following import (
     E3,
     GRAVITY,
@@ -72,6 +74,8 @@ class FleetParams:
     """Linear drag coefficient fed forward in A, N per m/s (None: none, the paper's law)."""
     reference: Reference = "chain_rule"
     tc: TCParams = TCParams()
+    keep_apart: KeepApartParams = KeepApartParams()
+    """The braking barrier between vehicles (:mod:`gcs.control.keep_apart`; d_s 0: none)."""
     v_dot: VDotSource = "attitude"
     """Which v_dot enters e_v_dot in dA/dt (eq 28's omega_D): "attitude", (f/m) b3 - g e3
     with the measured b3 (DESIGN.md, exact along the true dynamics), or "commanded",
@@ -90,6 +94,8 @@ class TCPFOutput:
     """Its time derivative along the closed loop, used for the chain-rule feedforward."""
     alpha_bar: Array
     """alpha_bar_i of eq 29 (before the scale s_alpha)."""
+    kept_apart: NDArray[np.bool_]
+    """(N,) bool: the keep-apart barrier changed this vehicle's A at this step."""
 
 
 def tcpf_step(
@@ -108,6 +114,7 @@ def tcpf_step(
     d_hat_dot: Array | None = None,
     heading: tuple[Array, Array] | None = None,
     schedule_error: Array | None = None,
+    keep_apart_of: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None,
 ) -> TCPFOutput:
     """Thrust and body-rate commands and gamma_ddot for N vehicles (ENU / FLU).
 
@@ -120,6 +127,8 @@ def tcpf_step(
     (the integral's -k_i e_x; None: taken as constant in A_dot). ``heading`` = (psi_d,
     psi_d_dot) overrides the constant ``p.psi_d``. ``schedule_error`` is gamma - t for the
     on-time schedule (:func:`gcs.control.coordination.schedule_term`; None: relative).
+    ``keep_apart_of`` = (filtered, present) turns on the keep-apart barrier of
+    ``p.keep_apart`` for the ``filtered`` vehicles against every ``present`` one (None: off).
     """
     tc = p.tc
     coord = np.asarray(coordinated, dtype=bool)
@@ -143,6 +152,9 @@ def tcpf_step(
     A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v, p.drag, v_r)
     if d_hat is not None:
         A = A - d_hat
+    kept = np.zeros_like(coord)
+    if keep_apart_of is not None and p.keep_apart.on:
+        A, kept = _keep_apart(A, x, v, p, d_hat, *keep_apart_of)
     b3 = R[:, :, 2]
     f_raw = np.einsum("ni,ni->n", A, b3)
     f = np.clip(f_raw, 0.0, p.f_max)
@@ -200,4 +212,25 @@ def tcpf_step(
         thrust_clipped=clipped,
         a_guarded=guarded,
     )
-    return TCPFOutput(pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=a_bar)
+    return TCPFOutput(pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=a_bar, kept_apart=kept)
+
+
+def _keep_apart(
+    A: Array,
+    x: Array,
+    v: Array,
+    p: FleetParams,
+    d_hat: Array | None,
+    filtered: NDArray[np.bool_],
+    present: NDArray[np.bool_],
+) -> tuple[Array, NDArray[np.bool_]]:
+    """A with the keep-apart barrier applied to the acceleration it asks for:
+    m a = A + d_hat - m g e3 - c v (the forces of eq 27's model, d_hat the force taken up)."""
+    m = p.mass[:, None]
+    force = A if d_hat is None else A + d_hat
+    if p.drag is not None:
+        force = force - p.drag[:, None] * v
+    a_c = force / m - GRAVITY * E3
+    expected = np.where(filtered[:, None], a_c, 0.0)
+    a_kept, kept = keep_apart(a_c, x, v, p.keep_apart, filtered, present, expected)
+    return A + m * (a_kept - a_c), kept

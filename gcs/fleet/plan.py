@@ -18,6 +18,7 @@ import numpy as np
 
 from gcs.control.coordination import TCParams
 from gcs.control.disturbance import DisturbanceParams
+from gcs.control.keep_apart import KeepApartParams
 from gcs.control.paths import Curve, PathSet, bezier_curve, line_curve, waypoints_curve
 from gcs.control.so3 import Array
 from gcs.control.tcpf import FleetParams
@@ -100,6 +101,7 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
         psi_d=np.full(n, np.deg2rad(sec.heading_deg)),
         reference=c.reference,
         v_dot=g.v_dot,
+        keep_apart=KeepApartParams(d_s_m=sec.keep_apart_distance_m, omega=sec.keep_apart_rate),
         tc=TCParams(
             a=c.a,
             b=c.b,

@@ -44,6 +44,13 @@ class RingSpec:
     """Each vehicle is linked to this many neighbours on either side (1: the ring)."""
 
 
+MIN_SEPARATION_FRACTION = 1.5 / 2.2
+"""The ring's ``mission.min_separation_m`` as a fraction of its spacing: at 2.2 m, 1.5 m. A
+follower whose vehicle ahead stops dead needs the rest to stop: v / omega = 0.53 m at the
+ring's path speed of 1.6 m/s (which grows with the spacing, as the path is ``slots`` spacings
+long) and the keep-apart barrier's rate of 3/s, and its default margin of 0.1 m above it."""
+
+
 def vehicle_name(i: int, count: int) -> str:
     return f"V{i:0{max(2, len(str(count - 1)))}d}"
 
@@ -76,6 +83,7 @@ def ring_mission(spec: RingSpec) -> str:
         "hold_s = 2.0",
         "heading_deg = 0.0",
         'end = "land"',
+        f"min_separation_m = {_fmt(round(MIN_SEPARATION_FRACTION * spec.spacing_m, 2))}",
         "",
         "[coordination]",
         'mode = "tcpf"',

@@ -178,6 +178,14 @@ def _mission_section(t: _Table) -> MissionSection:
             "max_path_error_m", d.max_path_error_m, minimum=0.0, strict_min=True
         ),
         hold_separation_m=hold_sep,
+        keep_apart_m=(
+            t.number("keep_apart_m", minimum=0.0, maximum=100.0)
+            if "keep_apart_m" in t.data
+            else None
+        ),
+        keep_apart_rate=t.number(
+            "keep_apart_rate", d.keep_apart_rate, minimum=0.0, maximum=50.0, strict_min=True
+        ),
     )
 
 

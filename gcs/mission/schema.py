@@ -11,6 +11,11 @@ from typing import Literal
 
 Vec3 = tuple[float, float, float]
 
+KEEP_APART_MARGIN_M = 0.1
+"""How much farther than ``mission.min_separation_m`` the keep-apart barrier keeps the vehicles
+by default, m: what the vehicle runs on past the barrier's own braking (its attitude and thrust
+lag). On the held 16-ring it came to 0.06 m (d_s 1.6 m, 1.54 m flown; docs/results.md)."""
+
 
 @dataclass(frozen=True)
 class MissionSection:
@@ -46,6 +51,19 @@ class MissionSection:
     """Two vehicles closer than this in the coordinated phase of ``gcs run``: the fleet is
     held (every vehicle switched to the autopilot's Hold, then landed where it is) and the
     flight ``aborted``, m; 0: never. Below ``min_separation_m``. ``gcs sim`` reports it."""
+    keep_apart_m: float | None = None
+    """d_s of the keep-apart barrier (gcs.control.keep_apart): each vehicle in the
+    coordinated phase brakes so as to stay this far from every other vehicle, m; 0: off;
+    None (not given): ``min_separation_m`` + KEEP_APART_MARGIN_M."""
+    keep_apart_rate: float = 3.0
+    """omega of the keep-apart barrier, 1/s: a closing of v m/s stops within v/omega m."""
+
+    @property
+    def keep_apart_distance_m(self) -> float:
+        """The keep-apart barrier's d_s as flown, m (0: off)."""
+        if self.keep_apart_m is not None:
+            return self.keep_apart_m
+        return self.min_separation_m + KEEP_APART_MARGIN_M if self.min_separation_m > 0 else 0.0
 
 
 @dataclass(frozen=True)

@@ -54,6 +54,7 @@ SCHEMA_TEXT = (
     + "\n"
     + "\n".join(f"tcpf/Vec3 {k}  # {d}" for k, d in VECTORS.items())
     + "\nbool clipped  # eq 27 was clipped to [0, f_max]"
+    + "\nbool kept_apart  # the keep-apart barrier changed A"
     + "\nuint32 links_up_count"
     + "\nuint32 neighbours_count"
     + "\nstring vehicle"
@@ -143,10 +144,11 @@ class SeriesEncoder:
         up_n = links_up.sum(axis=1).tolist()
         used_n = step.linked.sum(axis=1).tolist()
         clipped = pf.thrust_clipped.tolist()
+        kept = step.out.kept_apart.tolist()
         out = []
         for i, name in enumerate(self.names):
-            # bool, two uint32 (aligned to 4 after the bool), then the strings
-            body = struct.pack("<?3xII", clipped[i], up_n[i], used_n[i])
+            # two bools, two uint32 (aligned to 4 after the bools), then the strings
+            body = struct.pack("<??2xII", clipped[i], kept[i], up_n[i], used_n[i])
             off = _FIXED + len(body)
             for part in (("vehicle", name), ("phase", _PHASES[int(step.phase[i])])):
                 s = self._cache.get((part, off % 4))

@@ -1,0 +1,112 @@
+"""Keep apart: a braking barrier on each vehicle's commanded acceleration (not in the paper).
+
+Eq 29 slows a vehicle's gamma for its own lag, not for the vehicle ahead of it: when a
+vehicle on a shared corridor is held, its follower follows its own reference, which the
+consensus only slows, and closes in (the 16-ring with V00 held 2 s: 2.2 m -> 0.61 m). This
+filter acts where the closing happens, on the acceleration that eq 27's thrust vector A asks
+for, with the positions and velocities of the other vehicles that the caller knows.
+
+For vehicle i and another vehicle j, with r = x_j - x_i, rho = |r|, n = r / rho, the closing
+speed v_c = (v_i - v_j) . n and the gap g = rho - d_s to the distance ``d_s`` to keep, the
+barrier h = g has relative degree two (rho_dot = -v_c, v_c_dot = (a_i - a_j) . n -
+|dv_perp|^2 / rho, dv_perp the part of v_i - v_j across n). Its second-order condition with
+both class-K gains equal to ``omega`` (psi = h_dot + omega h >= 0 kept by
+psi_dot >= -omega psi) is a half-space of a_i:
+
+    a_i . n <= omega^2 g - 2 omega v_c + |dv_perp|^2 / rho + min(0, a_j . n)
+
+(a_j: j's expected acceleration, of which only its braking towards i is counted; a held or
+lost vehicle's is taken as zero). Where it binds, the gap closes as a critically damped
+spring of natural frequency omega: a vehicle closing at v_c with v_c <= omega g stops short of
+d_s, and the deceleration asked for is at most 2 omega v_c - omega^2 g. The bound is smooth in
+the state, so nothing switches at the boundary (a braking barrier h = g - v_c^2 / (2 a_b),
+tried first, loses its hold on a_i as v_c -> 0 and chattered against eq 27's pull on the
+follower: speeds of 0.1-0.45 m/s back and forth at the boundary). A vehicle that is not itself
+moving towards j at least as fast as j moves towards it leaves the constraint to j, so a
+vehicle being caught up is not pushed (both keep it when neither moves). Where the commanded
+acceleration leaves a half-space it is projected back onto it, the most violated constraint
+first, in ``PASSES`` passes. Away from other vehicles the bound is far above any command: the
+law is eq 27 unchanged. A follower pushed on by eq 27 comes to rest at d_s.
+
+What it does to the paper's guarantees: the filter changes A only while a constraint binds;
+there the vehicle lags its reference, which eq 29 reads as lag (alpha_bar) and answers by
+slowing that vehicle's gamma, and through the consensus the fleet's. Lemma 1's exponential
+convergence holds on the intervals where no constraint binds; while one binds, e_x is bounded
+by the distance the reference runs ahead (itself bounded through eq 29's alpha_bar term). dA/dt
+in omega_D (eq 28) leaves out the filter's own rate: the attitude error term takes it up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.control.so3 import Array
+
+__all__ = ["KeepApartParams", "keep_apart", "PASSES"]
+
+PASSES = 2
+"""Projections per step: the most violated constraint, then the most violated after it."""
+
+
+@dataclass(frozen=True)
+class KeepApartParams:
+    d_s_m: float = 0.0
+    """The distance to keep from every other vehicle, m (0: the filter is off)."""
+    omega: float = 2.5
+    """The barrier's rate, 1/s (both class-K gains): a closing of v m/s stops within v/omega m."""
+
+    @property
+    def on(self) -> bool:
+        return self.d_s_m > 0.0
+
+
+def keep_apart(
+    a_c: Array,
+    x: Array,
+    v: Array,
+    p: KeepApartParams,
+    filtered: NDArray[np.bool_],
+    present: NDArray[np.bool_],
+    a_others: Array | None = None,
+) -> tuple[Array, NDArray[np.bool_]]:
+    """The commanded accelerations a_c (N, 3; ENU m/s^2) of the ``filtered`` vehicles kept in
+    the half-spaces of every ``present`` other vehicle, and which of them were changed.
+
+    x, v: (N, 3) positions and velocities; ``a_others`` (N, 3) the accelerations expected of
+    the others (None: zero).
+    """
+    n = x.shape[0]
+    out = np.array(a_c, dtype=float)
+    changed = np.zeros(n, dtype=bool)
+    if n < 2 or not p.on or not filtered.any():
+        return out, changed
+    r = x[None, :, :] - x[:, None, :]  # r[i, j] = x_j - x_i
+    rho = np.sqrt(np.einsum("ijk,ijk->ij", r, r))
+    pair = filtered[:, None] & present[None, :] & ~np.eye(n, dtype=bool) & (rho > 1e-6)
+    rho_safe = np.where(pair, rho, 1.0)
+    nrm = r / rho_safe[..., None]
+    dv = v[:, None, :] - v[None, :, :]
+    v_c = np.einsum("ijk,ijk->ij", dv, nrm)
+    own = np.einsum("ik,ijk->ij", v, nrm)  # how fast i moves towards j
+    pair &= own >= own.T  # ... at least as fast as j moves towards i
+    if not pair.any():
+        return out, changed
+    perp_sq = np.maximum(np.einsum("ijk,ijk->ij", dv, dv) - v_c**2, 0.0)
+    w = p.omega
+    bound = w * w * (rho - p.d_s_m) - 2.0 * w * v_c + perp_sq / rho_safe
+    if a_others is not None:
+        bound = bound + np.minimum(np.einsum("jk,ijk->ij", a_others, nrm), 0.0)
+    rows = np.arange(n)
+    for _ in range(PASSES):
+        excess = np.where(pair, np.einsum("ik,ijk->ij", out, nrm) - bound, -np.inf)
+        j = np.argmax(excess, axis=1)
+        worst = excess[rows, j]
+        hit = worst > 0.0
+        if not hit.any():
+            break
+        out[hit] -= worst[hit, None] * nrm[rows[hit], j[hit]]
+        changed |= hit
+    return out, changed
