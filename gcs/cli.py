@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -85,7 +86,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from gcs.run.link import LinkError
     from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
     from gcs.run.service import RunOptions, StartupError, run_mission
-    from gcs.run.spawn import PX4_LAYOUT
+    from gcs.run.spawn import PX4_LAYOUT, vehicles_per_process
     from gcs.viewer.recorder import LiveView
 
     mission = load_mission(args.mission)
@@ -131,11 +132,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not 0 <= args.foxglove <= 65535:
             raise MissionError(args.mission, "--foxglove", "is not a port", args.foxglove)
         live = LiveView(args.foxglove_host, args.foxglove)
+    count = args.count
+    if count is None:
+        count = vehicles_per_process(len(shard or names), os.cpu_count() or 1)
+        if count > 1 and not args.no_spawn and build is None and not args.quiet:
+            print(
+                f"gcs run: {len(shard or names)} vehicles, {count} per vehicle-sim process "
+                "(--count: at most two processes per core)",
+                file=sys.stderr,
+            )
     opt = RunOptions(
         out_dir=out,
         vehicles=shard,
         spawn=not args.no_spawn,
-        count=args.count,
+        count=count,
         ports=ports,
         zenoh_host=args.zenoh_host,
         zenoh_base_port=args.zenoh_base_port,
@@ -536,7 +546,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="fly vehicles that already run (vehicle-sim or PX4 SITL instances)",
     )
-    r.add_argument("--count", type=int, default=1, help="vehicles per vehicle-sim process")
+    r.add_argument(
+        "--count",
+        type=int,
+        help="vehicles per vehicle-sim process (default: one each while there are at most two "
+        "per core, else one process per core)",
+    )
     r.add_argument("--host", default="127.0.0.1", help="address of the vehicles' MAVLink ports")
     r.add_argument(
         "--ground-port-base",

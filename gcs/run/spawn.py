@@ -26,6 +26,7 @@ __all__ = [
     "port_clashes",
     "free_port_args",
     "group_vehicles",
+    "vehicles_per_process",
     "config_toml",
     "spawn_vehicles",
     "busy_simulator_ports",
@@ -96,6 +97,16 @@ def port_clashes(ports: Ports, instances: list[int]) -> list[str]:
             else:
                 uses[port] = mine
     return clashes
+
+
+def vehicles_per_process(vehicles: int, cores: int) -> int:
+    """``gcs run --count`` when it is not given: one vehicle-sim process per vehicle, as PX4 SITL
+    runs them, while there are at most two per core; beyond that, one process per core. Each
+    process steps its physics at 500 Hz whatever it holds: 16 processes of one vehicle took
+    12-19 % of a core each, 2.4 cores on this 2-core VM, and starved the ground service (tick
+    lateness p99 150-780 ms, 400 deadline misses); two of eight fly as gcs bench --run does."""
+    cores = max(1, cores)
+    return 1 if vehicles <= 2 * cores else -(-vehicles // cores)
 
 
 def group_vehicles(vehicles: list[VehicleConfig], count: int) -> list[list[VehicleConfig]]:
