@@ -83,30 +83,45 @@ def keep_apart(
     changed = np.zeros(n, dtype=bool)
     if n < 2 or not p.on or not filtered.any():
         return out, changed
-    r = x[None, :, :] - x[:, None, :]  # r[i, j] = x_j - x_i
-    rho = np.sqrt(np.einsum("ijk,ijk->ij", r, r))
-    pair = filtered[:, None] & present[None, :] & ~np.eye(n, dtype=bool) & (rho > 1e-6)
-    rho_safe = np.where(pair, rho, 1.0)
-    nrm = r / rho_safe[..., None]
-    dv = v[:, None, :] - v[None, :, :]
-    v_c = np.einsum("ijk,ijk->ij", dv, nrm)
-    own = np.einsum("ik,ijk->ij", v, nrm)  # how fast i moves towards j
-    pair &= own >= own.T  # ... at least as fast as j moves towards i
-    if not pair.any():
-        return out, changed
-    perp_sq = np.maximum(np.einsum("ijk,ijk->ij", dv, dv) - v_c**2, 0.0)
     w = p.omega
-    bound = w * w * (rho - p.d_s_m) - 2.0 * w * v_c + perp_sq / rho_safe
+    # the pairs that can bind at all: the bound is at least w^2 (rho - d_s) - 2 w |dv| - |a_j|
+    # and a_i . n at most |a_i|, so farther than d_s + reach nothing binds (before any pass)
+    speed = np.sqrt(np.einsum("ik,ik->i", v, v))
+    accel = np.sqrt(np.einsum("ik,ik->i", out, out))
     if a_others is not None:
-        bound = bound + np.minimum(np.einsum("jk,ijk->ij", a_others, nrm), 0.0)
-    rows = np.arange(n)
+        accel_others = float(np.sqrt(np.einsum("ik,ik->i", a_others, a_others)).max())
+    else:
+        accel_others = 0.0
+    reach = p.d_s_m + (4.0 * w * float(speed.max()) + float(accel.max()) + accel_others) / (w * w)
+    r = x[None, :, :] - x[:, None, :]  # r[i, j] = x_j - x_i
+    rho2 = np.einsum("ijk,ijk->ij", r, r)
+    near = filtered[:, None] & present[None, :] & (rho2 < reach * reach) & (rho2 > 1e-12)
+    i, j = np.nonzero(near)
+    if i.size == 0:
+        return out, changed
+    rho = np.sqrt(rho2[i, j])
+    nrm = r[i, j] / rho[:, None]
+    dv = v[i] - v[j]
+    v_c = np.einsum("pk,pk->p", dv, nrm)
+    own = np.einsum("pk,pk->p", v[i], nrm)  # how fast i moves towards j
+    keep = own >= -np.einsum("pk,pk->p", v[j], nrm)  # ... at least as fast as j towards i
+    i, j, rho, nrm, dv, v_c = i[keep], j[keep], rho[keep], nrm[keep], dv[keep], v_c[keep]
+    if i.size == 0:
+        return out, changed
+    perp_sq = np.maximum(np.einsum("pk,pk->p", dv, dv) - v_c**2, 0.0)
+    bound = w * w * (rho - p.d_s_m) - 2.0 * w * v_c + perp_sq / rho
+    if a_others is not None:
+        bound = bound + np.minimum(np.einsum("pk,pk->p", a_others[j], nrm), 0.0)
     for _ in range(PASSES):
-        excess = np.where(pair, np.einsum("ik,ijk->ij", out, nrm) - bound, -np.inf)
-        j = np.argmax(excess, axis=1)
-        worst = excess[rows, j]
-        hit = worst > 0.0
-        if not hit.any():
+        excess = np.einsum("pk,pk->p", out[i], nrm) - bound
+        if not (excess > 0.0).any():
             break
-        out[hit] -= worst[hit, None] * nrm[rows[hit], j[hit]]
-        changed |= hit
+        # the most violated constraint of each vehicle: pairs by vehicle, then by excess
+        order = np.lexsort((-excess, i))
+        first = order[np.r_[True, i[order][1:] != i[order][:-1]]]
+        worst = first[excess[first] > 0.0]
+        if worst.size == 0:
+            break
+        out[i[worst]] -= excess[worst, None] * nrm[worst]
+        changed[i[worst]] = True
     return out, changed
