@@ -54,6 +54,14 @@ BROKEN = [
         "mission.speed: unknown key",
     ),
     (GOOD + "\n[gains]\nk_x = 0\n", "gains.k_x: must be > 0"),
+    (
+        GOOD.replace("duration_s = 10.0", "duration_s = 10.0\nkeep_apart_m = -0.5"),
+        "mission.keep_apart_m: must be >= 0",
+    ),
+    (
+        GOOD.replace("duration_s = 10.0", "duration_s = 10.0\nkeep_apart_rate = 0"),
+        "mission.keep_apart_rate: must be > 0",
+    ),
     (GOOD + '\n[coordination]\nmode = "magic"\n', "coordination.mode: must be one of"),
     (GOOD.replace('name = "B"', 'name = "A"'), "vehicles[1].name: duplicates vehicles[0].name"),
     (GOOD.replace('name = "B"', 'name = "B"\ninstance = 0'), "vehicles[1].instance: duplicates"),

@@ -55,7 +55,7 @@ PASSES = 2
 class KeepApartParams:
     d_s_m: float = 0.0
     """The distance to keep from every other vehicle, m (0: the filter is off)."""
-    omega: float = 2.5
+    omega: float = 3.0
     """The barrier's rate, 1/s (both class-K gains): a closing of v m/s stops within v/omega m."""
 
     @property
