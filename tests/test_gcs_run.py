@@ -84,27 +84,30 @@ def wait_for_log(
     raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
 
 
-def square_swap_without_hold(folder: Path) -> Path:
+def square_swap_without_hold(folder: Path, keep_apart: bool = False) -> Path:
     """square_swap with the fleet hold off (``hold_separation_m = 0``), for the tests that stop
     one vehicle mid-flight: it stands where another's path passes 0.495-0.499 m from it
     (measured), at the hold's default limit of 0.5 m, so whether the fleet would be held is a
     matter of millimetres. Those tests are about the one vehicle; the hold has its own
-    (test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it)."""
+    (test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it). The keep-apart
+    barrier is off unless ``keep_apart``: with it, A waits 1 m from a held C that stands
+    next to A's end (test_the_others_keep_apart_from_a_vehicle_held_in_their_way)."""
     mission = folder / "square_swap_no_hold.toml"
+    extra = "" if keep_apart else "keep_apart_m = 0.0\n"
     mission.write_text(
         (CONFIGS / "square_swap.toml")
         .read_text()
-        .replace("[mission]\n", "[mission]\nhold_separation_m = 0.0\n")
+        .replace("[mission]\n", f"[mission]\nhold_separation_m = 0.0\n{extra}")
     )
     return mission
 
 
 def act_mid_flight(
-    out: Path, act: Callable[[Path], None], *extra: str
+    out: Path, act: Callable[[Path], None], *extra: str, keep_apart: bool = False
 ) -> tuple[dict[str, Any], str]:
     """Fly square_swap (without the fleet hold); 1 s into the coordinated phase ``act(out)``;
     the summary and stderr."""
-    proc = start_gcs_run(square_swap_without_hold(out.parent), out, *extra)
+    proc = start_gcs_run(square_swap_without_hold(out.parent, keep_apart), out, *extra)
     try:
         wait_for_log(out, proc=proc)
         time.sleep(1.0)
@@ -215,7 +218,10 @@ def test_run_says_live_when_two_vehicles_come_too_close(tmp_path):
 
     m = tmp_path / "clock.toml"
     m.write_text(
-        (CONFIGS / "square_swap_held.toml").read_text().replace('mode = "tcpf"', 'mode = "clock"')
+        (CONFIGS / "square_swap_held.toml")
+        .read_text()
+        .replace('mode = "tcpf"', 'mode = "clock"')
+        .replace("[mission]\n", "[mission]\nkeep_apart_m = 0\n")  # A brakes behind B with it
     )
     s = gcs_run(m, tmp_path / "run", "--count", "4", *port_args())
     assert s["_rc"] == 1 and s["status"] == "degraded", s["_stderr"][-2000:]
@@ -347,11 +353,8 @@ def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
     assert_completed_but_for(s, "C", err)
 
 
-def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
-    """Another ground station (here pymavlink on C's GCS link, as QGroundControl's user would)
-    switches C to Hold mid-flight: gcs run sees the mode in C's heartbeat, says so, keeps C out
-    of the graph and sends it nothing more; the others finish."""
-    ports = port_args()
+def hold_c_from_another_ground_station(ports: list[str]) -> Callable[[Path], None]:
+    """What pymavlink on C's GCS link does as QGroundControl's user would: C to Hold."""
     gcs_base = int(ports[ports.index("--sim-gcs-port-base") + 1])
 
     def hold_c(out: Path) -> None:
@@ -362,13 +365,40 @@ def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
                 sock.sendto(hold.pack(qgc), ("127.0.0.1", gcs_base + 2))
                 time.sleep(0.05)
 
-    s, err = act_mid_flight(tmp_path / "run", hold_c, *ports)
+    return hold_c
+
+
+def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
+    """Another ground station switches C to Hold mid-flight: gcs run sees the mode in C's
+    heartbeat, says so, keeps C out of the graph and sends it nothing more; the others
+    finish."""
+    ports = port_args()
+    s, err = act_mid_flight(tmp_path / "run", hold_c_from_another_ground_station(ports), *ports)
     why = s["vehicles_held"]["C"]
     assert why.startswith("left OFFBOARD for AUTO at mission t = "), why
     assert f"vehicle C held out of the coordinated phase: {why}" in err
     assert list(s["vehicles_held"]) == ["C"] and not s["vehicles_lost"]
     assert_completed_but_for(s, "C", err)
     assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
+
+
+def test_the_others_keep_apart_from_a_vehicle_held_in_their_way(tmp_path):
+    """The same hold of C with the keep-apart barrier on (its default, d_s = 1.1 m): C hovers
+    where A's path ends 0.5 m from it, and A brakes and waits about 1 m away instead of flying
+    past it at 0.5 m (measured on vehicle-sim: 0.97 m, A 0.87 m short of its end, braked 9.2 s);
+    B and D finish. The summary says why A is off its path."""
+    ports = port_args()
+    hold_c = hold_c_from_another_ground_station(ports)
+    s, err = act_mid_flight(tmp_path / "run", hold_c, *ports, keep_apart=True)
+    assert list(s["vehicles_held"]) == ["C"], err[-2000:]
+    assert s["min_separation_m"] > 0.85
+    assert s["vehicles"]["A"]["kept_apart_s"] > 1.0
+    assert any(
+        w.startswith("vehicle A was") and "the keep-apart barrier braked it" in w
+        for w in s["warnings"]
+    )
+    for name in ("B", "D"):
+        assert s["vehicles"][name]["final_position_error_m"] < 0.05
 
 
 class GcsLinkListener(threading.Thread):
@@ -416,12 +446,16 @@ class GcsLinkListener(threading.Thread):
 def test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it(tmp_path):
     """square_swap's vehicles pass 2.26 m apart; with mission.hold_separation_m = 2.3 that is a
     breach: gcs run says so, switches every vehicle to the autopilot's Hold, where it brakes
-    and stays, lands them all after the mission's hold time, and the flight is aborted."""
+    and stays, lands them all after the mission's hold time, and the flight is aborted. (The
+    keep-apart barrier, off here, would have kept them min_separation_m + 0.1 m apart.)"""
     m = tmp_path / "tight.toml"
     m.write_text(
         (CONFIGS / "square_swap.toml")
         .read_text()
-        .replace("[mission]\n", "[mission]\nmin_separation_m = 2.5\nhold_separation_m = 2.3\n")
+        .replace(
+            "[mission]\n",
+            "[mission]\nmin_separation_m = 2.5\nhold_separation_m = 2.3\nkeep_apart_m = 0\n",
+        )
     )
     ports = port_args()
     listener = GcsLinkListener(int(ports[ports.index("--sim-gcs-port-base") + 1]), range(4))

@@ -128,7 +128,9 @@ def tcpf_step(
     psi_d_dot) overrides the constant ``p.psi_d``. ``schedule_error`` is gamma - t for the
     on-time schedule (:func:`gcs.control.coordination.schedule_term`; None: relative).
     ``keep_apart_of`` = (filtered, present) turns on the keep-apart barrier of
-    ``p.keep_apart`` for the ``filtered`` vehicles against every ``present`` one (None: off).
+    ``p.keep_apart`` for the ``filtered`` vehicles against every ``present`` one (None: off):
+    the fleet controller keeps away from every vehicle but the lost, whose position it no
+    longer knows (a held one, out of the graph but answering, is kept away from).
     """
     tc = p.tc
     coord = np.asarray(coordinated, dtype=bool)

@@ -146,9 +146,6 @@ class FleetController:
         self._timing = timing_law(plan.mission.mission.timing)
         self._hover_estimated = False
         self._blend = VelocityBlend.start(n)
-        self._known = np.ones(n, dtype=bool)
-        """Vehicles whose position the keep-apart barrier keeps away from: all, lost and held
-        ones at their last known positions."""
 
     @property
     def duration_s(self) -> float:
@@ -371,7 +368,7 @@ class FleetController:
             d_hat_dot=self._d_hat_rate(e_x),
             heading=heading,
             schedule_error=self.gamma - t,
-            keep_apart_of=(self.active & ((ph == _COORDINATED) | (ph == _HOLD)), self._known),
+            keep_apart_of=(self.active & ((ph == _COORDINATED) | (ph == _HOLD)), ph != _LOST),
         )
         out = self._touchdown_commands(t, out)
         self._f_prev = out.pf.f
