@@ -128,6 +128,13 @@ def plot_run(run_dir: Path) -> list[Path]:
     for i, j in pairs:
         d = np.linalg.norm(pos[:, i] - pos[:, j], axis=1)
         ax.plot(t, d, label=f"{names[i]}-{names[j]}")
+    kept = log.num.get("kept_apart")
+    if kept is not None and np.nansum(kept) > 0:
+        braking = np.nan_to_num(kept).max(axis=1) > 0
+        ax.fill_between(
+            t, 0, 1, where=braking, transform=ax.get_xaxis_transform(), color="C3", alpha=0.15,
+            step="post", lw=0, label="keep-apart barrier braking",
+        )  # fmt: skip
     ax.set_xlabel("mission time t [s]")
     ax.set_ylabel("separation [m]")
     ax.set_title("Distance between every pair of vehicles")
