@@ -120,7 +120,7 @@ class FlightLogWriter:
         """Names of the columns of the link masks (the whole fleet, for a shard)."""
         self._fh: IO[str] = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
         self._fh.write(",".join(COLUMNS) + "\n")
-        self._num_fmt = ",".join(["%.12g"] * _N_NUMERIC)
+        self._row_fmt = "%s,%s,%s," + ",".join(["%.12g"] * _N_NUMERIC) + ",%d,%d,%s,%s\n"
         self._flush_s = flush_s
         self._clock = wall_clock
         self._last_flush = wall_clock()
@@ -164,20 +164,20 @@ class FlightLogWriter:
                 step.psi_d,
             ]
         )
+        which = range(len(self.names)) if rows is None else np.flatnonzero(rows).tolist()
+        # one formatting of every row of the step: the vehicle's text fields, its numbers,
+        # its flags and its link names, in file order
+        fields: list[object] = []
         values = cols.tolist()
-        lines = []
-        for i, name in enumerate(self.names):
-            if rows is not None and not rows[i]:
-                continue
-            lines.append(
-                f"{t},{name},{PHASE_NAMES[int(step.phase[i])]},"
-                + (self._num_fmt % tuple(values[i]))
-                + f",{int(bool(pf.thrust_clipped[i]))},{int(bool(step.out.kept_apart[i]))},"
-                + f"{self._names(links_up[i])},"
-                + f"{self._names(step.linked[i])}\n"
-            )
-        self._fh.write("".join(lines))
-        self.rows += len(lines)
+        clipped = pf.thrust_clipped.tolist()
+        kept = step.out.kept_apart.tolist()
+        for i in which:
+            fields += (t, self.names[i], PHASE_NAMES[int(step.phase[i])])
+            fields += values[i]
+            fields += (int(clipped[i]), int(kept[i]))
+            fields += (self._names(links_up[i]), self._names(step.linked[i]))
+        self._fh.write((self._row_fmt * len(which)) % tuple(fields))
+        self.rows += len(which)
         if self._keep:
             flags = np.column_stack([pf.thrust_clipped, step.out.kept_apart]).astype(float)
             self._kept.append(

@@ -87,6 +87,9 @@ def run_sim(
     substeps = max(1, math.ceil(dt * physics_hz - 1e-9))
     dt_phys = dt / substeps
     gamma_every = max(1, round(sec.control_rate_hz / coord.gamma_rate_hz))
+    # who hears whom in the base graph: a message offered to anyone else is only counted as
+    # ignored (no draw of the loss), so it is offered to these alone, in the same order
+    hearers = [[int(j) for j in np.flatnonzero(schedule.base[:, i])] for i in range(n)]
     seq = np.zeros(n, dtype=np.int64)
     sent = received = 0
     log = FlightLogWriter(out_dir / "log.csv", names, wall_clock=wall_clock, keep=True)
@@ -129,9 +132,8 @@ def run_sim(
                     )
                     sent += 1
                     msg = decode(wire)  # frozen: one decoded message serves every receiver
-                    for j in range(n):
-                        if j != i:
-                            filt.offer(j, msg, t)
+                    for j in hearers[i]:
+                        filt.offer(j, msg, t)
             logged = StepRecord(step, x, v, R, rates_frd, thrust, schedule.adjacency(t))
             log.write(logged)
             if rec is not None:  # log time: the simulation's, from the take-off
