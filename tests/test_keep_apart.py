@@ -97,3 +97,24 @@ def test_a_pair_seen_from_both_sides_of_a_crossing_passes_unchanged():
         _, changed = keep_apart(np.zeros((2, 3)), x, v, P, ALL, ALL)
         assert not changed.any()
         x = x + v * dt
+
+
+def test_gcs_check_reports_the_barrier_and_warns_where_the_paths_come_closer(tmp_path):
+    """gcs check: the distance flown (min_separation_m + 0.1 m unless given), and a warning
+    when the paths at equal gamma come closer than it but not closer than min_separation_m
+    (there the min_separation_m warning says it)."""
+    from gcs.check import check_report, format_report
+    from gcs.mission import load_mission
+    from gcs.mission.generate import RingSpec, ring_mission
+
+    f = tmp_path / "ring.toml"
+    f.write_text(ring_mission(RingSpec(count=8)))
+    r = check_report(load_mission(f))
+    assert r["keep_apart"] == {"distance_m": pytest.approx(1.6), "rate": 3.0}
+    assert "keep-apart barrier: every vehicle brakes to stay 1.6 m" in format_report(r)
+    assert not any("keep-apart" in w for w in r["warnings"])
+    f.write_text(f.read_text().replace("[mission]\n", "[mission]\nkeep_apart_m = 2.5\n"))
+    r = check_report(load_mission(f))
+    assert any("below the keep-apart distance 2.5 m" in w for w in r["warnings"])
+    f.write_text(f.read_text().replace("keep_apart_m = 2.5\n", "keep_apart_m = 0\n"))
+    assert "keep-apart barrier: off" in format_report(check_report(load_mission(f)))
