@@ -14,7 +14,8 @@ Vec3 = tuple[float, float, float]
 KEEP_APART_MARGIN_M = 0.1
 """How much farther than ``mission.min_separation_m`` the keep-apart barrier keeps the vehicles
 by default, m: what the vehicle runs on past the barrier's own braking (its attitude and thrust
-lag). On the held 16-ring it came to 0.06 m (d_s 1.6 m, 1.54 m flown; docs/results.md)."""
+lag). On the held 16-ring it came to 0.03 m in gcs sim and gcs run (d_s 1.6 m, 1.57 m flown),
+with two or three links on either side to 0.1-0.2 m (docs/results.md, "Large sparse fleets")."""
 
 
 @dataclass(frozen=True)
