@@ -101,6 +101,7 @@ class SeriesEncoder:
         self.names = list(names)
         self.fleet_names = list(fleet_names)
         self._cache: dict[tuple[object, int], bytes] = {}
+        self._tails: dict[tuple[object, ...], bytes] = {}
 
     def _list(self, mask: NDArray[np.bool_], offset: int) -> bytes:
         key = ("list", mask.tobytes())
@@ -141,24 +142,50 @@ class SeriesEncoder:
             ]
         ).astype("<f8", copy=False)
         raw = floats.tobytes()
-        up_n = links_up.sum(axis=1).tolist()
-        used_n = step.linked.sum(axis=1).tolist()
         clipped = pf.thrust_clipped.tolist()
         kept = step.out.kept_apart.tolist()
+        phases = step.phase.tolist()
         out = []
         for i, name in enumerate(self.names):
-            # two bools, two uint32 (aligned to 4 after the bools), then the strings
-            body = struct.pack("<??2xII", clipped[i], kept[i], up_n[i], used_n[i])
-            off = _FIXED + len(body)
-            for part in (("vehicle", name), ("phase", _PHASES[int(step.phase[i])])):
-                s = self._cache.get((part, off % 4))
-                if s is None:
-                    s = self._cache[(part, off % 4)] = _string(part[1], off)
-                body += s
-                off += len(s)
-            for mask in (links_up[i], step.linked[i]):
-                s = self._list(mask, off)
-                body += s
-                off += len(s)
-            out.append(_CDR_LE + raw[i * _FIXED : (i + 1) * _FIXED] + body)
+            # what follows the floats changes only with the flags, the phase and the links:
+            # made once for each such state of each vehicle
+            key = (
+                i,
+                clipped[i],
+                kept[i],
+                phases[i],
+                links_up[i].tobytes(),
+                step.linked[i].tobytes(),
+            )
+            tail = self._tails.get(key)
+            if tail is None:
+                tail = self._tails[key] = self._tail(
+                    name, clipped[i], kept[i], phases[i], links_up[i], step.linked[i]
+                )
+            out.append(_CDR_LE + raw[i * _FIXED : (i + 1) * _FIXED] + tail)
         return out
+
+    def _tail(
+        self,
+        name: str,
+        clipped: bool,
+        kept: bool,
+        phase: int,
+        links_up: NDArray[np.bool_],
+        linked: NDArray[np.bool_],
+    ) -> bytes:
+        """The message after its floats: two bools, two uint32 (aligned to 4 after the
+        bools), then the strings, each aligned as CDR wants it at its offset."""
+        body = struct.pack("<??2xII", clipped, kept, int(links_up.sum()), int(linked.sum()))
+        off = _FIXED + len(body)
+        for part in (("vehicle", name), ("phase", _PHASES[phase])):
+            s = self._cache.get((part, off % 4))
+            if s is None:
+                s = self._cache[(part, off % 4)] = _string(part[1], off)
+            body += s
+            off += len(s)
+        for mask in (links_up, linked):
+            s = self._list(mask, off)
+            body += s
+            off += len(s)
+        return body
