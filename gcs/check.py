@@ -192,17 +192,17 @@ def check_report(m: Mission) -> dict[str, Any]:
     best = max(pe, key=lambda r: r.lambda_tc_bound) if pe else None
     c = m.coordination
     warnings: list[str] = []
+    near = f"paths {names[i]} and {names[j]} come within {d:.2f} m of each other at equal gamma "
+    near += f"({g:.2f} s), below"
+    keep = m.mission.keep_apart_distance_m
     if n > 1 and d < m.mission.min_separation_m:
         warnings.append(
-            f"paths {names[i]} and {names[j]} come within {d:.2f} m of each other at equal gamma "
-            f"({g:.2f} s), below mission.min_separation_m {m.mission.min_separation_m:g} m: the "
+            f"{near} mission.min_separation_m {m.mission.min_separation_m:g} m: the "
             "fleet flies that close when it keeps together"
         )
-    keep = m.mission.keep_apart_distance_m
-    if n > 1 and m.mission.min_separation_m <= d < keep:
+    elif n > 1 and d < keep:
         warnings.append(
-            f"paths {names[i]} and {names[j]} come within {d:.2f} m of each other at equal gamma "
-            f"({g:.2f} s), below the keep-apart distance {keep:g} m (mission.keep_apart_m): the "
+            f"{near} the keep-apart distance {keep:g} m (mission.keep_apart_m): the "
             "barrier will brake the vehicles off their schedule where they do"
         )
     schedule = _schedule_report(m, plan, warnings)

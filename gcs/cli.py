@@ -134,10 +134,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         live = LiveView(args.foxglove_host, args.foxglove)
     count = args.count
     if count is None:
-        count = vehicles_per_process(len(shard or names), os.cpu_count() or 1)
+        flown = len(shard or names)
+        count = vehicles_per_process(flown, os.cpu_count() or 1)
         if count > 1 and not args.no_spawn and build is None and not args.quiet:
             print(
-                f"gcs run: {len(shard or names)} vehicles, {count} per vehicle-sim process "
+                f"gcs run: {flown} vehicles, {count} per vehicle-sim process "
                 "(--count: at most two processes per core)",
                 file=sys.stderr,
             )

@@ -129,8 +129,8 @@ def plot_run(run_dir: Path) -> list[Path]:
         d = np.linalg.norm(pos[:, i] - pos[:, j], axis=1)
         ax.plot(t, d, label=f"{names[i]}-{names[j]}")
     kept = log.num.get("kept_apart")
-    if kept is not None and np.nansum(kept) > 0:
-        braking = np.nan_to_num(kept).max(axis=1) > 0
+    braking = np.zeros(len(t), dtype=bool) if kept is None else np.nan_to_num(kept).max(axis=1) > 0
+    if braking.any():
         ax.fill_between(
             t, 0, 1, where=braking, transform=ax.get_xaxis_transform(), color="C3", alpha=0.15,
             step="post", lw=0, label="keep-apart barrier braking",

@@ -246,7 +246,7 @@ def build_summary(
     kept = log.num.get("kept_apart")
     step_s = np.diff(t, append=t[-1]) if len(t) else t
     kept_s = (
-        np.nansum(np.nan_to_num(kept) * step_s[:, None], axis=0)
+        (np.nan_to_num(kept) * step_s[:, None]).sum(axis=0)
         if kept is not None
         else np.zeros(len(names))
     )

@@ -120,8 +120,6 @@ def keep_apart(
         order = np.lexsort((-excess, i))
         first = order[np.r_[True, i[order][1:] != i[order][:-1]]]
         worst = first[excess[first] > 0.0]
-        if worst.size == 0:
-            break
         out[i[worst]] -= excess[worst, None] * nrm[worst]
         changed[i[worst]] = True
     return out, changed

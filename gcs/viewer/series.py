@@ -95,21 +95,12 @@ def _strings(items: Sequence[str], offset: int) -> bytes:
 
 class SeriesEncoder:
     """Encodes ``/vehicles/<name>`` for the vehicles ``names``; link masks' columns are
-    ``fleet_names``. The strings' bytes are cached by content and alignment."""
+    ``fleet_names``. What follows a message's floats is cached by its content."""
 
     def __init__(self, names: Sequence[str], fleet_names: Sequence[str]) -> None:
         self.names = list(names)
         self.fleet_names = list(fleet_names)
-        self._cache: dict[tuple[object, int], bytes] = {}
         self._tails: dict[tuple[object, ...], bytes] = {}
-
-    def _list(self, mask: NDArray[np.bool_], offset: int) -> bytes:
-        key = ("list", mask.tobytes())
-        got = self._cache.get((key, offset % 4))
-        if got is None:
-            chosen = [self.fleet_names[j] for j in np.flatnonzero(mask)]
-            got = self._cache[(key, offset % 4)] = _strings(chosen, offset)
-        return got
 
     def encode(self, rec: StepRecord, wall_time: float | None = None) -> list[bytes]:
         """One message per vehicle of ``names``, in their order."""
@@ -178,14 +169,12 @@ class SeriesEncoder:
         bools), then the strings, each aligned as CDR wants it at its offset."""
         body = struct.pack("<??2xII", clipped, kept, int(links_up.sum()), int(linked.sum()))
         off = _FIXED + len(body)
-        for part in (("vehicle", name), ("phase", _PHASES[phase])):
-            s = self._cache.get((part, off % 4))
-            if s is None:
-                s = self._cache[(part, off % 4)] = _string(part[1], off)
+        for text in (name, _PHASES[phase]):
+            s = _string(text, off)
             body += s
             off += len(s)
         for mask in (links_up, linked):
-            s = self._list(mask, off)
+            s = _strings([self.fleet_names[j] for j in np.flatnonzero(mask)], off)
             body += s
             off += len(s)
         return body
