@@ -186,6 +186,27 @@ def real_time_factor(mission_path: Path, runs: int) -> list[float]:
     return out
 
 
+def sweep_batch_costs(mission_path: Path, sizes: tuple[int, ...]) -> list[tuple[int, float, float]]:
+    """gcs sweep's batch (:func:`gcs.sim.lockstep.fly`, closed loop: controller, network and
+    physics, no files): B runs of seeds 0..B-1 side by side -> (B, wall s per run, vehicle
+    physics steps per s)."""
+    from gcs.sim.lockstep import fly
+    from gcs.summary import LOG_COLUMNS
+
+    out = []
+    for b in sizes:
+        missions = [load_mission(mission_path, {"network.seed": s}) for s in range(b)]
+        t0 = time.perf_counter()
+        flown = fly(missions, columns=LOG_COLUMNS)
+        wall = time.perf_counter() - t0
+        vehicle_steps = sum(
+            len(r.plan.names) * r.steps * r.physics_hz / r.plan.mission.mission.control_rate_hz
+            for r in flown
+        )
+        out.append((b, wall / b, vehicle_steps / wall))
+    return out
+
+
 def run_benchmarks(mission_path: Path, quick: bool = False) -> int:
     runs = 1 if quick else 3
     rtf = real_time_factor(mission_path, runs)
@@ -208,4 +229,10 @@ def run_benchmarks(mission_path: Path, quick: bool = False) -> int:
     for n, csv_us, mcap_us in recording_costs():
         print(f"{n:>5}  {csv_us:>13.0f}  {mcap_us:>17.0f}  {mcap_us / csv_us:>6.2f}x")
     print("ratio = flight.mcap / log.csv (the recorder against the CSV writer)")
+    rows_b = sweep_batch_costs(mission_path, (1, 8) if quick else (1, 16, 64))
+    print(f"\ngcs sweep's batch on {mission_path} (B runs side by side, one process):")
+    print(f"{'B':>5}  {'wall per run [s]':>17}  {'vehicle-steps/s':>16}  {'ratio':>7}")
+    for b, per_run, rate in rows_b:
+        print(f"{b:>5}  {per_run:>17.2f}  {rate:>16.0f}  {rows_b[0][1] / per_run:>6.1f}x")
+    print("ratio = one run alone / a run of the batch (vehicle-steps: physics steps at 500 Hz)")
     return 0

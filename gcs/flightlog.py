@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import csv
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
@@ -41,7 +41,15 @@ from numpy.typing import NDArray
 from gcs.control.so3 import Array
 from gcs.fleet.controller import ControlStep, Phase
 
-__all__ = ["COLUMNS", "FlightLogWriter", "FlightLog", "StepRecord", "read_log"]
+__all__ = [
+    "COLUMNS",
+    "FlightLogWriter",
+    "FlightLog",
+    "StepKeeper",
+    "StepRecord",
+    "read_log",
+    "step_table",
+]
 
 PHASE_NAMES = {p.value: p.name.lower() for p in Phase}
 _VEC = {
@@ -96,14 +104,64 @@ def _fmt(v: float) -> str:
     return f"{v:.12g}"
 
 
-class FlightLogWriter:
-    """Appends rows; flushes at least every ``flush_s`` of wall time and on close.
+def step_table(rec: StepRecord) -> Array:
+    """(N, columns) the step's numbers in file order (:data:`_NUMERIC`), flags as 0 / 1."""
+    step = rec.step
+    pf = step.out.pf
+    return np.column_stack(
+        [
+            step.gamma,
+            step.gamma_dot,
+            step.out.gamma_ddot,
+            step.out.alpha_bar,
+            step.L_gamma,
+            rec.x,
+            rec.v,
+            step.x_d,
+            pf.e_x,
+            pf.e_v,
+            pf.e_R,
+            pf.psi,
+            pf.f,
+            pf.omega_c,
+            rec.thrust_norm,
+            rec.rates_frd,
+            step.d_hat,
+            step.psi_d,
+            pf.thrust_clipped,
+            step.out.kept_apart,
+        ]
+    )
 
-    With ``keep`` it also keeps every step in memory, so that :meth:`in_memory` gives the
-    :class:`FlightLog` that reading the file back would give (for one write per step and every
-    vehicle, as ``gcs sim`` writes), without parsing it and with the values' full precision
-    (the file holds 12 significant digits): the file is then an export.
-    """
+
+class _LinkNames:
+    """'+'-joined names of the columns set in a link mask's rows, cached by mask."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = names
+        self._row: dict[bytes, str] = {}
+        self._whole: dict[bytes, list[str]] = {}
+
+    def row(self, mask: NDArray[np.bool_]) -> str:
+        key = mask.tobytes()
+        text = self._row.get(key)
+        if text is None:
+            text = "+".join(self.names[j] for j in np.flatnonzero(mask))
+            self._row[key] = text
+        return text
+
+    def rows(self, masks: NDArray[np.bool_]) -> list[str]:
+        """One string per row of an (N, fleet) mask (links change seldom: cached whole)."""
+        key = masks.tobytes()
+        out = self._whole.get(key)
+        if out is None:
+            out = [self.row(m) for m in masks]
+            self._whole[key] = out
+        return out
+
+
+class FlightLogWriter:
+    """Appends rows; flushes at least every ``flush_s`` of wall time and on close."""
 
     def __init__(
         self,
@@ -112,7 +170,6 @@ class FlightLogWriter:
         flush_s: float = 1.0,
         wall_clock: Callable[[], float] = time.monotonic,
         fleet_names: list[str] | None = None,
-        keep: bool = False,
     ) -> None:
         self.path = path
         self.names = names
@@ -125,70 +182,27 @@ class FlightLogWriter:
         self._clock = wall_clock
         self._last_flush = wall_clock()
         self.rows = 0
-        self._keep = keep
-        self._name_cache: dict[bytes, str] = {}
-        self._kept: list[tuple[float, NDArray[np.int64], Array, list[str], list[str]]] = []
+        self._links = _LinkNames(self.fleet_names)
 
-    def _names(self, mask: NDArray[np.bool_]) -> str:
-        key = mask.tobytes()
-        text = self._name_cache.get(key)
-        if text is None:
-            text = "+".join(self.fleet_names[j] for j in np.flatnonzero(mask))
-            self._name_cache[key] = text
-        return text
-
-    def write(self, rec: StepRecord, rows: NDArray[np.bool_] | None = None) -> None:
-        """Rows for every vehicle (or those in ``rows``) at one control step."""
+    def write(
+        self, rec: StepRecord, rows: NDArray[np.bool_] | None = None, table: Array | None = None
+    ) -> None:
+        """Rows for every vehicle (or those in ``rows``) at one control step; ``table`` is
+        :func:`step_table` of ``rec`` if the caller has it already."""
         step, links_up = rec.step, rec.links_up
-        pf = step.out.pf
         t = _fmt(step.t)
-        cols = np.column_stack(
-            [
-                step.gamma,
-                step.gamma_dot,
-                step.out.gamma_ddot,
-                step.out.alpha_bar,
-                step.L_gamma,
-                rec.x,
-                rec.v,
-                step.x_d,
-                pf.e_x,
-                pf.e_v,
-                pf.e_R,
-                pf.psi,
-                pf.f,
-                pf.omega_c,
-                rec.thrust_norm,
-                rec.rates_frd,
-                step.d_hat,
-                step.psi_d,
-            ]
-        )
+        values = (step_table(rec) if table is None else table).tolist()
         which = range(len(self.names)) if rows is None else np.flatnonzero(rows).tolist()
         # one formatting of every row of the step: the vehicle's text fields, its numbers,
         # its flags and its link names, in file order
         fields: list[object] = []
-        values = cols.tolist()
-        clipped = pf.thrust_clipped.tolist()
-        kept = step.out.kept_apart.tolist()
         for i in which:
             fields += (t, self.names[i], PHASE_NAMES[int(step.phase[i])])
-            fields += values[i]
-            fields += (int(clipped[i]), int(kept[i]))
-            fields += (self._names(links_up[i]), self._names(step.linked[i]))
+            fields += values[i][:_N_NUMERIC]
+            fields += (int(values[i][_N_NUMERIC]), int(values[i][_N_NUMERIC + 1]))
+            fields += (self._links.row(links_up[i]), self._links.row(step.linked[i]))
         self._fh.write((self._row_fmt * len(which)) % tuple(fields))
         self.rows += len(which)
-        if self._keep:
-            flags = np.column_stack([pf.thrust_clipped, step.out.kept_apart]).astype(float)
-            self._kept.append(
-                (
-                    float(t),  # the time as written (12 digits): 9.87, not 9.870000000000001
-                    step.phase.copy(),
-                    np.hstack([cols, flags]),
-                    [self._names(m) for m in links_up],
-                    [self._names(m) for m in step.linked],
-                )
-            )
         now = self._clock()
         if now - self._last_flush >= self._flush_s:
             self.flush()
@@ -197,24 +211,58 @@ class FlightLogWriter:
     def flush(self) -> None:
         self._fh.flush()
 
-    def in_memory(self) -> FlightLog:
-        """The kept steps as a :class:`FlightLog` (``keep`` must have been set)."""
-        if not self._keep:
-            raise ValueError("FlightLogWriter(keep=True) keeps the steps")
-        t = np.array([k[0] for k in self._kept])
-        data = np.stack([k[2] for k in self._kept]) if self._kept else np.zeros((0, 0, 0))
-        phase = np.array(
-            [[PHASE_NAMES[int(p)] for p in k[1]] for k in self._kept], dtype=str
-        ).reshape(len(self._kept), len(self.names))
-        num = {c: data[:, :, j] for j, c in enumerate(_NUMERIC)} if self._kept else {}
-        return FlightLog(
-            list(self.names), t, phase, num, [k[3] for k in self._kept], [k[4] for k in self._kept]
-        )
-
     def close(self) -> None:
         if not self._fh.closed:
             self._fh.flush()
             self._fh.close()
+
+
+class StepKeeper:
+    """Every step in memory, for the summary: :meth:`log` gives the :class:`FlightLog` that
+    reading ``log.csv`` back would give, without parsing it and with the values' full
+    precision (the file holds 12 significant digits), so that the file is an export.
+
+    The steps may hold several fleets of ``names`` laid end to end (gcs sweep's batch), each
+    with its link masks over its own fleet; :meth:`log` gives one fleet's, with the numeric
+    ``columns`` kept (a sweep keeps only those the summary reads).
+    """
+
+    def __init__(self, names: list[str], columns: Sequence[str] | None = None) -> None:
+        self.names = list(names)
+        self.columns = list(_NUMERIC if columns is None else columns)
+        """The numeric columns kept (all by default)."""
+        self._cols = [_NUMERIC.index(c) for c in self.columns]
+        self._all = self.columns == _NUMERIC
+        self._t: list[float] = []
+        self._phase: list[NDArray[np.int64]] = []
+        self._table: list[Array] = []
+        self._links: list[tuple[NDArray[np.bool_], NDArray[np.bool_]]] = []
+
+    def keep(self, rec: StepRecord, table: Array | None = None) -> None:
+        step = rec.step
+        self._t.append(float(_fmt(step.t)))  # the time as written: 9.87, not 9.870000000000001
+        self._phase.append(step.phase.copy())
+        table = step_table(rec) if table is None else table
+        self._table.append(table if self._all else table[:, self._cols])
+        self._links.append((rec.links_up, step.linked))
+
+    def log(self, fleet: int = 0, steps: int | None = None) -> FlightLog:
+        """Fleet ``fleet``'s first ``steps`` steps (all kept steps by default)."""
+        n = len(self.names)
+        T = len(self._t) if steps is None else steps
+        rows = slice(fleet * n, (fleet + 1) * n)
+        t = np.array(self._t[:T])
+        if T == 0:
+            return FlightLog(list(self.names), t, np.zeros((0, n), dtype=str), {}, [], [])
+        data = np.stack([k[rows] for k in self._table[:T]])
+        phase = np.array(
+            [[PHASE_NAMES[int(p)] for p in k[rows]] for k in self._phase[:T]], dtype=str
+        ).reshape(T, n)
+        num = {c: data[:, :, j] for j, c in enumerate(self.columns)}
+        names = _LinkNames(self.names)
+        up = [names.rows(u[rows]) for u, _ in self._links[:T]]
+        used = [names.rows(u[rows]) for _, u in self._links[:T]]
+        return FlightLog(list(self.names), t, phase, num, up, used)
 
 
 @dataclass(frozen=True)

@@ -56,8 +56,11 @@ __all__ = [
     "largest_over_vehicles",
     "format_figure",
     "SETTLED_FROM_S",
+    "LOG_COLUMNS",
 ]
 
+LOG_COLUMNS = ("gamma", "gamma_dot", "x", "y", "z", "ex_x", "ex_y", "ex_z", "kept_apart")
+"""The numeric columns of the flight log that :func:`build_summary` reads."""
 SETTLED_FROM_S = 3.0
 """Mission time after which the initial errors (vehicle A's 2 m) are taken as absorbed, s."""
 

@@ -4,8 +4,11 @@ Run i flies the mission with ``network.seed`` = S + i (message loss, the estimat
 and, for each ``--vary KEY=LOW:HIGH``, a value drawn uniformly from [LOW, HIGH] by a generator
 seeded with S + i, so every run is reproduced exactly by
 ``gcs sim MISSION --seed S+i --set KEY=VALUE ...`` with the values that ``sweep.json`` records.
-The runs are spread over the machine's cores (one process each at a time); each run's folder
-is written to a temporary place and removed, so only the figures stay. With
+Runs that can fly side by side (the same mission but for its vehicles, network and
+disturbances, and the same phase timing) are flown in batches of up to :data:`BATCH_MAX` by one
+controller and one vehicle model over all their vehicles (:mod:`gcs.sim.lockstep`), each
+vehicle's numbers bit for bit those of its run alone; the batches are spread over the
+machine's cores. Only the figures are kept (no logs are written). With
 ``--compare-clock`` every seed is flown a second time with the clock baseline (gamma = t).
 
 ``DIR/sweep.json``: ``runs`` (per run: ``seed``, ``mode``, ``vary``, ``status`` and the figures
@@ -19,12 +22,10 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,7 @@ import numpy as np
 
 from gcs.mission import MissionError, load_mission
 from gcs.mission.overrides import parse_key_path
+from gcs.mission.schema import Mission
 from gcs.summary import format_figure, largest_over_vehicles
 
 __all__ = [
@@ -91,32 +93,40 @@ def run_overrides(seed: int, varies: Sequence[Vary]) -> dict[str, Any]:
     return out
 
 
-def fly_run(job: tuple[str, dict[str, Any], str]) -> dict[str, Any]:
-    """One run (in a worker process): (mission file, overrides, mode) -> its figures."""
-    import dataclasses
+Job = tuple[str, dict[str, Any], str]
+"""One run of a sweep: (mission file, overrides, mode)."""
 
-    from gcs.check import validate_feasibility
-    from gcs.sim.runner import run_sim
+BATCH_MAX = 64
+"""The most runs flown side by side in one process: past ~50 runs of 4 vehicles numpy's cost
+per call is shared out and a bigger batch only holds more memory."""
 
+
+def _row(job: Job) -> dict[str, Any]:
     file, overrides, mode = job
-    row: dict[str, Any] = {
+    return {
         "seed": overrides["network.seed"],
         "mode": mode,
         "vary": {k: v for k, v in overrides.items() if k != "network.seed"},
     }
-    try:
-        m = load_mission(file, overrides)
-        if mode != m.coordination.mode:
-            coord = dataclasses.replace(m.coordination, mode="clock" if mode == "clock" else "tcpf")
-            m = dataclasses.replace(m, coordination=coord)
-        validate_feasibility(m)
-    except MissionError as exc:  # a combination of drawn values that cannot be flown
-        return {**row, "status": "invalid", "error": str(exc), **dict.fromkeys(FIGURES)}
-    tmp = Path(tempfile.mkdtemp(prefix="gcs-sweep-"))
-    try:
-        s = run_sim(m, tmp, mcap=False).summary  # the folder is removed: no flight.mcap
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _mission(job: Job) -> Mission:
+    """The run's mission, validated (MissionError for drawn values that cannot be flown)."""
+    import dataclasses
+
+    from gcs.check import validate_feasibility
+
+    file, overrides, mode = job
+    m = load_mission(file, overrides)
+    if mode != m.coordination.mode:
+        coord = dataclasses.replace(m.coordination, mode="clock" if mode == "clock" else "tcpf")
+        m = dataclasses.replace(m, coordination=coord)
+    validate_feasibility(m)
+    return m
+
+
+def _figures(row: dict[str, Any], s: dict[str, Any]) -> dict[str, Any]:
+    """The sweep's figures of one run from its summary."""
     row["status"] = s["status"]
     for k in ("arrival_spread_s", "progress_spread_max_s", "min_separation_m"):
         row[k] = s[k]
@@ -127,6 +137,56 @@ def fly_run(job: tuple[str, dict[str, Any], str]) -> dict[str, Any]:
         x = row[k]
         row[k] = None if x is None or not math.isfinite(x) else float(x)
     return row
+
+
+def fly_runs(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Runs of one mission (in a worker process), flown side by side as one batch
+    (:func:`gcs.sim.lockstep.fly`; they must share :func:`gcs.fleet.plan.batch_key`) -> their
+    figures, in order. A run whose drawn values cannot be flown is recorded as ``invalid``."""
+    from gcs.sim.lockstep import fly
+    from gcs.sim.runner import summarize
+    from gcs.summary import LOG_COLUMNS
+
+    rows = [_row(job) for job in jobs]
+    missions: dict[int, Mission] = {}
+    for k, job in enumerate(jobs):
+        try:
+            missions[k] = _mission(job)
+        except MissionError as exc:  # a combination of drawn values that cannot be flown
+            rows[k].update(status="invalid", error=str(exc), **dict.fromkeys(FIGURES))
+    if missions:
+        t0 = time.perf_counter()
+        flown = fly(list(missions.values()), columns=LOG_COLUMNS)
+        wall = (time.perf_counter() - t0) / len(flown)  # each run's share of the batch
+        for (k, m), run in zip(missions.items(), flown, strict=True):
+            _figures(rows[k], summarize(m, run, wall))
+    return rows
+
+
+def fly_run(job: Job) -> dict[str, Any]:
+    """One run alone: (mission file, overrides, mode) -> its figures."""
+    return fly_runs([job])[0]
+
+
+def batches(jobs: Sequence[Job], workers: int) -> list[list[int]]:
+    """The jobs (by index) in batches of runs that can fly side by side (equal
+    :func:`gcs.fleet.plan.batch_key`; a run that cannot be flown goes alone), each group cut
+    into at least ``workers`` batches of at most :data:`BATCH_MAX` runs for the processes."""
+    from gcs.fleet.plan import batch_key, build_plan
+
+    groups: dict[Any, list[int]] = {}
+    for k, job in enumerate(jobs):
+        try:
+            key: Any = (job[2], batch_key(build_plan(_mission(job))))
+        except MissionError:
+            key = ("invalid", k)
+        groups.setdefault(key, []).append(k)
+    out = []
+    for members in groups.values():
+        parts = max(min(workers, len(members)), math.ceil(len(members) / BATCH_MAX))
+        size = math.ceil(len(members) / parts)
+        out += [members[i : i + size] for i in range(0, len(members), size)]
+    return out
 
 
 def percentiles(runs: list[dict[str, Any]], mode: str) -> dict[str, dict[str, float | None]]:
@@ -175,14 +235,20 @@ def run_sweep(
     modes = [base.coordination.mode] + (["clock"] if compare_clock else [])
     work = [(file, run_overrides(seed + i, varies), mode) for i in range(runs) for mode in modes]
     t0 = wall_clock()
-    rows: list[dict[str, Any]] = []
     n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(work)))
+    parts = batches(work, n_jobs)
+    slots: list[dict[str, Any] | None] = [None] * len(work)
+    flown = 0
     with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-        for row in pool.map(fly_run, work):
-            rows.append(row)
+        futures = {pool.submit(fly_runs, [work[k] for k in part]): part for part in parts}
+        for done in as_completed(futures):
+            for k, row in zip(futures[done], done.result(), strict=True):
+                slots[k] = row
+            flown += len(futures[done])
             if progress:
-                progress(len(rows), len(work))
+                progress(flown, len(work))
     wall = wall_clock() - t0
+    rows = [r for r in slots if r is not None]  # every slot is filled, in the order of work
     return {
         "mission": base.mission.name,
         "file": file,

@@ -118,3 +118,32 @@ def test_gcs_check_reports_the_barrier_and_warns_where_the_paths_come_closer(tmp
     assert any("below the keep-apart distance 2.5 m" in w for w in r["warnings"])
     f.write_text(f.read_text().replace("keep_apart_m = 2.5\n", "keep_apart_m = 0\n"))
     assert "keep-apart barrier: off" in format_report(check_report(load_mission(f)))
+
+
+def test_fleets_laid_end_to_end_keep_apart_each_within_its_own():
+    """gcs sweep's batch: fleets of one mission side by side, at the same places, do not see
+    each other, and each is kept apart bit for bit as it is alone."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1.5, 1.5, (4, 3))
+    v = rng.normal(0.0, 1.5, (4, 3))
+    a_c = rng.normal(0.0, 2.0, (4, 3))
+    on = np.ones(4, dtype=bool)
+    alone, changed_alone = keep_apart(a_c, x, v, P, on, on, a_c)
+    assert changed_alone.any()  # the case binds
+    # the second fleet is the first one moved a little, with a faster vehicle that raises
+    # its own reach (not the first fleet's)
+    x2, v2 = x + 0.01, v.copy()
+    v2[0] *= 3.0
+    other, changed_other = keep_apart(a_c, x2, v2, P, on, on, a_c)
+    both, changed = keep_apart(
+        np.vstack([a_c, a_c]),
+        np.vstack([x, x2]),
+        np.vstack([v, v2]),
+        P,
+        np.ones(8, dtype=bool),
+        np.ones(8, dtype=bool),
+        np.vstack([a_c, a_c]),
+        runs=2,
+    )
+    assert np.array_equal(both[:4], alone) and np.array_equal(both[4:], other)
+    assert changed.tolist() == changed_alone.tolist() + changed_other.tolist()

@@ -17,7 +17,7 @@ import pytest
 from gcs.cli import main
 from gcs.fleet.plan import build_plan
 from gcs.flightlog import FlightLog, read_log
-from gcs.summary import build_summary, nominal_arrivals
+from gcs.summary import LOG_COLUMNS, build_summary, nominal_arrivals
 from tests.helpers import CONFIGS, fly, mission, with_coordination, with_gains, with_vehicle_params
 
 pytestmark = pytest.mark.slow  # flies whole missions or real processes (pyproject.toml)
@@ -410,8 +410,6 @@ def test_cli_check_says_when_an_on_time_catch_up_is_infeasible(tmp_path, capsys)
 def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(tmp_path):
     """gcs sim keeps every step in memory and computes the summary from it; log.csv read back
     gives the same arrays to its 12 significant digits, and the same summary to 1e-9."""
-    from gcs.flightlog import FlightLogWriter
-
     m = mission("square_swap_dropouts")
     s = fly(m, tmp_path)
     back = read_log(tmp_path / "log.csv")
@@ -431,5 +429,18 @@ def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(tm
     assert again["gamma_spread_final"] == pytest.approx(s["gamma_spread_final"], abs=1e-9)
     for name, v in s["vehicles"].items():
         assert again["vehicles"][name]["arrival_time_s"] == v["arrival_time_s"]
-    with pytest.raises(ValueError):
-        FlightLogWriter(tmp_path / "other.csv", ["A"]).in_memory()  # keeps nothing unless asked
+    # the columns a sweep keeps are all the summary reads
+    only = dataclasses.replace(back, num={c: back.num[c] for c in LOG_COLUMNS})
+    assert (
+        build_summary(
+            only,
+            plan.paths,
+            status=s["status"],
+            mode="sim",
+            coordination="tcpf",
+            section=m.mission,
+            sim_time_s=s["sim_time_s"],
+            wall_time_s=s["wall_time_s"],
+        )
+        == again
+    )

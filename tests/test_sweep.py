@@ -94,7 +94,9 @@ def test_a_sweeps_worst_run_is_reproduced_exactly_by_gcs_sim_seed(tmp_path, caps
     f = str(CONFIGS / "square_swap_dropouts.toml")
     out = tmp_path / "sweep"
     vary = "disturbances[0].force_n[0]=0:2"
-    assert main(["sweep", f, "--runs", "3", "--seed", "11", "--vary", vary, "--out", str(out)]) == 0
+    # one process: the three runs fly side by side in one batch, each reproduced alone below
+    args = ["--runs", "3", "--seed", "11", "--vary", vary, "--jobs", "1", "--out", str(out)]
+    assert main(["sweep", f, *args]) == 0
     assert "| tcpf | " in capsys.readouterr().out
     report = json.loads((out / "sweep.json").read_text())
     assert (out / "sweep.png").stat().st_size > 10_000
@@ -125,3 +127,21 @@ def test_a_run_whose_drawn_values_cannot_be_flown_is_recorded_not_fatal():
     )
     assert row["status"] == "invalid" and "max_thrust_n" in row["error"]
     assert row["arrival_spread_s"] is None and row["seed"] == 1
+
+
+def test_runs_that_differ_in_their_mission_are_not_batched_together():
+    from gcs.fleet.plan import build_plan, stack_plans
+    from gcs.sweep import batches
+
+    f = str(CONFIGS / "square_swap.toml")
+    a = build_plan(load_mission(f))
+    b = build_plan(load_mission(f, {"mission.duration_s": 14.0}))
+    with pytest.raises(ValueError, match="cannot be flown in one batch"):
+        stack_plans([a, b])
+    stacked = stack_plans([a, a])
+    assert len(stacked.names) == 8 and stacked.params.runs == 2
+    jobs = [(f, {"network.seed": s}, "tcpf") for s in range(5)]
+    jobs += [(f, {"network.seed": 9, "mission.duration_s": 14.0}, "tcpf")]
+    jobs += [(f, {"network.seed": 1}, "clock")]
+    # seeds 0-4 of one mission in two batches for two processes; the others alone
+    assert batches(jobs, 2) == [[0, 1, 2], [3, 4], [5], [6]]

@@ -71,36 +71,48 @@ def keep_apart(
     filtered: NDArray[np.bool_],
     present: NDArray[np.bool_],
     a_others: Array | None = None,
+    runs: int = 1,
 ) -> tuple[Array, NDArray[np.bool_]]:
     """The commanded accelerations a_c (N, 3; ENU m/s^2) of the ``filtered`` vehicles kept in
     the half-spaces of every ``present`` other vehicle, and which of them were changed.
 
     x, v: (N, 3) positions and velocities; ``a_others`` (N, 3) the accelerations expected of
-    the others (None: zero).
+    the others (None: zero). With ``runs`` > 1 the vehicles are that many fleets of N / runs
+    laid end to end, which do not see each other.
     """
     n = x.shape[0]
+    m = n // runs
     out = np.array(a_c, dtype=float)
     changed = np.zeros(n, dtype=bool)
-    if n < 2 or not p.on or not filtered.any():
+    if m < 2 or not p.on or not filtered.any():
         return out, changed
     w = p.omega
     # the pairs that can bind at all: the bound is at least w^2 (rho - d_s) - 2 w |dv| - |a_j|
-    # and a_i . n at most |a_i|, so farther than d_s + reach nothing binds (before any pass)
-    speed = np.sqrt(np.einsum("ik,ik->i", v, v))
-    accel = np.sqrt(np.einsum("ik,ik->i", out, out))
+    # and a_i . n at most |a_i|, so farther than d_s + reach nothing binds (before any pass);
+    # the largest speeds and accelerations are each fleet's
+    speed = np.sqrt(np.einsum("ik,ik->i", v, v)).reshape(runs, m).max(axis=1)
+    accel = np.sqrt(np.einsum("ik,ik->i", out, out)).reshape(runs, m).max(axis=1)
     if a_others is not None:
-        accel_others = float(np.sqrt(np.einsum("ik,ik->i", a_others, a_others)).max())
+        norms = np.sqrt(np.einsum("ik,ik->i", a_others, a_others))
+        accel_others = norms.reshape(runs, m).max(axis=1)
     else:
-        accel_others = 0.0
-    reach = p.d_s_m + (4.0 * w * float(speed.max()) + float(accel.max()) + accel_others) / (w * w)
-    r = x[None, :, :] - x[:, None, :]  # r[i, j] = x_j - x_i
-    rho2 = np.einsum("ijk,ijk->ij", r, r)
-    near = filtered[:, None] & present[None, :] & (rho2 < reach * reach) & (rho2 > 1e-12)
-    i, j = np.nonzero(near)
+        accel_others = np.zeros(runs)
+    reach = p.d_s_m + (4.0 * w * speed + accel + accel_others) / (w * w)
+    xr = x.reshape(runs, m, 3)
+    r = xr[:, None, :, :] - xr[:, :, None, :]  # r[g, i, j] = x_j - x_i in fleet g
+    rho2 = np.einsum("gijk,gijk->gij", r, r)
+    near = (
+        filtered.reshape(runs, m, 1)
+        & present.reshape(runs, 1, m)
+        & (rho2 < (reach * reach)[:, None, None])
+        & (rho2 > 1e-12)
+    )
+    g, i, j = np.nonzero(near)
     if i.size == 0:
         return out, changed
-    rho = np.sqrt(rho2[i, j])
-    nrm = r[i, j] / rho[:, None]
+    rho = np.sqrt(rho2[g, i, j])
+    nrm = r[g, i, j] / rho[:, None]
+    i, j = g * m + i, g * m + j  # rows of the whole array
     dv = v[i] - v[j]
     v_c = np.einsum("pk,pk->p", dv, nrm)
     own = np.einsum("pk,pk->p", v[i], nrm)  # how fast i moves towards j

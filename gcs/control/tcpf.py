@@ -76,6 +76,9 @@ class FleetParams:
     tc: TCParams = TCParams()
     keep_apart: KeepApartParams = KeepApartParams()
     """The braking barrier between vehicles (:mod:`gcs.control.keep_apart`; d_s 0: none)."""
+    runs: int = 1
+    """The arrays hold this many fleets of one mission laid end to end (gcs sweep's batch);
+    only the keep-apart barrier looks across vehicles, and only within a fleet."""
     v_dot: VDotSource = "attitude"
     """Which v_dot enters e_v_dot in dA/dt (eq 28's omega_D): "attitude", (f/m) b3 - g e3
     with the measured b3 (DESIGN.md, exact along the true dynamics), or "commanded",
@@ -234,5 +237,5 @@ def _keep_apart(
         force = force - p.drag[:, None] * v
     a_c = force / m - GRAVITY * E3
     expected = np.where(filtered[:, None], a_c, 0.0)
-    a_kept, kept = keep_apart(a_c, x, v, p.keep_apart, filtered, present, expected)
+    a_kept, kept = keep_apart(a_c, x, v, p.keep_apart, filtered, present, expected, p.runs)
     return A + m * (a_kept - a_c), kept

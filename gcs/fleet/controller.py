@@ -108,20 +108,29 @@ def _select(masks: list[tuple[NDArray[np.bool_], PathDerivatives]], n: int) -> P
 
 
 class FleetController:
-    """Holds gamma_i, gamma_dot_i and the phase of every vehicle of one plan."""
+    """Holds gamma_i, gamma_dot_i and the phase of every vehicle of one plan.
+
+    A plan of ``params.runs`` > 1 (:func:`gcs.fleet.plan.stack_plans`) holds that many fleets of
+    one mission laid end to end: each has its own phases, end of coordination and landing, and
+    each vehicle's numbers are those it would have in a plan of its fleet alone.
+    """
 
     def __init__(self, plan: FlightPlan) -> None:
         self.plan = plan
         n = len(plan.names)
         self.n = n
+        self.runs = plan.params.runs
+        self._per_run = n // self.runs
         self.gamma = np.zeros(n)
         self.gamma_dot = np.ones(n)
         self.phase = np.full(n, int(Phase.TAKEOFF), dtype=np.int64)
         self.active = np.ones(n, dtype=bool)
         """False for vehicles declared lost: they leave the graph and get no commands."""
-        self.coordination_end_s: float | None = None
-        self.land_start_s: float | None = None
-        self._land: PathSet | None = None
+        self.coordination_end_s = np.full(self.runs, np.nan)
+        """Per fleet: the mission time at which every gamma reached duration_s (NaN: not yet)."""
+        self.land_start_s = np.full(self.runs, np.nan)
+        """Per fleet: the mission time its landing began (NaN: not yet)."""
+        self._land: PathSet = plan.land_paths(plan.paths.end_points())
         self._t_prev: float | None = None
         self._g_ddot = np.zeros(n)
         self._alpha_f = np.zeros(n)
@@ -219,8 +228,8 @@ class FleetController:
         is over and the autopilot says landed (or LAND_DETECT_TIMEOUT_S later)."""
         ph = self.phase
         landing = self.active & (ph == _LAND)
-        if landing.any() and self._land is not None:
-            tau = np.full(self.n, t - (self.land_start_s or t))
+        if landing.any():
+            tau = self._land_time(t)
             z_ref = self._land.evaluate(tau).x_d[:, 2]
             above = x[:, 2] - z_ref > TOUCHDOWN_GAP_M
             # or the line has ended (an estimate whose height drifted may follow it below the
@@ -256,6 +265,19 @@ class FleetController:
         omega_c = np.where(down[:, None], 0.0, out.pf.omega_c)
         return dataclasses.replace(out, pf=dataclasses.replace(out.pf, f=f, omega_c=omega_c))
 
+    def _of_run(self, per_run: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """A per-fleet mask (runs,) as a per-vehicle one (N,)."""
+        return np.repeat(per_run, self._per_run)
+
+    def _by_run(self, per_vehicle: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """A per-vehicle mask (N,) as (runs, vehicles of a fleet)."""
+        return per_vehicle.reshape(self.runs, self._per_run)
+
+    def _land_time(self, t: float) -> Array:
+        """Each vehicle's time on its landing line (0 before its fleet's landing began)."""
+        start = np.repeat(self.land_start_s, self._per_run)
+        return np.where(np.isnan(start), 0.0, t - start)
+
     def mark_lost(self, i: int) -> None:
         self.active[i] = False
         self.phase[i] = Phase.LOST
@@ -270,30 +292,35 @@ class FleetController:
         live = act & (self.phase != _DONE)
         if t >= 0.0:
             self.phase[live & (self.phase == _TAKEOFF)] = _COORDINATED
-        if self.coordination_end_s is None and t >= 0.0:
-            if np.all(self.gamma[act] >= self.duration_s) and act.any():
-                self.coordination_end_s = t
-                self.phase[act & (self.phase == _COORDINATED)] = _HOLD
-        if self.coordination_end_s is not None and self.land_start_s is None:
-            if t >= self.coordination_end_s + sec.hold_s and sec.end == "land":
-                self.land_start_s = t
-                self._land = self.plan.land_paths(self.plan.paths.end_points())
-                self.phase[act & (self.phase == _HOLD)] = _LAND
+            # per fleet: the coordination ends once every active gamma reached duration_s
+            reached = self._by_run((self.gamma >= self.duration_s) | ~act).all(axis=1)
+            ends = np.isnan(self.coordination_end_s) & reached & self._by_run(act).any(axis=1)
+            if ends.any():
+                self.coordination_end_s[ends] = t
+                self.phase[self._of_run(ends) & act & (self.phase == _COORDINATED)] = _HOLD
+        if sec.end == "land":
+            lands = np.isnan(self.land_start_s) & (t >= self.coordination_end_s + sec.hold_s)
+            if lands.any():
+                self.land_start_s[lands] = t
+                self.phase[self._of_run(lands) & act & (self.phase == _HOLD)] = _LAND
+
+    @property
+    def finished_runs(self) -> NDArray[np.bool_]:
+        """Per fleet: all its live vehicles are done (landed), or its hover hold is over."""
+        sec = self.plan.mission.mission
+        act = self._by_run(self.active)
+        over: NDArray[np.bool_]
+        if sec.end == "hover":
+            t_last = -np.inf if self._t_prev is None else self._t_prev
+            over = t_last >= self.coordination_end_s + sec.hold_s
+        else:
+            over = np.all(self._by_run((self.phase == _DONE) | ~self.active), axis=1)
+        return np.asarray(~act.any(axis=1) | over)
 
     @property
     def finished(self) -> bool:
-        """All live vehicles are done (landed), or the hover hold is over."""
-        sec = self.plan.mission.mission
-        act = self.active
-        if not act.any():
-            return True
-        if sec.end == "hover":
-            return (
-                self.coordination_end_s is not None
-                and self._t_prev is not None
-                and (self._t_prev >= self.coordination_end_s + sec.hold_s)
-            )
-        return bool(np.all(self.phase[act] == _DONE))
+        """Every fleet of the plan is finished (:attr:`finished_runs`)."""
+        return bool(self.finished_runs.all())
 
     def step(
         self,
@@ -337,9 +364,9 @@ class FleetController:
         if np.any(ph == _TAKEOFF):
             tau = np.full(n, t + plan.pre_s)
             refs.append((ph == _TAKEOFF, plan.takeoff.evaluate(tau)))
-        if np.any(ph >= _LAND) and self._land is not None:
-            tau = np.full(n, t - (self.land_start_s or t))
-            refs.append((ph >= _LAND, self._land.evaluate(tau)))
+        landing = (ph >= _LAND) & self._of_run(~np.isnan(self.land_start_s))
+        if landing.any():
+            refs.append((landing, self._land.evaluate(self._land_time(t))))
         ref = _select(refs, n)
         # what each agent knows of the others, restricted to live vehicles
         linked = est.linked & (self.active & coordinated)[:, None]

@@ -12,7 +12,9 @@ Timeline in mission time t (the same in ``gcs sim`` and ``gcs run``):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +27,14 @@ from gcs.control.tcpf import FleetParams
 from gcs.frames import GRAVITY
 from gcs.mission.schema import Mission, PathConfig
 
-__all__ = ["FlightPlan", "build_plan", "curve_from_config", "LAND_DEPTH_M"]
+__all__ = [
+    "FlightPlan",
+    "build_plan",
+    "stack_plans",
+    "batch_key",
+    "curve_from_config",
+    "LAND_DEPTH_M",
+]
 
 LAND_DEPTH_M = 0.3  # the landing reference ends this far below the ground, m
 
@@ -137,4 +146,70 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
         mass=mass,
         hover_throttle=hover,
         initial_enu=init,
+    )
+
+
+def batch_key(plan: FlightPlan) -> tuple[Any, ...]:
+    """What plans must share to be flown side by side by one controller (:func:`stack_plans`):
+    the mission's sections other than the vehicles, the network and the disturbances (which
+    are per vehicle or per fleet), the fleet's size and the phase timing."""
+    m = plan.mission
+    return (
+        m.mission,
+        m.coordination,
+        m.gains,
+        len(plan.names),
+        plan.takeoff_s,
+        plan.pre_s,
+        plan.land_s,
+        plan.paths.duration_s,
+    )
+
+
+def _stack(values: list[Any], what: str) -> Any:
+    """Per-vehicle arrays end to end; anything else must be the same in every plan."""
+    first = values[0]
+    if isinstance(first, np.ndarray):
+        return np.concatenate(values)
+    if any(v != first for v in values[1:]):
+        raise ValueError(f"plans differ in {what}: they cannot be flown in one batch")
+    return first
+
+
+def stack_plans(plans: list[FlightPlan]) -> FlightPlan:
+    """Plans of one mission (equal :func:`batch_key`) as one plan of len(plans) fleets laid
+    end to end: vehicle i of fleet r is row r N + i. Its ``mission`` is the first plan's."""
+    if len(plans) == 1:
+        return plans[0]
+    keys = {batch_key(p) for p in plans}
+    if len(keys) != 1:
+        raise ValueError(
+            "plans differ in their mission or timing: they cannot be flown in one batch"
+        )
+    first = plans[0]
+    params = dataclasses.replace(
+        first.params,
+        **{
+            f.name: _stack([getattr(p.params, f.name) for p in plans], f.name)
+            for f in dataclasses.fields(first.params)
+            if f.name != "runs"
+        },
+        runs=len(plans),
+    )
+
+    def paths(sets: list[PathSet]) -> PathSet:
+        return PathSet(
+            [c for s in sets for c in s.curves], sets[0].duration_s, first.mission.mission.timing
+        )
+
+    return dataclasses.replace(
+        first,
+        names=[n for p in plans for n in p.names],
+        paths=paths([p.paths for p in plans]),
+        takeoff=PathSet([c for p in plans for c in p.takeoff.curves], first.takeoff_s),
+        params=params,
+        disturbance=_stack([p.disturbance for p in plans], "disturbance"),
+        mass=np.concatenate([p.mass for p in plans]),
+        hover_throttle=np.concatenate([p.hover_throttle for p in plans]),
+        initial_enu=np.concatenate([p.initial_enu for p in plans]),
     )

@@ -49,23 +49,24 @@ __all__ = ["QuadrotorFleet", "TrackingBounds", "quat_to_rot", "STATE_SIZE"]
 STATE_SIZE = 17
 POS, VEL, QUAT, OMEGA, ACT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
 IDEAL, FIRST_ORDER, RATE_LOOP = (AUTOPILOTS.index(k) for k in AUTOPILOTS)
-# dq/dt = 1/2 Xi(q) omega with Xi[k, j] = sign * q[index] (rows w, x, y, z; columns p, q, r);
-# as a bilinear form: dq_k/dt = sum_ij _QW[4k+i, j] q_i omega_j
+# Every product of a small matrix and a (k, N) array below is written as elementwise products
+# summed over fewer than 8 terms, which numpy adds in order whatever N is: a vehicle's numbers
+# are then the same whether it is stepped alone or with hundreds of others (gcs sweep batches
+# runs side by side and reproduces each of them exactly; BLAS's matrix products do not, by 1 ulp).
+# dq/dt = 1/2 Xi(q) omega with Xi[k, j] = sign * q[index] (rows w, x, y, z; columns p, q, r)
 _QI = np.array([[1, 2, 3], [0, 3, 2], [3, 0, 1], [2, 1, 0]])
-_QS = np.array([[-1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]])
-_QW3 = np.zeros((4, 4, 3))
-for _k in range(4):
-    for _j in range(3):
-        _QW3[_k, _QI[_k, _j], _j] = 0.5 * _QS[_k, _j]
-_QW: Array = _QW3.reshape(16, 3)
-# third column of R(q) = (2(xz + wy), 2(yz - wx), w^2 - x^2 - y^2 + z^2) from q q^T (w, x, y, z)
-_ZB3 = np.zeros((3, 4, 4))
-_ZB3[0, 1, 3] = _ZB3[0, 3, 1] = _ZB3[0, 0, 2] = _ZB3[0, 2, 0] = 1.0
-_ZB3[1, 2, 3] = _ZB3[1, 3, 2] = 1.0
-_ZB3[1, 0, 1] = _ZB3[1, 1, 0] = -1.0
-_ZB3[2, 0, 0] = _ZB3[2, 3, 3] = 1.0
-_ZB3[2, 1, 1] = _ZB3[2, 2, 2] = -1.0
-_ZB: Array = _ZB3.reshape(3, 16)
+_QS = 0.5 * np.array([[-1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]])
+_QS3 = _QS[:, :, None]
+# third column of R(q) = (2(xz + wy), 2(yz - wx), w^2 - x^2 - y^2 + z^2): row k is
+# sum_m _ZC[k, m] q[_ZA[k, m]] q[_ZB[k, m]] (q = w, x, y, z)
+_ZA = np.array([[1, 0, 3, 2], [2, 0, 3, 1], [0, 1, 2, 3]])
+_ZB = np.array([[3, 2, 1, 0], [3, 1, 2, 0], [0, 1, 2, 3]])
+_ZC = np.array([[1.0, 1.0, 1.0, 1.0], [1.0, -1.0, 1.0, -1.0], [1.0, -1.0, -1.0, 1.0]])[:, :, None]
+
+
+def _mat_rows(M: Array, X: Array) -> Array:
+    """M @ X for a (k, j) matrix with j < 8 and a (j, N) array, summed in order (see above)."""
+    return (M[:, :, None] * X[None, :, :]).sum(axis=1)
 
 
 def quat_to_rot(q: Array) -> Array:
@@ -306,12 +307,12 @@ class QuadrotorFleet:
         else:
             f = act[0]
         d[0:3] = s[3:6]
-        # m dv/dt = m g e3 - f R e3_frd + F_ext; R e3 is quadratic in q: _ZB @ (q q^T)
-        zb = _ZB @ (q[:, None, :] * q[None, :, :]).reshape(16, -1)
+        # m dv/dt = m g e3 - f R e3_frd + F_ext; R e3 is quadratic in q
+        zb = (_ZC * q[_ZA] * q[_ZB]).sum(axis=1)
         d[3:6] = self._ext_acc - (f * self._inv_mass) * zb - self._drag_over_m * s[3:6]
         d[5] += GRAVITY
-        # dq/dt = 1/2 q * (0, omega), bilinear: ((_QW @ omega) reshaped) . q
-        d[6:10] = ((_QW @ omega).reshape(4, 4, -1) * q[None, :, :]).sum(axis=1)
+        # dq/dt = 1/2 q * (0, omega), bilinear in q and omega
+        d[6:10] = (_QS3 * q[_QI] * omega[None, :, :]).sum(axis=1)
         # inner loops
         if self._any_rate:
             tau = (self._alloc_t * act[None]).sum(axis=1) - self._k_w * omega
@@ -494,7 +495,7 @@ def _mix(fleet: QuadrotorFleet, rates_c: Array, f_c: Array, omega: Array, dt: fl
     tau = fleet._kp * err + fleet._rate_int - fleet._kd * fleet._dgyro_f
     fleet._yaw_tq = fleet._yaw_tq + k_yaw * (tau[2] - fleet._yaw_tq)
     tau[2] = fleet._yaw_tq
-    diff = _PX4_MIX @ tau  # (4, N): the torque part of the motor commands
+    diff = _mat_rows(_PX4_MIX, tau)  # (4, N): the torque part of the motor commands
     lo, hi = diff.min(axis=0), diff.max(axis=0)
     span = hi - lo
     scale = np.where(span > 1.0, 1.0 / np.maximum(span, 1e-9), 1.0)

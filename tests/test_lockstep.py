@@ -1,0 +1,37 @@
+"""gcs sweep's batch (gcs.sim.lockstep.fly): runs flown side by side are each, bit for bit, the
+run flown alone, whatever the others do (a vehicle held in another run's way, a fleet that
+finishes earlier, other disturbance windows)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs.mission import load_mission
+from gcs.sim.lockstep import fly
+from tests.helpers import CONFIGS
+
+
+@pytest.mark.slow
+def test_runs_side_by_side_are_each_the_run_alone():
+    f = CONFIGS / "square_swap_held.toml"
+    missions = [
+        # the clock baseline: the keep-apart barrier binds behind the held vehicle
+        load_mission(f, {"coordination.mode": "clock", "network.seed": 1}),
+        # heavier vehicles: this fleet's land detection comes later than the others'
+        load_mission(f, {"coordination.mode": "clock", "vehicle.mass_kg": 1.3}),
+        load_mission(f, {"coordination.mode": "clock", "disturbances[0].start_s": 3.0}),
+    ]
+    batch = fly(missions)
+    assert batch[0].log.num["kept_apart"].any()
+    assert batch[1].steps > batch[0].steps
+    for m, together in zip(missions, batch, strict=True):
+        (alone,) = fly([m])
+        assert together.steps == alone.steps and together.status == alone.status
+        assert together.sim_time_s == alone.sim_time_s and together.network == alone.network
+        assert np.array_equal(together.log.phase, alone.log.phase)
+        assert together.log.links_up == alone.log.links_up
+        assert together.log.neighbours == alone.log.neighbours
+        for c, a in alone.log.num.items():
+            assert np.array_equal(together.log.num[c], a, equal_nan=True), c
+        assert together.tracking == alone.tracking
