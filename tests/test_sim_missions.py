@@ -414,26 +414,10 @@ def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(tm
     s = fly(m, tmp_path)
     back = read_log(tmp_path / "log.csv")
     plan = build_plan(m)
-    again = build_summary(
-        back,
-        plan.paths,
-        status=s["status"],
-        mode="sim",
-        coordination="tcpf",
-        section=m.mission,
-        sim_time_s=s["sim_time_s"],
-        wall_time_s=s["wall_time_s"],
-    )
-    for k in ("arrival_spread_s", "progress_spread_max_s", "min_separation_m"):
-        assert again[k] == pytest.approx(s[k], abs=1e-9)
-    assert again["gamma_spread_final"] == pytest.approx(s["gamma_spread_final"], abs=1e-9)
-    for name, v in s["vehicles"].items():
-        assert again["vehicles"][name]["arrival_time_s"] == v["arrival_time_s"]
-    # the columns a sweep keeps are all the summary reads
-    only = dataclasses.replace(back, num={c: back.num[c] for c in LOG_COLUMNS})
-    assert (
-        build_summary(
-            only,
+
+    def summary(log: FlightLog) -> dict[str, Any]:
+        return build_summary(
+            log,
             plan.paths,
             status=s["status"],
             mode="sim",
@@ -442,5 +426,12 @@ def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(tm
             sim_time_s=s["sim_time_s"],
             wall_time_s=s["wall_time_s"],
         )
-        == again
-    )
+
+    again = summary(back)
+    for k in ("arrival_spread_s", "progress_spread_max_s", "min_separation_m"):
+        assert again[k] == pytest.approx(s[k], abs=1e-9)
+    assert again["gamma_spread_final"] == pytest.approx(s["gamma_spread_final"], abs=1e-9)
+    for name, v in s["vehicles"].items():
+        assert again["vehicles"][name]["arrival_time_s"] == v["arrival_time_s"]
+    # the columns a sweep keeps are all the summary reads
+    assert summary(dataclasses.replace(back, num={c: back.num[c] for c in LOG_COLUMNS})) == again
