@@ -1,17 +1,25 @@
 """``gcs bench``: figures, not assertions (these machines are shared and noisy).
 
-1. Real-time factor of ``gcs sim`` on a mission (default ``configs/square_swap.toml``).
+1. Real-time factor of ``gcs sim`` on a mission (default ``configs/square_swap.toml``): the
+   summary's (the flight loop) and the whole process's (``python -m gcs sim`` as a child:
+   start-up, loop, summary and files), with its peak memory, for the mission and for a
+   64-vehicle ring (``gcs generate ring --count 64``).
 2. Cost per vehicle of one batched TCPF control step (path evaluation + eqs 27-29) for
    N = 1, 4, 16, 64, 256, side by side with rotorpy's ``SE3Control.update`` (a per-vehicle
    geometric controller) called on the same states, as a ratio. rotorpy is a benchmark-only
    extra: ``pip install .[bench]``.
 3. What recording a step costs: ``flight.mcap`` (gcs.viewer's recorder) against ``log.csv``'s
    writer on the same steps of gcs run's tick, for 4 and 64 vehicles.
+4. ``gcs sweep``'s batch: B runs of the mission side by side in one process against one alone.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -207,13 +215,49 @@ def sweep_batch_costs(mission_path: Path, sizes: tuple[int, ...]) -> list[tuple[
     return out
 
 
+def whole_process(mission_path: Path) -> tuple[float, float, float]:
+    """``python -m gcs sim MISSION`` as a child process -> (flight s, wall s, peak RSS MB)."""
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        child = subprocess.Popen(
+            [sys.executable, "-m", "gcs", "sim", str(mission_path), "--out", d],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        _, _, usage = os.wait4(child.pid, 0)
+        wall = time.perf_counter() - t0
+        child.returncode = 0  # reaped above
+        flight = float(json.loads((Path(d) / "summary.json").read_text())["sim_time_s"])
+    return flight, wall, usage.ru_maxrss / 1024.0
+
+
+def _ring_file(folder: Path, count: int) -> Path:
+    from gcs.mission.generate import RingSpec, ring_mission
+
+    path = folder / f"ring{count}.toml"
+    path.write_text(ring_mission(RingSpec(count=count)))
+    return path
+
+
 def run_benchmarks(mission_path: Path, quick: bool = False) -> int:
     runs = 1 if quick else 3
     rtf = real_time_factor(mission_path, runs)
+    each = ", ".join(f"{r:.1f}" for r in rtf)
     print(
-        f"gcs sim {mission_path}: real-time factor {statistics.median(rtf):.1f}x "
-        f"(median of {runs}; runs: {', '.join(f'{r:.1f}' for r in rtf)}; target >= 20x)"
+        f"gcs sim {mission_path}: real-time factor of the flight loop "
+        f"{statistics.median(rtf):.1f}x (median of {runs}; runs: {each})"
     )
+    with tempfile.TemporaryDirectory() as d:
+        cases = [(str(mission_path), mission_path, 50.0)]
+        if not quick:
+            cases.append(("64-vehicle ring", _ring_file(Path(d), 64), 10.0))
+        print("whole process, python -m gcs sim (start-up, loop, summary, log.csv, flight.mcap):")
+        for label, path, target in cases:
+            flight, wall, rss = whole_process(path)
+            print(
+                f"  {label}: {flight:.1f} s of flight in {wall:.2f} s, {flight / wall:.1f}x "
+                f"real time (target >= {target:.0f}x), peak memory {rss:.0f} MB"
+            )
     rows = control_step_costs(repeats=3 if quick else 7)
     print("\none control step, cost per vehicle (best of repeats):")
     print(f"{'N':>5}  {'tcpf_step [us]':>15}  {'rotorpy SE3Control [us]':>24}  {'ratio':>7}")

@@ -90,10 +90,10 @@ def _project(X: Array, P0: Array, seg: Array) -> tuple[Array, Array]:
 def progress_along(paths: PathSet, pos: Array, samples: int = 1501, coarse: int = 10) -> Array:
     """gamma of the closest path point for each (step, vehicle) position (T, N, 3) -> (T, N).
 
-    The path is a polyline of ``samples`` points; the nearest of its segments is looked for
-    among every ``coarse``-th point first, then among the fine segments on either side of the
-    nearest coarse one (for a smooth path that does not come back near itself, the same
-    segment a search of all of them finds, at a tenth of the cost)."""
+    The path is a polyline of ``samples`` points; the nearest of every ``coarse``-th point is
+    found first (one matrix product), then the nearest of the fine segments over two coarse
+    intervals on either side of it (for a smooth path that does not come back near itself,
+    the segment a search of all of them finds, at a fraction of the cost)."""
     grid = np.linspace(0.0, paths.duration_s, samples)
     pts = paths.sample(grid)  # (N, G, 3)
     T, N, _ = pos.shape
@@ -101,21 +101,20 @@ def progress_along(paths: PathSet, pos: Array, samples: int = 1501, coarse: int 
     cidx = np.arange(0, samples, coarse)
     if cidx[-1] != samples - 1:
         cidx = np.append(cidx, samples - 1)
+    width = 4 * coarse
     for i in range(N):
         P = pts[i]
         C = P[cidx]
-        cseg = (C[1:] - C[:-1])[None]
+        cc = np.einsum("kj,kj->k", C, C)
         for start in range(0, T, 512):
             X = pos[start : start + 512, i]
             ok = np.all(np.isfinite(X), axis=1)
             if not ok.any():
                 continue
             Xo = X[ok]
-            d2c, _ = _project(Xo, C[None, :-1, :], cseg)
-            kc = np.argmin(d2c, axis=1)
-            lo = cidx[np.maximum(kc - 1, 0)]
-            # fine segments from one coarse segment before to one after the nearest
-            width = 3 * coarse
+            # |X - C|^2 less |X|^2, the same for every coarse point of a row
+            kc = np.argmin(cc[None, :] - 2.0 * (Xo @ C.T), axis=1)
+            lo = cidx[np.maximum(kc - 2, 0)]
             fine = np.minimum(lo[:, None] + np.arange(width)[None, :], samples - 2)
             d2, s = _project(Xo, P[fine], P[fine + 1] - P[fine])
             k = np.argmin(d2, axis=1)
@@ -138,7 +137,7 @@ def nominal_arrivals(paths: PathSet, arrival_radius_m: float, step_s: float = 1e
     out = np.full(len(paths), np.nan)
     for i in np.flatnonzero(np.isfinite(t_hit)):
         fine = np.arange(max(t_hit[i] - 10 * step_s, 0.0), t_hit[i] + 0.5 * step_s, step_s)
-        d_i = np.linalg.norm(paths.sample(fine)[i] - ends[i], axis=1)
+        d_i = np.linalg.norm(paths.sample(fine, rows=[int(i)])[0] - ends[i], axis=1)
         out[i] = _first_within(fine, d_i[:, None], arrival_radius_m)[0]
     return out
 

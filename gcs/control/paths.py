@@ -20,6 +20,7 @@ quintic spline through the points with chord-length knots, C^4 inside, so x_d'''
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import comb
 from typing import Literal
@@ -198,11 +199,16 @@ class PathSet:
                 self._coeffs[order, i, :s] = base
                 base = _differentiate(base)
         self._rows = np.arange(n, dtype=np.intp)
-        self._pow = np.arange(DEGREE + 1)
+        # the timing law and its three derivatives as rows of one padded coefficient matrix
         tl = self.timing.coeffs
-        self._s = [tl]
+        laws = [np.asarray(tl, dtype=float)]
         for _ in range(3):
-            self._s.append(np.asarray(np.polynomial.polynomial.polyder(self._s[-1]), dtype=float))
+            laws.append(np.asarray(np.polynomial.polynomial.polyder(laws[-1]), dtype=float))
+        self._laws = np.zeros((4, len(tl)))
+        for j, law in enumerate(laws):
+            self._laws[j, : len(law)] = law
+        self._scale = 1.0 / self.duration_s ** np.arange(4.0)[:, None]
+        """1, 1/T, 1/T^2, 1/T^3: d^k u / d gamma^k from d^k s / d tau^k."""
 
     def __len__(self) -> int:
         return len(self.curves)
@@ -213,19 +219,25 @@ class PathSet:
 
     def _evaluate(self, rows: NDArray[np.intp], gamma: Array) -> PathDerivatives:
         """Evaluate path ``rows[k]`` at ``gamma[k]`` for every k."""
-        T = self.duration_s
-        tau = gamma / T
+        tau = gamma / self.duration_s
         inside = (tau > 0.0) & (tau < 1.0)
+        # u = s(tau) and its gamma-derivatives, by Horner's rule for the four laws at once
         tau_c = np.clip(tau, 0.0, 1.0)
-        u = _horner(self._s[0], tau_c)
-        u1 = (np.where(inside, _horner(self._s[1], tau_c), 0.0) / T)[:, None]
-        u2 = (np.where(inside, _horner(self._s[2], tau_c), 0.0) / T**2)[:, None]
-        u3 = (np.where(inside, _horner(self._s[3], tau_c), 0.0) / T**3)[:, None]
+        laws = self._laws
+        s = np.broadcast_to(laws[:, -1:], (4, tau_c.shape[0]))
+        for j in range(laws.shape[1] - 2, -1, -1):
+            s = s * tau_c + laws[:, j : j + 1]
+        s = s * self._scale
+        s[1:] = np.where(inside, s[1:], 0.0)  # the derivatives vanish outside [0, t_f]
+        u = s[0]
+        u1, u2, u3 = s[1][:, None], s[2][:, None], s[3][:, None]
         k = (self._interior[rows] <= u[:, None]).sum(axis=1)
-        w = u - self._starts[rows, k]
-        powers = w[:, None] ** self._pow[None, :]  # (K, DEGREE+1)
+        w = (u - self._starts[rows, k])[None, :, None]
+        # the piece's polynomial and its three u-derivatives, by Horner's rule
         c = self._coeffs[:, rows, k]  # (4, K, DEGREE+1, 3)
-        p = (powers[None, :, :, None] * c).sum(axis=2)
+        p = c[:, :, DEGREE]
+        for j in range(DEGREE - 1, -1, -1):
+            p = p * w + c[:, :, j]
         p0, p1, p2, p3 = p[0], p[1], p[2], p[3]
         return PathDerivatives(
             x_d=p0,
@@ -234,15 +246,20 @@ class PathSet:
             x_d3=p3 * u1**3 + 3.0 * p2 * u1 * u2 + p1 * u3,
         )
 
-    def sample(self, gamma_grid: Array) -> Array:
-        """x_d at every gamma of a 1-D grid for every vehicle: shape (N, G, 3)."""
-        return self.sample_derivatives(gamma_grid).x_d
+    def sample(self, gamma_grid: Array, rows: Sequence[int] | None = None) -> Array:
+        """x_d at every gamma of a 1-D grid for every vehicle (or those of ``rows``): shape
+        (N, G, 3)."""
+        return self.sample_derivatives(gamma_grid, rows).x_d
 
-    def sample_derivatives(self, gamma_grid: Array) -> PathDerivatives:
-        """All derivatives on a 1-D grid for every vehicle, each of shape (N, G, 3)."""
+    def sample_derivatives(
+        self, gamma_grid: Array, rows: Sequence[int] | None = None
+    ) -> PathDerivatives:
+        """All derivatives on a 1-D grid for every vehicle (or those of ``rows``), each of
+        shape (N, G, 3)."""
         grid = np.asarray(gamma_grid, dtype=float)
-        n, g = len(self), len(grid)
-        d = self._evaluate(np.repeat(self._rows, g), np.tile(grid, n))
+        which = self._rows if rows is None else np.asarray(rows, dtype=np.intp)
+        n, g = len(which), len(grid)
+        d = self._evaluate(np.repeat(which, g), np.tile(grid, n))
         return PathDerivatives(*(a.reshape(n, g, 3) for a in (d.x_d, d.x_d1, d.x_d2, d.x_d3)))
 
     def start_points(self) -> Array:
@@ -250,14 +267,6 @@ class PathSet:
 
     def end_points(self) -> Array:
         return self.evaluate(np.full(len(self), self.duration_s)).x_d
-
-
-def _horner(coeffs: Array, x: Array) -> Array:
-    """sum_j coeffs[j] x^j."""
-    acc = np.full_like(x, coeffs[-1])
-    for c in coeffs[-2::-1]:
-        acc = acc * x + c
-    return acc
 
 
 def _differentiate(c: Array) -> Array:
