@@ -189,14 +189,15 @@ class PathSet:
         s_max = max(len(c.knots) - 1 for c in curves)
         self._starts = np.zeros((n, s_max))
         self._interior = np.full((n, max(s_max - 1, 1)), np.inf)
-        self._coeffs = np.zeros((4, n, s_max, DEGREE + 1, 3))
+        self._coeffs = np.zeros((DEGREE + 1, 4, n, s_max, 3))
+        """Power j of the u-derivative d of piece s of path i: [j, d, i, s] (xyz last)."""
         for i, c in enumerate(curves):
             s = len(c.knots) - 1
             self._starts[i, :s] = c.knots[:-1]
             self._interior[i, : s - 1] = c.knots[1:-1]
             base = c.coeffs
             for order in range(4):
-                self._coeffs[order, i, :s] = base
+                self._coeffs[:, order, i, :s] = base.transpose(1, 0, 2)
                 base = _differentiate(base)
         self._rows = np.arange(n, dtype=np.intp)
         # the timing law and its three derivatives as rows of one padded coefficient matrix
@@ -234,10 +235,10 @@ class PathSet:
         k = (self._interior[rows] <= u[:, None]).sum(axis=1)
         w = (u - self._starts[rows, k])[None, :, None]
         # the piece's polynomial and its three u-derivatives, by Horner's rule
-        c = self._coeffs[:, rows, k]  # (4, K, DEGREE+1, 3)
-        p = c[:, :, DEGREE]
+        c = self._coeffs[:, :, rows, k]  # (DEGREE+1, 4, K, 3), one power a contiguous block
+        p = c[DEGREE]
         for j in range(DEGREE - 1, -1, -1):
-            p = p * w + c[:, :, j]
+            p = p * w + c[j]
         p0, p1, p2, p3 = p[0], p[1], p[2], p[3]
         return PathDerivatives(
             x_d=p0,

@@ -26,7 +26,7 @@ from gcs.fleet.plan import FlightPlan, build_plan, stack_plans
 from gcs.flightlog import FlightLog, StepKeeper, StepRecord, step_table
 from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu
 from gcs.mission.schema import Mission
-from gcs.network.neighbours import Estimates, NeighbourTable, ReceiveFilter
+from gcs.network.neighbours import NeighbourTable, ReceiveFilter
 from gcs.network.payload import GammaMessage, decode, encode
 from gcs.network.schedule import LinkSchedule
 from gcs.vehicles import disturbance_windows, estimator_seed, quad_params
@@ -65,27 +65,27 @@ def time_limit(plan: FlightPlan) -> float:
 
 
 class _Network:
-    """One run's gamma exchange: its link schedule, receive filter and neighbour table."""
+    """One run's gamma exchange: its receive filter over its link schedule, into its rows of
+    the batch's neighbour table (rows ``row0`` .. ``row0`` + N)."""
 
-    def __init__(self, m: Mission, names: list[str]) -> None:
-        net, coord = m.network, m.coordination
-        self.names = names
-        self.schedule = LinkSchedule(names, net)
-        self.filt = ReceiveFilter(self.schedule, net.loss_probability, net.delay_s, net.seed)
-        self.table = NeighbourTable(names, coord.extrapolate, coord.stale_after_s)
+    def __init__(self, m: Mission, schedule: LinkSchedule, row0: int) -> None:
+        net = m.network
+        self.names = schedule.names
+        self.schedule = schedule
+        self.row0 = row0
+        self.filt = ReceiveFilter(schedule, net.loss_probability, net.delay_s, net.seed)
         # who hears whom in the base graph: a message offered to anyone else is only counted
         # as ignored (no draw of the loss), so it is offered to these alone, in the same order
-        n = len(names)
-        self.hearers = [
-            [int(j) for j in np.flatnonzero(self.schedule.base[:, i])] for i in range(n)
-        ]
+        n = len(self.names)
+        base = schedule.base
+        self.hearers = [[int(j) for j in np.flatnonzero(base[:, i])] for i in range(n)]
         self.seq = np.zeros(n, dtype=np.int64)
         self.sent = 0
         self.received = 0
 
-    def deliver(self, t: float) -> None:
+    def deliver(self, table: NeighbourTable, t: float) -> None:
         for receiver, msg in self.filt.due(t):
-            if self.table.receive(receiver, msg, t):
+            if table.receive(self.row0 + receiver, msg, t):
                 self.received += 1
 
     def publish(self, t: float, gamma: np.ndarray, gamma_dot: np.ndarray) -> None:
@@ -107,14 +107,17 @@ class _Network:
         }
 
 
-def _estimates(nets: list[_Network], t: float) -> Estimates:
-    """Every run's neighbour estimates, rows end to end, columns its own fleet."""
-    each = [net.table.estimates(t) for net in nets]
-    if len(each) == 1:
-        return each[0]
-    return Estimates(
-        *(np.concatenate([getattr(e, k) for e in each]) for k in Estimates.__dataclass_fields__)
-    )
+def _schedules(missions: Sequence[Mission], names: list[str]) -> list[LinkSchedule]:
+    """Each run's link schedule; runs with the same links and dropouts share one."""
+    made: dict[tuple[object, ...], LinkSchedule] = {}
+    out = []
+    for m in missions:
+        net = m.network
+        key = (net.links, net.dropouts, net.session_outages)
+        if key not in made:
+            made[key] = LinkSchedule(names, net)
+        out.append(made[key])
+    return out
 
 
 def fly(
@@ -154,12 +157,17 @@ def fly(
     ctrl = FleetController(plan)
     detector = LandDetector(total)
     no_climb_control = np.zeros(total, dtype=bool)  # offboard rates throughout
-    nets = [_Network(m, p.names) for m, p in zip(missions, plans, strict=True)]
+    names = plans[0].names
+    coord = plan.mission.coordination
+    # one table for every run's agents: rows end to end, columns the agents of a fleet
+    heard = NeighbourTable(names, coord.extrapolate, coord.stale_after_s, names * runs)
+    schedules = _schedules(missions, names)
+    nets = [_Network(m, schedules[r], r * n) for r, m in enumerate(missions)]
     dt = 1.0 / sec.control_rate_hz
     substeps = max(1, math.ceil(dt * physics_hz - 1e-9))
     dt_phys = dt / substeps
-    gamma_every = max(1, round(sec.control_rate_hz / plan.mission.coordination.gamma_rate_hz))
-    keeper = StepKeeper(plans[0].names, columns)
+    gamma_every = max(1, round(sec.control_rate_hz / coord.gamma_rate_hz))
+    keeper = StepKeeper(names, columns)
     steps = np.zeros(runs, dtype=np.int64)  # control steps flown by each run, 0: still flying
     done_t = np.zeros(runs)
     t = -plan.pre_s
@@ -170,7 +178,7 @@ def fly(
         t = -plan.pre_s + k * dt
         flying = [r for r in range(runs) if steps[r] == 0]
         for r in flying:
-            nets[r].deliver(t)
+            nets[r].deliver(heard, t)
         x, v, R = state_ned_to_enu(fleet.est_pos_ned, fleet.est_vel_ned, fleet.quat_ned_frd)
         # what the vehicles' autopilots say of landing, as gcs run hears it
         landed = detector.update(
@@ -183,7 +191,7 @@ def fly(
             no_climb_control,
             no_climb_control,
         ).copy()
-        step = ctrl.step(t, x, v, R, landed, _estimates(nets, t))
+        step = ctrl.step(t, x, v, R, landed, heard.estimates(t))
         pf = step.out.pf
         rates_frd, thrust = command_enu_to_mavlink(pf.f, pf.omega_c, plan.mass, plan.hover_throttle)
         fleet.set_armed(step.armed)
@@ -192,8 +200,13 @@ def fly(
             for r in flying:
                 rows = slice(r * n, (r + 1) * n)
                 nets[r].publish(t, step.gamma[rows], step.gamma_dot[rows])
-        links = [nets[r].schedule.adjacency(t) for r in range(runs)]
-        rec = StepRecord(step, x, v, R, rates_frd, thrust, np.concatenate(links))
+        now = {id(sc): sc.adjacency(t) for sc in schedules}
+        links = (
+            now[id(schedules[0])]
+            if runs == 1
+            else np.concatenate([now[id(sc)] for sc in schedules])
+        )
+        rec = StepRecord(step, x, v, R, rates_frd, thrust, links)
         table = step_table(rec)
         keeper.keep(rec, table)
         if on_step is not None:
