@@ -1,6 +1,6 @@
 """gcs sweep's batch (gcs.sim.lockstep.fly): runs flown side by side are each, bit for bit, the
 run flown alone, whatever the others do (a vehicle held in another run's way, a fleet that
-finishes earlier, other disturbance windows)."""
+finishes earlier, other disturbance windows, another command delay)."""
 
 from __future__ import annotations
 
@@ -15,12 +15,15 @@ from tests.helpers import CONFIGS
 @pytest.mark.slow
 def test_runs_side_by_side_are_each_the_run_alone():
     f = CONFIGS / "square_swap_held.toml"
+    clock = {"coordination.mode": "clock", "vehicle.command_delay_s": 0.01}
     missions = [
         # the clock baseline: the keep-apart barrier binds behind the held vehicle
-        load_mission(f, {"coordination.mode": "clock", "network.seed": 1}),
+        load_mission(f, {**clock, "network.seed": 1}),
         # heavier vehicles: this fleet's land detection comes later than the others'
-        load_mission(f, {"coordination.mode": "clock", "vehicle.mass_kg": 1.3}),
-        load_mission(f, {"coordination.mode": "clock", "disturbances[0].start_s": 3.0}),
+        load_mission(f, {**clock, "vehicle.mass_kg": 1.3}),
+        load_mission(f, {**clock, "disturbances[0].start_s": 3.0}),
+        # a longer command delay than the others' (each vehicle waits its own)
+        load_mission(f, {**clock, "vehicle.command_delay_s": 0.03}),
     ]
     batch = fly(missions)
     assert batch[0].log.num["kept_apart"].any()

@@ -123,6 +123,27 @@ def test_first_order_lag_and_command_delay():
     assert np.isclose(f.rates_frd[0, 0], 1 - np.exp(-1), atol=0.03)
 
 
+def test_each_vehicle_waits_its_own_command_delay():
+    """Vehicles with different delays in one fleet (or in gcs sweep's batch of runs): a short
+    delay is not held behind a longer one's commands."""
+    slow = QuadParams(autopilot="ideal", command_delay_s=0.03)
+    fast = QuadParams(autopilot="ideal", command_delay_s=0.01)
+    f = QuadrotorFleet([slow, fast], np.array([[0, 0, -2.0], [3, 0, -2.0]]), np.zeros(2))
+    f.set_armed(True)
+    t = 0.0
+    applied = []
+    for k in range(10):  # a new yaw-rate command every 10 ms: 0.1 k rad/s
+        f.command(t, np.array([[0.0, 0.0, 0.1 * k]] * 2), np.array([0.5, 0.5]))
+        for _ in range(5):
+            f.step(t, DT)
+            t += DT
+        applied.append(f.rates_frd[:, 2].copy())
+    # over the 10 ms after command k: the newest command that is at least its delay old
+    for k, rates in enumerate(applied):
+        assert rates[0] == pytest.approx(0.1 * max(k - 3, 0))  # 30 ms
+        assert rates[1] == pytest.approx(0.1 * max(k - 1, 0))  # 10 ms
+
+
 def test_ideal_inner_loop_follows_at_once():
     f, t = airborne("ideal")
     f.command(t, np.array([[0.0, 0.0, 0.7]]), np.array([0.6]))

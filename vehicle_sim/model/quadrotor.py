@@ -203,15 +203,16 @@ class QuadrotorFleet:
             self._pending.append((t, later, self._cmd_rates.copy(), self._cmd_thrust.copy()))
 
     def _release_delayed(self, t: float) -> None:
-        while self._pending:
-            t_cmd, mask, rates, thrust = self._pending[0]
+        """Apply every command whose vehicle's delay has passed, oldest first (so the newest
+        due one wins). Each vehicle waits its own delay: a vehicle with a short one is not held
+        behind the entries of one with a longer one (the line is a few entries long)."""
+        for t_cmd, mask, rates, thrust in self._pending:
             due = mask & (t_cmd + self.delay <= t + 1e-12)
             if due.any():
                 self._applied_rates[:, due] = rates[:, due]
                 self._applied_thrust[due] = thrust[due]
                 mask &= ~due
-            if mask.any():
-                break  # the oldest entry still has vehicles waiting; newer ones wait longer
+        while self._pending and not self._pending[0][1].any():
             self._pending.popleft()
 
     # ---------------------------------------------------------------- outputs
