@@ -28,6 +28,24 @@ def test_runs_side_by_side_are_each_the_run_alone():
     batch = fly(missions)
     assert batch[0].log.num["kept_apart"].any()
     assert batch[1].steps > batch[0].steps
+    same_as_alone(missions, batch)
+
+
+@pytest.mark.slow
+def test_a_hover_that_ends_first_is_the_run_alone_too():
+    """end = "hover": a finished fleet's vehicles fly on in the batch; what it reports stops at
+    its own end."""
+    f = CONFIGS / "square_swap_held.toml"
+    missions = [
+        load_mission(f, {"mission.end": "hover", "disturbances[0].end_s": end})
+        for end in (6.0, 8.0)
+    ]
+    batch = fly(missions)
+    assert batch[1].steps > batch[0].steps
+    same_as_alone(missions, batch)
+
+
+def same_as_alone(missions, batch) -> None:
     for m, together in zip(missions, batch, strict=True):
         (alone,) = fly([m])
         assert together.steps == alone.steps and together.status == alone.status

@@ -37,6 +37,8 @@ from vehicle_sim.px4.land_detector import LandDetector
 __all__ = ["Flown", "fly", "PHYSICS_MIN_HZ", "time_limit"]
 
 PHYSICS_MIN_HZ = 500.0
+PROGRESS_EVERY = 100
+"""Control steps between two reports of ``on_progress``."""
 
 StepHook = Callable[[int, StepRecord, np.ndarray], None]
 """Called after every control step of a single run: (k, record, :func:`step_table` of it)."""
@@ -126,10 +128,12 @@ def fly(
     physics_hz: float = PHYSICS_MIN_HZ,
     on_step: StepHook | None = None,
     columns: Sequence[str] | None = None,
+    on_progress: Callable[[float], None] | None = None,
 ) -> list[Flown]:
     """Fly the missions side by side (one run each; they must share
     :func:`gcs.fleet.plan.batch_key`) until each is finished or its time limit; ``on_step``
-    (a single run only) sees every step; the logs keep ``columns`` (all by default)."""
+    (a single run only) sees every step; the logs keep ``columns`` (all by default);
+    ``on_progress`` hears now and then how far the flight is, 0..1 of its nominal length."""
     runs = len(missions)
     if on_step is not None and runs != 1:
         raise ValueError("on_step follows a single run")
@@ -170,9 +174,11 @@ def fly(
     keeper = StepKeeper(names, columns)
     steps = np.zeros(runs, dtype=np.int64)  # control steps flown by each run, 0: still flying
     done_t = np.zeros(runs)
+    tracking: dict[int, list[TrackingBounds]] = {}
     t = -plan.pre_s
     k = 0
     limit = time_limit(plan)
+    nominal = plan.pre_s + sec.duration_s + sec.hold_s + (plan.land_s if sec.end == "land" else 0)
     fleet.set_armed(True)
     while t <= limit:
         t = -plan.pre_s + k * dt
@@ -213,10 +219,13 @@ def fly(
             on_step(k, rec, table)
         finished = ctrl.finished_runs
         for r in flying:
-            if finished[r]:
+            if finished[r]:  # its tracking bounds as they stand (a hover's vehicles fly on)
                 steps[r], done_t[r] = k + 1, t
+                tracking[r] = fleet.tracking_bounds()[r * n : (r + 1) * n]
         if steps.all():
             break
+        if on_progress is not None and k % PROGRESS_EVERY == 0:
+            on_progress(min(0.99, (t + plan.pre_s) / nominal))  # 1: when it is done
         for s in range(substeps):
             fleet.step(t + s * dt_phys, dt_phys)
         k += 1
@@ -233,7 +242,7 @@ def fly(
                 sim_time_s=last_t + plan.pre_s,
                 log=keeper.log(r, int(steps[r]) if completed else None),
                 network=nets[r].figures(),
-                tracking=bounds[r * n : (r + 1) * n],
+                tracking=tracking.get(r, bounds[r * n : (r + 1) * n]),
                 hover_throttle_estimate=ctrl.hover_throttle_estimate[r * n : (r + 1) * n],
                 physics_hz=substeps / dt,
             )
