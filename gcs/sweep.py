@@ -21,11 +21,13 @@ distributions.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -99,6 +101,9 @@ Job = tuple[str, dict[str, Any], str]
 BATCH_MAX = 64
 """The most runs flown side by side in one process: past ~50 runs of 4 vehicles numpy's cost
 per call is shared out and a bigger batch only holds more memory."""
+BATCH_MAX_VEHICLES = 1024
+"""... and the most vehicles (16 runs of a 64-vehicle ring): beyond, the cost per vehicle no
+longer falls (gcs bench --batch) and the kept steps grow."""
 
 
 def _row(job: Job) -> dict[str, Any]:
@@ -110,7 +115,7 @@ def _row(job: Job) -> dict[str, Any]:
     }
 
 
-def _mission(job: Job) -> Mission:
+def _mission(job: Job, validate: bool = True) -> Mission:
     """The run's mission, validated (MissionError for drawn values that cannot be flown)."""
     import dataclasses
 
@@ -121,7 +126,8 @@ def _mission(job: Job) -> Mission:
     if mode != m.coordination.mode:
         coord = dataclasses.replace(m.coordination, mode="clock" if mode == "clock" else "tcpf")
         m = dataclasses.replace(m, coordination=coord)
-    validate_feasibility(m)
+    if validate:
+        validate_feasibility(m)
     return m
 
 
@@ -139,10 +145,11 @@ def _figures(row: dict[str, Any], s: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def fly_runs(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+def fly_runs(jobs: Sequence[Job], heard: Any = None, batch: int = 0) -> list[dict[str, Any]]:
     """Runs of one mission (in a worker process), flown side by side as one batch
     (:func:`gcs.sim.lockstep.fly`; they must share :func:`gcs.fleet.plan.batch_key`) -> their
-    figures, in order. A run whose drawn values cannot be flown is recorded as ``invalid``."""
+    figures, in order. A run whose drawn values cannot be flown is recorded as ``invalid``.
+    With a queue ``heard``, (batch, how far 0..1) is put on it now and then."""
     from gcs.sim.lockstep import fly
     from gcs.sim.runner import summarize
     from gcs.summary import LOG_COLUMNS
@@ -156,7 +163,8 @@ def fly_runs(jobs: Sequence[Job]) -> list[dict[str, Any]]:
             rows[k].update(status="invalid", error=str(exc), **dict.fromkeys(FIGURES))
     if missions:
         t0 = time.perf_counter()
-        flown = fly(list(missions.values()), columns=LOG_COLUMNS)
+        report = None if heard is None else (lambda f: heard.put((batch, f)))
+        flown = fly(list(missions.values()), columns=LOG_COLUMNS, on_progress=report)
         wall = (time.perf_counter() - t0) / len(flown)  # each run's share of the batch
         for (k, m), run in zip(missions.items(), flown, strict=True):
             _figures(rows[k], summarize(m, run, wall))
@@ -171,19 +179,24 @@ def fly_run(job: Job) -> dict[str, Any]:
 def batches(jobs: Sequence[Job], workers: int) -> list[list[int]]:
     """The jobs (by index) in batches of runs that can fly side by side (equal
     :func:`gcs.fleet.plan.batch_key`; a run that cannot be flown goes alone), each group cut
-    into at least ``workers`` batches of at most :data:`BATCH_MAX` runs for the processes."""
+    into at least ``workers`` batches of at most :data:`BATCH_MAX` runs and
+    :data:`BATCH_MAX_VEHICLES` vehicles for the processes."""
     from gcs.fleet.plan import batch_key, build_plan
 
     groups: dict[Any, list[int]] = {}
+    fleet: dict[Any, int] = {}
     for k, job in enumerate(jobs):
         try:
-            key: Any = (job[2], batch_key(build_plan(_mission(job))))
+            plan = build_plan(_mission(job, validate=False))  # the workers validate
+            key: Any = (job[2], batch_key(plan))
+            fleet[key] = len(plan.names)
         except MissionError:
             key = ("invalid", k)
         groups.setdefault(key, []).append(k)
     out = []
-    for members in groups.values():
-        parts = max(min(workers, len(members)), math.ceil(len(members) / BATCH_MAX))
+    for key, members in groups.items():
+        most = max(1, min(BATCH_MAX, BATCH_MAX_VEHICLES // fleet.get(key, 1)))
+        parts = max(min(workers, len(members)), math.ceil(len(members) / most))
         size = math.ceil(len(members) / parts)
         out += [members[i : i + size] for i in range(0, len(members), size)]
     return out
@@ -238,15 +251,30 @@ def run_sweep(
     n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(work)))
     parts = batches(work, n_jobs)
     slots: list[dict[str, Any] | None] = [None] * len(work)
-    flown = 0
-    with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-        futures = {pool.submit(fly_runs, [work[k] for k in part]): part for part in parts}
-        for done in as_completed(futures):
-            for k, row in zip(futures[done], done.result(), strict=True):
-                slots[k] = row
-            flown += len(futures[done])
-            if progress:
-                progress(flown, len(work))
+    far = [0.0] * len(parts)  # how far each batch has flown, 0..1
+    shown = -1
+    with ExitStack() as stack:
+        pool = stack.enter_context(ProcessPoolExecutor(max_workers=n_jobs))
+        heard = stack.enter_context(multiprocessing.Manager()).Queue() if progress else None
+        futures = {
+            pool.submit(fly_runs, [work[k] for k in part], heard, b): b
+            for b, part in enumerate(parts)
+        }
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+            for d in done:
+                b = futures[d]
+                for k, row in zip(parts[b], d.result(), strict=True):
+                    slots[k] = row
+                far[b] = 1.0
+            while heard is not None and not heard.empty():
+                b, f = heard.get()
+                far[b] = max(far[b], f)
+            now = round(sum(f * len(p) for f, p in zip(far, parts, strict=True)))
+            if progress and now != shown:
+                progress(now, len(work))
+                shown = now
     wall = wall_clock() - t0
     rows = [r for r in slots if r is not None]  # every slot is filled, in the order of work
     return {

@@ -145,3 +145,30 @@ def test_runs_that_differ_in_their_mission_are_not_batched_together():
     jobs += [(f, {"network.seed": 1}, "clock")]
     # seeds 0-4 of one mission in two batches for two processes; the others alone
     assert batches(jobs, 2) == [[0, 1, 2], [3, 4], [5], [6]]
+    # at most 64 runs a batch: 130 runs in three
+    many = [(f, {"network.seed": s}, "tcpf") for s in range(130)]
+    assert [len(b) for b in batches(many, 2)] == [44, 44, 42]
+
+
+@pytest.mark.slow
+def test_the_progress_bar_moves_while_a_batch_flies():
+    from gcs.sweep import run_sweep
+
+    seen: list[tuple[int, int]] = []
+    report = run_sweep(
+        str(CONFIGS / "square_swap.toml"), 2, [], jobs=1, progress=lambda d, n: seen.append((d, n))
+    )
+    assert [r["status"] for r in report["runs"]] == ["completed", "completed"]
+    done = [d for d, _ in seen]
+    assert done == sorted(done) and done[-1] == 2 and 1 in done  # before the batch ended
+    assert {n for _, n in seen} == {2}
+
+
+def test_a_batch_holds_at_most_1024_vehicles(tmp_path):
+    from gcs.mission.generate import RingSpec, ring_mission
+    from gcs.sweep import batches
+
+    ring = tmp_path / "ring32.toml"
+    ring.write_text(ring_mission(RingSpec(count=32)))
+    jobs = [(str(ring), {"network.seed": s}, "tcpf") for s in range(33)]
+    assert [len(b) for b in batches(jobs, 1)] == [17, 16]  # 32 runs of 32 at most
