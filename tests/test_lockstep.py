@@ -45,6 +45,24 @@ def test_a_hover_that_ends_first_is_the_run_alone_too():
     same_as_alone(missions, batch)
 
 
+@pytest.mark.slow
+def test_runs_with_other_gains_fly_in_one_batch_as_alone():
+    """A sweep that tunes eq 29's or eq 27's gains: they are per vehicle in the batch."""
+    from gcs.fleet.plan import batch_key, build_plan
+
+    f = CONFIGS / "square_swap_dropouts.toml"
+    integral = {"gains.disturbance": "integral"}  # its window 2 max_n / k_x follows k_x
+    missions = [
+        load_mission(f, integral),
+        load_mission(f, {**integral, "coordination.a": 8.0, "coordination.d": 1.0}),
+        load_mission(f, {**integral, "gains.k_x": 8.0, "gains.k_v": 5.0, "gains.k_R": 5.0}),
+    ]
+    assert len({batch_key(build_plan(m)) for m in missions}) == 1
+    batch = fly(missions)
+    assert batch[1].log.num["gamma"][-1, 0] != batch[0].log.num["gamma"][-1, 0]
+    same_as_alone(missions, batch)
+
+
 def same_as_alone(missions, batch) -> None:
     for m, together in zip(missions, batch, strict=True):
         (alone,) = fly([m])

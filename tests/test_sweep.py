@@ -143,8 +143,10 @@ def test_runs_that_differ_in_their_mission_are_not_batched_together():
     jobs = [(f, {"network.seed": s}, "tcpf") for s in range(5)]
     jobs += [(f, {"network.seed": 9, "mission.duration_s": 14.0}, "tcpf")]
     jobs += [(f, {"network.seed": 1}, "clock")]
-    # seeds 0-4 of one mission in two batches for two processes; the others alone
-    assert batches(jobs, 2) == [[0, 1, 2], [3, 4], [5], [6]]
+    jobs += [(f, {"network.seed": 8, "coordination.a": 3.0, "gains.k_x": 7.0}, "tcpf")]
+    # seeds 0-4 of one mission and the one with other gains (held per vehicle) in two batches
+    # for two processes; the others alone
+    assert batches(jobs, 2) == [[0, 1, 2], [3, 4, 7], [5], [6]]
     # at most 64 runs a batch: 130 runs in three
     many = [(f, {"network.seed": s}, "tcpf") for s in range(130)]
     assert [len(b) for b in batches(many, 2)] == [44, 44, 42]

@@ -68,15 +68,16 @@ __all__ = [
 class TCParams:
     """Gains of eq 29 and the documented remedies around it."""
 
-    a: float = 1.0
-    """Consensus gain on (L gamma)_i, 1/s^2."""
-    b: float = 2.0
+    a: float | Array = 1.0
+    """Consensus gain on (L gamma)_i, 1/s^2. a, b, d and alpha_scale may be per vehicle, (N,):
+    runs of a sweep that vary them fly in one batch (:func:`gcs.fleet.plan.stack_plans`)."""
+    b: float | Array = 2.0
     """Damping of z = gamma_dot - 1, 1/s."""
-    d: float = 0.0
+    d: float | Array = 0.0
     """Consensus damping on (L gamma_dot)_i, 1/s (0: the paper's law)."""
     c1: float = 0.5
     """Cross-term constant of the Lyapunov function (40), used in alpha_1, alpha_2."""
-    alpha_scale: float = 1.0
+    alpha_scale: float | Array = 1.0
     """s_alpha: scale on alpha_bar (1 is the paper's law)."""
     gamma_dot_min: float = -np.inf
     """Lower bound on gamma_dot (the paper has none; gamma_dot < 0 runs the path backwards)."""

@@ -61,8 +61,9 @@ class DisturbanceParams:
     """Integral gain, N/(m s)."""
     max_n: float = 3.0
     """Bound on |d_hat|, N."""
-    window_m: float = np.inf
-    """integral: e_x is integrated only while |e_x| <= this, m (conditional integration)."""
+    window_m: float | Array = np.inf
+    """integral: e_x is integrated only while |e_x| <= this, m (conditional integration);
+    per vehicle (N,) in a batch of runs with different k_x."""
 
 
 @dataclass(frozen=True)

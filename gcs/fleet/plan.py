@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -149,15 +149,26 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
     )
 
 
+PER_VEHICLE_GAINS = frozenset({"k_x", "k_v", "k_R", "k_R_yaw"})
+"""gains.* that the controller holds per vehicle: runs that differ in them fly in one batch."""
+PER_VEHICLE_COORDINATION = frozenset({"a", "b", "d", "alpha_scale"})
+"""coordination.* (eq 29's gains) that may be per vehicle in :class:`TCParams`, likewise."""
+
+
+def _fields_but(obj: Any, names: frozenset[str]) -> tuple[Any, ...]:
+    return tuple(getattr(obj, f.name) for f in dataclasses.fields(obj) if f.name not in names)
+
+
 def batch_key(plan: FlightPlan) -> tuple[Any, ...]:
     """What plans must share to be flown side by side by one controller (:func:`stack_plans`):
-    the mission's sections other than the vehicles, the network and the disturbances (which
-    are per vehicle or per fleet), the fleet's size and the phase timing."""
+    the mission's sections other than the vehicles, the network, the disturbances and the
+    gains held per vehicle (:data:`PER_VEHICLE_GAINS`, :data:`PER_VEHICLE_COORDINATION`), the
+    fleet's size and the phase timing."""
     m = plan.mission
     return (
         m.mission,
-        m.coordination,
-        m.gains,
+        _fields_but(m.coordination, PER_VEHICLE_COORDINATION),
+        _fields_but(m.gains, PER_VEHICLE_GAINS),
         len(plan.names),
         plan.takeoff_s,
         plan.pre_s,
@@ -166,49 +177,64 @@ def batch_key(plan: FlightPlan) -> tuple[Any, ...]:
     )
 
 
+def _differ(what: str) -> ValueError:
+    return ValueError(f"plans differ in {what}: they cannot be flown in one batch")
+
+
 def _stack(values: list[Any], what: str) -> Any:
     """Per-vehicle arrays end to end; anything else must be the same in every plan."""
     first = values[0]
     if isinstance(first, np.ndarray):
         return np.concatenate(values)
     if any(v != first for v in values[1:]):
-        raise ValueError(f"plans differ in {what}: they cannot be flown in one batch")
+        raise _differ(what)
     return first
+
+
+T = TypeVar("T")
+
+
+def _merge(objs: list[T], n: int, per_vehicle: frozenset[str], what: str) -> T:
+    """One of the plans' parameter dataclasses: the ``per_vehicle`` fields in which they
+    differ as (plans x n,) arrays, every other field the same in all."""
+    first = objs[0]
+    changes = {}
+    for f in dataclasses.fields(first):  # type: ignore[arg-type]
+        values = [getattr(o, f.name) for o in objs]
+        if all(np.array_equal(v, values[0]) for v in values[1:]):
+            continue
+        if f.name not in per_vehicle:
+            raise _differ(f"{what}.{f.name}")
+        changes[f.name] = np.concatenate([np.broadcast_to(v, (n,)) for v in values])
+    return dataclasses.replace(first, **changes) if changes else first  # type: ignore[type-var]
 
 
 def stack_plans(plans: list[FlightPlan]) -> FlightPlan:
     """Plans of one mission (equal :func:`batch_key`) as one plan of len(plans) fleets laid
-    end to end: vehicle i of fleet r is row r N + i. Its ``mission`` is the first plan's."""
+    end to end: vehicle i of fleet r is row r N + i. Its ``mission`` is the first plan's (the
+    gains that differ between the plans are in ``params`` and ``disturbance``, per vehicle)."""
     if len(plans) == 1:
         return plans[0]
-    keys = {batch_key(p) for p in plans}
-    if len(keys) != 1:
-        raise ValueError(
-            "plans differ in their mission or timing: they cannot be flown in one batch"
-        )
+    if len({batch_key(p) for p in plans}) != 1:
+        raise _differ("their mission or timing")
     first = plans[0]
+    n = len(first.names)
+    fields = {f.name for f in dataclasses.fields(first.params)} - {"runs", "tc"}
     params = dataclasses.replace(
         first.params,
-        **{
-            f.name: _stack([getattr(p.params, f.name) for p in plans], f.name)
-            for f in dataclasses.fields(first.params)
-            if f.name != "runs"
-        },
+        **{k: _stack([getattr(p.params, k) for p in plans], k) for k in fields},
+        tc=_merge([p.params.tc for p in plans], n, PER_VEHICLE_COORDINATION, "coordination"),
         runs=len(plans),
     )
-
-    def paths(sets: list[PathSet]) -> PathSet:
-        return PathSet(
-            [c for s in sets for c in s.curves], sets[0].duration_s, first.mission.mission.timing
-        )
-
+    timing = first.mission.mission.timing
     return dataclasses.replace(
         first,
-        names=[n for p in plans for n in p.names],
-        paths=paths([p.paths for p in plans]),
+        names=[name for p in plans for name in p.names],
+        paths=PathSet([c for p in plans for c in p.paths.curves], first.paths.duration_s, timing),
         takeoff=PathSet([c for p in plans for c in p.takeoff.curves], first.takeoff_s),
         params=params,
-        disturbance=_stack([p.disturbance for p in plans], "disturbance"),
+        # the integral's window 2 max_n / k_x follows k_x
+        disturbance=_merge([p.disturbance for p in plans], n, frozenset({"window_m"}), "gains"),
         mass=np.concatenate([p.mass for p in plans]),
         hover_throttle=np.concatenate([p.hover_throttle for p in plans]),
         initial_enu=np.concatenate([p.initial_enu for p in plans]),
