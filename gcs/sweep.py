@@ -4,11 +4,11 @@ Run i flies the mission with ``network.seed`` = S + i (message loss, the estimat
 and, for each ``--vary KEY=LOW:HIGH``, a value drawn uniformly from [LOW, HIGH] by a generator
 seeded with S + i, so every run is reproduced exactly by
 ``gcs sim MISSION --seed S+i --set KEY=VALUE ...`` with the values that ``sweep.json`` records.
-Runs that can fly side by side (the same mission but for its vehicles, network and
-disturbances, and the same phase timing) are flown in batches of up to :data:`BATCH_MAX` by one
-controller and one vehicle model over all their vehicles (:mod:`gcs.sim.lockstep`), each
-vehicle's numbers bit for bit those of its run alone; the batches are spread over the
-machine's cores. Only the figures are kept (no logs are written). With
+Runs that can fly side by side (the same mission but for its vehicles, network,
+disturbances and the gains held per vehicle, and the same phase timing) are flown in batches
+of up to :data:`BATCH_MAX` by one controller and one vehicle model over all their vehicles
+(:mod:`gcs.sim.lockstep`), each vehicle's numbers bit for bit those of its run alone; the
+batches are spread over the machine's cores. Only the figures are kept (no logs are written). With
 ``--compare-clock`` every seed is flown a second time with the clock baseline (gamma = t).
 
 ``DIR/sweep.json``: ``runs`` (per run: ``seed``, ``mode``, ``vary``, ``status`` and the figures
@@ -145,11 +145,13 @@ def _figures(row: dict[str, Any], s: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def fly_runs(jobs: Sequence[Job], heard: Any = None, batch: int = 0) -> list[dict[str, Any]]:
+def fly_runs(
+    jobs: Sequence[Job], progress_queue: Any = None, batch: int = 0
+) -> list[dict[str, Any]]:
     """Runs of one mission (in a worker process), flown side by side as one batch
     (:func:`gcs.sim.lockstep.fly`; they must share :func:`gcs.fleet.plan.batch_key`) -> their
     figures, in order. A run whose drawn values cannot be flown is recorded as ``invalid``.
-    With a queue ``heard``, (batch, how far 0..1) is put on it now and then."""
+    With a ``progress_queue``, (batch, how far 0..1) is put on it now and then."""
     from gcs.sim.lockstep import fly
     from gcs.sim.runner import summarize
     from gcs.summary import LOG_COLUMNS
@@ -163,7 +165,8 @@ def fly_runs(jobs: Sequence[Job], heard: Any = None, batch: int = 0) -> list[dic
             rows[k].update(status="invalid", error=str(exc), **dict.fromkeys(FIGURES))
     if missions:
         t0 = time.perf_counter()
-        report = None if heard is None else (lambda f: heard.put((batch, f)))
+        q = progress_queue
+        report = None if q is None else (lambda f: q.put((batch, f)))
         flown = fly(list(missions.values()), columns=LOG_COLUMNS, on_progress=report)
         wall = (time.perf_counter() - t0) / len(flown)  # each run's share of the batch
         for (k, m), run in zip(missions.items(), flown, strict=True):
@@ -255,9 +258,9 @@ def run_sweep(
     shown = -1
     with ExitStack() as stack:
         pool = stack.enter_context(ProcessPoolExecutor(max_workers=n_jobs))
-        heard = stack.enter_context(multiprocessing.Manager()).Queue() if progress else None
+        queue = stack.enter_context(multiprocessing.Manager()).Queue() if progress else None
         futures = {
-            pool.submit(fly_runs, [work[k] for k in part], heard, b): b
+            pool.submit(fly_runs, [work[k] for k in part], queue, b): b
             for b, part in enumerate(parts)
         }
         pending = set(futures)
@@ -268,8 +271,8 @@ def run_sweep(
                 for k, row in zip(parts[b], d.result(), strict=True):
                     slots[k] = row
                 far[b] = 1.0
-            while heard is not None and not heard.empty():
-                b, f = heard.get()
+            while queue is not None and not queue.empty():
+                b, f = queue.get()
                 far[b] = max(far[b], f)
             now = round(sum(f * len(p) for f, p in zip(far, parts, strict=True)))
             if progress and now != shown:
