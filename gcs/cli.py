@@ -52,13 +52,18 @@ def _overrides(args: argparse.Namespace) -> dict[str, object]:
 
 def _cmd_sim(args: argparse.Namespace) -> int:
     from gcs.check import validate_feasibility
+    from gcs.sim.exports import ExportError
     from gcs.sim.runner import run_sim
     from gcs.summary import format_figure as fig
 
     mission = load_mission(args.mission, _overrides(args))
     validate_feasibility(mission)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-sim"
-    result = run_sim(mission, out, mcap=not args.no_mcap)
+    try:
+        result = run_sim(mission, out, mcap=not args.no_mcap)
+    except ExportError as exc:  # a full disk, say: what was written stays
+        print(f"gcs sim: {out}: {exc}", file=sys.stderr)
+        return 1
     s = result.summary
     print(
         f"{s['status']}: arrival spread {fig(s['arrival_spread_s'], '.2f')} s, progress spread "

@@ -12,13 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from gcs.flightlog import FlightLogWriter, StepRecord
 from gcs.mission.schema import Mission
+from gcs.sim.exports import Exports
 from gcs.sim.lockstep import PHYSICS_MIN_HZ, Flown, fly
 from gcs.summary import build_summary, controller_figures, write_summary
-from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 
 __all__ = ["SimResult", "run_sim", "summarize", "PHYSICS_MIN_HZ"]
 
@@ -85,26 +82,9 @@ def run_sim(
     ``flight.mcap`` into out_dir."""
     out_dir.mkdir(parents=True, exist_ok=True)
     wall0 = wall_clock()
-    names = [v.name for v in mission.vehicles]
-    dt = 1.0 / mission.mission.control_rate_hz
-    log = FlightLogWriter(out_dir / "log.csv", names, wall_clock=wall_clock)
-    rec = None
-    if mcap:
-        from gcs.fleet.plan import build_plan
-
-        rec = FoxgloveRecorder(names, build_plan(mission).paths, mcap_path=out_dir / MCAP_NAME)
-
-    def export(k: int, step: StepRecord, table: np.ndarray) -> None:
-        log.write(step, table=table)
-        if rec is not None:  # log time: the simulation's, from the take-off
-            rec.write(step, round(k * dt * 1e9))
-
-    try:
-        (run,) = fly([mission], physics_hz=physics_hz, on_step=export)
-    finally:
-        log.close()
-        if rec is not None:
-            rec.close()
+    # log.csv and flight.mcap are written beside the flight by a process of their own
+    with Exports(out_dir, mission, mcap) as exports:
+        (run,) = fly([mission], physics_hz=physics_hz, on_step=exports.write)
     summary = summarize(mission, run, wall_clock() - wall0)
     write_summary(out_dir / "summary.json", summary)
     return SimResult(summary, out_dir)
