@@ -215,8 +215,25 @@ def sweep_batch_costs(mission_path: Path, sizes: tuple[int, ...]) -> list[tuple[
     return out
 
 
-def whole_process(mission_path: Path) -> tuple[float, float, float]:
-    """``python -m gcs sim MISSION`` as a child process -> (flight s, wall s, peak RSS MB)."""
+def _tree_rss_kb(pid: int) -> int:
+    """Resident memory of a process and its descendants now, kB (Linux /proc; 0 if gone)."""
+    total, todo = 0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            status = Path(f"/proc/{p}/status").read_text()
+            kids = Path(f"/proc/{p}/task/{p}/children").read_text().split()
+        except OSError:
+            continue
+        total += next((int(x.split()[1]) for x in status.splitlines() if x.startswith("VmRSS")), 0)
+        todo += [int(k) for k in kids]
+    return total
+
+
+def whole_process(mission_path: Path) -> tuple[float, float, float, float]:
+    """``python -m gcs sim MISSION`` as a child process -> (flight s, wall s, peak RSS of the
+    flight's process MB, peak RSS of it and its export process together MB, sampled every
+    20 ms)."""
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         child = subprocess.Popen(
@@ -224,11 +241,17 @@ def whole_process(mission_path: Path) -> tuple[float, float, float]:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        _, _, usage = os.wait4(child.pid, 0)
+        tree = 0
+        while True:
+            pid, _, usage = os.wait4(child.pid, os.WNOHANG)
+            if pid:
+                break
+            tree = max(tree, _tree_rss_kb(child.pid))
+            time.sleep(0.02)
         wall = time.perf_counter() - t0
         child.returncode = 0  # reaped above
         flight = float(json.loads((Path(d) / "summary.json").read_text())["sim_time_s"])
-    return flight, wall, usage.ru_maxrss / 1024.0
+    return flight, wall, usage.ru_maxrss / 1024.0, tree / 1024.0
 
 
 def _ring_file(folder: Path, count: int) -> Path:
@@ -253,10 +276,11 @@ def run_benchmarks(mission_path: Path, quick: bool = False) -> int:
             cases.append(("64-vehicle ring", _ring_file(Path(d), 64), 10.0))
         print("whole process, python -m gcs sim (start-up, loop, summary, log.csv, flight.mcap):")
         for label, path, target in cases:
-            flight, wall, rss = whole_process(path)
+            flight, wall, rss, tree = whole_process(path)
             print(
                 f"  {label}: {flight:.1f} s of flight in {wall:.2f} s, {flight / wall:.1f}x "
-                f"real time (target >= {target:.0f}x), peak memory {rss:.0f} MB"
+                f"real time (target >= {target:.0f}x), peak memory {rss:.0f} MB "
+                f"({tree:.0f} MB with the export process, sampled)"
             )
     rows = control_step_costs(repeats=3 if quick else 7)
     print("\none control step, cost per vehicle (best of repeats):")
