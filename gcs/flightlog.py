@@ -237,6 +237,7 @@ class StepKeeper:
         self._phase: list[NDArray[np.int64]] = []
         self._table: list[Array] = []
         self._links: list[tuple[NDArray[np.bool_], NDArray[np.bool_]]] = []
+        self._link_names = _LinkNames(self.names)  # every fleet's masks are over the same names
 
     def keep(self, rec: StepRecord, table: Array | None = None) -> None:
         step = rec.step
@@ -259,7 +260,7 @@ class StepKeeper:
             [[PHASE_NAMES[int(p)] for p in k[rows]] for k in self._phase[:T]], dtype=str
         ).reshape(T, n)
         num = {c: data[:, :, j] for j, c in enumerate(self.columns)}
-        names = _LinkNames(self.names)
+        names = self._link_names
         up = [names.rows(u[rows]) for u, _ in self._links[:T]]
         used = [names.rows(u[rows]) for _, u in self._links[:T]]
         return FlightLog(list(self.names), t, phase, num, up, used)

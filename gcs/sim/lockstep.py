@@ -166,6 +166,7 @@ def fly(
     # one table for every run's agents: rows end to end, columns the agents of a fleet
     heard = NeighbourTable(names, coord.extrapolate, coord.stale_after_s, names * runs)
     schedules = _schedules(missions, names)
+    distinct = list({id(sc): sc for sc in schedules}.values())  # adjacency once a step each
     nets = [_Network(m, schedules[r], r * n) for r, m in enumerate(missions)]
     dt = 1.0 / sec.control_rate_hz
     substeps = max(1, math.ceil(dt * physics_hz - 1e-9))
@@ -206,7 +207,7 @@ def fly(
             for r in flying:
                 rows = slice(r * n, (r + 1) * n)
                 nets[r].publish(t, step.gamma[rows], step.gamma_dot[rows])
-        now = {id(sc): sc.adjacency(t) for sc in schedules}
+        now = {id(sc): sc.adjacency(t) for sc in distinct}
         links = (
             now[id(schedules[0])]
             if runs == 1
@@ -221,7 +222,7 @@ def fly(
         for r in flying:
             if finished[r]:  # its tracking bounds as they stand (a hover's vehicles fly on)
                 steps[r], done_t[r] = k + 1, t
-                tracking[r] = fleet.tracking_bounds()[r * n : (r + 1) * n]
+                tracking[r] = fleet.tracking_bounds(range(r * n, (r + 1) * n))
         if steps.all():
             break
         if on_progress is not None and k % PROGRESS_EVERY == 0:
@@ -229,9 +230,10 @@ def fly(
         for s in range(substeps):
             fleet.step(t + s * dt_phys, dt_phys)
         k += 1
-    bounds = fleet.tracking_bounds()
     out = []
     for r in range(runs):
+        if r not in tracking:  # aborted: the bounds as the time limit found them
+            tracking[r] = fleet.tracking_bounds(range(r * n, (r + 1) * n))
         completed = steps[r] > 0
         last_t = done_t[r] if completed else t
         out.append(
@@ -242,7 +244,7 @@ def fly(
                 sim_time_s=last_t + plan.pre_s,
                 log=keeper.log(r, int(steps[r]) if completed else None),
                 network=nets[r].figures(),
-                tracking=tracking.get(r, bounds[r * n : (r + 1) * n]),
+                tracking=tracking[r],
                 hover_throttle_estimate=ctrl.hover_throttle_estimate[r * n : (r + 1) * n],
                 physics_hz=substeps / dt,
             )

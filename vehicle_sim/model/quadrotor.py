@@ -266,10 +266,11 @@ class QuadrotorFleet:
         rates_c, f_c = self._targets()
         return self._derivative(self._s, rates_c, f_c, self._s[ACT])[VEL].T
 
-    def tracking_bounds(self) -> list[TrackingBounds]:
-        """Measured delta_p, delta_q, delta_r (rad/s) and delta_f (N) of eqs 15-18, per vehicle."""
+    def tracking_bounds(self, rows: range | None = None) -> list[TrackingBounds]:
+        """Measured delta_p, delta_q, delta_r (rad/s) and delta_f (N) of eqs 15-18, per vehicle
+        (of ``rows``: all by default)."""
         out = []
-        for i in range(self.n):
+        for i in range(self.n) if rows is None else rows:
             c = max(int(self._dcount[i]), 1)
             rms = np.sqrt(self._dsq[:, i] / c)
             dm = self._dmax[:, i]
