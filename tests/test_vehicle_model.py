@@ -167,3 +167,41 @@ def test_wind_pushes_and_hold_pins():
     assert np.allclose(g.pos_ned[0], p0) and np.allclose(g.vel_ned[0], 0)
     run(g, 0.2, t)
     assert g.pos_ned[0, 2] < p0[2]  # released: it climbs
+
+
+def test_a_fleet_disarmed_on_the_ground_is_at_rest_and_a_step_would_not_move_it():
+    """QuadrotorFleet.at_rest: what lets vehicle-sim skip integrating an idle fleet. Where it
+    says so, a real RK4 step leaves the rigid bodies and inner loops exactly as they were."""
+    params = [QuadParams(), QuadParams(autopilot="first_order")]
+    f = QuadrotorFleet(params, np.zeros((2, 3)), np.array([0.3, -1.0]))
+    for k in range(1000):  # the yaw-torque filter runs down after boot
+        f.step(k * 0.002, 0.002)
+    assert f.at_rest(2.0)
+    before = f._s.copy()
+    f.step(2.0, 0.002)
+    assert np.array_equal(f._s, before)
+    f.rest(0.01)
+    assert np.array_equal(f._s, before)
+    # armed, or a command waiting, or a disturbance acting: not at rest
+    f.set_armed(np.array([True, False]))
+    assert not f.at_rest(2.0)
+    f.set_armed(False)
+    f.disturbances = [DisturbanceWindow(0, "wind", 1.0, 3.0, (0.0, 0.0, -30.0))]
+    assert not f.at_rest(2.0) and f.at_rest(3.5)
+
+
+def test_command_row_is_command_with_one_row_masked():
+    ps = [QuadParams(command_delay_s=0.0), QuadParams(command_delay_s=0.02)]
+    a = QuadrotorFleet(ps, np.zeros((2, 3)), np.zeros(2))
+    b = QuadrotorFleet(ps, np.zeros((2, 3)), np.zeros(2))
+    for fl in (a, b):
+        fl.set_armed(True)
+    for row in (0, 1):
+        rates = np.array([0.1, -0.2, 0.3]) * (row + 1)
+        mask = np.arange(2) == row
+        a.command(0.0, np.tile(rates, (2, 1)), np.full(2, 0.7), mask)
+        b.command_row(0.0, row, rates, 0.7)
+    for k in range(20):
+        a.step(k * 0.002, 0.002)
+        b.step(k * 0.002, 0.002)
+    assert np.array_equal(a._s, b._s)

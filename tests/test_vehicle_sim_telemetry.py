@@ -38,7 +38,6 @@ def fly_offboard(h: VehicleHost, rates, thrust, seconds: float) -> None:
             cm.on_setpoint(Setpoint(h.t, np.array(rates, dtype=float), thrust))
             h.fleet.command(h.t, np.array([rates], dtype=float), np.array([thrust]))
         h.step_physics()
-    h._update_views()
 
 
 def test_telemetry_agrees_with_the_model_state():
@@ -84,7 +83,6 @@ def test_telemetry_reports_the_estimate_not_the_truth():
     offsets = []
     for _ in range(400):
         h.step_physics()
-        h._update_views()
         offsets.append(h.instances[0].snapshot().pos_ned - f.pos_ned[0])
     off = np.array(offsets)
     assert 0.005 < np.abs(off).max() < 0.3
@@ -146,3 +144,23 @@ def test_commander_px4_semantics():
     assert not cm.armed
     assert params.set("COM_OF_LOSS_T", 0.5) and params["COM_OF_LOSS_T"] == 0.5
     assert not params.set("SIH_MASS", 2.0) and not params.set("COM_OF_LOSS_T", -1.0)
+
+
+def test_the_host_skips_integrating_a_fleet_at_rest_and_flies_once_armed():
+    h = host(autopilot="rate_loop", estimator="ekf2")
+    for _ in range(1000):
+        h.step_physics()
+    assert h.stats.rest_steps > 900  # disarmed on the ground: nothing to integrate
+    s0 = h.instances[0].snapshot()
+    for _ in range(50):
+        h.step_physics()
+    assert not np.array_equal(h.instances[0].snapshot().pos_ned, s0.pos_ned)  # EKF2 wanders
+    cm = h.instances[0].commander
+    assert cm.arm(True, False, True, h.t) == Result.ACCEPTED
+    resting = h.stats.rest_steps
+    fly_offboard(h, [0.0, 0.0, 0.0], 0.62, 0.2)
+    cm.on_setpoint(Setpoint(h.t, np.zeros(3), 0.62))
+    assert cm.set_mode(OFFBOARD, h.t, h.fleet.pos_ned[0], 0.0) == Result.ACCEPTED
+    fly_offboard(h, [0.0, 0.0, 0.0], 0.62, 1.0)
+    assert h.stats.rest_steps - resting <= h.tick_every  # at most until the next tick
+    assert h.fleet.pos_ned[0, 2] < -0.1  # climbing (NED)

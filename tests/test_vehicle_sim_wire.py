@@ -236,7 +236,9 @@ def test_fuzz_10000_datagrams_then_fly_normally():
 
 
 def test_takeoff_hold_and_land_work_on_their_own():
-    with vehicle_sim("--autopilot", "first_order") as (proc, vp, gp):
+    # the true state on the wire: the landing is checked to the centimetre, which EKF2's
+    # ~6 cm of position error (the default estimator model) would hide
+    with vehicle_sim("--autopilot", "first_order", "--estimator", "truth") as (proc, vp, gp):
         g = GroundLink(gp[0], vp[0])
         try:
             g.wait_for("HEARTBEAT", 10)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import resource
 import time
 from collections.abc import Callable
@@ -22,7 +23,7 @@ from gcs.mavlink.px4_modes import TAKEOFF
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
-from vehicle_sim.model.quadrotor import quat_to_rot
+from vehicle_sim.model.quadrotor import quat_to_rot, quat_yaw
 from vehicle_sim.px4.commander import Commander
 from vehicle_sim.px4.land_detector import LandDetector, LandDetectorParams
 from vehicle_sim.px4.params import ParamTable
@@ -62,14 +63,27 @@ class InstanceConfig:
 class HostStats:
     steps: int = 0
     late_steps: int = 0
-    """Steps that ran more than one physics period behind the wall clock."""
+    """Steps that ran more than one commander tick behind the wall clock."""
     skipped_steps: int = 0
     """Steps dropped because the host fell more than MAX_CATCH_UP_STEPS behind."""
+    rest_steps: int = 0
+    """Steps not integrated because the whole fleet was at rest (disarmed on the ground)."""
     max_lag_s: float = 0.0
     datagrams_in: int = 0
     datagrams_out: int = 0
     send_errors: int = 0
     events: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _FleetView:
+    """The fleet's reported state at one instant (copies: the next step does not move it)."""
+
+    boot_us: int
+    pos_ned: NDArray[np.float64]
+    vel_ned: NDArray[np.float64]
+    q: NDArray[np.float64]
+    rates_frd: NDArray[np.float64]
 
 
 class _Protocol(asyncio.DatagramProtocol):
@@ -122,46 +136,64 @@ class VehicleHost:
         self.stats = HostStats()
         self.t = 0.0
         """Simulator time since start, s (the physics clock, following the wall clock)."""
-        self._update_views()
+        self._t0: float | None = None
+        """Wall-clock time of t = 0 while running (moved on when the host gives up lost time)."""
+        self._resting = False
+        """The fleet is at rest: physics steps are skipped until the next commander tick."""
+        self._estimates = bool(self.fleet.estimator.on.any())
+        """The estimator model is stepped at the commander tick's rate, not at every physics
+        step: by the time it has fallen behind (_estimate_dt) when the state is next read."""
+        self._estimate_dt = 0.0
+        self._view: _FleetView | None = None
+        """The reported state, made when first asked for after the state moved (None)."""
+        for inst in self.instances:
+            inst.view = lambda inst=inst: self.snapshot(inst)
 
     # ------------------------------------------------------------------ views
-    def _update_views(self) -> None:
-        f = self.fleet
-        # what the autopilot's estimator reports, as PX4 streams EKF2's output
-        pos, vel, q, w = f.est_pos_ned, f.est_vel_ned, f.quat_ned_frd, f.rates_frd
-        boot_us = int(self.t * 1e6)
-        for inst in self.instances:
-            r = inst.row
-            inst.now = self.t
-            inst.boot_us = boot_us
-            inst.pos_ned = pos[r].copy()
-            qr = q[r]
-            inst.yaw = float(
-                np.arctan2(2 * (qr[0] * qr[3] + qr[1] * qr[2]), 1 - 2 * (qr[2] ** 2 + qr[3] ** 2))
+    def _fleet_view(self) -> _FleetView:
+        """What the autopilots' estimators report now, as PX4 streams EKF2's output: made once
+        per physics step (or estimator update), when a stream or a handler first asks."""
+        if self._estimate_dt > 0.0:
+            self.fleet.estimator.step(self._estimate_dt)
+            self._estimate_dt = 0.0
+            self._view = None
+        if self._view is None:
+            f = self.fleet
+            self._view = _FleetView(
+                int(self.t * 1e6),
+                f.est_pos_ned.copy(),
+                f.est_vel_ned.copy(),
+                f.quat_ned_frd.copy(),
+                f.rates_frd.copy(),
             )
-            inst.landed = bool(self.land_detector.landed[r])
-            cm = inst.commander
-            inst.set_snapshot(
-                Snapshot(
-                    boot_us,
-                    pos[r].copy(),
-                    vel[r].copy(),
-                    qr.copy(),
-                    w[r].copy(),
-                    cm.armed,
-                    inst.landed,
-                    cm.mode,
-                    cm.home_ned,
-                    cm.ready_to_arm(self.t),
-                )
-            )
+        return self._view
+
+    def snapshot(self, inst: VehicleInstance) -> Snapshot:
+        """One vehicle's state now, for its telemetry and its command handlers."""
+        v = self._fleet_view()
+        r, cm = inst.row, inst.commander
+        return Snapshot(
+            v.boot_us,
+            v.pos_ned[r],
+            v.vel_ned[r],
+            v.q[r],
+            v.rates_frd[r],
+            cm.armed,
+            bool(self.land_detector.landed[r]),
+            cm.mode,
+            cm.home_ned,
+            cm.ready_to_arm(self.t),
+        )
 
     # --------------------------------------------------------------- inbound
     def on_datagram(
         self, inst: VehicleInstance, data: bytes, addr: tuple[str, int], link: str = "api"
     ) -> None:
         self.stats.datagrams_in += 1
-        self._update_views_one(inst)
+        if self._t0 is not None:
+            self._catch_up()  # a command acts from the instant it arrives, not from a past step
+        inst.now = self.t
+        inst.boot_us = int(self.t * 1e6)
         replies = inst.handle_datagram(data, addr, link)
         if link == "gcs":
             self._gcs_peer[inst.row] = addr
@@ -173,19 +205,10 @@ class VehicleHost:
         cm = inst.commander
         sp = cm.setpoint
         if cm.offboard and sp is not None and sp.t == self.t and sp.attitude_q is None:
-            mask = np.zeros(self.fleet.n, dtype=bool)
-            mask[inst.row] = True
-            rates = np.zeros((self.fleet.n, 3))
-            rates[inst.row] = sp.rates_frd
-            thrust = np.zeros(self.fleet.n)
-            thrust[inst.row] = sp.thrust
-            self.fleet.command(self.t, rates, thrust, mask)
+            self.fleet.command_row(self.t, inst.row, sp.rates_frd, sp.thrust)
+            self._resting = False
         for r in replies:
             self._send(inst, r)
-
-    def _update_views_one(self, inst: VehicleInstance) -> None:
-        inst.now = self.t
-        inst.boot_us = int(self.t * 1e6)
 
     def _send(self, inst: VehicleInstance, data: bytes) -> None:
         cfg = self.configs[inst.row]
@@ -210,8 +233,23 @@ class VehicleHost:
     def _commander_tick(self) -> None:
         f = self.fleet
         n = f.n
-        pos, vel = f.est_pos_ned, f.est_vel_ned  # the onboard controllers fly on the estimate
-        R = quat_to_rot(f.quat_ned_frd)
+        if self._estimates:
+            self._estimate_dt += self.dt * self.tick_every  # EKF2 publishes at 100 Hz
+        if not f.armed.any() and not any(inst.commander.armed for inst in self.instances):
+            # all disarmed: landed by definition, nothing to control, only the timers run
+            for inst in self.instances:
+                if inst.commander.timer_running:
+                    v = self._fleet_view()
+                    r = inst.row
+                    inst.commander.update(self.t, v.pos_ned[r], quat_yaw(v.q[r]), True)
+            # once at rest, only a command (on_datagram) or a disturbance can end it
+            if not self._resting or f.disturbances:
+                self._resting = f.at_rest(self.t)
+            return
+        self._resting = False
+        v = self._fleet_view()
+        pos, vel = v.pos_ned, v.vel_ned  # the onboard controllers fly on the estimate
+        R = quat_to_rot(v.q)
         armed = np.zeros(n, dtype=bool)
         pc = np.zeros(n, dtype=bool)
         idle = np.zeros(n, dtype=bool)
@@ -225,7 +263,7 @@ class VehicleHost:
         landed = self._detect_landing()
         for inst in self.instances:
             r, cm = inst.row, inst.commander
-            cm.update(self.t, pos[r], inst.yaw, bool(landed[r]))
+            cm.update(self.t, pos[r], quat_yaw(v.q[r]), bool(landed[r]))
             armed[r] = cm.armed
             hover[r] = inst.params["MPC_THR_HOVER"]
             if cm.position_controlled:
@@ -284,40 +322,65 @@ class VehicleHost:
         )
 
     def step_physics(self) -> None:
-        """One physics step (and, every tick_every steps, the commander tick)."""
+        """One physics step (and, every tick_every steps, the commander tick). A fleet at rest
+        (every vehicle disarmed on the ground, see QuadrotorFleet.at_rest) is not integrated:
+        its state would not change, and the estimate moves on at the tick."""
         if self.stats.steps % self.tick_every == 0:
             self._commander_tick()
-        self.fleet.step(self.t, self.dt)
+        if self._resting:
+            self.stats.rest_steps += 1
+        else:
+            self.fleet.step(self.t, self.dt, estimate=not self._estimates)
+            self._view = None
         self.stats.steps += 1
         self.t = self.stats.steps * self.dt
 
-    async def _physics(self, t0: float) -> None:
-        while True:
-            behind = (self.clock() - t0) - self.t
-            self.stats.max_lag_s = max(self.stats.max_lag_s, behind)
-            n_due = int(behind / self.dt)
-            if n_due > MAX_CATCH_UP_STEPS:
-                self.stats.skipped_steps += n_due - MAX_CATCH_UP_STEPS
-                # give up on the lost wall time: keep the physics clock but shift the origin
-                t0 += (n_due - MAX_CATCH_UP_STEPS) * self.dt
-                n_due = MAX_CATCH_UP_STEPS
-            if n_due > 1:
-                self.stats.late_steps += n_due - 1
-            for _ in range(n_due):
-                self.step_physics()
-            if n_due:
-                self._update_views()
-            await asyncio.sleep(max(0.0, self.t + self.dt - (self.clock() - t0)))
+    def _catch_up(self) -> None:
+        """Step the physics up to the wall clock (at most MAX_CATCH_UP_STEPS at once)."""
+        assert self._t0 is not None
+        behind = (self.clock() - self._t0) - self.t
+        self.stats.max_lag_s = max(self.stats.max_lag_s, behind)
+        n_due = int(behind / self.dt)
+        if n_due > MAX_CATCH_UP_STEPS:
+            self.stats.skipped_steps += n_due - MAX_CATCH_UP_STEPS
+            # give up on the lost wall time: keep the physics clock but shift the origin
+            self._t0 += (n_due - MAX_CATCH_UP_STEPS) * self.dt
+            n_due = MAX_CATCH_UP_STEPS
+        if n_due > self.tick_every:
+            self.stats.late_steps += n_due - self.tick_every
+        for _ in range(n_due):
+            self.step_physics()
 
-    async def _telemetry(self) -> None:
+    async def _loop(self) -> None:
+        """Wake once a commander tick (100 Hz): catch the physics up, send what is due.
+
+        The physics runs on demand between wakes: a datagram first steps it up to its arrival.
+        Streams are sent on the tick grid, so none goes faster than 100 Hz (PX4's EKF2, which
+        ODOMETRY and LOCAL_POSITION_NED carry, publishes at that rate). A fleet at rest wakes
+        only when a stream falls due: its ticks have nothing to do (the catch-up runs them)."""
+        self._t0 = self.clock()
+        period = self.dt * self.tick_every
         while True:
-            for inst in self.instances:
-                for data in inst.due_telemetry(self.t):
-                    self._send(inst, data)
-                if inst.row in self.gcs_transports:
-                    for data in inst.due_telemetry(self.t, "gcs"):
-                        self._send_gcs(inst, data)
-            await asyncio.sleep(0.002)
+            self._catch_up()
+            self._send_telemetry()
+            wake = (self.stats.steps // self.tick_every + 1) * period
+            if self._resting:
+                due = min(self._next_due(i) for i in self.instances)
+                wake = max(wake, math.ceil(due / period - 1e-9) * period)
+            await asyncio.sleep(max(0.0, wake - (self.clock() - self._t0)))
+
+    def _next_due(self, inst: VehicleInstance) -> float:
+        """When the instance's next message falls due on the links it has open, s."""
+        gcs = inst.next_due("gcs") if inst.row in self.gcs_transports else math.inf
+        return min(inst.next_due(), gcs)
+
+    def _send_telemetry(self) -> None:
+        for inst in self.instances:
+            for data in inst.due_telemetry(self.t):
+                self._send(inst, data)
+            if inst.row in self.gcs_transports:
+                for data in inst.due_telemetry(self.t, "gcs"):
+                    self._send_gcs(inst, data)
 
     async def run(self, stop: asyncio.Event) -> None:
         loop = asyncio.get_running_loop()
@@ -340,13 +403,9 @@ class VehicleHost:
             await self._open_gcs_link(inst)
         try:
             async with asyncio.TaskGroup() as tg:
-                tasks = [
-                    tg.create_task(self._physics(self.clock())),
-                    tg.create_task(self._telemetry()),
-                ]
+                task = tg.create_task(self._loop())
                 await stop.wait()
-                for task in tasks:
-                    task.cancel()
+                task.cancel()
         finally:
             for tr in [*self.transports, *self.gcs_transports.values()]:
                 tr.close()
@@ -379,6 +438,7 @@ class VehicleHost:
         lines = [
             f"physics: {self.stats.steps} steps at {1 / self.dt:.0f} Hz, "
             f"{self.stats.late_steps} late, {self.stats.skipped_steps} skipped, "
+            f"{self.stats.rest_steps} at rest, "
             f"max lag {self.stats.max_lag_s * 1e3:.1f} ms; datagrams in {self.stats.datagrams_in}, "
             f"out {self.stats.datagrams_out}",
             # read by gcs bench --run (one line, this form)

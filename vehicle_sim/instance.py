@@ -101,16 +101,13 @@ class VehicleInstance:
         self._announced: dict[str, tuple[bool, FlightMode]] = {
             link: (False, self.commander.mode) for link in ("api", "gcs")
         }
-        # set by the host before each datagram: the state the handlers may need
+        # set by the host before each datagram: its clock
         self.now = 0.0
         self.mission_t0: float | None = None
         """Simulator time of mission t = 0, once the ground service has said it."""
         self.boot_us = 0
-        self.pos_ned = np.zeros(3)
-        self.yaw = 0.0
-        self.landed = True
-        self.rates_out: tuple[NDArray[np.float64], float] | None = None
-        """A new OFFBOARD rate/thrust command for the inner loop, picked up by the host."""
+        self.view: Callable[[], telemetry.Snapshot] | None = None
+        """The vehicle's state now, built by the host when a handler or a stream needs it."""
 
     # --------------------------------------------------------------- inbound
     def handle_datagram(self, data: bytes, addr: tuple[str, int], link: str = "api") -> list[bytes]:
@@ -172,17 +169,17 @@ class VehicleInstance:
         cm = self.commander
         extra: list[bytes] = []
         if c == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
-            result = cm.arm(msg.param1 >= 0.5, finite(msg.param2) == FORCE_DISARM, self.landed, t)
+            landed = self.snapshot().landed
+            result = cm.arm(msg.param1 >= 0.5, finite(msg.param2) == FORCE_DISARM, landed, t)
         elif c == mavlink2.MAV_CMD_DO_SET_MODE:
             if not int(msg.param1) & BASE_CUSTOM_ENABLED:
                 result = Result.UNSUPPORTED
             else:
-                mode = FlightMode(int(msg.param2), int(finite(msg.param3)))
-                result = cm.set_mode(mode, t, self.pos_ned, self.yaw)
+                result = self._set_mode(FlightMode(int(msg.param2), int(finite(msg.param3))), t)
         elif c == mavlink2.MAV_CMD_NAV_TAKEOFF:
-            result = cm.set_mode(TAKEOFF, t, self.pos_ned, self.yaw)
+            result = self._set_mode(TAKEOFF, t)
         elif c == mavlink2.MAV_CMD_NAV_LAND:
-            result = cm.set_mode(LAND, t, self.pos_ned, self.yaw)
+            result = self._set_mode(LAND, t)
         elif c == mavlink2.MAV_CMD_REQUEST_MESSAGE:
             msg_id = int(msg.param1)
             if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
@@ -206,6 +203,10 @@ class VehicleInstance:
         else:
             result = Result.UNSUPPORTED
         return self._ack(msg, c, result) + extra
+
+    def _set_mode(self, mode: FlightMode, t: float) -> int:
+        s = self.snapshot()
+        return self.commander.set_mode(mode, t, s.pos_ned, s.yaw_rad)
 
     def _set_interval(self, msg_id: int, interval_us: float, t: float) -> int:
         """SET_MESSAGE_INTERVAL for the link the command came in by."""
@@ -325,26 +326,35 @@ class VehicleInstance:
 
     # --------------------------------------------------------------- outbound
     def snapshot(self) -> telemetry.Snapshot:
-        return self._snapshot
-
-    def set_snapshot(self, s: telemetry.Snapshot) -> None:
-        self._snapshot = s
+        """The state now, from the host (see ``view``)."""
+        if self.view is None:
+            raise RuntimeError(f"vehicle-sim[{self.instance}]: no host gives this vehicle a view")
+        return self.view()
 
     def due_telemetry(self, t: float, link: str = "api") -> list[bytes]:
         """What is due on a link now: the API link's streams, or the GCS link's."""
-        keep_up_with_wall_clock(self.mav)
-        out = []
+        out: list[bytes] = []
         streams = self.gcs_streams if link == "gcs" else self.streams
         # a change of mode or arming state is announced at once, not at the next 1 Hz beat
         state = (self.commander.armed, self.commander.mode)
-        hb = streams.get(mavlink2.MAVLINK_MSG_ID_HEARTBEAT)
-        if state != self._announced[link] and hb is not None:
-            hb.next_due = t
-        self._announced[link] = state
+        if state != self._announced[link]:
+            hb = streams.get(mavlink2.MAVLINK_MSG_ID_HEARTBEAT)
+            if hb is not None:
+                hb.next_due = t
+            self._announced[link] = state
+        if not any(t + 1e-9 >= st.next_due for st in streams.values()):
+            return out
+        keep_up_with_wall_clock(self.mav)
+        snap = None
         for msg_id, st in streams.items():
             if t + 1e-9 >= st.next_due:
-                out.append(
-                    bytes(telemetry.BUILDERS[msg_id](self.mav, self._snapshot).pack(self.mav))
-                )
+                if snap is None:
+                    snap = self.snapshot()
+                out.append(bytes(telemetry.BUILDERS[msg_id](self.mav, snap).pack(self.mav)))
                 st.next_due = max(st.next_due + st.interval_s, t - st.interval_s)
         return out
+
+    def next_due(self, link: str = "api") -> float:
+        """When the next message of a link's streams falls due, s."""
+        streams = self.gcs_streams if link == "gcs" else self.streams
+        return min((st.next_due for st in streams.values()), default=math.inf)

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
+from vehicle_sim.model.quadrotor import quat_yaw
 
 __all__ = [
     "Snapshot",
@@ -44,6 +45,11 @@ class Snapshot:
     home_ned: NDArray[np.float64]
     ready_to_arm: bool = True
     """The pre-arm checks pass (SYS_STATUS's MAV_SYS_STATUS_PREARM_CHECK health bit)."""
+
+    @property
+    def yaw_rad(self) -> float:
+        """Heading of the body's x axis from north, rad (NED)."""
+        return quat_yaw(self.q)
 
 
 def _ms(s: Snapshot) -> int:

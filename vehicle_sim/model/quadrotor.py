@@ -32,6 +32,7 @@ thrust exceeds its weight. The measured tracking bounds delta_p, delta_q, delta_
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -44,11 +45,13 @@ from vehicle_sim.model.params import AUTOPILOTS, GRAVITY, QuadParams
 
 Array = NDArray[np.float64]
 
-__all__ = ["QuadrotorFleet", "TrackingBounds", "quat_to_rot", "STATE_SIZE"]
+__all__ = ["QuadrotorFleet", "TrackingBounds", "quat_to_rot", "quat_yaw", "STATE_SIZE"]
 
 STATE_SIZE = 17
 POS, VEL, QUAT, OMEGA, ACT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
 IDEAL, FIRST_ORDER, RATE_LOOP = (AUTOPILOTS.index(k) for k in AUTOPILOTS)
+REST_EPS = 1e-9
+"""Below this (m/s, rad/s, N, normalized torque) a grounded, disarmed vehicle is at rest."""
 # Every product of a small matrix and a (k, N) array below is written as elementwise products
 # summed over fewer than 8 terms, which numpy adds in order whatever N is: a vehicle's numbers
 # are then the same whether it is stepped alone or with hundreds of others (gcs sweep batches
@@ -83,6 +86,12 @@ def quat_to_rot(q: Array) -> Array:
     R[:, 2, 1] = 2 * (y * z + w * x)
     R[:, 2, 2] = 1 - 2 * (x * x + y * y)
     return R
+
+
+def quat_yaw(q: Array) -> float:
+    """Heading from north of one (w, x, y, z) body FRD -> NED quaternion, rad."""
+    w, x, y, z = (float(c) for c in q)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 @dataclass(frozen=True)
@@ -200,6 +209,19 @@ class QuadrotorFleet:
         self._applied_thrust[now] = self._cmd_thrust[now]
         later = m & ~now
         if later.any():
+            self._pending.append((t, later, self._cmd_rates.copy(), self._cmd_thrust.copy()))
+
+    def command_row(self, t: float, row: int, rates_frd: Array, thrust_norm: float) -> None:
+        """One vehicle's body rates (3,; rad/s, FRD) and normalized thrust received at time t:
+        :meth:`command` with a mask of that row alone, without building arrays of N."""
+        self._cmd_rates[:, row] = rates_frd
+        self._cmd_thrust[row] = min(max(float(thrust_norm), 0.0), 1.0)
+        if self.delay[row] <= 0.0:
+            self._applied_rates[:, row] = self._cmd_rates[:, row]
+            self._applied_thrust[row] = self._cmd_thrust[row]
+        else:
+            later = np.zeros(self.n, dtype=bool)
+            later[row] = True
             self._pending.append((t, later, self._cmd_rates.copy(), self._cmd_thrust.copy()))
 
     def _release_delayed(self, t: float) -> None:
@@ -335,8 +357,36 @@ class QuadrotorFleet:
             d[13] = np.where(fo, (f_c - act[0]) * self._inv_tau_ap, d[13])
         return d
 
-    def step(self, t: float, dt: float) -> None:
-        """Advance the fleet from time t to t + dt (RK4, commands held over the step)."""
+    def at_rest(self, t: float) -> bool:
+        """Every vehicle disarmed on the ground, its motors, rate filters and integrals run
+        down to nothing, no command waiting and no disturbance acting at time t: a step would
+        leave the rigid bodies and inner loops as they are, and only the estimate wanders."""
+        if self.armed.any() or not self.landed.all() or self._pending:
+            return False
+        if self.disturbances:
+            td = t - self.disturbance_t0
+            if any(w.active(td) for w in self.disturbances):
+                return False
+        s = self._s
+        residual = max(
+            float(np.abs(s[VEL]).max()),
+            float(np.abs(s[OMEGA.start :]).max()),  # body rates and motor thrusts
+            float(np.abs(self._gyro_f).max()),
+            float(np.abs(self._dgyro_f).max()),
+            float(np.abs(self._yaw_tq).max()),
+            float(np.abs(self._rate_int).max()),
+        )
+        return residual < REST_EPS
+
+    def rest(self, dt: float) -> None:
+        """Advance a fleet :meth:`at_rest` by dt: the state stays, the estimate moves on."""
+        self.estimator.step(dt)
+
+    def step(self, t: float, dt: float, estimate: bool = True) -> None:
+        """Advance the fleet from time t to t + dt (RK4, commands held over the step).
+
+        ``estimate``: step the estimator model too (a caller that publishes the estimate at a
+        lower rate, as EKF2 does at 100 Hz, steps ``estimator`` itself at that rate)."""
         if self._pending:
             self._release_delayed(t)
         pinned = None
@@ -367,7 +417,8 @@ class QuadrotorFleet:
         elif self._hold_pos:
             self._hold_pos.clear()
         self._s = s_new
-        self.estimator.step(dt)
+        if estimate:
+            self.estimator.step(dt)
         self._record_tracking()
 
     def _ground_contact(self, s0: Array, s: Array) -> None:

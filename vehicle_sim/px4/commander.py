@@ -129,6 +129,12 @@ class Commander:
         return bool(self._recent) and t - self._recent[-1] <= 0.5
 
     # ---------------------------------------------------------------- the clock
+    @property
+    def timer_running(self) -> bool:
+        """Whether :meth:`update` can change anything while the vehicle is disarmed on the
+        ground: only the failsafe Hold's timer (which lands) runs there."""
+        return self.armed or self._failsafe_hold_since is not None
+
     def update(self, t: float, pos_ned: NDArray[np.float64], yaw: float, landed: bool) -> None:
         """Timers: offboard loss, failsafe hold -> land, takeoff done, land -> disarm."""
         p = self.params
