@@ -143,8 +143,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         count = vehicles_per_process(flown, os.cpu_count() or 1)
         if count > 1 and not args.no_spawn and build is None and not args.quiet:
             print(
-                f"gcs run: {flown} vehicles, {count} per vehicle-sim process "
-                "(--count: at most two processes per core)",
+                f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)",
                 file=sys.stderr,
             )
     opt = RunOptions(
@@ -555,8 +554,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--count",
         type=int,
-        help="vehicles per vehicle-sim process (default: one each while there are at most two "
-        "per core, else one process per core)",
+        help="vehicles per vehicle-sim process (default: up to 9, by the measured cost of a "
+        "process and of a vehicle in it, and at most one process per core)",
     )
     r.add_argument("--host", default="127.0.0.1", help="address of the vehicles' MAVLink ports")
     r.add_argument(

@@ -345,7 +345,7 @@ def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
         os.kill(c[0], signal.SIGKILL)
 
     out = tmp_path / "run"
-    s, err = act_mid_flight(out, kill_c, *port_args())
+    s, err = act_mid_flight(out, kill_c, "--count", "1", *port_args())  # a process each
     why = s["vehicles_lost"]["C"]
     assert why.startswith("its vehicle-sim process (instance 2) exited with code -9"), why
     assert str(out / "vehicles" / "instance2.log") in why

@@ -77,3 +77,13 @@ def test_a_large_spawned_fleet_gets_the_wide_layout_and_says_so(capsys, tmp_path
     square = load_mission(CONFIGS / "square_swap.toml")
     assert _run_ports(_args(), square, None, sim=True).ground_base == 14540
     assert capsys.readouterr().err == ""
+
+
+def test_vehicles_per_process_batches_what_fits_a_process_and_spreads_over_the_cores():
+    from gcs.run.spawn import vehicles_per_process
+
+    assert vehicles_per_process(1, 2) == 1
+    assert vehicles_per_process(4, 2) == 4  # the README's first flight: one process
+    assert vehicles_per_process(16, 2) == 9  # two processes, of nine and seven
+    assert vehicles_per_process(64, 2) == 32  # never more processes than cores
+    assert vehicles_per_process(64, 16) == 9

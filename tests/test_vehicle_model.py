@@ -205,3 +205,26 @@ def test_command_row_is_command_with_one_row_masked():
         a.step(k * 0.002, 0.002)
         b.step(k * 0.002, 0.002)
     assert np.array_equal(a._s, b._s)
+
+
+def test_euler_as_px4_sih_steps_follows_rk4_within_a_millimetre_over_a_manoeuvre():
+    """vehicle-sim integrates as PX4's SIH does (one forward-Euler step at 500 Hz, half the
+    cost of RK4); over 3 s of climbing, rolling and yawing on PX4's rate loop it stays within
+    a millimetre and a milliradian per second of gcs sim's RK4."""
+    fleets = {
+        k: QuadrotorFleet([QuadParams()], np.array([[0.0, 0.0, -2.0]]), np.zeros(1), integrator=k)
+        for k in ("rk4", "euler")
+    }
+    for k in range(1500):
+        t = k * 0.002
+        rates = np.array([[0.8 * np.sin(3 * t), -0.5 * np.cos(2 * t), 0.6]])
+        for fl in fleets.values():
+            fl.set_armed(True)
+            fl.command(t, rates, np.array([0.55]))
+            fl.step(t, 0.002)
+    a, b = fleets["rk4"], fleets["euler"]
+    assert np.abs(a.pos_ned - b.pos_ned).max() < 1e-3
+    assert np.abs(a.rates_frd - b.rates_frd).max() < 1e-3
+    assert np.abs(a.pos_ned[0, 2] + 2.0) > 0.5  # it did move
+    with pytest.raises(ValueError, match="integrator"):
+        QuadrotorFleet([QuadParams()], np.zeros((1, 3)), np.zeros(1), integrator="rk2")  # type: ignore[arg-type]

@@ -28,6 +28,7 @@ from vehicle_sim.config import ConfigError, number, params_from_table
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.model import AUTOPILOTS, ESTIMATORS, DisturbanceWindow, QuadParams
+from vehicle_sim.model.quadrotor import INTEGRATORS
 
 EXIT_INVALID = 2
 ORPHAN_MAX_S = 60.0
@@ -209,6 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--yaw-deg", type=float, default=0.0, help="initial heading from north")
     p.add_argument("--physics-hz", type=float, default=500.0)
     p.add_argument(
+        "--integrator",
+        choices=INTEGRATORS,
+        default="euler",
+        help="forward Euler at the physics rate, as PX4's SIH (default), or RK4 as gcs sim",
+    )
+    p.add_argument(
         "--seed",
         type=int,
         help="seed of the estimator model's errors for the first instance (default: the "
@@ -281,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _validate(args)
         configs = build_configs(args)
-        host = VehicleHost(configs, physics_hz=args.physics_hz)
+        host = VehicleHost(configs, physics_hz=args.physics_hz, integrator=args.integrator)
     except ConfigError as exc:
         print(f"vehicle-sim: {exc}", file=sys.stderr)
         return EXIT_INVALID

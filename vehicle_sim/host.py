@@ -23,7 +23,7 @@ from gcs.mavlink.px4_modes import TAKEOFF
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
-from vehicle_sim.model.quadrotor import quat_to_rot, quat_yaw
+from vehicle_sim.model.quadrotor import Integrator, quat_to_rot, quat_yaw
 from vehicle_sim.px4.commander import Commander
 from vehicle_sim.px4.land_detector import LandDetector, LandDetectorParams
 from vehicle_sim.px4.params import ParamTable
@@ -103,6 +103,7 @@ class VehicleHost:
         configs: list[InstanceConfig],
         physics_hz: float = 500.0,
         clock: Callable[[], float] = time.monotonic,
+        integrator: Integrator = "euler",
     ) -> None:
         self.configs = configs
         self.clock = clock
@@ -115,6 +116,7 @@ class VehicleHost:
             np.array([c.yaw_ned_rad for c in configs]),
             windows,
             seeds=[c.instance if c.seed is None else c.seed for c in configs],
+            integrator=integrator,  # PX4's SIH: forward Euler at its loop rate
         )
         self.instances: list[VehicleInstance] = []
         for row, c in enumerate(configs):

@@ -144,7 +144,7 @@ async def spawn_px4(
     Every working folder is made fresh: PX4 keeps its parameters there (parameters.bson), and
     a previous run's would otherwise override the ones given here.
     """
-    base = out_dir / "px4"
+    base = out_dir.resolve() / "px4"  # PX4 runs in its working folder: -w must not be relative
     procs: list[asyncio.subprocess.Process] = []
     started: list[Px4Instance] = []
     for v in sorted(vehicles, key=lambda v: v.instance):

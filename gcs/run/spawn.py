@@ -99,14 +99,25 @@ def port_clashes(ports: Ports, instances: list[int]) -> list[str]:
     return clashes
 
 
+PROCESS_CORE = 0.13
+"""What one vehicle-sim process costs in flight whatever it holds (its 500 Hz physics step is
+batched over its vehicles), in cores, as measured on a 2-core VM where PX4 v1.16 SIH took 0.10
+a core per instance beside it: one vehicle a process 0.167, four in one process 0.284."""
+VEHICLE_CORE = 0.04
+"""What each vehicle adds to its process in flight (its commands in, telemetry out), cores."""
+PROCESS_BUDGET_CORE = 0.5
+"""The share of a core one vehicle-sim process is planned to take, leaving the rest of the
+machine to the ground service and the other processes."""
+
+
 def vehicles_per_process(vehicles: int, cores: int) -> int:
-    """``gcs run --count`` when it is not given: one vehicle-sim process per vehicle, as PX4 SITL
-    runs them, while there are at most two per core; beyond that, one process per core. Each
-    process steps its physics at 500 Hz whatever it holds: 16 processes of one vehicle took
-    12-19 % of a core each, 2.4 cores on this 2-core VM, and starved the ground service (tick
-    lateness p99 150-780 ms, 400 deadline misses); two of eight fly as gcs bench --run does."""
+    """``gcs run --count`` when it is not given: as many vehicles in one vehicle-sim process as
+    fit in PROCESS_BUDGET_CORE by the measured costs above (9), and never more processes than
+    cores. Four vehicles fly in one process at 0.28 of a core, where four processes of one took
+    0.67 (and, on a machine 4-5 times slower, saturated 2 cores and starved the service)."""
     cores = max(1, cores)
-    return 1 if vehicles <= 2 * cores else -(-vehicles // cores)
+    fits = max(1, int((PROCESS_BUDGET_CORE - PROCESS_CORE) / VEHICLE_CORE))
+    return max(min(vehicles, fits), -(-vehicles // cores))
 
 
 def group_vehicles(vehicles: list[VehicleConfig], count: int) -> list[list[VehicleConfig]]:

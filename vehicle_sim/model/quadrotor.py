@@ -1,7 +1,8 @@
 """N rigid-body quadrotors with their autopilot inner loops (eq 1 of the paper, in NED/FRD).
 
-State per vehicle (one column of a (17, N) array, integrated by RK4 with commands held over a
-step; one row per component keeps every numpy operation on a contiguous vector of N):
+State per vehicle (one column of a (17, N) array, integrated by RK4 (gcs sim) or by one
+forward-Euler step as PX4's SIH does (vehicle-sim), commands held over a step; one row per
+component keeps every numpy operation on a contiguous vector of N):
 
     pos_ned (3) | vel_ned (3) | q = (w, x, y, z), body FRD -> NED (4) | omega_frd (3) | act (4)
 
@@ -35,6 +36,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,6 +52,8 @@ __all__ = ["QuadrotorFleet", "TrackingBounds", "quat_to_rot", "quat_yaw", "STATE
 STATE_SIZE = 17
 POS, VEL, QUAT, OMEGA, ACT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
 IDEAL, FIRST_ORDER, RATE_LOOP = (AUTOPILOTS.index(k) for k in AUTOPILOTS)
+Integrator = Literal["rk4", "euler"]
+INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
 REST_EPS = 1e-9
 """Below this (m/s, rad/s, N, normalized torque) a grounded, disarmed vehicle is at rest."""
 # Every product of a small matrix and a (k, N) array below is written as elementwise products
@@ -123,8 +127,13 @@ class QuadrotorFleet:
         yaw_ned_rad: Array,
         disturbances: list[DisturbanceWindow] | None = None,
         seeds: list[int] | None = None,
+        integrator: Integrator = "rk4",
     ) -> None:
         n = len(params)
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator: one of {', '.join(INTEGRATORS)} (got {integrator!r})")
+        self.integrator = integrator
+        """``rk4`` (gcs sim) or ``euler``: one forward-Euler step, as PX4's SIH integrates."""
         self.n = n
         self.params = list(params)
         self.kind = np.array([AUTOPILOTS.index(p.autopilot) for p in params])
@@ -383,7 +392,7 @@ class QuadrotorFleet:
         self.estimator.step(dt)
 
     def step(self, t: float, dt: float, estimate: bool = True) -> None:
-        """Advance the fleet from time t to t + dt (RK4, commands held over the step).
+        """Advance the fleet from time t to t + dt (RK4 or Euler, commands held over the step).
 
         ``estimate``: step the estimator model too (a caller that publishes the estimate at a
         lower rate, as EKF2 does at 100 Hz, steps ``estimator`` itself at that rate)."""
@@ -403,12 +412,15 @@ class QuadrotorFleet:
             ideal = self._is_ideal
             s0[OMEGA] = np.where(ideal, rates_c, s0[OMEGA])
             s0[13] = np.where(ideal, f_c, s0[13])
-        h = 0.5 * dt
         k1 = self._derivative(s0, rates_c, f_c, rotors_c)
-        k2 = self._derivative(s0 + h * k1, rates_c, f_c, rotors_c)
-        k3 = self._derivative(s0 + h * k2, rates_c, f_c, rotors_c)
-        k4 = self._derivative(s0 + dt * k3, rates_c, f_c, rotors_c)
-        s_new = s0 + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if self.integrator == "euler":
+            s_new = s0 + dt * k1
+        else:
+            h = 0.5 * dt
+            k2 = self._derivative(s0 + h * k1, rates_c, f_c, rotors_c)
+            k3 = self._derivative(s0 + h * k2, rates_c, f_c, rotors_c)
+            k4 = self._derivative(s0 + dt * k3, rates_c, f_c, rotors_c)
+            s_new = s0 + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
         s_new[QUAT] /= np.sqrt((s_new[QUAT] ** 2).sum(axis=0))
         self._omega_prev = s0[OMEGA]
         self._ground_contact(s0, s_new)
