@@ -29,6 +29,7 @@ from gcs.netutil import free_port_block
 from gcs.run.spawn import config_toml, free_port_args
 from gcs.viewer.recorder import MCAP_NAME
 from gcs.viewer.series import SCHEMA_NAME
+from tests import cpu_quota
 from tests.foxglove_reading import (
     live_messages,
     log_rows,
@@ -842,3 +843,21 @@ def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(
     assert all("child processes 0" in ln and "python blocks" in ln for ln in lines)
     bad = gcs_cli("run", str(mission), "--repeat", "0", timeout=60)
     assert bad.returncode == 2 and "--repeat: must be at least 1 (got 0)" in bad.stderr
+
+
+@pytest.mark.skipif(cpu_quota.unavailable() is not None, reason=str(cpu_quota.unavailable()))
+def test_the_first_flight_completes_inside_a_one_core_cpu_quota(tmp_path):
+    """The README's first command as it stands (its own vehicle-sim, default --count), held to
+    one core of this 2-core machine with everything it starts: completed, fewer than 2 % of
+    the control periods missed, never closer than 1.5 m."""
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "gcs", "run", str(CONFIGS / "square_swap.toml"), "--out"]
+    with cpu_quota.CpuQuota(1.0) as q:
+        proc = q.popen([*argv, str(out), "--quiet", *port_args()], stderr=subprocess.PIPE)
+        _, err = proc.communicate(timeout=200)
+        throttled = q.throttled_s()
+    s = json.loads((out / "summary.json").read_text())
+    steps = s["control"]["steps"]
+    assert s["status"] == "completed", (s["status"], err[-2000:])
+    assert s["control"]["deadline_misses"] < 0.02 * steps, (s["control"], throttled)
+    assert s["min_separation_m"] >= 1.5
