@@ -164,3 +164,14 @@ def test_the_host_skips_integrating_a_fleet_at_rest_and_flies_once_armed():
     fly_offboard(h, [0.0, 0.0, 0.0], 0.62, 1.0)
     assert h.stats.rest_steps - resting <= h.tick_every  # at most until the next tick
     assert h.fleet.pos_ned[0, 2] < -0.1  # climbing (NED)
+
+
+def test_a_fleet_at_rest_reports_the_time_moving_on():
+    h = host(estimator="truth")  # nothing else moves on the ground
+    for _ in range(600):
+        h.step_physics()
+    t1 = h.instances[0].snapshot().boot_us
+    for _ in range(10):
+        h.step_physics()
+    assert h.stats.rest_steps > 500
+    assert h.instances[0].snapshot().boot_us - t1 == 10 * round(h.dt * 1e6)

@@ -333,9 +333,9 @@ class VehicleHost:
             self.stats.rest_steps += 1
         else:
             self.fleet.step(self.t, self.dt, estimate=not self._estimates)
-            self._view = None
         self.stats.steps += 1
         self.t = self.stats.steps * self.dt
+        self._view = None  # its time has moved on, if nothing else
 
     def _catch_up(self) -> None:
         """Step the physics up to the wall clock (at most MAX_CATCH_UP_STEPS at once)."""
