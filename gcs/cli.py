@@ -141,7 +141,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if count is None:
         flown = len(shard or names)
         count = vehicles_per_process(flown, os.cpu_count() or 1)
-        if count > 1 and not args.no_spawn and build is None and not args.quiet:
+        if 1 < count < flown and not args.no_spawn and build is None and not args.quiet:
             print(
                 f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)",
                 file=sys.stderr,
