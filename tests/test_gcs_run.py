@@ -861,3 +861,24 @@ def test_the_first_flight_completes_inside_a_one_core_cpu_quota(tmp_path):
     assert s["status"] == "completed", (s["status"], err[-2000:])
     assert s["control"]["deadline_misses"] < 0.02 * steps, (s["control"], throttled)
     assert s["min_separation_m"] >= 1.5
+
+
+def test_a_machine_that_misses_the_real_time_limits_is_refused_before_t0_and_lands(tmp_path):
+    """The pre-flight gate on real processes: a [realtime] limit no machine meets (1 us of
+    tick lateness) stands in for a machine too slow; the fleet takes off and hovers, is refused
+    at t = 0 with one line naming the figure, its limit and the cure, holds and lands."""
+    m = tmp_path / "strict.toml"
+    m.write_text(
+        (CONFIGS / "square_swap.toml").read_text()
+        + "\n[realtime]\nmax_tick_lateness_p95_ms = 0.001\n"
+    )
+    s = gcs_run(m, tmp_path / "run", *port_args())
+    assert s["_rc"] == 1 and s["status"] == "refused"
+    lines = [ln for ln in s["_stderr"].splitlines() if "refused before t = 0" in ln]
+    assert len(lines) == 1 and "(limit 0.001 ms)" in lines[0] and "the cure:" in lines[0]
+    pre = s["realtime"]["preflight"]
+    assert pre["periods"] > 100 and pre["refused"] in lines[0]
+    assert all(r > 0.5 for r in pre["odometry_rate_fraction"].values())
+    assert all(s["landed_at_exit"].values())
+    log = read_log(tmp_path / "run" / "log.csv")
+    assert not np.any(log.phase == "coordinated")  # never started

@@ -124,6 +124,9 @@ BROKEN = [
         GOOD + '\n[[network.session_outages]]\nvehicle = "Q"\nstart_s = 1.0\nend_s = 2.0\n',
         "network.session_outages[0].vehicle: names an unknown vehicle",
     ),
+    (GOOD + "\n[realtime]\nmax_deadline_miss_fraction = 1.5\n", "realtime.max_deadline_miss"),
+    (GOOD + "\n[realtime]\nmax_tick_lateness_p95_ms = 0\n", "realtime.max_tick_lateness_p95"),
+    (GOOD + "\n[realtime]\nwatch = 1\n", "realtime.watch: unknown key"),
 ]
 
 

@@ -24,6 +24,7 @@ from gcs.mission.schema import (
     MissionSection,
     NetworkConfig,
     PathConfig,
+    RealtimeConfig,
     SecurityConfig,
     SessionOutageConfig,
     Vec3,
@@ -42,6 +43,7 @@ _TOP_KEYS = {
     "network",
     "disturbances",
     "security",
+    "realtime",
 }
 
 
@@ -423,8 +425,40 @@ def parse_mission(data: dict[str, Any], file: str = "mission.toml") -> Mission:
     network = _network(top.sub("network"), names)
     disturbances = _disturbances(top.array_of_tables("disturbances"), names)
     security = _security(top.sub("security"), file)
+    realtime = _realtime(top.sub("realtime"))
     return Mission(
-        file, section, coordination, gains, tuple(vehicles), network, disturbances, security
+        file,
+        section,
+        coordination,
+        gains,
+        tuple(vehicles),
+        network,
+        disturbances,
+        security,
+        realtime,
+    )
+
+
+def _realtime(t: _Table) -> RealtimeConfig:
+    d = RealtimeConfig
+    t.check_keys({f.name for f in fields(d)})
+
+    def fraction(name: str) -> float:
+        return t.number(name, getattr(d, name), minimum=0.0, maximum=1.0)
+
+    def positive(name: str) -> float:
+        return t.number(name, getattr(d, name), minimum=0.0, strict_min=True)
+
+    return RealtimeConfig(
+        window_s=t.number("window_s", d.window_s, minimum=0.1),
+        max_deadline_miss_fraction=fraction("max_deadline_miss_fraction"),
+        max_tick_lateness_p95_ms=positive("max_tick_lateness_p95_ms"),
+        min_odometry_rate_fraction=fraction("min_odometry_rate_fraction"),
+        max_odometry_age_p95_ms=positive("max_odometry_age_p95_ms"),
+        hold_tick_lateness_ms=t.number(
+            "hold_tick_lateness_ms", d.hold_tick_lateness_ms, minimum=0.0
+        ),
+        hold_odometry_age_ms=t.number("hold_odometry_age_ms", d.hold_odometry_age_ms, minimum=0.0),
     )
 
 

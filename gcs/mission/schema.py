@@ -244,6 +244,30 @@ class SecurityConfig:
 
 
 @dataclass(frozen=True)
+class RealtimeConfig:
+    """What ``gcs run`` asks of the machine (gcs.run.realtime_gate): measured over the hover
+    before t = 0, a figure past its limit refuses the coordinated phase (the fleet holds and
+    lands, status ``refused``); in flight, a hard limit holds the fleet."""
+
+    window_s: float = 2.0
+    """The pre-flight window: the last seconds of the take-off and hover before t = 0, s."""
+    max_deadline_miss_fraction: float = 0.1
+    """Control periods that started more than one period late, of those in the window."""
+    max_tick_lateness_p95_ms: float = 90.0
+    """95th percentile of how late the control periods started, ms: a command that late is
+    what the PX4-like rate loop tolerates (it lost the attitude at 90 ms of command delay)."""
+    min_odometry_rate_fraction: float = 0.5
+    """Each vehicle's ODOMETRY rate in the window, as a fraction of the rate asked for."""
+    max_odometry_age_p95_ms: float = 90.0
+    """95th percentile of each vehicle's ODOMETRY age when the control period reads it, ms."""
+    hold_tick_lateness_ms: float = 500.0
+    """In flight: one control period this late holds the fleet, ms; 0: never."""
+    hold_odometry_age_ms: float = 500.0
+    """In flight: the median over the live vehicles of their ODOMETRY age past this holds the
+    fleet (one vehicle whose telemetry stops is lost, not held: the median), ms; 0: never."""
+
+
+@dataclass(frozen=True)
 class Mission:
     file: str
     mission: MissionSection
@@ -253,6 +277,7 @@ class Mission:
     network: NetworkConfig
     disturbances: tuple[DisturbanceConfig, ...] = field(default=())
     security: SecurityConfig = field(default=SecurityConfig())
+    realtime: RealtimeConfig = field(default=RealtimeConfig())
 
     @property
     def names(self) -> list[str]:

@@ -164,6 +164,8 @@ class VehicleLink:
         samples a second per vehicle, numpy arrays are made only for those that are used."""
         self.odometry_usec = 0
         self.odometry_at = -math.inf
+        self.odometry_count = 0
+        """ODOMETRY samples received (the real-time gate's rate)."""
         """Local clock when the newest valid ODOMETRY's datagram arrived, s."""
         self._odometry_arrays: Odometry | None = None
         self.heartbeat: Any = None
@@ -299,6 +301,7 @@ class VehicleLink:
         self.odometry_row = (*pose[:3], *vel, *q, *rates)
         self.odometry_usec = time_usec
         self.odometry_at = now
+        self.odometry_count += 1
         self._odometry_arrays = None
         if self.boot.feed(time_usec * 1e-6, now):
             self.restarted_at = now

@@ -44,6 +44,7 @@ from gcs.run.gamma_zenoh import GammaSession, endpoint
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.px4_sitl import Px4Instance, spawn_px4
 from gcs.run.realtime import raise_priority
+from gcs.run.realtime_gate import Preflight, RealtimeGate
 from gcs.run.spawn import (
     Ports,
     busy_simulator_ports,
@@ -208,6 +209,10 @@ class FleetService:
         self.aborting = False
         self.fleet_hold: Breach | None = None
         """Two vehicles came closer than mission.hold_separation_m: the fleet was held."""
+        self.preflight: Preflight | None = None
+        """The real-time gate's figures over the hover before t = 0 (gcs.run.realtime_gate)."""
+        self.realtime_hold: str | None = None
+        """Why the real-time gate's hard limits held the fleet in flight (None: they did not)."""
         self.origin_ned = np.zeros((len(self.local), 3))
         self._session_up = dict.fromkeys(self.local_names, True)
         self._session_tasks: dict[str, asyncio.Task[None]] = {}
@@ -606,6 +611,7 @@ class FleetService:
         local_cols = [self.gidx[nm] for nm in self.local_names]
         t_start = self.t_start_local
         assert t_start is not None
+        gate = RealtimeGate(self.m.realtime, self.local_names, sec.control_rate_hz)
         try:
             while True:
                 target = t_start + k * dt
@@ -616,6 +622,9 @@ class FleetService:
                 if now - target > dt:
                     self.stats.deadline_misses += 1
                 t = self._mission_time()
+                if self._realtime_gate(gate, t, now - target, now):
+                    status = "refused"
+                    break
                 self._script_sessions(t)
                 # in flight to a session that has closed since: lost
                 due = [
@@ -681,6 +690,28 @@ class FleetService:
         finally:
             log.close()
         return status, t
+
+    def _realtime_gate(self, gate: RealtimeGate, t: float, lateness_s: float, now: float) -> bool:
+        """Sample the pre-flight window, judge it at t = 0 (True: refused), then watch the hard
+        limits in flight (past one, the fleet is held: the loop ends after this tick)."""
+        ages = [now - lk.odometry_at for lk in self.links]
+        if t < 0.0:
+            gate.sample(t, lateness_s, ages, [lk.odometry_count for lk in self.links])
+            return False
+        if self.preflight is None:
+            self.preflight = gate.preflight()
+            if self.preflight.refusal is not None:
+                self._say(f"refused before t = 0: {self.preflight.refusal}")
+                return True
+            return False
+        gone = self.lost.keys() | self.held.keys()
+        live = [a for a, lk in zip(ages, self.links, strict=True) if lk.name not in gone]
+        why = gate.in_flight(lateness_s, live)
+        if why is not None and self.realtime_hold is None:
+            self.realtime_hold = why
+            self.aborting = True
+            self._say(f"fleet held: {why}")
+        return False
 
     def _disarm_once(self, i: int) -> None:
         """Disarm a vehicle that has landed, in a task (once; the mission's end disarms again)."""
@@ -864,6 +895,11 @@ class FleetService:
             else:
                 if self.fleet_hold is not None:
                     reason = self.fleet_hold.line()
+                elif self.realtime_hold is not None:
+                    reason = f"fleet held: {self.realtime_hold}"
+                elif self.preflight is not None and self.preflight.refusal is not None:
+                    reason = f"refused before t = 0: {self.preflight.refusal}"
+                if reason:
                     await self._hold_all()
                 await self._land_all()
         except asyncio.CancelledError:
@@ -948,6 +984,11 @@ class FleetService:
                 "gamma_rejected_by_kind": dict(self.stats.gamma_rejected_by_kind),
                 "gamma_authenticated": self.gamma_key is not None,
                 "session_outages": self.outages,
+            },
+            "realtime": {
+                "limits": dataclasses.asdict(self.m.realtime),
+                "preflight": None if self.preflight is None else self.preflight.figures(),
+                "held": self.realtime_hold,
             },
             "startup": self._startup_figures(),
             "process": _process_figures(),
