@@ -319,6 +319,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
         print(format_batch(batch_rows(quick=args.quick)))
         return 0
+    if args.cpu:
+        return _bench_cpu(args)
     if args.px4 is not None:
         return _bench_px4(args)
     from gcs.bench import run_benchmarks
@@ -345,6 +347,26 @@ def _bench_run(args: argparse.Namespace) -> int:
         )
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+def _bench_cpu(args: argparse.Namespace) -> int:
+    """vehicle-sim's and the service's CPU per vehicle, and PX4 SIH's beside (gcs.bench_cpu)."""
+    from gcs.bench_cpu import SIZES, cpu_rows, format_cpu, machine_speed, px4_figures
+    from gcs.run.px4_sitl import PX4_ENV, Px4Error, px4_dir
+
+    build = None
+    if args.px4 is not None or os.environ.get(PX4_ENV):
+        try:
+            build = px4_dir(args.px4)
+        except Px4Error as exc:
+            print(f"gcs bench: {exc}", file=sys.stderr)
+            return EXIT_INVALID
+    speed = machine_speed()
+    sizes = (1, 4) if args.quick else SIZES
+    rows = cpu_rows(sizes, idle_s=5.0 if args.quick else 15.0)
+    px4 = px4_figures(build, idle_s=5.0 if args.quick else 15.0) if build is not None else None
+    print(format_cpu(rows, speed, px4))
     return 0
 
 
@@ -689,6 +711,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="instead: the physics' vehicle-steps per second for 4, 64 and 1024 vehicles, "
         "against rotorpy's batched simulator (pip install 'rotorpy[batched]>=2.1,<3')",
+    )
+    b.add_argument(
+        "--cpu",
+        action="store_true",
+        help="instead: CPU per vehicle of vehicle-sim and of the service, idle and in flight, "
+        "for 1, 4, 16 and 64 vehicles, with PX4 SITL SIH's beside them when --px4 DIR or "
+        "$TCPF_PX4_SITL names a build",
     )
     b.add_argument("--sizes", default="4,16,32,64", help="with --run: fleet sizes")
     b.add_argument("--json", help="with --run: also write the rows to this file")

@@ -55,3 +55,32 @@ def test_the_batched_physics_benchmark_steps_our_fleet_and_says_when_rotorpy_is_
     assert "(rotorpy[batched] not installed)" in text and "ratio =" not in text
     text = format_batch([(4, 4 * rate, 2 * rate)])
     assert text.splitlines()[-2].endswith("2.0x") and text.endswith("more vehicles a second)")
+
+
+def test_the_cpu_bench_groups_simulators_as_gcs_run_and_fits_the_services_cost():
+    from gcs.bench_cpu import CpuRow, _sim_argvs, format_cpu, service_fit
+    from gcs.run.spawn import vehicles_per_process
+
+    argvs = _sim_argvs(16)
+    per = vehicles_per_process(16, __import__("os").cpu_count() or 1)
+    counts = [int(a[a.index("--count") + 1]) for a in argvs]
+    assert sum(counts) == 16 and max(counts) == per
+    firsts = [int(a[a.index("--instance") + 1]) for a in argvs]
+    assert firsts == list(range(0, 16, per))
+    # the service as a + b N, from rows made so: 0.05 + 0.02 N
+    rows = [CpuRow(n, 1, 0.01, 0.07, (0.05 + 0.02 * n) / n, "completed") for n in (1, 4, 16)]
+    a, b = service_fit(rows)  # type: ignore[misc]
+    assert abs(a - 0.05) < 1e-9 and abs(b - 0.02) < 1e-9
+    text = format_cpu(rows, (0.02, 300.0), (0.10, 0.101, "completed"))
+    assert "| 16 | 1 | 1.0 % | 7.0 % | 2.3 % | completed |" in text
+    assert "| PX4 SIH | one per vehicle | 10.0 % | 10.1 %" in text
+    assert "5.0 % of a core fixed + 2.0 % per vehicle" in text
+    assert "bare asyncio loop at 100 Hz takes 2.0 %" in text
+
+
+def test_the_cpu_bench_flies_one_vehicle_of_square_swap_alone(tmp_path: Path):
+    from gcs.bench_cpu import _flight_mission
+    from gcs.mission import load_mission
+
+    assert load_mission(_flight_mission(1, tmp_path)).names == ["A"]
+    assert len(load_mission(_flight_mission(16, tmp_path)).names) == 16
