@@ -51,6 +51,7 @@ class EstimatorModel:
         self.e_vel = np.zeros((3, n))
         self._u = np.zeros((3, n))
         self._any = bool(self.on.any())
+        self._factor_cache: dict[float, tuple[Array, Array, Array, Array, Array]] = {}
         if self._any:  # start from (about) the stationary distribution
             for _ in range(int(5 * max(self._tp.max(), self._tv.max()) / 0.01)):
                 self.step(0.01)
@@ -58,15 +59,25 @@ class EstimatorModel:
     def _draw(self) -> Array:
         return np.stack([r.standard_normal(6) for r in self._rngs], axis=1)
 
+    def _factors(self, dt: float) -> tuple[Array, Array, Array, Array, Array]:
+        """phi and the drive's scale of each process for a step dt (made once per step size:
+        gcs sim steps at one dt, vehicle-sim at multiples of its tick)."""
+        f = self._factor_cache.get(dt)
+        if f is None:
+            fu, fv = np.exp(-dt / self._tu), np.exp(-dt / self._tv)
+            fp = np.exp(-dt / self._tp)
+            f = (fu, self._su * np.sqrt(1.0 - fu**2), fp, fv, self._sv * np.sqrt(1.0 - fv**2))
+            self._factor_cache[dt] = f
+        return f
+
     def step(self, dt: float) -> None:
         if not self._any:
             return
         w = self._draw()
-        fu, fv = np.exp(-dt / self._tu), np.exp(-dt / self._tv)
-        self._u = fu * self._u + self._su * np.sqrt(1.0 - fu**2) * w[:3]
-        fp = np.exp(-dt / self._tp)
+        fu, su, fp, fv, sv = self._factors(dt)
+        self._u = fu * self._u + su * w[:3]
         self.e_pos = (fp * self.e_pos + (1.0 - fp) * self._u) * self.on
-        self.e_vel = (fv * self.e_vel + self._sv * np.sqrt(1.0 - fv**2) * w[3:]) * self.on
+        self.e_vel = (fv * self.e_vel + sv * w[3:]) * self.on
 
     def position(self, pos_ned: Array) -> Array:
         """Estimated positions (N, 3) from the true ones."""
