@@ -37,10 +37,10 @@ from tests.foxglove_reading import (
     read_truncated,
     ros2_decoder,
 )
-from tests.helpers import CONFIGS, REALTIME, fly, gcs_cli, mission
+from tests.helpers import CONFIGS, REALTIME, REALTIME_B, fly, gcs_cli, mission
 from tests.shards import assert_they_waited_for_b, fly_shards
 
-pytestmark = [pytest.mark.timeout(240), pytest.mark.slow, REALTIME]
+pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]  # each test: REALTIME or REALTIME_B
 
 
 def port_args(n: int = 8) -> list[str]:
@@ -139,6 +139,7 @@ def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1) -> None:
     assert n["gamma_sent"] > 0 and n["gamma_received"] > 0
 
 
+@REALTIME_B
 def test_run_square_swap_served_live_to_foxglove_and_in_flight_mcap(tmp_path):
     out = tmp_path / "run"
     port = free_port_block(1, socket.SOCK_STREAM)
@@ -186,6 +187,7 @@ def test_run_square_swap_served_live_to_foxglove_and_in_flight_mcap(tmp_path):
     assert first.t == pytest.approx(float(rows["A"][0]["t"]), abs=1e-9)
 
 
+@REALTIME
 def test_run_dropouts_loss_lag_gust(tmp_path):
     s = gcs_run(
         CONFIGS / "square_swap_dropouts.toml", tmp_path / "run", "--count", "4", *port_args()
@@ -197,6 +199,7 @@ def test_run_dropouts_loss_lag_gust(tmp_path):
     assert s["network"]["gamma_dropped_by_loss"] > 0
 
 
+@REALTIME_B
 def test_run_steady_wind_neither_stalls_nor_biases_the_fleet(tmp_path):
     """B in a steady 2 N wind for the whole flight, on real vehicle-sim processes: the force
     observer takes the bias out of e_x, so eq 29 does not read it as lag (without it the
@@ -211,6 +214,7 @@ def test_run_steady_wind_neither_stalls_nor_biases_the_fleet(tmp_path):
     assert abs(last - max(v["arrival_time_s"] for v in windless["vehicles"].values())) < 0.5
 
 
+@REALTIME_B
 def test_run_says_live_when_two_vehicles_come_too_close(tmp_path):
     """The held mission flown by the clock baseline, which flies A into B's way: gcs run says
     so while it happens, one line in and one out per approach, and the closest distance it
@@ -232,6 +236,7 @@ def test_run_says_live_when_two_vehicles_come_too_close(tmp_path):
     assert closest and abs(min(closest) - s["min_separation_m"]) < 0.01
 
 
+@REALTIME
 def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     """square_swap_faults: 50 % loss, 200 ms delay, the dropouts, and C's zenoh session really
     closed at t = 4 s and opened again at t = 6 s. The fleet still arrives together (the
@@ -281,6 +286,7 @@ def stall_process(proc: subprocess.Popen[str], stop: threading.Event, seed: int 
     return n
 
 
+@REALTIME
 def test_run_through_the_faults_while_the_ground_service_stalls(tmp_path):
     """square_swap_faults with the gcs run process frozen for 40-90 ms about twice a second.
     Before the gamma_ddot bound was smooth and lowered to 1, a rejoining C caught up hard,
@@ -335,6 +341,7 @@ def spawned_simulators(out: Path) -> dict[int, list[bytes]]:
     return sims
 
 
+@REALTIME
 def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
     """A vehicle-sim that gcs run started and that ends (here kill -9) is known lost from its
     exit, not after its telemetry timed out, and the line names its instance and its log."""
@@ -369,6 +376,7 @@ def hold_c_from_another_ground_station(ports: list[str]) -> Callable[[Path], Non
     return hold_c
 
 
+@REALTIME_B
 def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
     """Another ground station switches C to Hold mid-flight: gcs run sees the mode in C's
     heartbeat, says so, keeps C out of the graph and sends it nothing more; the others
@@ -383,6 +391,7 @@ def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
     assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
 
 
+@REALTIME
 def test_the_others_keep_apart_from_a_vehicle_held_in_their_way(tmp_path):
     """The same hold of C with the keep-apart barrier on (its default, d_s = 1.1 m): C hovers
     where A's path ends 0.5 m from it, and A brakes and waits about 1 m away instead of flying
@@ -444,6 +453,7 @@ class GcsLinkListener(threading.Thread):
                     self.speeds.setdefault(sysid, []).append((modes[-1], speed))
 
 
+@REALTIME_B
 def test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it(tmp_path):
     """square_swap's vehicles pass 2.26 m apart; with mission.hold_separation_m = 2.3 that is a
     breach: gcs run says so, switches every vehicle to the autopilot's Hold, where it brakes
@@ -483,6 +493,7 @@ def test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it(tmp_
         assert in_hold and max(in_hold[-5:]) < 0.2, in_hold
 
 
+@REALTIME
 def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
     """kill -9 of gcs run mid-mission: the simulators it started fall back on PX4's offboard
     failsafe (Hold, then Land after SIM_OBL_LAND_T 10 s), disarm on the ground and then end,
@@ -523,6 +534,7 @@ def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
 
 
 @pytest.mark.parametrize("held", ["vehicle", "ground", "zenoh"])
+@REALTIME_B
 def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
     """A leftover simulator (or anything else) on a simulator's port would answer in place of
     the one gcs run starts; on the ground's port the link cannot open, on a zenoh port the
@@ -553,6 +565,7 @@ def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
     assert not (tmp_path / "run" / "vehicles").exists()  # nothing was started
 
 
+@REALTIME_B
 def test_a_live_view_port_in_use_is_one_line_before_anything_starts(tmp_path):
     port = free_port_block(1, socket.SOCK_STREAM)
     holder = socket.socket()
@@ -573,6 +586,7 @@ def test_a_live_view_port_in_use_is_one_line_before_anything_starts(tmp_path):
     assert not (tmp_path / "run" / MCAP_NAME).exists()
 
 
+@REALTIME
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):
     sa, sb = fly_shards(tmp_path, ["--count", "2", *port_args()], [], [])
     assert_they_waited_for_b(sa, sb)
@@ -643,6 +657,7 @@ def assert_completed_but_for(s: dict[str, Any], name: str, err: str) -> None:
         assert pair.startswith("vehicles ") and name in pair.split()[1:], w
 
 
+@REALTIME
 def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
     def kill_c(procs, argv):
         procs["C"].send_signal(signal.SIGKILL)
@@ -657,6 +672,7 @@ def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
     assert "gcs run: vehicle C lost" in err
 
 
+@REALTIME_B
 def test_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
     """C's simulator is killed and started again mid-mission (same instance, same ports): the
     service sees its boot time go back, reports it, keeps it out of the graph and never arms
@@ -704,6 +720,7 @@ def test_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
     assert seen["ess"].landed_state == 1  # MAV_LANDED_STATE_ON_GROUND
 
 
+@REALTIME
 def test_vehicle_that_answers_again_after_its_loss_is_held(tmp_path):
     """C's simulator is frozen for 3 s (SIGSTOP) and then goes on: the service declares it
     lost, and when it answers again it is reported and held, not taken back into the graph."""
@@ -726,6 +743,7 @@ def test_vehicle_that_answers_again_after_its_loss_is_held(tmp_path):
         assert s["vehicles"][name]["final_position_error_m"] < 0.05
 
 
+@REALTIME_B
 def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
     out = tmp_path / "run"
     p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *port_args())
@@ -761,6 +779,7 @@ path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
 """
 
 
+@REALTIME_B
 def test_px4_style_local_frames_need_align_origins(tmp_path):
     """PX4 SITL starts every instance's local frame at its spawn point: B reports (0, 0, 0)
     although the mission has it 3 m north. gcs run refuses that unless told to align."""
@@ -815,6 +834,7 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
             p.wait(timeout=10)
 
 
+@REALTIME_B
 def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(tmp_path):
     """--repeat (the soak's entry point): each run in its own folder, the counts printed."""
     mission = tmp_path / "two.toml"
@@ -846,6 +866,7 @@ def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(
 
 
 @pytest.mark.skipif(cpu_quota.unavailable() is not None, reason=str(cpu_quota.unavailable()))
+@REALTIME
 def test_the_first_flight_completes_inside_a_one_core_cpu_quota(tmp_path):
     """The README's first command as it stands (its own vehicle-sim, default --count), held to
     one core of this 2-core machine with everything it starts: completed, fewer than 2 % of
@@ -863,6 +884,7 @@ def test_the_first_flight_completes_inside_a_one_core_cpu_quota(tmp_path):
     assert s["min_separation_m"] >= 1.5
 
 
+@REALTIME_B
 def test_a_machine_that_misses_the_real_time_limits_is_refused_before_t0_and_lands(tmp_path):
     """The pre-flight gate on real processes: a [realtime] limit no machine meets (1 us of
     tick lateness) stands in for a machine too slow; the fleet takes off and hovers, is refused

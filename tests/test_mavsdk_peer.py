@@ -11,10 +11,10 @@ from typing import Any
 
 import pytest
 
-from tests.helpers import REALTIME
+from tests.helpers import REALTIME_B
 from tests.mavclient import vehicle_sim
 
-pytestmark = [pytest.mark.slow, REALTIME]  # real processes (pyproject.toml)
+pytestmark = [pytest.mark.slow, REALTIME_B]  # real processes (pyproject.toml)
 
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 

@@ -10,12 +10,12 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
-from tests.helpers import REALTIME
+from tests.helpers import REALTIME_B
 from tests.mavclient import GroundLink, vehicle_sim
 from vehicle_sim.model import QuadParams
 from vehicle_sim.px4.params import ParamTable
 
-pytestmark = [pytest.mark.slow, REALTIME]  # real processes (pyproject.toml)
+pytestmark = [pytest.mark.slow, REALTIME_B]  # real processes (pyproject.toml)
 
 OFFBOARD = 6
 
