@@ -14,7 +14,8 @@ time) over a stated window, for processes started as ``gcs run`` starts them:
   and square_swap flown by ``gcs run --px4``, its px4 processes sampled from /proc;
 - the service's cost as a fixed part and a part per vehicle, by least squares over the rows;
 - the machine's speed beside them, as these machines differ from week to week: a bare asyncio
-  loop waking at 100 Hz (share of a core) and one RK4 physics step of one vehicle (µs).
+  loop waking at 100 Hz (share of a core) and one RK4 physics step of one vehicle (µs);
+- why a flight did not complete (the real-time gate refuses what the machine cannot hold).
 """
 
 from __future__ import annotations
@@ -57,6 +58,8 @@ class CpuRow:
     sim_flight: float | None
     service_flight: float | None
     status: str
+    reason: str | None = None
+    """Why the flight did not complete (the summary's reason)."""
 
 
 def _cpu_s(pids: list[int]) -> float:
@@ -172,7 +175,7 @@ def cpu_rows(sizes: tuple[int, ...] = SIZES, idle_s: float = IDLE_S) -> list[Cpu
                 idle = _share(pids, WARMUP_S, idle_s) / n
             m = _flight_mission(n, Path(work))
             per = vehicles_per_process(n, cores)
-            r = fly(RunCase(f"{n}", m, n, per), Path(work) / f"run{n}")
+            r = fly(RunCase(f"{n}", m, n, per, gcs_links=True), Path(work) / f"run{n}")
             rows.append(
                 CpuRow(
                     n,
@@ -181,6 +184,7 @@ def cpu_rows(sizes: tuple[int, ...] = SIZES, idle_s: float = IDLE_S) -> list[Cpu
                     r.get("sim_cpu_per_vehicle"),
                     r.get("service_cpu_per_vehicle"),
                     str(r.get("status")),
+                    r.get("reason"),
                 )
             )
             print(f"  {n} vehicles: done", file=sys.stderr, flush=True)
@@ -250,9 +254,6 @@ def format_cpu(
     px4: tuple[float, float | None, str] | None,
 ) -> str:
     lines = [
-        f"machine: a bare asyncio loop at 100 Hz takes {_pct(speed[0])} of a core; one RK4 "
-        f"physics step of one vehicle {speed[1]:.0f} us",
-        "",
         "| vehicles | vehicle-sim processes | vehicle-sim idle, per vehicle | vehicle-sim in "
         "flight, per vehicle | service in flight, per vehicle | flight |",
         "|---|---|---|---|---|---|",
@@ -267,11 +268,20 @@ def format_cpu(
             f"| PX4 SIH | one per vehicle | {_pct(px4[0])} | {_pct(px4[1])} (square_swap, "
             f"gcs run --px4) | - | {px4[2]} |"
         )
+    lines += [
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| this machine: a bare asyncio loop waking at 100 Hz | {_pct(speed[0])} of a core |",
+        f"| this machine: one RK4 physics step of one vehicle | {speed[1]:.0f} us |",
+    ]
     fit = service_fit(rows)
     if fit is not None:
-        lines += [
-            "",
-            f"service in flight: {_pct(fit[0])} of a core fixed + {_pct(fit[1])} per vehicle "
-            "(least squares over the rows; whole runs: take-off, flight, landing)",
-        ]
+        lines.append(
+            f"| the service in flight, least squares over the rows (whole runs: take-off, "
+            f"flight, landing) | {_pct(fit[0])} of a core + {_pct(fit[1])} per vehicle |"
+        )
+    for r in rows:
+        if r.reason:
+            lines.append(f"| {r.vehicles} vehicles: {r.status} | {r.reason} |")
     return "\n".join(lines)

@@ -57,6 +57,8 @@ class RunCase:
     """False: gcs run --no-realtime."""
     mcap: bool = True
     """False: gcs run --no-mcap (what writing flight.mcap costs the loop)."""
+    gcs_links: bool = False
+    """The simulators' GCS links too (gcs run's default, and PX4 SITL's), on free ports."""
 
 
 def default_cases(work: Path, sizes: tuple[int, ...], quick: bool) -> list[RunCase]:
@@ -114,7 +116,7 @@ def fly(case: RunCase, out: Path) -> dict[str, Any]:
         "--quiet",
         "--count",
         str(case.count),
-        *free_port_args(case.vehicles, gcs_links=False),
+        *free_port_args(case.vehicles, gcs_links=case.gcs_links),
         *([] if case.realtime else ["--no-realtime"]),
         *([] if case.mcap else ["--no-mcap"]),
     ]
@@ -176,6 +178,7 @@ def _figures(case: RunCase, out: Path, code: int, froze: bool) -> dict[str, Any]
         sim_cpu_per_vehicle=sum(a for a, _ in sims) / wall / case.vehicles if sims else None,
         service_rss_mb=s["process"]["max_rss_mb"],
         lost=len(s.get("vehicles_lost", {})),
+        reason=s.get("reason"),
     )
     return row
 

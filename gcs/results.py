@@ -68,8 +68,18 @@ def find_blocks(path: Path, lines: list[str]) -> list[Block]:
 
 
 def render(command: str, output: str) -> list[str]:
-    """A block's content for what its command printed."""
-    table = [ln for ln in output.splitlines() if ln.startswith("|")]
+    """A block's content for what its command printed: its tables (one blank line between two
+    of them), or all of it as a code block when it printed none."""
+    table: list[str] = []
+    gap = False
+    for ln in output.splitlines():
+        if ln.startswith("|"):
+            if gap and table:
+                table.append("")
+            table.append(ln)
+            gap = False
+        else:
+            gap = True
     body = table if table else ["```", *output.rstrip("\n").splitlines(), "```"]
     return [f"*Made by `{command}`.*", "", *body]
 

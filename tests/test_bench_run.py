@@ -74,8 +74,8 @@ def test_the_cpu_bench_groups_simulators_as_gcs_run_and_fits_the_services_cost()
     text = format_cpu(rows, (0.02, 300.0), (0.10, 0.101, "completed"))
     assert "| 16 | 1 | 1.0 % | 7.0 % | 2.3 % | completed |" in text
     assert "| PX4 SIH | one per vehicle | 10.0 % | 10.1 %" in text
-    assert "5.0 % of a core fixed + 2.0 % per vehicle" in text
-    assert "bare asyncio loop at 100 Hz takes 2.0 %" in text
+    assert "| 5.0 % of a core + 2.0 % per vehicle |" in text
+    assert "waking at 100 Hz | 2.0 % of a core |" in text
 
 
 def test_the_cpu_bench_flies_one_vehicle_of_square_swap_alone(tmp_path: Path):

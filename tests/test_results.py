@@ -118,3 +118,11 @@ path = {{ kind = "line", from_m = [0.0, -3.0, {z}], to_m = [0.0, 3.0, {z}] }}
     r = check_report(load_mission(mission))
     assert r["closest_approach"]["distance_m"] == pytest.approx(1.5)
     assert not any("come within" in w for w in r["warnings"])
+
+
+def test_two_tables_printed_apart_stay_two_tables():
+    from gcs.results import render
+
+    out = "| a |\n|---|\n| 1 |\n\nsome text\n| b |\n|---|\n| 2 |\n"
+    body = render("gcs bench --cpu", out)[2:]
+    assert body == ["| a |", "|---|", "| 1 |", "", "| b |", "|---|", "| 2 |"]

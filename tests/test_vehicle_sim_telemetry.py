@@ -175,3 +175,27 @@ def test_a_fleet_at_rest_reports_the_time_moving_on():
         h.step_physics()
     assert h.stats.rest_steps > 500
     assert h.instances[0].snapshot().boot_us - t1 == 10 * round(h.dt * 1e6)
+
+
+def test_set_attitude_target_decoded_hot_or_by_pymavlink_gives_the_same_setpoint():
+    """vehicle-sim reads a datagram of one SET_ATTITUDE_TARGET without pymavlink's objects
+    (gcs.mavlink.hot); in a datagram with another frame pymavlink reads it: the same setpoint,
+    the same clamping, the same count of what was received."""
+    got = []
+    for with_heartbeat in (False, True):
+        h = host()
+        inst = h.instances[0]
+        g = new_mav(255, 190)
+        frames = b""
+        if with_heartbeat:
+            frames += g.heartbeat_encode(6, 8, 0, 0, 0).pack(g)
+        sat = g.set_attitude_target_encode(0, 1, 1, 128, [1, 0, 0, 0], 0.3, -25.0, 0.1, 0.61)
+        frames += sat.pack(g)
+        inst.now = 3.5
+        assert inst.handle_datagram(frames, ("127.0.0.1", 5), "api") == []
+        sp = inst.commander.setpoint
+        assert sp is not None and inst.peer == ("127.0.0.1", 5)
+        got.append((sp.t, sp.rates_frd.tolist(), sp.thrust, dict(inst.errors.counts)))
+        assert inst.received == 1 + with_heartbeat
+    assert got[0][:3] == got[1][:3]
+    assert got[0][1][1] == -20.0 and got[0][3] == {"body rate clamped": 1}  # MAX_RATE

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.conventions import MISSION_START_COMMAND
+from gcs.mavlink.hot import HotDecoder
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from vehicle_sim.mavlink import telemetry
@@ -78,6 +79,8 @@ class VehicleInstance:
             sign_outgoing(self.mav, self.signing_key, link_id=self.instance)
             verifier = Verifier(self.signing_key)
         self.parser = DatagramParser(new_mav(self.sysid, self.compid), self.errors, verifier)
+        self.hot = HotDecoder([mavlink2.MAVLink_set_attitude_target_message], verifier)
+        """SET_ATTITUDE_TARGET, 100 times a second a vehicle, without pymavlink's objects."""
         self.received = 0
         for msg_id, hz in telemetry.DEFAULT_RATES_HZ.items():
             self.streams[msg_id] = Stream(1.0 / hz)
@@ -115,6 +118,14 @@ class VehicleInstance:
         in by (the API link learns its ground program's address, the GCS link answers each)."""
         out: list[bytes] = []
         self._link = link
+        hot = self.hot.decode(data)
+        if hot is not None:  # wire order: time, q (4), rates (3), thrust, target, type_mask
+            self.received += 1
+            if self.peer is None and link == "api":
+                self.peer = addr
+            f = hot.fields
+            self._setpoint(f[9], f[10], f[11], f[5:8], f[8], f[1:5], self.now)
+            return out
         for msg in self.parser.parse(data):
             self.received += 1
             if self.peer is None and link == "api":
@@ -232,42 +243,61 @@ class VehicleInstance:
         return Result.ACCEPTED
 
     def _set_attitude_target(self, msg: Any, t: float) -> list[bytes]:
-        if not self._for_me(msg.target_system, msg.target_component):
-            return []
-        mask = msg.type_mask
-        values = [msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust, *msg.q]
-        if not all(math.isfinite(v) for v in values):
+        self._setpoint(
+            msg.target_system,
+            msg.target_component,
+            msg.type_mask,
+            (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+            msg.thrust,
+            tuple(msg.q),
+            t,
+        )
+        return []
+
+    def _setpoint(
+        self,
+        target_system: int,
+        target_component: int,
+        mask: int,
+        rates_frd: tuple[float, ...],
+        thrust: float,
+        q: tuple[float, ...],
+        t: float,
+    ) -> None:
+        """A SET_ATTITUDE_TARGET's fields, however it was decoded (plain floats: this runs
+        for every command of every vehicle)."""
+        if not self._for_me(target_system, target_component):
+            return
+        if not all(math.isfinite(v) for v in (*rates_frd, thrust, *q)):
             self.errors("non-finite setpoint", "NaN or inf in SET_ATTITUDE_TARGET")
-            return []
+            return
         if not mask & ATTITUDE_IGNORE:
-            q = np.array(msg.q, dtype=float)
-            n = np.linalg.norm(q)
+            n = math.sqrt(sum(c * c for c in q))
             if n < 1e-6:
                 self.errors("invalid attitude setpoint", "zero quaternion")
-                return []
-            attitude_q: NDArray[np.float64] | None = q / n
+                return
+            attitude_q: NDArray[np.float64] | None = np.array(q, dtype=float) / n
         else:
             attitude_q = None
             if mask & (ROLL_RATE_IGNORE | PITCH_RATE_IGNORE):
                 # PX4 needs both roll and pitch rates when the attitude is ignored
                 self.errors("unsupported type_mask", f"{mask}")
-                return []
-        rates = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate])
+                return
+        rates = [float(r) for r in rates_frd]
         if mask & YAW_RATE_IGNORE:
             rates[2] = 0.0
-        if np.any(np.abs(rates) > MAX_RATE):
+        if any(abs(r) > MAX_RATE for r in rates):
             self.errors("body rate clamped", f"|rate| > {MAX_RATE} rad/s")
-            rates = np.clip(rates, -MAX_RATE, MAX_RATE)
+            rates = [min(max(r, -MAX_RATE), MAX_RATE) for r in rates]
         prev = self.commander.setpoint
         if mask & THROTTLE_IGNORE:
             thrust = prev.thrust if prev else 0.0
         else:
-            thrust = float(msg.thrust)
+            thrust = float(thrust)
             if not 0.0 <= thrust <= 1.0:
                 self.errors("thrust clamped", f"{thrust:g} outside 0..1")
                 thrust = min(max(thrust, 0.0), 1.0)
-        self.commander.on_setpoint(Setpoint(t, rates, thrust, attitude_q))
-        return []
+        self.commander.on_setpoint(Setpoint(t, np.array(rates), thrust, attitude_q))
 
     # ------------------------------------------------------------ parameters
     def _param_value(self, name: str) -> bytes:
