@@ -14,6 +14,7 @@ with numbers.
 
 from __future__ import annotations
 
+import statistics
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -134,7 +135,7 @@ class RealtimeGate:
                 f"{c.hold_tick_lateness_ms:g} ms); {CURE}"
             )
         if c.hold_odometry_age_ms > 0 and live_ages_s:
-            median = float(np.median(live_ages_s)) * 1e3
+            median = statistics.median(live_ages_s) * 1e3  # every period: no numpy for a few
             if median > c.hold_odometry_age_ms:
                 return (
                     f"the vehicles' ODOMETRY was {median:.0f} ms old (median; hard limit "
