@@ -41,7 +41,7 @@ def test_stalls_twice_a_second_pass_but_a_starved_loop_is_refused_with_the_cure(
     rehearse(g, lambda k: 0.03 if k % 4 == 0 else 0.002, lambda k: [0.005, 0.005])
     why = g.preflight().refusal
     assert why is not None and why.startswith("25% of the control periods") and CURE in why
-    assert "limit 10%" in why
+    assert "limit 5%" in why
 
 
 def test_each_figure_past_its_limit_names_itself():

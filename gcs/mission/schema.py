@@ -251,8 +251,10 @@ class RealtimeConfig:
 
     window_s: float = 2.0
     """The pre-flight window: the last seconds of the take-off and hover before t = 0, s."""
-    max_deadline_miss_fraction: float = 0.1
-    """Control periods that started more than one period late, of those in the window."""
+    max_deadline_miss_fraction: float = 0.05
+    """Control periods that started more than one period late, of those in the window: the
+    16-ring inside one core passed at 6.5 % and then flew with 8 %, degraded (1.49 m of its
+    1.5 m separation); the service frozen 40-90 ms twice a second flies at about 1 %."""
     max_tick_lateness_p95_ms: float = 90.0
     """95th percentile of how late the control periods started, ms: a command that late is
     what the PX4-like rate loop tolerates (it lost the attitude at 90 ms of command delay)."""
