@@ -39,7 +39,7 @@ from gcs.bench_run import RunCase, fly
 from gcs.mission.generate import RingSpec, ring_mission
 from gcs.netutil import free_port_block
 from gcs.run.px4_sitl import SIH_MODEL
-from gcs.run.spawn import vehicles_per_process
+from gcs.run.spawn import Ports, vehicle_sim_argv, vehicles_per_process
 
 __all__ = ["CpuRow", "cpu_rows", "format_cpu", "machine_speed"]
 
@@ -102,32 +102,11 @@ def _started(argvs: list[list[str]], **kw: object) -> Iterator[list[int]]:
 
 
 def _sim_argvs(n: int) -> list[list[str]]:
-    """vehicle-sim processes for n vehicles as gcs run groups them, on free ports."""
+    """vehicle-sim processes for n vehicles as gcs run groups them, on free ports, their
+    streams (the GCS links' to QGroundControl's port on the same loopback) going nowhere."""
     per = vehicles_per_process(n, os.cpu_count() or 1)
-    bind, remote, gcs_bind, gcs_remote = (free_port_block(n) for _ in range(4))
-    argvs = []
-    for first in range(0, n, per):
-        k = min(per, n - first)
-        argvs.append(
-            [
-                sys.executable,
-                "-m",
-                "vehicle_sim",
-                "--instance",
-                str(first),
-                "--count",
-                str(k),
-                "--bind-port",
-                str(bind + first),
-                "--remote-port",
-                str(remote + first),
-                "--gcs-bind-port",
-                str(gcs_bind + first),
-                "--gcs-remote-port",
-                str(gcs_remote),
-            ]
-        )
-    return argvs
+    ports = Ports(free_port_block(n), free_port_block(n), sim_gcs_base=free_port_block(n))
+    return [vehicle_sim_argv(first, min(per, n - first), ports) for first in range(0, n, per)]
 
 
 def machine_speed() -> tuple[float, float]:

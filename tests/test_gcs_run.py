@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import common as m2
 from gcs.flightlog import FlightLog, read_log
 from gcs.mission import load_mission
 from gcs.netutil import free_port_block
-from gcs.run.spawn import config_toml, free_port_args
+from gcs.run.spawn import Ports, config_toml, free_port_args, vehicle_sim_argv
 from gcs.viewer.recorder import MCAP_NAME
 from gcs.viewer.series import SCHEMA_NAME
 from tests import cpu_quota
@@ -596,19 +596,9 @@ def vehicle_argv(m: Any, v: Any, cfg_dir: Path, gbase: int, vbase: int) -> list[
     """The command line of one mission vehicle's own vehicle-sim process."""
     cfg = cfg_dir / f"{v.name}.toml"
     cfg.write_text(config_toml(m, [v]))
-    return [
-        sys.executable,
-        "-m",
-        "vehicle_sim",
-        "--instance",
-        str(v.instance),
-        "--bind-port",
-        str(vbase + v.instance),
-        "--remote-port",
-        str(gbase + v.instance),
-        "--config",
-        str(cfg),
-    ]
+    # gcs run's own command line, without a GCS link (its fixed default port would be shared)
+    layout = Ports(gbase, vbase, sim_gcs_base=0)
+    return [*vehicle_sim_argv(v.instance, 1, layout), "--config", str(cfg)]
 
 
 def fly_and_act_on_c(

@@ -27,6 +27,7 @@ __all__ = [
     "free_port_args",
     "group_vehicles",
     "vehicles_per_process",
+    "vehicle_sim_argv",
     "config_toml",
     "spawn_vehicles",
     "busy_simulator_ports",
@@ -223,6 +224,32 @@ def _bind_error(kind: int, host: str, port: int) -> OSError | None:
     return None
 
 
+def vehicle_sim_argv(first: int, count: int, ports: Ports) -> list[str]:
+    """The command line of one vehicle-sim process for instances first..first+count-1 on a
+    port layout (its GCS links too, where the layout has them)."""
+    gcs_port = ports.sim_gcs(first)
+    return [
+        sys.executable,
+        "-m",
+        "vehicle_sim",
+        "--instance",
+        str(first),
+        "--count",
+        str(count),
+        "--sysid",
+        str(first + 1),
+        "--bind-host",
+        ports.host,
+        "--remote-host",
+        ports.host,
+        "--bind-port",
+        str(ports.vehicle(first)),
+        "--remote-port",
+        str(ports.ground(first)),
+        *(["--gcs-bind-port", str(gcs_port)] if gcs_port is not None else ["--no-gcs-link"]),
+    ]
+
+
 async def spawn_vehicles(
     m: Mission,
     vehicles: list[VehicleConfig],
@@ -253,32 +280,11 @@ async def spawn_vehicles(
         log = open(vdir / f"instance{first}.log", "wb")  # noqa: SIM115 (owned by the process)
         procs.append(
             await asyncio.create_subprocess_exec(
-                sys.executable,
-                "-m",
-                "vehicle_sim",
-                "--instance",
-                str(first),
-                "--count",
-                str(len(group)),
-                "--sysid",
-                str(first + 1),
-                "--bind-host",
-                ports.host,
-                "--remote-host",
-                ports.host,
-                "--bind-port",
-                str(ports.vehicle(first)),
-                "--remote-port",
-                str(ports.ground(first)),
+                *vehicle_sim_argv(first, len(group), ports),
                 "--config",
                 str(cfg),
                 "--seed",
                 str(estimator_seed(m, first)),
-                *(
-                    ["--gcs-bind-port", str(gcs_port)]
-                    if (gcs_port := ports.sim_gcs(first)) is not None
-                    else ["--no-gcs-link"]
-                ),
                 "--log-level",
                 "WARNING",
                 # killed without landing them, the service leaves vehicles to PX4's failsafe:
