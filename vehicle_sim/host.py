@@ -1,9 +1,11 @@
 """Hosting K simulated vehicles in one process: batched physics on the wall clock, one UDP
 endpoint per vehicle, telemetry streams, and the commander's 100 Hz tick.
 
-Everything runs on one asyncio loop and nothing blocks it: the physics task steps the batched
-model to catch up with the wall clock (500 Hz by default) and then sleeps; datagrams are
-handled as they arrive; telemetry is sent when each stream is due.
+Everything runs on one asyncio loop and nothing blocks it. One task wakes at each commander
+tick, steps the batched model up to the wall clock (500 Hz steps by default) and sends the
+streams that are due; a datagram first steps the model up to its arrival, so a command acts
+from the instant it came. A fleet at rest (disarmed on the ground) is not integrated and
+wakes only when a stream falls due.
 """
 
 from __future__ import annotations

@@ -164,9 +164,9 @@ class VehicleLink:
         samples a second per vehicle, numpy arrays are made only for those that are used."""
         self.odometry_usec = 0
         self.odometry_at = -math.inf
+        """Local clock when the newest valid ODOMETRY's datagram arrived, s."""
         self.odometry_count = 0
         """ODOMETRY samples received (the real-time gate's rate)."""
-        """Local clock when the newest valid ODOMETRY's datagram arrived, s."""
         self._odometry_arrays: Odometry | None = None
         self.heartbeat: Any = None
         self.heartbeat_at = -math.inf
