@@ -15,15 +15,16 @@ from gcs.sim.runner import run_sim
 
 ROOT = Path(__file__).resolve().parent.parent
 REALTIME = pytest.mark.xdist_group("realtime")
-"""Tests that fly real processes in real time (gcs run, vehicle-sim, MAVSDK): with
-``pytest -n 2 --dist loadgroup`` the tests of one group run one after another on one worker.
-There are two groups, so that at most two fleets fly at once: since vehicle-sim batches its
-vehicles (0.28 of a core for square_swap's four, the service 0.4), two flights side by side
-on 2 cores both completed with 0 deadline misses and tick lateness p99 3 ms (one fleet of
-one-vehicle processes at 1.4 cores had left arrival spreads of 0.14 s beside another). This
-group holds the flights that stall, freeze, starve or split the service on purpose."""
+"""Tests that fly fleets of real processes in real time (gcs run, vehicle-sim): with
+``pytest -n 2 --dist loadgroup`` they run one after another on one worker, beside the other
+worker's in-process tests, so that two fleets never share the two cores. Two side by side can
+fit since vehicle-sim batches its vehicles (two square_swap flights completed with 0 deadline
+misses), but not one that runs a simulator per vehicle beside another: in CI the real-time gate
+then refused a flight (one vehicle's ODOMETRY at 35 Hz in the hover)."""
 REALTIME_B = pytest.mark.xdist_group("realtime-b")
-"""The other group of real-time flights (see REALTIME): the ones that only fly and watch."""
+"""Real-process tests light enough to run beside a REALTIME fleet: one simulated vehicle
+(vehicle-sim on the wire, MAVSDK), a refusal before anything flies, the gate's refusal at
+t = 0."""
 CONFIGS = ROOT / "configs"
 
 

@@ -139,7 +139,7 @@ def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1) -> None:
     assert n["gamma_sent"] > 0 and n["gamma_received"] > 0
 
 
-@REALTIME_B
+@REALTIME
 def test_run_square_swap_served_live_to_foxglove_and_in_flight_mcap(tmp_path):
     out = tmp_path / "run"
     port = free_port_block(1, socket.SOCK_STREAM)
@@ -199,7 +199,7 @@ def test_run_dropouts_loss_lag_gust(tmp_path):
     assert s["network"]["gamma_dropped_by_loss"] > 0
 
 
-@REALTIME_B
+@REALTIME
 def test_run_steady_wind_neither_stalls_nor_biases_the_fleet(tmp_path):
     """B in a steady 2 N wind for the whole flight, on real vehicle-sim processes: the force
     observer takes the bias out of e_x, so eq 29 does not read it as lag (without it the
@@ -214,7 +214,7 @@ def test_run_steady_wind_neither_stalls_nor_biases_the_fleet(tmp_path):
     assert abs(last - max(v["arrival_time_s"] for v in windless["vehicles"].values())) < 0.5
 
 
-@REALTIME_B
+@REALTIME
 def test_run_says_live_when_two_vehicles_come_too_close(tmp_path):
     """The held mission flown by the clock baseline, which flies A into B's way: gcs run says
     so while it happens, one line in and one out per approach, and the closest distance it
@@ -376,7 +376,7 @@ def hold_c_from_another_ground_station(ports: list[str]) -> Callable[[Path], Non
     return hold_c
 
 
-@REALTIME_B
+@REALTIME
 def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
     """Another ground station switches C to Hold mid-flight: gcs run sees the mode in C's
     heartbeat, says so, keeps C out of the graph and sends it nothing more; the others
@@ -453,7 +453,7 @@ class GcsLinkListener(threading.Thread):
                     self.speeds.setdefault(sysid, []).append((modes[-1], speed))
 
 
-@REALTIME_B
+@REALTIME
 def test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it(tmp_path):
     """square_swap's vehicles pass 2.26 m apart; with mission.hold_separation_m = 2.3 that is a
     breach: gcs run says so, switches every vehicle to the autopilot's Hold, where it brakes
@@ -662,7 +662,7 @@ def test_killed_vehicle_is_detected_and_the_rest_complete(tmp_path):
     assert "gcs run: vehicle C lost" in err
 
 
-@REALTIME_B
+@REALTIME
 def test_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
     """C's simulator is killed and started again mid-mission (same instance, same ports): the
     service sees its boot time go back, reports it, keeps it out of the graph and never arms
@@ -733,7 +733,7 @@ def test_vehicle_that_answers_again_after_its_loss_is_held(tmp_path):
         assert s["vehicles"][name]["final_position_error_m"] < 0.05
 
 
-@REALTIME_B
+@REALTIME
 def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
     out = tmp_path / "run"
     p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *port_args())
@@ -769,7 +769,7 @@ path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
 """
 
 
-@REALTIME_B
+@REALTIME
 def test_px4_style_local_frames_need_align_origins(tmp_path):
     """PX4 SITL starts every instance's local frame at its spawn point: B reports (0, 0, 0)
     although the mission has it 3 m north. gcs run refuses that unless told to align."""
@@ -824,7 +824,7 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
             p.wait(timeout=10)
 
 
-@REALTIME_B
+@REALTIME
 def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(tmp_path):
     """--repeat (the soak's entry point): each run in its own folder, the counts printed."""
     mission = tmp_path / "two.toml"
@@ -882,7 +882,8 @@ def test_a_machine_that_misses_the_real_time_limits_is_refused_before_t0_and_lan
     m = tmp_path / "strict.toml"
     m.write_text(
         (CONFIGS / "square_swap.toml").read_text()
-        + "\n[realtime]\nmax_tick_lateness_p95_ms = 0.001\n"
+        # the lateness alone judged first (a busy machine's misses would be named before it)
+        + "\n[realtime]\nmax_tick_lateness_p95_ms = 0.001\nmax_deadline_miss_fraction = 1.0\n"
     )
     s = gcs_run(m, tmp_path / "run", *port_args())
     assert s["_rc"] == 1 and s["status"] == "refused"
