@@ -120,16 +120,12 @@ class VehicleInstance:
         self._link = link
         hot = self.hot.decode(data)
         if hot is not None:  # wire order: time, q (4), rates (3), thrust, target, type_mask
-            self.received += 1
-            if self.peer is None and link == "api":
-                self.peer = addr
+            self._heard(addr, link)
             f = hot.fields
             self._setpoint(f[9], f[10], f[11], f[5:8], f[8], f[1:5], self.now)
             return out
         for msg in self.parser.parse(data):
-            self.received += 1
-            if self.peer is None and link == "api":
-                self.peer = addr
+            self._heard(addr, link)
             name = msg.get_type()
             handler = self._handlers.get(name)
             if handler is None:
@@ -140,6 +136,12 @@ class VehicleInstance:
                 continue
             out.extend(handler(msg, self.now))
         return out
+
+    def _heard(self, addr: tuple[str, int], link: str) -> None:
+        """One valid message received: counted; the API link learns its ground's address."""
+        self.received += 1
+        if self.peer is None and link == "api":
+            self.peer = addr
 
     def _ignore(self, msg: Any, t: float) -> list[bytes]:
         return []
