@@ -87,3 +87,16 @@ def test_vehicles_per_process_batches_what_fits_a_process_and_spreads_over_the_c
     assert vehicles_per_process(16, 2) == 9  # two processes, of nine and seven
     assert vehicles_per_process(64, 2) == 32  # never more processes than cores
     assert vehicles_per_process(64, 16) == 9
+
+
+def test_free_port_args_never_overlap_their_own_udp_ports():
+    from gcs.run.spawn import free_port_args
+
+    for _ in range(50):
+        a = free_port_args(8)
+        g, v, s = (
+            int(a[a.index(k) + 1])
+            for k in ("--ground-port-base", "--vehicle-port-base", "--sim-gcs-port-base")
+        )
+        ports = [*range(g, g + 8), *range(v, v + 8), *range(s, s + 8)]
+        assert len(set(ports)) == 24 and max(ports) < 32768

@@ -63,16 +63,19 @@ WIDE_LAYOUT = Ports(15000, 16000)
 
 def free_port_args(n: int, gcs_links: bool = True) -> list[str]:
     """gcs run's port options with every port of n instances on free loopback ports (tests,
-    benchmarks, runs side by side); without ``gcs_links`` the simulators get no GCS link."""
+    benchmarks, runs side by side); without ``gcs_links`` the simulators get no GCS link. The
+    UDP ports are one free block cut in three, so that they cannot overlap (three blocks drawn
+    one after another, none of them bound yet, once made a GCS link port a ground port)."""
+    base = free_port_block(3 * n)
     return [
         "--ground-port-base",
-        str(free_port_block(n)),
+        str(base),
         "--vehicle-port-base",
-        str(free_port_block(n)),
+        str(base + n),
         "--zenoh-base-port",
         str(free_port_block(n, socket.SOCK_STREAM)),
         "--sim-gcs-port-base",
-        str(free_port_block(n)) if gcs_links else "0",
+        str(base + 2 * n) if gcs_links else "0",
     ]
 
 
