@@ -44,6 +44,30 @@ def test_stalls_twice_a_second_pass_but_a_starved_loop_is_refused_with_the_cure(
     assert "limit 5%" in why
 
 
+def test_periods_overtaken_by_stalls_count_as_skipped_and_too_many_refuse():
+    """A process frozen 120 ms of every 320 ms: of the periods it runs few start a period
+    late, but a third of those due are never run (it crawled to its time limit in-process)."""
+
+    def frozen(gate: RealtimeGate, every: int, lost: int) -> None:
+        k = 0
+        while k < 300:
+            t = -3.0 + k * 0.01
+            stalled = k % every == 0 and k > 0
+            gate.sample(t, 0.12 if stalled else 0.001, [0.005, 0.005], [k, k])
+            k += lost if stalled else 1
+
+    g = gate()
+    frozen(g, 32, 12)
+    p = g.preflight()
+    assert p.deadline_miss_fraction < 0.05 and p.skipped_fraction > 0.3
+    why = str(p.refusal)
+    assert why.startswith("3") and "were skipped, overtaken by stalls" in why and CURE in why
+    g = gate()
+    frozen(g, 50, 7)  # 60-70 ms twice a second: skips 12 %, and flies
+    p = g.preflight()
+    assert p.refusal is None and 0.05 < p.skipped_fraction < 0.2, p
+
+
 def test_each_figure_past_its_limit_names_itself():
     g = gate()
     rehearse(g, lambda k: 0.0095, lambda k: [0.005, 0.005])  # late, but not a period late

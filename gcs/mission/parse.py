@@ -452,6 +452,7 @@ def _realtime(t: _Table) -> RealtimeConfig:
     return RealtimeConfig(
         window_s=t.number("window_s", d.window_s, minimum=0.1),
         max_deadline_miss_fraction=fraction("max_deadline_miss_fraction"),
+        max_skipped_fraction=fraction("max_skipped_fraction"),
         max_tick_lateness_p95_ms=positive("max_tick_lateness_p95_ms"),
         min_odometry_rate_fraction=fraction("min_odometry_rate_fraction"),
         max_odometry_age_p95_ms=positive("max_odometry_age_p95_ms"),

@@ -14,6 +14,7 @@ with numbers.
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
 from dataclasses import dataclass, field
 
@@ -34,6 +35,9 @@ class Preflight:
 
     periods: int
     deadline_miss_fraction: float
+    """Of the periods run, those that started more than a period late."""
+    skipped_fraction: float
+    """Of the periods due, those not run (a late period overtakes the ones before it)."""
     tick_lateness_p95_ms: float
     odometry_rate_fraction: dict[str, float]
     odometry_age_p95_ms: dict[str, float]
@@ -43,6 +47,7 @@ class Preflight:
         return {
             "periods": self.periods,
             "deadline_miss_fraction": self.deadline_miss_fraction,
+            "skipped_fraction": self.skipped_fraction,
             "tick_lateness_p95_ms": self.tick_lateness_p95_ms,
             "odometry_rate_fraction": self.odometry_rate_fraction,
             "odometry_age_p95_ms": self.odometry_age_p95_ms,
@@ -75,11 +80,14 @@ class RealtimeGate:
 
     def preflight(self) -> Preflight:
         """The window's figures against the limits; the first figure past its limit refuses."""
-        c = self.cfg
         n = len(self._t)
         period = 1.0 / self.control_hz
         late = np.array(self._lateness_s)
         misses = float(np.mean(late > period)) if n else 0.0
+        # a period that a stall overtook was skipped, not run: a process frozen 120 ms of every
+        # 320 ms started 4 % of the periods it ran late, and skipped 34 % of them
+        due = max(n, round((self._t[-1] - self._t[0]) * self.control_hz) + 1) if n >= 2 else n
+        skipped = (due - n) / due if due else 0.0
         p95 = float(np.percentile(late, 95) * 1e3) if n else 0.0
         rates: dict[str, float] = {}
         ages: dict[str, float] = {}
@@ -91,40 +99,50 @@ class RealtimeGate:
                 got = (counts[-1, j] - counts[0, j]) / span if span > 0 else 0.0
                 rates[name] = float(got / self.control_hz)
                 ages[name] = float(np.percentile(age[:, j], 95) * 1e3)
-        refusal = None
-        if n < 2:
-            refusal = (
-                f"{n} control periods in the {c.window_s:g} s before t = 0 (at least 2 needed): "
-                f"the control loop did not run; {CURE}"
+        p = Preflight(n, misses, skipped, p95, rates, ages, None)
+        return dataclasses.replace(p, refusal=self._refusal(p))
+
+    def _refusal(self, p: Preflight) -> str | None:
+        """The first of the window's figures past its limit, said with the cure; None if none."""
+        c, hz = self.cfg, self.control_hz
+        if p.periods < 2:
+            return (
+                f"{p.periods} control periods in the {c.window_s:g} s before t = 0 (at least 2 "
+                f"needed): the control loop did not run; {CURE}"
             )
-        elif misses > c.max_deadline_miss_fraction:
-            refusal = (
-                f"{misses:.0%} of the control periods before t = 0 started over a period late "
-                f"(limit {c.max_deadline_miss_fraction:.0%}): this machine cannot hold the "
-                f"{self.control_hz:g} Hz loop; {CURE}"
+        cannot = f"this machine cannot hold the {hz:g} Hz loop; {CURE}"
+        if p.deadline_miss_fraction > c.max_deadline_miss_fraction:
+            return (
+                f"{p.deadline_miss_fraction:.0%} of the control periods before t = 0 started "
+                f"over a period late (limit {c.max_deadline_miss_fraction:.0%}): {cannot}"
             )
-        elif p95 > c.max_tick_lateness_p95_ms:
-            refusal = (
-                f"control periods started {p95:.0f} ms late (p95) before t = 0 (limit "
-                f"{c.max_tick_lateness_p95_ms:g} ms); {CURE}"
+        if p.skipped_fraction > c.max_skipped_fraction:
+            return (
+                f"{p.skipped_fraction:.0%} of the control periods before t = 0 were skipped, "
+                f"overtaken by stalls of the process (limit {c.max_skipped_fraction:.0%}): "
+                f"{cannot}"
             )
-        else:
-            slow = [(r, nm) for nm, r in rates.items() if r < c.min_odometry_rate_fraction]
-            old = [(a, nm) for nm, a in ages.items() if a > c.max_odometry_age_p95_ms]
-            if slow:
-                r, nm = min(slow)
-                refusal = (
-                    f"vehicle {nm}: ODOMETRY came at {r * self.control_hz:.0f} Hz before t = 0 "
-                    f"({r:.0%} of the control rate, {self.control_hz:g} Hz; limit "
-                    f"{c.min_odometry_rate_fraction:.0%}); {CURE}"
-                )
-            elif old:
-                a, nm = max(old)
-                refusal = (
-                    f"vehicle {nm}: its ODOMETRY was {a:.0f} ms old (p95) when the control "
-                    f"loop read it before t = 0 (limit {c.max_odometry_age_p95_ms:g} ms); {CURE}"
-                )
-        return Preflight(n, misses, p95, rates, ages, refusal)
+        if p.tick_lateness_p95_ms > c.max_tick_lateness_p95_ms:
+            return (
+                f"control periods started {p.tick_lateness_p95_ms:.0f} ms late (p95) before "
+                f"t = 0 (limit {c.max_tick_lateness_p95_ms:g} ms); {CURE}"
+            )
+        rates, ages = p.odometry_rate_fraction, p.odometry_age_p95_ms
+        slow = [(r, nm) for nm, r in rates.items() if r < c.min_odometry_rate_fraction]
+        if slow:
+            r, nm = min(slow)
+            return (
+                f"vehicle {nm}: ODOMETRY came at {r * hz:.0f} Hz before t = 0 ({r:.0%} of the "
+                f"control rate, {hz:g} Hz; limit {c.min_odometry_rate_fraction:.0%}); {CURE}"
+            )
+        old = [(a, nm) for nm, a in ages.items() if a > c.max_odometry_age_p95_ms]
+        if old:
+            a, nm = max(old)
+            return (
+                f"vehicle {nm}: its ODOMETRY was {a:.0f} ms old (p95) when the control loop "
+                f"read it before t = 0 (limit {c.max_odometry_age_p95_ms:g} ms); {CURE}"
+            )
+        return None
 
     def in_flight(self, lateness_s: float, live_ages_s: list[float]) -> str | None:
         """The reason to hold the fleet now, or None."""
