@@ -344,7 +344,7 @@ class VehicleHost:
         assert self._t0 is not None
         behind = (self.clock() - self._t0) - self.t
         self.stats.max_lag_s = max(self.stats.max_lag_s, behind)
-        n_due = int(behind / self.dt)
+        n_due = int(behind / self.dt + 1e-6)  # a step due now is due, float rounding or not
         if n_due > MAX_CATCH_UP_STEPS:
             self.stats.skipped_steps += n_due - MAX_CATCH_UP_STEPS
             # give up on the lost wall time: keep the physics clock but shift the origin
