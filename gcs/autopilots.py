@@ -26,8 +26,8 @@ from typing import Any
 
 from gcs.mission import Mission, load_mission
 from gcs.netutil import free_port_block
+from gcs.run.ports import Ports
 from gcs.run.service import RunOptions, run_mission
-from gcs.run.spawn import Ports
 
 __all__ = ["ROWS", "fly_row", "figures", "format_table"]
 

@@ -38,8 +38,9 @@ import numpy as np
 from gcs.bench_run import RunCase, fly
 from gcs.mission.generate import RingSpec, ring_mission
 from gcs.netutil import free_port_block
+from gcs.run.ports import Ports
 from gcs.run.px4_sitl import SIH_MODEL
-from gcs.run.spawn import Ports, vehicle_sim_argv, vehicles_per_process
+from gcs.run.spawn import vehicle_sim_argv, vehicles_per_process
 
 __all__ = ["CpuRow", "cpu_rows", "format_cpu", "machine_speed"]
 

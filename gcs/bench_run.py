@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.mission.generate import RingSpec, ring_mission
-from gcs.run.spawn import free_port_args
+from gcs.run.ports import free_port_args
 from gcs.summary import format_figure as fig
 
 __all__ = ["RunCase", "run_cases", "default_cases"]

@@ -22,7 +22,7 @@ from gcs.viewer import LAYOUT_NAME, MCAP_NAME
 
 if TYPE_CHECKING:
     from gcs.mission.schema import Mission
-    from gcs.run.spawn import Ports
+    from gcs.run.ports import Ports
 
 EXIT_INVALID = 2
 
@@ -89,9 +89,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from gcs.check import validate_feasibility
     from gcs.run.gamma_zenoh import valid_endpoint
     from gcs.run.link import LinkError
+    from gcs.run.ports import PX4_LAYOUT
     from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
     from gcs.run.service import RunOptions, StartupError, run_mission
-    from gcs.run.spawn import PX4_LAYOUT, vehicles_per_process
+    from gcs.run.spawn import vehicles_per_process
     from gcs.viewer.recorder import LiveView
 
     mission = load_mission(args.mission)
@@ -209,7 +210,7 @@ def _run_ports(
     (exit 2), naming the option, its value and the clash."""
     import dataclasses
 
-    from gcs.run.spawn import PX4_LAYOUT, WIDE_LAYOUT, Ports, port_clashes
+    from gcs.run.ports import PX4_LAYOUT, WIDE_LAYOUT, Ports, port_clashes
 
     flown = [v.instance for v in mission.vehicles if shard is None or v.name in shard]
     given = args.ground_port_base is not None or args.vehicle_port_base is not None

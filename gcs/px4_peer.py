@@ -34,9 +34,9 @@ from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.px4_modes import AutoSubMode, MainMode
 from gcs.mission import Mission, load_mission
 from gcs.run.link import VehicleLink
+from gcs.run.ports import Ports
 from gcs.run.px4_sitl import spawn_px4
 from gcs.run.service import RunOptions, run_mission
-from gcs.run.spawn import Ports
 
 __all__ = ["PeerResult", "run_px4_peer"]
 

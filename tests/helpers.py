@@ -1,17 +1,25 @@
-"""Helpers shared by the tests: the shipped configs and flying a mission in process."""
+"""Helpers shared by the tests: the shipped configs, flying a mission with gcs sim, running
+gcs as a process, and the figures a good flight meets (tests/inprocess.py flies gcs run's
+service in-process)."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import random
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from gcs.flightlog import FlightLog
 from gcs.mission import Mission, load_mission
-from gcs.sim.runner import run_sim
+from gcs.run.ports import free_port_args
+from gcs.sim import lockstep
+from gcs.sim.runner import run_sim, summarize
 
 ROOT = Path(__file__).resolve().parent.parent
 REALTIME = pytest.mark.xdist_group("realtime")
@@ -52,6 +60,14 @@ def fly(m: Mission, out: Path) -> dict[str, Any]:
     return run_sim(m, out, mcap=False).summary
 
 
+def fly_batch(ms: list[Mission]) -> list[tuple[dict[str, Any], FlightLog]]:
+    """gcs sim's summaries and logs of missions flown side by side in one batch (as gcs sweep
+    flies its runs: each run's numbers are bit for bit those of the run alone, and numpy's cost
+    per call is shared), without files."""
+    runs = lockstep.fly(ms)
+    return [(summarize(m, r, 1.0), r.log) for m, r in zip(ms, runs, strict=True)]
+
+
 def gcs_cli(*args: Any, timeout: float = 60) -> subprocess.CompletedProcess[str]:
     """``python -m gcs ARGS`` as a separate process, its output captured."""
     return subprocess.run(
@@ -60,3 +76,81 @@ def gcs_cli(*args: Any, timeout: float = 60) -> subprocess.CompletedProcess[str]
         text=True,
         timeout=timeout,
     )
+
+
+def port_args(n: int = 8) -> list[str]:
+    """gcs run's port options, every port free (tests that run at once never meet)."""
+    return free_port_args(n)
+
+
+def gcs_run(mission: Path, out: Path, *extra: str, timeout: float = 200) -> dict[str, Any]:
+    """``gcs run`` as a process (quiet): its summary, with its exit code and stderr."""
+    r = gcs_cli("run", str(mission), "--out", str(out), "--quiet", *extra, timeout=timeout)
+    assert (out / "summary.json").exists(), r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    s["_rc"], s["_stderr"] = r.returncode, r.stderr
+    return s
+
+
+def start_gcs_run(mission: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
+    """``gcs run`` in the background (quiet), for tests that act on it while it flies."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "gcs", "run", str(mission), "--out", str(out), "--quiet", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for_log(
+    out: Path,
+    marker: str = ",coordinated,",
+    timeout: float = 90,
+    proc: subprocess.Popen[str] | None = None,
+) -> None:
+    """Until the run's log shows ``marker`` (by default: the coordinated phase has begun); with
+    ``proc`` (the gcs run) a run that ended before is reported with what it said."""
+    log = out / "log.csv"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if log.exists() and marker in log.read_text()[-20000:]:
+            return
+        if proc is not None and proc.poll() is not None:
+            _, err = proc.communicate()
+            raise AssertionError(f"gcs run ended ({proc.returncode}) before {marker!r}: {err}")
+        time.sleep(0.2)
+    raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
+
+
+def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1) -> None:
+    """A gcs run summary of a flight that met the paper's figures."""
+    assert s["status"] == "completed", s
+    assert s["mode"] == "run"
+    assert s["arrival_spread_s"] < arrival_spread_s
+    assert s["min_separation_m"] > 0.5
+    assert s["gamma_spread_final"] < 1e-3
+    for v in s["vehicles"].values():
+        assert v["final_position_error_m"] < 0.05
+    c = s["control"]
+    assert c["commands_sent"] > 1000 and c["latency_ms"]["p50"] is not None
+    n = s["network"]
+    assert n["gamma_sent"] > 0 and n["gamma_received"] > 0
+
+
+def mutate(rng: random.Random, valid: list[bytes]) -> bytes:
+    """A fuzzing datagram: random bytes, or a valid one with bytes changed, cut, padded or
+    repeated."""
+    k = rng.random()
+    if k < 0.3:
+        return bytes(rng.randrange(256) for _ in range(rng.randint(0, 300)))
+    d = bytearray(rng.choice(valid))
+    if k < 0.6:
+        for _ in range(rng.randint(1, 5)):
+            d[rng.randrange(len(d))] = rng.randrange(256)
+    elif k < 0.75:
+        d = d[: rng.randint(0, len(d))]
+    elif k < 0.9:
+        d = d + bytes(rng.randrange(256) for _ in range(rng.randint(1, 40)))
+    else:
+        d = d * rng.randint(2, 4)
+    return bytes(d)

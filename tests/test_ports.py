@@ -3,7 +3,7 @@ of vehicle-sim started here, and given bases that clash refused in one line (exi
 
 from __future__ import annotations
 
-from gcs.run.spawn import PX4_LAYOUT, WIDE_LAYOUT, Ports, port_clashes
+from gcs.run.ports import PX4_LAYOUT, WIDE_LAYOUT, Ports, port_clashes
 from tests.helpers import CONFIGS, gcs_cli
 
 
@@ -90,7 +90,7 @@ def test_vehicles_per_process_batches_what_fits_a_process_and_spreads_over_the_c
 
 
 def test_free_port_args_never_overlap_their_own_udp_ports():
-    from gcs.run.spawn import free_port_args
+    from gcs.run.ports import free_port_args
 
     for _ in range(50):
         a = free_port_args(8)

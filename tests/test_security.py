@@ -16,8 +16,7 @@ import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from gcs.mavlink.signing import Verifier, sign_outgoing, signing_timestamp
-from tests.helpers import CONFIGS, REALTIME
-from tests.test_gcs_run import check_figures, port_args, start_gcs_run, wait_for_log
+from tests.helpers import CONFIGS, REALTIME, check_figures, port_args, start_gcs_run, wait_for_log
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow, REALTIME]
 KEY = bytes(range(100, 132))
@@ -135,7 +134,7 @@ def test_ground_service_survives_10000_hostile_datagrams(tmp_path):
     dropped and counted; the mission still completes with its figures."""
     import random
 
-    from tests.test_vehicle_sim_wire import mutate
+    from tests.helpers import mutate
 
     ports = port_args()
     gbase = int(ports[1])
@@ -217,61 +216,3 @@ def test_kill_9_of_the_ground_service_leaves_vehicles_landing_and_a_readable_log
         if p.poll() is None:
             p.kill()
         subprocess.run(["pkill", "-f", "--", f"--bind-port {vbase} "], check=False)
-
-
-def test_forged_and_replayed_gamma_never_reach_the_law(tmp_path):
-    """With a mission key gamma is authenticated: an attacker on the zenoh key expression
-    publishing unauthenticated, wrongly keyed and replayed gamma changes nothing."""
-    import json as _json
-
-    import zenoh
-
-    from gcs.network.payload import GammaMessage, encode, gamma_key
-
-    mission = signed_square_swap(tmp_path)
-    ports = port_args()
-    zbase = int(ports[5])
-    out = tmp_path / "run"
-    p = start_gcs_run(mission, out, "--count", "4", *ports)
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5(
-        "connect/endpoints", _json.dumps([f"tcp/127.0.0.1:{zbase + i}" for i in range(4)])
-    )
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = None
-    captured: list[bytes] = []
-    sent = 0
-    try:
-        wait_for_log(out, marker=",coordinated,")
-        session = zenoh.open(conf)
-        sub = session.declare_subscriber(
-            "tcpf/square_swap/gamma/*", lambda s: captured.append(bytes(s.payload.to_bytes()))
-        )
-        pub = session.declare_publisher("tcpf/square_swap/gamma/B")
-        wrong = gamma_key(bytes(32))
-        end = time.monotonic() + 6.0
-        k = 0
-        while time.monotonic() < end and p.poll() is None:
-            k += 1
-            fake = GammaMessage("B", 10**9 + k, 0.0, 50.0, 5.0)  # "B is 50 s ahead"
-            pub.put(encode(fake))  # unauthenticated
-            pub.put(encode(fake, wrong))  # another key
-            if len(captured) > 20:
-                pub.put(captured[-15])  # a genuine message again, 0.2-0.4 s later
-            sent += 3
-            time.sleep(0.02)
-        sub.undeclare()
-        p.communicate(timeout=200)
-    finally:
-        if session is not None:
-            session.close()
-        if p.poll() is None:
-            p.kill()
-    s = json.loads((out / "summary.json").read_text())
-    check_figures(s)
-    kinds = s["network"]["gamma_rejected_by_kind"]
-    assert s["network"]["gamma_authenticated"] is True
-    assert kinds.get("unauthenticated", 0) > 50 and kinds.get("bad MAC", 0) > 50, kinds
-    assert kinds.get("replayed or out of order", 0) > 10, kinds
-    assert sent > 300

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 import pytest
 
 from gcs.netutil import free_port_block
-from gcs.run.spawn import free_port_args
+from gcs.run.ports import free_port_args
 from tests.helpers import REALTIME
 from tests.shards import assert_they_waited_for_b, fly_shards
 

@@ -13,8 +13,7 @@ import re
 
 import pytest
 
-from tests.helpers import CONFIGS, gcs_cli
-from tests.test_gcs_run import port_args
+from tests.helpers import CONFIGS, gcs_cli, port_args
 
 RUNS = 10
 

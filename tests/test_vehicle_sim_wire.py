@@ -10,7 +10,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
-from tests.helpers import REALTIME_B
+from tests.helpers import REALTIME_B, mutate
 from tests.mavclient import GroundLink, vehicle_sim
 from vehicle_sim.model import QuadParams
 from vehicle_sim.px4.params import ParamTable
@@ -147,30 +147,13 @@ def test_offboard_climb_then_loss_failsafe_within_timeout():
             g.close()
 
 
-def mutate(rng: random.Random, valid: list[bytes]) -> bytes:
-    k = rng.random()
-    if k < 0.3:
-        return bytes(rng.randrange(256) for _ in range(rng.randint(0, 300)))
-    d = bytearray(rng.choice(valid))
-    if k < 0.6:
-        for _ in range(rng.randint(1, 5)):
-            d[rng.randrange(len(d))] = rng.randrange(256)
-    elif k < 0.75:
-        d = d[: rng.randint(0, len(d))]
-    elif k < 0.9:
-        d = d + bytes(rng.randrange(256) for _ in range(rng.randint(1, 40)))
-    else:
-        d = d * rng.randint(2, 4)
-    return bytes(d)
-
-
-WRITABLE = [n for n, sp in ParamTable(QuadParams()).specs.items() if sp.writable]
-
-
 def read_param(g: GroundLink, name: str) -> float:
     g.pending.clear()
     g.send(g.mav.param_request_read_encode(1, 1, name.encode(), -1))
     return float(g.wait_for("PARAM_VALUE", 2, lambda m: m.param_id == name).param_value)
+
+
+WRITABLE = [n for n, sp in ParamTable(QuadParams()).specs.items() if sp.writable]
 
 
 def test_fuzz_10000_datagrams_then_fly_normally():

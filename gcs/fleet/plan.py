@@ -69,6 +69,13 @@ class FlightPlan:
     initial_enu: Array
     """(N, 3) where each vehicle stands at the start."""
 
+    @property
+    def time_limit_s(self) -> float:
+        """Mission time after which a flight that has not finished is ended (aborted), s:
+        three times the nominal duration, the hold, the landing and 30 s (gcs sim, gcs run)."""
+        sec = self.mission.mission
+        return 3.0 * sec.duration_s + sec.hold_s + self.land_s + 30.0
+
     def land_paths(self, from_enu: Array) -> PathSet:
         """Vertical landing lines from the given points (ENU) to below the ground."""
         curves = [

@@ -27,7 +27,11 @@ from typing import Any
 
 import zenoh
 
-__all__ = ["GammaSession", "endpoint", "router_config", "valid_endpoint"]
+from gcs.mission.schema import VehicleConfig
+from gcs.run.gamma_bus import OnGamma, OnReady
+from gcs.run.ports import busy_tcp_ports
+
+__all__ = ["GammaSession", "ZenohTransport", "endpoint", "router_config", "valid_endpoint"]
 
 
 def endpoint(host: str, base_port: int, instance: int) -> str:
@@ -57,8 +61,8 @@ class GammaSession:
         vehicles: list[str],
         listen: list[str],
         connect: list[str],
-        on_gamma: Callable[[tuple[str, ...], bytes, float], None],
-        on_ready: Callable[[str, float], None],
+        on_gamma: OnGamma,
+        on_ready: OnReady,
         clock: Callable[[], float] = time.perf_counter,
         mode: str = "peer",
     ) -> None:
@@ -134,3 +138,61 @@ class GammaSession:
             s.undeclare()
         self._subs.clear()
         await asyncio.get_running_loop().run_in_executor(None, session.close)
+
+
+class ZenohTransport:
+    """:class:`gcs.run.gamma_bus.GammaTransport` over zenoh: peers that listen on
+    ``tcp/<host>:<base + instance>`` for their vehicles and connect to every other vehicle's
+    endpoint, or, with routers, clients of those routers only."""
+
+    def __init__(
+        self,
+        mission: str,
+        fleet: list[VehicleConfig],
+        host: str,
+        base_port: int,
+        routers: tuple[str, ...] = (),
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.mission, self.fleet, self.host, self.base = mission, fleet, host, base_port
+        self.routers, self.clock = list(routers), clock
+
+    def busy(self, vehicles: list[VehicleConfig]) -> list[str]:
+        if self.routers:
+            return []
+        return busy_tcp_ports(
+            [
+                (f"{v.name}'s zenoh session (instance {v.instance})", self.host, port)
+                for v in vehicles
+                for port in [self.base + v.instance]
+            ]
+        )
+
+    def _listen(self, group: list[VehicleConfig]) -> list[str]:
+        return [] if self.routers else [endpoint(self.host, self.base, v.instance) for v in group]
+
+    def session(
+        self, vehicles: list[VehicleConfig], on_gamma: OnGamma, on_ready: OnReady
+    ) -> GammaSession:
+        mine = {v.name for v in vehicles}
+        others = self.routers or [
+            endpoint(self.host, self.base, w.instance) for w in self.fleet if w.name not in mine
+        ]
+        return GammaSession(
+            self.mission,
+            [v.name for v in vehicles],
+            self._listen(vehicles),
+            others,
+            on_gamma,
+            on_ready,
+            self.clock,
+            "client" if self.routers else "peer",
+        )
+
+    def open_error(self, session: object, exc: Exception) -> str | None:
+        """Taken since the check, or not ours to listen on."""
+        if not isinstance(exc, zenoh.ZError):
+            return None
+        listen = getattr(session, "listen", [])
+        where = f"to {', '.join(self.routers)}" if self.routers else f"on {', '.join(listen)}"
+        return f"zenoh session {where}: {exc}"

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from gcs.control.so3 import quat_to_rot
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.hot import HotDecoder, single_frame_msgid
+from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS, UNUSED_STREAMS
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from gcs.run.bootwatch import BootWatch
 
@@ -32,72 +33,6 @@ GCS_COMPID = 190
 MAV_FRAME_BODY_FRD = 12
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
-
-
-PX4_ONBOARD_EXTRAS = (
-    "HIGHRES_IMU",
-    "ALTITUDE",
-    "ATTITUDE_TARGET",
-    "BATTERY_STATUS",
-    "ESTIMATOR_STATUS",
-    "GLOBAL_POSITION_INT",
-    "GPS_GLOBAL_ORIGIN",
-    "GPS_RAW_INT",
-    "GPS_STATUS",
-    "NAV_CONTROLLER_OUTPUT",
-    "PING",
-    "POSITION_TARGET_GLOBAL_INT",
-    "POSITION_TARGET_LOCAL_NED",
-    "RC_CHANNELS",
-    "SCALED_PRESSURE",
-    "SERVO_OUTPUT_RAW",
-    "SYSTEM_TIME",
-    "VFR_HUD",
-    "VIBRATION",
-    "WIND_COV",
-    "UTM_GLOBAL_POSITION",
-    "LINK_NODE_STATUS",
-    "OPEN_DRONE_ID_LOCATION",
-    "OPEN_DRONE_ID_SYSTEM",
-    "ESC_INFO",
-    "ESC_STATUS",
-    "TIME_ESTIMATE_TO_TARGET",
-    "ORBIT_EXECUTION_STATUS",
-    "CURRENT_EVENT_SEQUENCE",
-    "DISTANCE_SENSOR",
-    "OBSTACLE_DISTANCE",
-    "MOUNT_ORIENTATION",
-    "GIMBAL_DEVICE_ATTITUDE_STATUS",
-    "GIMBAL_MANAGER_STATUS",
-    "ADSB_VEHICLE",
-    "AVAILABLE_MODES",
-    "CURRENT_MODE",
-    "EFI_STATUS",
-    "HYGROMETER_SENSOR",
-    "OPEN_DRONE_ID_ARM_STATUS",
-    "RAW_RPM",
-    "DEBUG",
-    "DEBUG_VECT",
-    "DEBUG_FLOAT_ARRAY",
-    "NAMED_VALUE_FLOAT",
-    "FUEL_STATUS",
-    "OPTICAL_FLOW_RAD",
-    "CAMERA_TRIGGER",
-    "GPS2_RAW",
-    "MISSION_CURRENT",
-)
-"""Messages PX4 v1.16 streams on its onboard (API) link that the ground service does not use."""
-
-
-UNUSED_STREAMS = (
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-    mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET,
-    mavlink2.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
-)
-"""Streams of the API link at tens of Hz that the service does not use (ODOMETRY has all)."""
 
 
 RECV_BYTES = 65535
@@ -181,7 +116,16 @@ class VehicleLink:
         self.datagrams_in = 0
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._params: dict[str, asyncio.Future[float]] = {}
-        self._handlers: dict[str, Callable[[Any, float], None]] = {
+        self._handlers, self._known_ignored, self._ignored_ids = self._message_tables()
+        self.ignored = 0
+        """Datagrams of one message that the service does not use, dropped unparsed."""
+
+    def _message_tables(
+        self,
+    ) -> tuple[dict[str, Callable[[Any, float], None]], set[str], frozenset[int]]:
+        """The handler of each message the service uses; the messages it knows and ignores,
+        by name and (those pymavlink's dialect has) by id, dropped before parsing."""
+        handlers: dict[str, Callable[[Any, float], None]] = {
             "ODOMETRY": self._odometry,
             "HEARTBEAT": self._heartbeat,
             "EXTENDED_SYS_STATE": self._extended_sys_state,
@@ -189,7 +133,7 @@ class VehicleLink:
             "COMMAND_ACK": self._command_ack,
             "PARAM_VALUE": self._param_value,
         }
-        self._known_ignored = {
+        ignored = {
             "ATTITUDE_QUATERNION",
             "LOCAL_POSITION_NED",
             "HOME_POSITION",
@@ -199,13 +143,12 @@ class VehicleLink:
             "STATUSTEXT",
             *PX4_ONBOARD_EXTRAS,
         }
-        self._ignored_ids = frozenset(
+        ids = frozenset(
             getattr(mavlink2, f"MAVLINK_MSG_ID_{n}")
-            for n in self._known_ignored
+            for n in ignored
             if hasattr(mavlink2, f"MAVLINK_MSG_ID_{n}")
         )
-        self.ignored = 0
-        """Datagrams of one message that the service does not use, dropped unparsed."""
+        return handlers, ignored, ids
 
     async def open(self) -> None:
         """Bind the ground end. Its reader takes every datagram that is waiting each time the

@@ -6,101 +6,24 @@ from __future__ import annotations
 
 import asyncio
 import os
-import socket
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gcs.frames import enu_to_ned
-from gcs.mavlink.conventions import GCS_LINK_BASE, QGC_PORT
 from gcs.mavlink.signing import KEY_ENV
 from gcs.mission.schema import Mission, VehicleConfig
-from gcs.netutil import free_port_block
+from gcs.run.ports import Ports
 
 __all__ = [
-    "Ports",
-    "PX4_LAYOUT",
-    "WIDE_LAYOUT",
-    "port_clashes",
-    "free_port_args",
     "group_vehicles",
     "vehicles_per_process",
     "vehicle_sim_argv",
     "config_toml",
     "spawn_vehicles",
-    "busy_simulator_ports",
+    "group_args",
 ]
-
-
-@dataclass(frozen=True)
-class Ports:
-    """UDP ports: vehicle instance i binds vehicle_base + i, the ground binds ground_base + i."""
-
-    ground_base: int = 14540
-    vehicle_base: int = 14580
-    host: str = "127.0.0.1"
-    sim_gcs_base: int = GCS_LINK_BASE
-    """vehicle-sim's GCS link for instance i (QGroundControl's, as PX4 SITL's; 0: none)."""
-
-    def ground(self, instance: int) -> int:
-        return self.ground_base + instance
-
-    def vehicle(self, instance: int) -> int:
-        return self.vehicle_base + instance
-
-    def sim_gcs(self, instance: int) -> int | None:
-        """vehicle-sim's GCS link port for the instance, None without one."""
-        return self.sim_gcs_base + instance if self.sim_gcs_base else None
-
-
-PX4_LAYOUT = Ports()
-WIDE_LAYOUT = Ports(15000, 16000)
-"""For fleets that PX4's layout does not hold, started here: ground 15000+i, vehicle 16000+i
-(up to 1,000 vehicles, below the ephemeral ports)."""
-
-
-def free_port_args(n: int, gcs_links: bool = True) -> list[str]:
-    """gcs run's port options with every port of n instances on free loopback ports (tests,
-    benchmarks, runs side by side); without ``gcs_links`` the simulators get no GCS link. The
-    UDP ports are one free block cut in three, so that they cannot overlap (three blocks drawn
-    one after another, none of them bound yet, once made a GCS link port a ground port)."""
-    base = free_port_block(3 * n)
-    return [
-        "--ground-port-base",
-        str(base),
-        "--vehicle-port-base",
-        str(base + n),
-        "--zenoh-base-port",
-        str(free_port_block(n, socket.SOCK_STREAM)),
-        "--sim-gcs-port-base",
-        str(base + 2 * n) if gcs_links else "0",
-    ]
-
-
-def port_clashes(ports: Ports, instances: list[int]) -> list[str]:
-    """Ports that two uses of one layout would share, one line each: PX4's layout puts the
-    ground of instance 40 on the vehicle port of instance 0, and the ground of instance 10 on
-    QGroundControl's 14550, which every GCS link streams to."""
-    uses: dict[int, str] = {}
-    if ports.sim_gcs_base:
-        uses[QGC_PORT] = "QGroundControl's port, which the simulators' GCS links stream to"
-    clashes = []
-    for i in sorted(instances):
-        for what, port in (
-            ("the ground port", ports.ground(i)),
-            ("the vehicle port", ports.vehicle(i)),
-            ("the GCS link port", ports.sim_gcs(i)),
-        ):
-            if port is None:
-                continue
-            mine = f"{what} of instance {i}"
-            if port in uses:
-                clashes.append(f"udp {port} is both {uses[port]} and {mine}")
-            else:
-                uses[port] = mine
-    return clashes
 
 
 PROCESS_CORE = 0.13
@@ -180,53 +103,6 @@ def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def busy_simulator_ports(vehicles: list[VehicleConfig], ports: Ports) -> list[str]:
-    """The UDP ports that the simulators to be started would bind but another program holds
-    (often a vehicle-sim left over from a run that was killed: it would answer in place of
-    the new one, which exits), one line each naming the vehicle, its instance and the port."""
-    busy = []
-    for v in vehicles:
-        wanted = [
-            ("its MAVLink", ports.vehicle(v.instance)),
-            ("its GCS link", ports.sim_gcs(v.instance)),
-        ]
-        for what, port in wanted:
-            if port is None:
-                continue
-            exc = _bind_error(socket.SOCK_DGRAM, ports.host, port)
-            if exc is not None:
-                busy.append(
-                    f"{v.name} (instance {v.instance}): udp {ports.host}:{port} for {what} "
-                    f"is held by another program ({exc.strerror or exc})"
-                )
-    return busy
-
-
-def busy_tcp_ports(wanted: list[tuple[str, str, int]]) -> list[str]:
-    """Of (who, host, port) the TCP ports that cannot be listened on now, one line each."""
-    busy = []
-    for who, host, port in wanted:
-        exc = _bind_error(socket.SOCK_STREAM, host, port)
-        if exc is not None:
-            busy.append(
-                f"{who}: tcp {host}:{port} is held by another program ({exc.strerror or exc})"
-            )
-    return busy
-
-
-def _bind_error(kind: int, host: str, port: int) -> OSError | None:
-    """Why a socket of this kind cannot bind host:port now (None: it can). A TCP probe sets
-    SO_REUSEADDR, as listeners do, so a port in TIME_WAIT counts as free."""
-    with socket.socket(socket.AF_INET, kind) as probe:
-        if kind == socket.SOCK_STREAM:
-            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind((host, port))
-        except OSError as exc:
-            return exc
-    return None
-
-
 def vehicle_sim_argv(first: int, count: int, ports: Ports) -> list[str]:
     """The command line of one vehicle-sim process for instances first..first+count-1 on a
     port layout (its GCS links too, where the layout has them)."""
@@ -253,6 +129,24 @@ def vehicle_sim_argv(first: int, count: int, ports: Ports) -> list[str]:
     ]
 
 
+def group_args(m: Mission, group: list[VehicleConfig], ports: Ports, vdir: Path) -> list[str]:
+    """vehicle-sim's arguments for one group of vehicles (after ``python -m vehicle_sim``):
+    its instances, ports, config file (written here, in ``vdir``) and estimator seed. The
+    processes gcs run starts and the hosts that in-process tests run take these same ones."""
+    from gcs.vehicles import estimator_seed  # (as in config_toml)
+
+    first = group[0].instance
+    cfg = vdir / f"instance{first}.toml"
+    cfg.write_text(config_toml(m, group), encoding="utf-8")
+    return [
+        *vehicle_sim_argv(first, len(group), ports)[3:],
+        "--config",
+        str(cfg),
+        "--seed",
+        str(estimator_seed(m, first)),
+    ]
+
+
 async def spawn_vehicles(
     m: Mission,
     vehicles: list[VehicleConfig],
@@ -266,8 +160,6 @@ async def spawn_vehicles(
     A signing key goes to the simulators through their environment, never on a command line
     (which any local user can read) or into a file of the run folder.
     """
-    from gcs.vehicles import estimator_seed  # (as in config_toml)
-
     env = dict(os.environ)
     key_args: list[str] = []
     if signing_key is not None:
@@ -278,16 +170,13 @@ async def spawn_vehicles(
     procs = []
     for group in group_vehicles(vehicles, max(1, count)):
         first = group[0].instance
-        cfg = vdir / f"instance{first}.toml"
-        cfg.write_text(config_toml(m, group), encoding="utf-8")
         log = open(vdir / f"instance{first}.log", "wb")  # noqa: SIM115 (owned by the process)
         procs.append(
             await asyncio.create_subprocess_exec(
-                *vehicle_sim_argv(first, len(group), ports),
-                "--config",
-                str(cfg),
-                "--seed",
-                str(estimator_seed(m, first)),
+                sys.executable,
+                "-m",
+                "vehicle_sim",
+                *group_args(m, group, ports, vdir),
                 "--log-level",
                 "WARNING",
                 # killed without landing them, the service leaves vehicles to PX4's failsafe:

@@ -1,0 +1,257 @@
+"""The control loop of ``gcs run``: a periodic clock around :class:`gcs.fleet.tick.FleetTick`.
+
+Each period: wake on the grid, judge the real-time gate, script the session outages, take the
+gamma due now, watch the vehicles, run the tick (no I/O), send its commands, publish its gamma,
+log its step. A tick that comes late is run at once and the ones it overtook are skipped: a
+loop that ran them back to back fell further behind under load and sent ever older commands.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+from collections.abc import AsyncGenerator, Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, TextIO
+
+import numpy as np
+
+from gcs.fleet.separation import Breach
+from gcs.fleet.tick import FleetTick, TickIn
+from gcs.flightlog import PHASE_NAMES, StepRecord
+from gcs.mavlink.codec import mavlink2
+from gcs.run.gamma_bus import GammaBus
+from gcs.run.link import LinkError, VehicleLink
+from gcs.run.realtime_gate import Preflight, RealtimeGate
+from gcs.run.vehicle_watch import VehicleWatch
+
+__all__ = ["ControlLoop", "LoopStats", "periodic"]
+
+
+@dataclass
+class LoopStats:
+    latencies_ms: list[float] = field(default_factory=list)
+    """From the newest ODOMETRY's arrival to the command sent from it."""
+    step_ms: list[float] = field(default_factory=list)
+    """Time from waking up at a tick to the last command sent."""
+    lateness_ms: list[float] = field(default_factory=list)
+    """How late each tick woke up."""
+    deadline_misses: int = 0
+    ticks_skipped: int = 0
+    """Ticks more than one period overdue when the one before them was done: not run."""
+    steps: int = 0
+
+    def figures(self) -> dict[str, Any]:
+        """summary.json's ``control`` timing figures."""
+        lat = self.latencies_ms
+        return {
+            "latency_ms": {
+                "p50": _pct(lat, 50),
+                "p99": _pct(lat, 99),
+                "max": max(lat, default=None),
+            },
+            "deadline_misses": self.deadline_misses,
+            "ticks_skipped": self.ticks_skipped,
+            "step_ms": {"p50": _pct(self.step_ms, 50), "p99": _pct(self.step_ms, 99)},
+            "tick_lateness_ms": {
+                "p50": _pct(self.lateness_ms, 50),
+                "p99": _pct(self.lateness_ms, 99),
+            },
+            "steps": self.steps,
+        }
+
+
+def _pct(xs: list[float], q: float) -> float | None:
+    return float(np.percentile(xs, q)) if xs else None
+
+
+async def periodic(
+    clock: Callable[[], float], start: float, dt: float, stats: LoopStats
+) -> AsyncGenerator[tuple[int, float], None]:
+    """Tick k of the grid start + k dt, as (k, how late it woke, s), for ``async for``. After
+    each tick the next is the latest one due: a late tick does not queue up the ones before
+    it, each of which would command from the same state, ever later."""
+    k = 0
+    while True:
+        target = start + k * dt
+        await asyncio.sleep(max(0.0, target - clock()))
+        await asyncio.sleep(0)  # let datagrams that queued up meanwhile be read first
+        late = clock() - target
+        stats.lateness_ms.append(late * 1e3)
+        if late > dt:
+            stats.deadline_misses += 1
+        yield k, late
+        k_next = max(k + 1, math.floor((clock() - start) / dt))
+        stats.ticks_skipped += k_next - k - 1
+        k = k_next
+
+
+class ControlLoop:
+    def __init__(
+        self,
+        tick: FleetTick,
+        links: Sequence[VehicleLink],
+        bus: GammaBus,
+        watch: VehicleWatch,
+        gate: RealtimeGate,
+        clock: Callable[[], float],
+        say: Callable[[str], None],
+        progress: TextIO | None = None,
+    ) -> None:
+        self.tick, self.links, self.bus, self.watch, self.gate = tick, links, bus, watch, gate
+        self.clock, self.say, self.progress = clock, say, progress
+        self.stats = LoopStats()
+        self.preflight: Preflight | None = None
+        """The real-time gate's figures over the hover before t = 0."""
+        self.realtime_hold: str | None = None
+        """Why the gate's hard limits held the fleet in flight (None: they did not)."""
+        self.fleet_hold: Breach | None = None
+        """Two vehicles came closer than mission.hold_separation_m: the fleet was held."""
+        self._disarms: dict[int, asyncio.Task[None]] = {}
+        self._ending = False
+        self._cols: list[int] = []
+        self._row_of_global: dict[int, int] = {}
+        self._last_progress = -math.inf
+
+    async def fly(
+        self,
+        start: float,
+        dt: float,
+        limit_t: float,
+        on_step: Callable[[StepRecord, float], None],
+    ) -> tuple[str, float]:
+        """Fly from the loop clock's ``start`` until the controller has finished (completed),
+        the gate refused (refused), the fleet was held or the time limit came (aborted);
+        ``on_step(record, t)`` logs each step. The status and the last mission time."""
+        bus = self.bus
+        self._cols = [bus.gidx[n] for n in bus.local_names]
+        self._row_of_global = {g: r for r, g in enumerate(self._cols)}
+        self._last_progress = -math.inf
+        t = 0.0
+        async with contextlib.aclosing(periodic(self.clock, start, dt, self.stats)) as ticks:
+            async for k, late in ticks:
+                t = bus.mission_time()
+                status = self._period(k, t, late, on_step)
+                if status is None and t > limit_t:
+                    status = "aborted"
+                if status is not None:
+                    return status, t
+        return "aborted", t  # (the clock's ticks never end)
+
+    def _period(
+        self, k: int, t: float, late: float, on_step: Callable[[StepRecord, float], None]
+    ) -> str | None:
+        """One period at mission time t: the status if the flight ends with it."""
+        tick, bus = self.tick, self.bus
+        now = self.clock()
+        if self._gate(t, late, now):
+            return "refused"
+        bus.script(t)
+        due = bus.due(t, self._row_of_global)
+        self.watch.update(now, t)
+        links = self.links
+        out = tick(
+            k,
+            TickIn(
+                t,
+                np.array([lk.odometry_row for lk in links]),
+                np.array([lk.landed for lk in links]),
+                np.array([lk.armed for lk in links]),
+                due,
+            ),
+        )
+        bus.received += out.received
+        bus.reject("replayed or out of order", out.replayed)
+        for line in out.separation:
+            self.say(line)
+        if tick.watch.breach is not None and self.fleet_hold is None:
+            self.fleet_hold = tick.watch.breach  # the loop ends after this tick
+            self._ending = True
+        self._send(out.command, out.idle, out.rates_frd, out.thrust)
+        self.stats.step_ms.append((self.clock() - now) * 1e3)
+        bus.publish(out.gamma_out)
+        adj = bus.schedule.adjacency(t)[self._cols]
+        on_step(StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj), t)
+        self.stats.steps += 1
+        if now - self._last_progress >= 0.5:
+            self._progress(out.step, out.estimates.linked)
+            self._last_progress = now
+        if tick.ctrl.finished:
+            return "completed"
+        return "aborted" if self._ending else None
+
+    def _send(self, command: Any, idle: Any, rates_frd: Any, thrust: Any) -> None:
+        sent_at = self.clock()
+        for i, lk in enumerate(self.links):
+            if command[i]:
+                lk.send_rates(rates_frd[i], float(thrust[i]))
+                self.stats.latencies_ms.append((sent_at - lk.odometry_at) * 1e3)
+            elif idle[i]:
+                # landed (its land detector said so): zero thrust until disarmed
+                lk.send_rates(np.zeros(3), 0.0)
+                self._disarm_once(i)
+
+    def _gate(self, t: float, lateness_s: float, now: float) -> bool:
+        """Sample the pre-flight window, judge it at t = 0 (True: refused), then watch the hard
+        limits in flight (past one, the fleet is held: the loop ends after this tick)."""
+        ages = [now - lk.odometry_at for lk in self.links]
+        if t < 0.0:
+            self.gate.sample(t, lateness_s, ages, [lk.odometry_count for lk in self.links])
+            return False
+        if self.preflight is None:
+            self.preflight = self.gate.preflight()
+            if self.preflight.refusal is not None:
+                self.say(f"refused before t = 0: {self.preflight.refusal}")
+                return True
+            return False
+        gone = self.watch.gone()
+        live = [a for a, lk in zip(ages, self.links, strict=True) if lk.name not in gone]
+        why = self.gate.in_flight(lateness_s, live)
+        if why is not None and self.realtime_hold is None:
+            self.realtime_hold = why
+            self._ending = True
+            self.say(f"fleet held: {why}")
+        return False
+
+    def reason(self) -> str:
+        """Why the loop ended early, as summary.json's ``reason`` says it ('' if it did not)."""
+        if self.fleet_hold is not None:
+            return self.fleet_hold.line()
+        if self.realtime_hold is not None:
+            return f"fleet held: {self.realtime_hold}"
+        if self.preflight is not None and self.preflight.refusal is not None:
+            return f"refused before t = 0: {self.preflight.refusal}"
+        return ""
+
+    def _disarm_once(self, i: int) -> None:
+        """Disarm a vehicle that has landed, in a task (once; the mission's end disarms again)."""
+        if i in self._disarms:
+            return
+        lk = self.links[i]
+
+        async def disarm() -> None:
+            with contextlib.suppress(LinkError):
+                await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, timeout=0.5)
+
+        self._disarms[i] = asyncio.create_task(disarm())
+
+    async def close(self) -> None:
+        for task in self._disarms.values():
+            with contextlib.suppress(Exception):
+                await task
+
+    def _progress(self, step: Any, linked: Any) -> None:
+        out = self.progress
+        if out is None:
+            return
+        parts = []
+        for i, nm in enumerate(self.bus.local_names):
+            ex = float(np.linalg.norm(step.out.pf.e_x[i]))
+            parts.append(
+                f"{nm}: {PHASE_NAMES[int(step.phase[i])]} gamma {step.gamma[i]:6.2f} "
+                f"gd {step.gamma_dot[i]:4.2f} |e_x| {ex:5.2f} links {int(linked[i].sum())}"
+            )
+        tty = hasattr(out, "isatty") and out.isatty()
+        line = f"t {step.t:6.2f}  " + "  ".join(parts)
+        print(("\r\x1b[2K" + line) if tty else line, end="" if tty else "\n", file=out, flush=True)

@@ -1,0 +1,166 @@
+"""The record of one ``gcs run``: what the parts measured, made into summary.json.
+
+The service fills it as the run goes (what the vehicles reported at start-up, the plan, the
+take-off time, which had landed at the end) and the parts keep their own figures (the links,
+the gamma bus, the control loop, the vehicles' watch, the launcher); :meth:`RunRecord.summary`
+puts them together, with the flight's figures computed from its log (gcs.summary), as
+``gcs sim`` does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import resource
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.fleet.plan import FlightPlan, build_plan
+from gcs.flightlog import read_log
+from gcs.mission.schema import Mission
+from gcs.run.control_loop import ControlLoop, LoopStats
+from gcs.run.gamma_bus import GammaBus
+from gcs.run.launcher import Launcher
+from gcs.run.link import VehicleLink
+from gcs.run.vehicle_watch import VehicleWatch
+from gcs.summary import build_summary, controller_figures, write_summary
+
+__all__ = ["RunRecord", "process_figures"]
+
+
+def process_figures() -> dict[str, float]:
+    """This process's CPU time and peak memory so far (the simulators report their own)."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return {"cpu_s": ru.ru_utime + ru.ru_stime, "max_rss_mb": ru.ru_maxrss / 1024}
+
+
+@dataclass
+class RunRecord:
+    m: Mission
+    sub_mission: Mission
+    """The mission of the vehicles flown here (a shard's)."""
+    out_dir: Path
+    links: Sequence[VehicleLink]
+    bus: GammaBus
+    watch: VehicleWatch
+    launcher: Launcher
+    loop: ControlLoop | None = None
+    priority: str = "normal priority"
+    """The control loop's scheduling, as granted (gcs.run.realtime)."""
+    plan: FlightPlan | None = None
+    hover: np.ndarray | None = None
+    """MPC_THR_HOVER of each vehicle, as read at start-up."""
+    loss_t: np.ndarray | None = None
+    """COM_OF_LOSS_T of each vehicle, s."""
+    t_start_local: float | None = None
+    """The loop's clock at the take-off."""
+    landed_at_exit: dict[str, bool] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def _startup(self) -> dict[str, float | None]:
+        """From the first vehicle's first heartbeat: to the take-off, and to mission t = 0."""
+        firsts = [lk.first_heartbeat_at for lk in self.links if lk.first_heartbeat_at is not None]
+        if not firsts or self.t_start_local is None or self.plan is None:
+            return {"first_heartbeat_to_takeoff_s": None, "first_heartbeat_to_t0_s": None}
+        takeoff = self.t_start_local - min(firsts)
+        return {
+            "first_heartbeat_to_takeoff_s": takeoff,
+            "first_heartbeat_to_t0_s": takeoff + self.plan.pre_s,
+        }
+
+    def _control(self) -> dict[str, Any]:
+        stats = self.loop.stats if self.loop is not None else LoopStats()
+        return {
+            **stats.figures(),
+            "commands_sent": sum(lk.commands_sent for lk in self.links),
+            "rate_hz": self.m.mission.control_rate_hz,
+            "priority": self.priority,
+        }
+
+    def _sections(self) -> dict[str, Any]:
+        loop, watch = self.loop, self.watch
+        hold = loop.fleet_hold if loop is not None else None
+        preflight = loop.preflight if loop is not None else None
+        return {
+            "control": self._control(),
+            "network": self.bus.figures(),
+            "realtime": {
+                "limits": dataclasses.asdict(self.m.realtime),
+                "preflight": None if preflight is None else preflight.figures(),
+                "held": loop.realtime_hold if loop is not None else None,
+            },
+            "startup": self._startup(),
+            "process": process_figures(),
+            "vehicles_lost": dict(watch.lost),
+            "vehicles_held": dict(watch.held),
+            "fleet_held": None
+            if hold is None
+            else {
+                "at_s": hold.t,
+                "pair": list(hold.pair),
+                "distance_m": hold.distance_m,
+                "limit_m": hold.limit_m,
+            },
+            "landed_at_exit": self.landed_at_exit,
+            "shard": [lk.name for lk in self.links],
+            "autopilot": self.launcher.autopilot(),
+            **self.extra,
+        }
+
+    def _vehicles(self) -> dict[str, dict[str, Any]]:
+        names = [lk.name for lk in self.links]
+        out: dict[str, dict[str, Any]] = {
+            lk.name: {"mavlink_rejected": dict(lk.errors.counts)} for lk in self.links
+        }
+        if self.hover is not None and self.loss_t is not None:  # reported at start-up
+            for i, n in enumerate(names):
+                out[n]["mpc_thr_hover"] = float(self.hover[i])
+                out[n]["com_of_loss_t_s"] = float(self.loss_t[i])
+        if self.loop is not None:
+            est = self.loop.tick.ctrl.hover_throttle_estimate
+            for n, figs in controller_figures(est, names).items():
+                out[n].update(figs)
+        for n, figs in self.launcher.vehicle_figures().items():
+            out[n].update(figs)
+        for n, why in self.watch.lost.items():
+            out[n]["lost"] = why
+        for n, why in self.watch.held.items():
+            out[n]["held"] = why
+        return out
+
+    def summary(self, status: str, sim_time: float, wall: float, reason: str) -> dict[str, Any]:
+        """summary.json, written to the run's folder and returned."""
+        log_path = self.out_dir / "log.csv"
+        plan = self.plan or build_plan(self.sub_mission)  # the paths, also after a failed start
+        extra = self._sections()
+        if reason:
+            extra["reason"] = reason
+        vehicles = self._vehicles()
+        if log_path.exists() and log_path.stat().st_size > 0:
+            summary = build_summary(
+                read_log(log_path),
+                plan.paths,
+                status=status,
+                mode="run",
+                coordination=self.m.coordination.mode,
+                section=self.m.mission,
+                sim_time_s=sim_time,
+                wall_time_s=wall,
+                extra=extra,
+                vehicle_extra=vehicles,
+            )
+        else:
+            summary = {
+                "status": status,
+                "mode": "run",
+                "coordination": self.m.coordination.mode,
+                "sim_time_s": sim_time,
+                "wall_time_s": wall,
+                **extra,
+                "vehicles": vehicles,
+            }
+        write_summary(self.out_dir / "summary.json", summary)
+        return summary

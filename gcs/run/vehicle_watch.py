@@ -1,0 +1,120 @@
+"""The vehicles' watch during the control loop: which are lost, which are held out.
+
+Lost: its heartbeat or telemetry stopped, or the process that simulated it (started here)
+ended. Held: its autopilot restarted (its boot time went back), a lost vehicle answers again,
+or it left OFFBOARD (its failsafe, or another ground station) while armed. Either way it leaves
+the graph (:meth:`gcs.fleet.tick.FleetTick.lose` / ``hold``); a held vehicle is said and gets
+no setpoints, so it is never flown again silently.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+from gcs.fleet.tick import FleetTick
+from gcs.mavlink.px4_modes import MainMode
+from gcs.mission.schema import VehicleConfig
+from gcs.run.launcher import Launcher
+from gcs.run.link import VehicleLink
+from gcs.run.startup import OFFBOARD
+
+__all__ = ["VehicleWatch", "HEARTBEAT_TIMEOUT_MIN_S"]
+
+HEARTBEAT_TIMEOUT_MIN_S = 5.0
+"""5 heartbeat periods: the 100+ Hz telemetry is the proof of life that counts; a 1 Hz
+heartbeat lost twice in a row (a full socket buffer under load) must not lose a vehicle."""
+
+
+def _mode_name(main_mode: int) -> str:
+    try:
+        return MainMode(main_mode).name
+    except ValueError:
+        return f"main mode {main_mode}"
+
+
+class VehicleWatch:
+    def __init__(
+        self,
+        links: Sequence[VehicleLink],
+        vehicles: Sequence[VehicleConfig],
+        launcher: Launcher,
+        timeout_s: float,
+        say: Callable[[str], None],
+    ) -> None:
+        self.links, self.launcher, self.timeout_s, self.say = links, launcher, timeout_s, say
+        self.row = {v.name: i for i, v in enumerate(vehicles)}
+        self.lost: dict[str, str] = {}
+        self.held: dict[str, str] = {}
+        """Vehicles that came back (restarted, or answering after a loss): never flown again."""
+        self._lost_at: dict[str, float] = {}
+        self.tick: FleetTick | None = None
+        self.start = -math.inf
+        """The loop's clock at the take-off: what happened before it is not held against."""
+
+    def gone(self) -> set[str]:
+        return self.lost.keys() | self.held.keys()
+
+    def update(self, now: float, t: float) -> None:
+        """Look at every vehicle at ``now`` (the loop's clock), mission time ``t``."""
+        tick = self.tick
+        assert tick is not None
+        active = tick.ctrl.active
+        for i, lk in enumerate(self.links):
+            if lk.name in self.held:
+                continue
+            if lk.restarted_at is not None and lk.restarted_at > self.start:
+                self._hold(
+                    i,
+                    f"autopilot restarted: its boot time went back {lk.boot.last_jump_s:.1f} s "
+                    f"against the ground clock, at mission t = {t:.2f} s",
+                )
+                continue
+            if lk.name in self.lost:
+                since = self._lost_at[lk.name]
+                if lk.heartbeat_at > since and lk.odometry_at > since:
+                    self._hold(i, f"answered again at mission t = {t:.2f} s after its loss")
+                continue
+            if not active[i]:
+                continue
+            if lk.armed and lk.main_mode != OFFBOARD and lk.heartbeat_at > self.start:
+                self._hold(
+                    i,
+                    f"left OFFBOARD for {_mode_name(lk.main_mode)} at mission t = {t:.2f} s "
+                    "(its autopilot's failsafe, or another ground station): it flies itself",
+                )
+                continue
+            age_hb = now - lk.heartbeat_at
+            age_odo = now - lk.odometry_at
+            # telemetry streams at 100+ Hz; heartbeats at 1 Hz, so they get 5 periods at least
+            hb_limit = max(self.timeout_s, HEARTBEAT_TIMEOUT_MIN_S)
+            if age_odo > self.timeout_s or age_hb > hb_limit:
+                self._lose(
+                    i,
+                    now,
+                    f"no heartbeat for {age_hb:.2f} s / telemetry for {age_odo:.2f} s "
+                    f"at mission t = {t:.2f} s",
+                )
+        # a process started here that has ended is known at once, without waiting for its
+        # telemetry to time out (and its log is named)
+        for group, code in self.launcher.exited():
+            for v in group:
+                i = self.row[v.name]
+                if active[i]:
+                    line = self.launcher.exit_line(group, code)
+                    self._lose(i, now, f"{line}, at mission t = {t:.2f} s")
+
+    def _lose(self, i: int, now: float, why: str) -> None:
+        name = self.links[i].name
+        assert self.tick is not None
+        self.tick.lose(i)
+        self._lost_at[name] = now
+        self.lost[name] = why
+        self.say(f"vehicle {name} lost: {why}")
+
+    def _hold(self, i: int, why: str) -> None:
+        name = self.links[i].name
+        assert self.tick is not None
+        self.tick.hold(i)
+        self.held[name] = why
+        self.say(f"vehicle {name} held out of the coordinated phase: {why}")

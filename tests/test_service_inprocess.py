@@ -1,0 +1,347 @@
+"""gcs run's service flown in-process on a virtual clock (tests/inprocess.py): its real parts,
+real MAVLink over loopback to vehicle-sim hosts, gamma on an in-memory bus. A flight takes
+the CPU it needs and no wall time beyond it, and a busy machine changes nothing, so these run
+beside anything. What only real processes show (zenoh between processes, signals, a CPU
+quota, Foxglove's live server) stays in test_gcs_run.py."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as m2
+
+from gcs.flightlog import read_log
+from gcs.mission import load_mission
+from gcs.network.payload import GammaMessage, encode, gamma_key
+from tests.helpers import CONFIGS, check_figures, fly, mission
+from tests.inprocess import InProcessRun, fly_in_process
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
+
+
+def without_hold(folder: Path, keep_apart: bool = False) -> object:
+    """square_swap with the fleet hold off, for the tests that stop one vehicle mid-flight
+    (see test_gcs_run.square_swap_without_hold: it stands 0.495-0.499 m from another's path)."""
+    extra = "" if keep_apart else "keep_apart_m = 0.0\n"
+    p = folder / "square_swap_no_hold.toml"
+    p.write_text(
+        (CONFIGS / "square_swap.toml")
+        .read_text()
+        .replace("[mission]\n", f"[mission]\nhold_separation_m = 0.0\n{extra}")
+    )
+    return load_mission(p)
+
+
+def assert_completed_but_for(s: dict, name: str) -> None:
+    """The rest completed; the only limits crossed are near approaches of ``name``."""
+    assert s["status"] == ("degraded" if s["warnings"] else "completed"), s.get("reason")
+    for w in s["warnings"]:
+        pair = w.split(" came within ")[0]
+        assert pair.startswith("vehicles ") and name in pair.split()[1:], w
+    for other in {"A", "B", "C", "D"} - {name}:
+        assert s["vehicles"][other]["final_position_error_m"] < 0.05
+
+
+def c_phases(out: Path) -> list[str]:
+    log = (out / "log.csv").read_text().splitlines()
+    return [ln.split(",")[2] for ln in log[1:] if ln.split(",")[1] == "C"]
+
+
+# ------------------------------------------------------------------ flights
+def test_gcs_run_flies_square_swap_as_gcs_sim_does(tmp_path):
+    """The same mission flown by gcs sim (the model in lockstep, RK4) and by gcs run's service
+    (vehicle-sim over MAVLink, forward Euler as SIH, ODOMETRY at its 100 Hz): the paper's
+    figures, and the same arrival to 50 ms, the same closest approach to 2 cm and the same
+    final errors to 1 cm (measured: 0-10 ms, under 1 cm and 1 mm)."""
+    m = mission("square_swap")
+    run = fly_in_process(m, tmp_path / "run")
+    s, sim = run.summary, fly(m, tmp_path / "sim")
+    check_figures(s)
+    assert s["control"]["deadline_misses"] == 0 and s["vehicles_lost"] == {}
+    assert run.said == ["take-off; control loop at normal priority"]
+    for name, v in s["vehicles"].items():
+        w = sim["vehicles"][name]
+        assert abs(v["arrival_time_s"] - w["arrival_time_s"]) < 0.05, (name, v, w)
+        assert abs(v["final_position_error_m"] - w["final_position_error_m"]) < 0.01
+    assert abs(s["min_separation_m"] - sim["min_separation_m"]) < 0.02
+    assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
+    pre = s["realtime"]["preflight"]  # a machine that keeps up passes the real-time gate
+    assert pre["refused"] is None and pre["deadline_miss_fraction"] == 0.0
+    assert all(f > 0.9 for f in pre["odometry_rate_fraction"].values())
+
+
+def test_dropouts_loss_lag_and_a_gust(tmp_path):
+    s = fly_in_process(load_mission(CONFIGS / "square_swap_dropouts.toml"), tmp_path).summary
+    check_figures(s, arrival_spread_s=0.2)
+    assert s["network"]["gamma_dropped_by_schedule"] > 0
+    assert s["network"]["gamma_dropped_by_loss"] > 0
+
+
+def test_half_loss_200_ms_delay_and_a_session_closed_and_reopened(tmp_path):
+    """square_swap_faults: 50 % loss, 200 ms delay, the dropouts, C's session closed at t = 4 s
+    and reopened at t = 6 s: the fleet still arrives together, and C's neighbours use its
+    gamma again after the outage."""
+    run = fly_in_process(load_mission(CONFIGS / "square_swap_faults.toml"), tmp_path)
+    s = run.summary
+    assert s["status"] == "completed" and s["vehicles_lost"] == {}
+    assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.05
+    assert s["min_separation_m"] > 0.5
+    n = s["network"]
+    assert n["gamma_dropped_by_loss"] > 0.3 * (n["gamma_received"] + n["gamma_dropped"])
+    (o,) = n["session_outages"]
+    assert o["vehicle"] == "C" and 3.9 < o["closed_at_s"] < 4.1 and 5.9 < o["reopened_at_s"] < 6.1
+    assert o["first_gamma_after_reopen_s"] is not None and o["first_gamma_after_reopen_s"] < 1.0
+    assert "zenoh session of C reopened (scripted)" in run.said
+    log = read_log(tmp_path / "log.csv")
+    b = log.names.index("B")
+    used = [(float(t), n[b]) for t, n in zip(log.t, log.neighbours, strict=True)]
+    assert not any("C" in u for t, u in used if 4.8 < t < 5.9)  # stale after 0.5 s
+    assert any("C" in u for t, u in used if 6.5 < t < 8.0)
+
+
+def test_through_the_faults_while_the_whole_process_stalls(tmp_path):
+    """square_swap_faults with every part of the process frozen for 70 ms twice a second (a
+    machine that has no CPU to give): deadline misses counted, the overtaken ticks skipped
+    rather than run back to back, and the fleet still arrives together, high above ground."""
+
+    async def stall(run: InProcessRun) -> None:
+        await run.at(-2.0)
+        await run.stall(0.5, 0.07)
+
+    run = fly_in_process(load_mission(CONFIGS / "square_swap_faults.toml"), tmp_path, stall)
+    s = run.summary
+    assert s["status"] == "completed" and s["vehicles_lost"] == {} and s["vehicles_held"] == {}
+    c = s["control"]
+    assert c["deadline_misses"] > 20 and c["ticks_skipped"] >= c["deadline_misses"]
+    assert s["arrival_spread_s"] < 1.0 and s["gamma_spread_final"] < 0.05
+    assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
+    log = read_log(tmp_path / "log.csv")
+    assert float(np.min(log.num["z"][log.phase == "coordinated"])) > 0.8
+
+
+def test_says_live_when_two_vehicles_come_too_close(tmp_path):
+    """The clock baseline flies A into B's way: one line in and one out per approach, and the
+    closest distance said is the summary's min separation."""
+    import re
+
+    p = tmp_path / "clock.toml"
+    p.write_text(
+        (CONFIGS / "square_swap_held.toml")
+        .read_text()
+        .replace('mode = "tcpf"', 'mode = "clock"')
+        .replace("[mission]\n", "[mission]\nkeep_apart_m = 0\n")
+    )
+    run = fly_in_process(load_mission(p), tmp_path / "run")
+    s = run.summary
+    assert s["status"] == "degraded"
+    said = "\n".join(run.said)
+    assert "separation: vehicles A and B within " in said
+    closest = [float(c) for c in re.findall(r"apart again .* closest ([0-9.]+) m", said)]
+    assert closest and abs(min(closest) - s["min_separation_m"]) < 0.01
+
+
+def test_two_vehicles_below_the_hold_separation_hold_the_fleet_then_land_it(tmp_path):
+    """hold_separation_m = 2.3 above square_swap's closest 2.26 m: said, every vehicle to the
+    autopilot's Hold (it brakes and stands), landed after the hold time, aborted."""
+    p = tmp_path / "tight.toml"
+    p.write_text(
+        (CONFIGS / "square_swap.toml")
+        .read_text()
+        .replace(
+            "[mission]\n",
+            "[mission]\nmin_separation_m = 2.5\nhold_separation_m = 2.3\nkeep_apart_m = 0\n",
+        )
+    )
+    run = fly_in_process(load_mission(p), tmp_path / "run")
+    s = run.summary
+    assert s["status"] == "aborted"
+    held = s["fleet_held"]
+    assert held["distance_m"] < 2.3 and held["limit_m"] == 2.3 and len(held["pair"]) == 2
+    assert s["reason"].endswith("below mission.hold_separation_m = 2.3: holding the fleet")
+    assert s["reason"] in run.said
+    assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
+    host = run.launcher.host_of("A")  # all four in one: on the ground, where they held
+    assert np.all(host.fleet.pos_ned[:, 2] > -0.05)
+
+
+# --------------------------------------------------------- one vehicle's fate
+def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
+    async def end_c(run: InProcessRun) -> None:
+        await run.at(1.0)
+        await run.launcher.end("C")
+
+    run = fly_in_process(without_hold(tmp_path), tmp_path / "run", end_c, count=1)
+    s = run.summary
+    why = s["vehicles_lost"]["C"]
+    assert why.startswith("its vehicle-sim (instance 2) ended with code -9, at mission t = 1.0")
+    assert f"vehicle C lost: {why}" in run.said
+    assert_completed_but_for(s, "C")
+
+
+def test_a_silent_vehicle_is_lost_after_its_timeout_and_the_rest_complete(tmp_path):
+    """C's simulator goes without its launcher knowing (a vehicle started elsewhere): lost when
+    its telemetry has been silent for --vehicle-timeout-s."""
+
+    async def end_c(run: InProcessRun) -> None:
+        await run.at(3.0)
+        await run.launcher.end("C", code=None)
+
+    run = fly_in_process(
+        without_hold(tmp_path), tmp_path / "run", end_c, count=1, vehicle_timeout_s=1.0
+    )
+    s = run.summary
+    assert list(s["vehicles_lost"]) == ["C"] and "lost" in s["vehicles"]["C"]
+    assert "telemetry for 1.0" in s["vehicles_lost"]["C"]
+    assert_completed_but_for(s, "C")
+    assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
+
+
+def test_a_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
+    """C's simulator ends and starts again mid-mission (same instance, same ports): its boot
+    time went back, so it is said, held out of the graph and never armed or steered again."""
+
+    async def restart_c(run: InProcessRun) -> None:
+        await run.at(3.0)
+        await run.launcher.restart("C")
+
+    run = fly_in_process(
+        without_hold(tmp_path), tmp_path / "run", restart_c, count=1, vehicle_timeout_s=6.0
+    )
+    s = run.summary
+    assert_completed_but_for(s, "C")
+    assert list(s["vehicles_held"]) == ["C"] and "restarted" in s["vehicles_held"]["C"]
+    assert any(ln.startswith("vehicle C held out of the coordinated phase") for ln in run.said)
+    assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
+    phases = c_phases(tmp_path / "run")
+    assert set(phases[phases.index("held") :]) == {"held"}
+    c = run.launcher.host_of("C")  # the restarted one: nobody armed or flew it
+    assert not c.fleet.armed.any() and c.fleet.pos_ned[0, 2] > -0.01
+
+
+def test_a_vehicle_that_answers_again_after_its_loss_is_held(tmp_path):
+    async def freeze_c(run: InProcessRun) -> None:
+        await run.at(3.0)
+        await run.launcher.freeze("C", 3.0)
+
+    run = fly_in_process(
+        without_hold(tmp_path), tmp_path / "run", freeze_c, count=1, vehicle_timeout_s=1.0
+    )
+    s = run.summary
+    assert_completed_but_for(s, "C")
+    assert list(s["vehicles_lost"]) == ["C"] and list(s["vehicles_held"]) == ["C"]
+    assert "answered again" in s["vehicles_held"]["C"]
+    phases = c_phases(tmp_path / "run")
+    k = phases.index("held")
+    assert "lost" in phases[:k] and set(phases[k:]) == {"held"}
+
+
+async def _hold_c_from_another_ground_station(run: InProcessRun) -> None:
+    """What QGroundControl's user does on C's GCS link: C to Hold (AUTO.LOITER)."""
+    await run.at(1.0)
+    ports = run.service.opt.ports
+    port = ports.sim_gcs(2)
+    assert port is not None
+    qgc = m2.MAVLink(None, 255, 190)
+    hold = qgc.command_long_encode(3, 1, 176, 0, 1.0, 4.0, 3.0, 0, 0, 0, 0)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for _ in range(3):
+            sock.sendto(hold.pack(qgc), (ports.host, port))
+            await asyncio.sleep(0.05)
+
+
+def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
+    run = fly_in_process(
+        without_hold(tmp_path), tmp_path / "run", _hold_c_from_another_ground_station
+    )
+    s = run.summary
+    why = s["vehicles_held"]["C"]
+    assert why.startswith("left OFFBOARD for AUTO at mission t = "), why
+    assert f"vehicle C held out of the coordinated phase: {why}" in run.said
+    assert list(s["vehicles_held"]) == ["C"] and not s["vehicles_lost"]
+    assert_completed_but_for(s, "C")
+    assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
+
+
+def test_the_others_keep_apart_from_a_vehicle_held_in_their_way(tmp_path):
+    """C held in Hold where A's path ends 0.5 m from it, the keep-apart barrier on (d_s =
+    1.1 m): A brakes and waits about 1 m away; B and D finish; the summary says why A is off
+    its path."""
+    m = without_hold(tmp_path, keep_apart=True)
+    run = fly_in_process(m, tmp_path / "run", _hold_c_from_another_ground_station)
+    s = run.summary
+    assert list(s["vehicles_held"]) == ["C"]
+    assert s["min_separation_m"] > 0.85
+    assert s["vehicles"]["A"]["kept_apart_s"] > 1.0
+    assert any(
+        w.startswith("vehicle A was") and "the keep-apart barrier braked it" in w
+        for w in s["warnings"]
+    )
+    for name in ("B", "D"):
+        assert s["vehicles"][name]["final_position_error_m"] < 0.05
+
+
+# ----------------------------------------------------------------- the gamma bus
+def test_forged_and_replayed_gamma_never_reach_the_law(tmp_path):
+    """With a mission key gamma is authenticated: another party on the bus publishing
+    unauthenticated, wrongly keyed and replayed gamma for B changes nothing."""
+    (tmp_path / "key.hex").write_text(bytes(range(100, 132)).hex())
+    p = tmp_path / "signed.toml"
+    p.write_text(
+        (CONFIGS / "square_swap.toml").read_text() + '\n[security]\nsigning_key_file = "key.hex"\n'
+    )
+    captured: list[bytes] = []
+    sent = 0
+
+    async def attack(run: InProcessRun) -> None:
+        nonlocal sent
+        m = run.service.m
+        b = [v for v in m.vehicles if v.name == "B"]
+        att = run.transport.session(b, lambda _r, data, _t: captured.append(data), lambda *a: None)
+        await att.open()
+        await run.at(0.5)
+        wrong = gamma_key(bytes(32))
+        for k in range(300):
+            fake = GammaMessage("B", 10**9 + k, run.mission_time() or 0.0, 50.0, 5.0)
+            att.publish("B", encode(fake))  # unauthenticated
+            att.publish("B", encode(fake, wrong))  # another key
+            if len(captured) > 20:
+                att.publish("B", captured[-15])  # a genuine message again, later
+            sent += 3
+            await asyncio.sleep(0.02)
+
+    run = fly_in_process(load_mission(p), tmp_path / "run", attack)
+    s = run.summary
+    check_figures(s)
+    kinds = s["network"]["gamma_rejected_by_kind"]
+    assert s["network"]["gamma_authenticated"] is True
+    assert kinds.get("unauthenticated", 0) > 250 and kinds.get("bad MAC", 0) > 250, kinds
+    assert kinds.get("replayed or out of order", 0) > 100, kinds
+    assert sent == 900
+
+
+# ------------------------------------------------------------ the real-time gate
+def test_a_machine_that_stalls_in_the_hover_is_refused_before_t0_and_lands(tmp_path):
+    """The pre-flight gate, judged on a process that stalls 120 ms every 0.2 s through the
+    hover (a machine far too slow; before the gate counted the periods that stalls overtook,
+    this one passed, and the fleet crawled to its time limit): refused at t = 0 with one line
+    naming the figure, its limit and the cure; the fleet holds and lands, and never starts
+    the coordinated phase."""
+
+    async def slow(run: InProcessRun) -> None:
+        await run.at(-2.5)
+        await run.stall(0.2, 0.12)
+
+    run = fly_in_process(mission("square_swap"), tmp_path / "run", slow)
+    s = run.summary
+    assert s["status"] == "refused", s.get("reason")
+    lines = [ln for ln in run.said if ln.startswith("refused before t = 0")]
+    assert len(lines) == 1 and "(limit " in lines[0] and "the cure:" in lines[0]
+    pre = s["realtime"]["preflight"]
+    assert pre["refused"] in lines[0] and pre["skipped_fraction"] > 0.3
+    assert all(s["landed_at_exit"].values())
+    log = read_log(tmp_path / "run" / "log.csv")
+    assert not np.any(log.phase == "coordinated")
