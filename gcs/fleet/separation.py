@@ -42,9 +42,18 @@ class Breach:
 
 class SeparationWatch:
     def __init__(
-        self, names: list[str], limit_m: float, rearm: float = 1.1, hold_m: float = 0.0
+        self,
+        names: list[str],
+        limit_m: float,
+        rearm: float = 1.1,
+        hold_m: float = 0.0,
+        groups: int = 1,
     ) -> None:
+        """``names``: one per row of the positions; with ``groups`` > 1 the rows are that many
+        fleets laid end to end (a batch of runs, gcs.sim.lockstep) and only pairs within one
+        fleet are watched."""
         self.names = list(names)
+        self.groups = groups
         self.limit_m = limit_m
         self.hold_m = hold_m
         self.breach: Breach | None = None
@@ -102,5 +111,8 @@ class SeparationWatch:
 
     def _pairs(self, n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         if self._iu is None:
-            self._iu = np.triu_indices(n, 1)
+            size = n // self.groups
+            i, j = np.triu_indices(size, 1)
+            offsets = np.repeat(np.arange(self.groups) * size, len(i))
+            self._iu = (np.tile(i, self.groups) + offsets, np.tile(j, self.groups) + offsets)
         return self._iu

@@ -65,19 +65,36 @@ class TickOut:
     """Messages of ``TickIn.gamma`` stored (newer than what the receiver had)."""
     replayed: int
     """Messages of another vehicle not newer than what the receiver had (replays)."""
+    gamma_rows: list[int]
+    """The row of each message of ``gamma_out`` (its sender's)."""
+    received_by_row: list[int]
+    """``received`` by the row of the receiver."""
 
 
 class FleetTick:
-    def __init__(self, m: Mission, plan: FlightPlan, local: list[str], origin_ned: Array) -> None:
+    def __init__(
+        self,
+        m: Mission,
+        plan: FlightPlan,
+        local: list[str],
+        origin_ned: Array,
+        runs: int = 1,
+    ) -> None:
+        """The vehicles ``local`` of the mission ``m``, flown by ``plan``; with ``runs`` > 1,
+        that many runs of them laid end to end (``plan`` stacked: gcs.fleet.plan.stack_plans),
+        each hearing only its own run's gamma and watched for separation on its own."""
         c = m.coordination
         names = [v.name for v in m.vehicles]
-        self.local = list(local)
-        self.col = [names.index(n) for n in local]
+        self.local = list(local) * runs
+        self.col = [names.index(n) for n in self.local]
         self.plan = plan
         self.ctrl = FleetController(plan)
         self.table = NeighbourTable(names, c.extrapolate, c.stale_after_s, self.local)
         self.watch = SeparationWatch(
-            self.local, m.mission.min_separation_m, hold_m=m.mission.hold_separation_m
+            self.local,
+            m.mission.min_separation_m,
+            hold_m=m.mission.hold_separation_m,
+            groups=runs,
         )
         self.origin_ned = origin_ned
         self.gamma_every = max(1, round(m.mission.control_rate_hz / c.gamma_rate_hz))
@@ -96,10 +113,11 @@ class FleetTick:
     def __call__(self, k: int, inp: TickIn) -> TickOut:
         """Tick k of the control grid (k counts periods from the take-off)."""
         t = inp.t
-        received = replayed = 0
+        replayed = 0
+        by_row = [0] * len(self.local)
         for row, msg in inp.gamma:
             if self.table.receive(row, msg, t):
-                received += 1
+                by_row[row] += 1
             elif msg.sender != self.local[row]:
                 replayed += 1
         odo = inp.odometry_ned
@@ -114,19 +132,33 @@ class FleetTick:
         )
         command = ctrl.active & step.armed
         idle = ctrl.active & ~step.armed & inp.armed
-        gamma_out = []
+        gamma_out, rows = [], []
         if k // self.gamma_every != self._slot and t >= 0.0:
             self._slot = k // self.gamma_every
             # sequence numbers follow mission time (ms), so a restarted shard goes on where it
             # was instead of being taken for a replay
             self._seq = max(self._seq + 1, int((t + 1000.0) * 1000.0))
+            rows = np.flatnonzero(ctrl.active).tolist()
             gamma_out = [
-                GammaMessage(n, self._seq, t, float(step.gamma[i]), float(step.gamma_dot[i]))
-                for i, n in enumerate(self.local)
-                if ctrl.active[i]
+                GammaMessage(self.local[i], self._seq, t, float(step.gamma[i]), g_dot)
+                for i, g_dot in zip(rows, step.gamma_dot[rows].tolist(), strict=True)
             ]
         return TickOut(
-            step, x, v, R, est, rates, thrust, command, idle, gamma_out, lines, received, replayed
+            step,
+            x,
+            v,
+            R,
+            est,
+            rates,
+            thrust,
+            command,
+            idle,
+            gamma_out,
+            lines,
+            sum(by_row),
+            replayed,
+            rows,
+            by_row,
         )
 
 

@@ -21,12 +21,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gcs.fleet.controller import FleetController
 from gcs.fleet.plan import FlightPlan, build_plan, stack_plans
+from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import FlightLog, StepKeeper, StepRecord, step_table
-from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu
+from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission
-from gcs.network.neighbours import NeighbourTable, ReceiveFilter
+from gcs.network.neighbours import ReceiveFilter
 from gcs.network.payload import GammaMessage, decode, encode
 from gcs.network.schedule import LinkSchedule
 from gcs.vehicles import disturbance_windows, estimator_seed, quad_params
@@ -62,8 +62,7 @@ class Flown:
 
 
 def time_limit(plan: FlightPlan) -> float:
-    sec = plan.mission.mission
-    return 3.0 * sec.duration_s + sec.hold_s + plan.land_s + 30.0
+    return plan.time_limit_s
 
 
 class _Network:
@@ -81,23 +80,21 @@ class _Network:
         n = len(self.names)
         base = schedule.base
         self.hearers = [[int(j) for j in np.flatnonzero(base[:, i])] for i in range(n)]
-        self.seq = np.zeros(n, dtype=np.int64)
+        self.index = {name: i for i, name in enumerate(self.names)}
         self.sent = 0
         self.received = 0
 
-    def deliver(self, table: NeighbourTable, t: float) -> None:
-        for receiver, msg in self.filt.due(t):
-            if table.receive(self.row0 + receiver, msg, t):
-                self.received += 1
+    def due(self, t: float) -> list[tuple[int, GammaMessage]]:
+        """The messages delivered at t, by the batch's row of the receiver."""
+        return [(self.row0 + receiver, msg) for receiver, msg in self.filt.due(t)]
 
-    def publish(self, t: float, gamma: np.ndarray, gamma_dot: np.ndarray) -> None:
-        for i, name in enumerate(self.names):
-            self.seq[i] += 1
-            wire = encode(GammaMessage(name, int(self.seq[i]), t, gamma[i], gamma_dot[i]))
+    def publish(self, t: float, msgs: list[GammaMessage]) -> None:
+        for msg in msgs:
+            i = self.index[msg.sender]
             self.sent += 1
-            msg = decode(wire)  # frozen: one decoded message serves every receiver
+            wire = decode(encode(msg))  # frozen: one decoded message serves every receiver
             for j in self.hearers[i]:
-                self.filt.offer(j, msg, t)
+                self.filt.offer(j, wire, t)
 
     def figures(self) -> dict[str, int]:
         return {
@@ -158,20 +155,19 @@ def fly(
         windows,
         seeds=[estimator_seed(m, v.instance) for m in missions for v in m.vehicles],
     )
-    ctrl = FleetController(plan)
+    names = plans[0].names
+    # gcs run's control period, for every run's vehicles at once (its separation watch says
+    # where gcs run would have held a fleet; gcs sim has no autopilot to hold it with)
+    tick = FleetTick(plan.mission, plan, names, np.zeros((total, 3)), runs=runs)
+    ctrl = tick.ctrl
     detector = LandDetector(total)
     no_climb_control = np.zeros(total, dtype=bool)  # offboard rates throughout
-    names = plans[0].names
-    coord = plan.mission.coordination
-    # one table for every run's agents: rows end to end, columns the agents of a fleet
-    heard = NeighbourTable(names, coord.extrapolate, coord.stale_after_s, names * runs)
     schedules = _schedules(missions, names)
     distinct = list({id(sc): sc for sc in schedules}.values())  # adjacency once a step each
     nets = [_Network(m, schedules[r], r * n) for r, m in enumerate(missions)]
     dt = 1.0 / sec.control_rate_hz
     substeps = max(1, math.ceil(dt * physics_hz - 1e-9))
     dt_phys = dt / substeps
-    gamma_every = max(1, round(sec.control_rate_hz / coord.gamma_rate_hz))
     keeper = StepKeeper(names, columns)
     steps = np.zeros(runs, dtype=np.int64)  # control steps flown by each run, 0: still flying
     done_t = np.zeros(runs)
@@ -184,9 +180,7 @@ def fly(
     while t <= limit:
         t = -plan.pre_s + k * dt
         flying = [r for r in range(runs) if steps[r] == 0]
-        for r in flying:
-            nets[r].deliver(heard, t)
-        x, v, R = state_ned_to_enu(fleet.est_pos_ned, fleet.est_vel_ned, fleet.quat_ned_frd)
+        due = [d for r in flying for d in nets[r].due(t)]
         # what the vehicles' autopilots say of landing, as gcs run hears it
         landed = detector.update(
             t,
@@ -198,22 +192,24 @@ def fly(
             no_climb_control,
             no_climb_control,
         ).copy()
-        step = ctrl.step(t, x, v, R, landed, heard.estimates(t))
-        pf = step.out.pf
-        rates_frd, thrust = command_enu_to_mavlink(pf.f, pf.omega_c, plan.mass, plan.hover_throttle)
+        odometry = np.hstack(
+            [fleet.est_pos_ned, fleet.est_vel_ned, fleet.quat_ned_frd, fleet.rates_frd]
+        )
+        o = tick(k, TickIn(t, odometry, landed, fleet.armed.copy(), due))
+        step = o.step
         fleet.set_armed(step.armed)
-        fleet.command(t, rates_frd, thrust)
-        if k % gamma_every == 0 and t >= 0.0:
-            for r in flying:
-                rows = slice(r * n, (r + 1) * n)
-                nets[r].publish(t, step.gamma[rows], step.gamma_dot[rows])
+        fleet.command(t, o.rates_frd, o.thrust)
+        for r in flying:
+            nets[r].received += sum(o.received_by_row[r * n : (r + 1) * n])
+            msgs = [m for m, row in zip(o.gamma_out, o.gamma_rows, strict=True) if row // n == r]
+            nets[r].publish(t, msgs)
         now = {id(sc): sc.adjacency(t) for sc in distinct}
         links = (
             now[id(schedules[0])]
             if runs == 1
             else np.concatenate([now[id(sc)] for sc in schedules])
         )
-        rec = StepRecord(step, x, v, R, rates_frd, thrust, links)
+        rec = StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links)
         table = step_table(rec)
         keeper.keep(rec, table)
         if on_step is not None:
