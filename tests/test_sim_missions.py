@@ -18,7 +18,15 @@ from gcs.cli import main
 from gcs.fleet.plan import build_plan
 from gcs.flightlog import FlightLog, read_log
 from gcs.summary import LOG_COLUMNS, build_summary, nominal_arrivals
-from tests.helpers import CONFIGS, fly, mission, with_coordination, with_gains, with_vehicle_params
+from tests.helpers import (
+    CONFIGS,
+    fly,
+    fly_batch,
+    mission,
+    with_coordination,
+    with_gains,
+    with_vehicle_params,
+)
 
 pytestmark = pytest.mark.slow  # flies whole missions or real processes (pyproject.toml)
 
@@ -315,10 +323,9 @@ def test_ultimate_error_shrinks_with_the_autopilot_lag(tmp_path):
     (on the paper's vehicle model, eq 1, without drag)."""
     base = with_vehicle_params(mission("square_swap"), drag_n_s_per_m=0.0)
     rms, delta = [], []
-    for tau in (0.08, 0.04, 0.02, 0.01):
-        m = with_vehicle_params(base, autopilot="first_order", autopilot_tau_s=tau)
-        s = fly(m, tmp_path / f"tau{tau}")
-        log = read_log(tmp_path / f"tau{tau}" / "log.csv")
+    taus = (0.08, 0.04, 0.02, 0.01)
+    lags = [with_vehicle_params(base, autopilot="first_order", autopilot_tau_s=t) for t in taus]
+    for s, log in fly_batch(lags):  # side by side, each bit for bit as flown alone
         b = log.names.index("B")
         k = coordinated(log) & (log.t > 3.0)
         rms.append(float(np.sqrt(np.mean((log.vec("ex")[k, b] ** 2).sum(1)))))
