@@ -28,10 +28,11 @@ from gcs.mission import Mission, load_mission
 from gcs.netutil import free_port_block
 from gcs.run.ports import Ports
 from gcs.run.service import RunOptions, run_mission
+from gcs.vehicle_spec import AUTOPILOTS
 
 __all__ = ["ROWS", "fly_row", "figures", "format_table"]
 
-ROWS = ("ideal", "first_order", "rate_loop", "px4")
+ROWS = (*AUTOPILOTS, "px4")
 
 
 def _px4_like(m: Mission, autopilot: str) -> Mission:

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs.vehicle_spec import GRAVITY
 from vehicle_sim.model import BOOT_YAW_NED_RAD, QuadParams, QuadrotorFleet
 
 __all__ = ["SIZES", "batch_rows", "format_batch"]
@@ -47,7 +48,7 @@ def ours(n: int, steps: int, repeats: int) -> float:
     pos = np.column_stack([np.arange(n) * 2.0, np.zeros(n), np.full(n, -1.5)])
     fleet = QuadrotorFleet([p] * n, pos, np.full(n, BOOT_YAW_NED_RAD))
     fleet.set_armed(True)
-    hover = np.full(n, p.mass_kg * 9.80665 / p.max_thrust_n)
+    hover = np.full(n, p.mass_kg * GRAVITY / p.max_thrust_n)
     rates = np.zeros((n, 3))
 
     def step(k: int) -> None:

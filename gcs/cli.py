@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from gcs.mavlink.conventions import GCS_LINK_BASE
 from gcs.mission import MissionError, load_mission
+from gcs.vehicle_spec import AUTOPILOTS
 from gcs.viewer import DEFAULT_PORT as DEFAULT_FOXGLOVE_PORT
 from gcs.viewer import LAYOUT_NAME, MCAP_NAME
 
@@ -758,9 +759,7 @@ def build_parser() -> argparse.ArgumentParser:
     ring.add_argument(
         "--hold-s", type=float, default=2.0, help="the first vehicle held mid-mission (0: none)"
     )
-    ring.add_argument(
-        "--autopilot", default="first_order", choices=("ideal", "first_order", "rate_loop")
-    )
+    ring.add_argument("--autopilot", default="first_order", choices=AUTOPILOTS)
     ring.add_argument(
         "--reach", type=int, default=1, help="links to this many neighbours on either side"
     )

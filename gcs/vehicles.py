@@ -10,6 +10,7 @@ import numpy as np
 
 from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission
+from gcs.vehicle_spec import FACTS, model_params
 from vehicle_sim.model import DisturbanceWindow, QuadParams
 
 __all__ = ["quad_params", "disturbance_windows", "estimator_seed"]
@@ -22,22 +23,12 @@ def estimator_seed(m: Mission, instance: int) -> int:
 
 
 def quad_params(m: Mission) -> list[QuadParams]:
-    """One :class:`QuadParams` per mission vehicle (PX4 SIH quadx, scaled to max_thrust_n)."""
-    out = []
-    for v in m.vehicles:
-        p = v.params
-        out.append(
-            QuadParams(
-                mass_kg=p.mass_kg,
-                motor_max_thrust_n=p.max_thrust_n / 4.0,
-                autopilot=p.autopilot,
-                autopilot_tau_s=p.autopilot_tau_s,
-                command_delay_s=p.command_delay_s,
-                drag_n_s_per_m=p.drag_n_s_per_m,
-                estimator=p.estimator,
-            )
-        )
-    return out
+    """One :class:`QuadParams` per mission vehicle: PX4 SIH quadx with the mission's
+    [vehicle] keys (gcs.vehicle_spec says which field each sets)."""
+    return [
+        QuadParams(**model_params({f.key: getattr(v.params, f.key) for f in FACTS}))
+        for v in m.vehicles
+    ]
 
 
 def disturbance_windows(m: Mission, only: str | None = None) -> list[DisturbanceWindow]:

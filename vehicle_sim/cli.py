@@ -18,16 +18,17 @@ import math
 import os
 import signal
 import sys
-import tomllib
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
-from gcs.mavlink.conventions import GCS_LINK_BASE, QGC_PORT
-from vehicle_sim.config import ConfigError, number, params_from_table
+from gcs.mavlink.conventions import GCS_LINK_BASE, PX4_GROUND_BASE, PX4_VEHICLE_BASE, QGC_PORT
+from gcs.vehicle_file import VehicleFile
+from gcs.vehicle_spec import FACTS, model_params
+from vehicle_sim.config import ConfigError
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
-from vehicle_sim.model import AUTOPILOTS, ESTIMATORS, DisturbanceWindow, QuadParams
+from vehicle_sim.model import DisturbanceWindow, QuadParams
 from vehicle_sim.model.quadrotor import INTEGRATORS
 
 EXIT_INVALID = 2
@@ -37,65 +38,22 @@ ORPHAN_MAX_S = 60.0
 log = logging.getLogger("vehicle_sim")
 
 
-def _vec(where: str, key: str, v: Any) -> tuple[float, float, float]:
-    if not isinstance(v, list) or len(v) != 3:
-        raise ConfigError(f"{where}: {key}: must be a list of 3 numbers (got {v!r})")
-    a, b, c = (number(where, key, x) for x in v)
-    return (a, b, c)
-
-
-def load_config(path: Path) -> dict[str, Any]:
-    """A small TOML file: [vehicle] parameters, [[instances]] positions, [[disturbances]]."""
-    where = str(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{where}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{where}: is not valid TOML: {exc}") from None
-    unknown = set(data) - {"vehicle", "instances", "disturbances"}
-    if unknown:
-        raise ConfigError(f"{where}: {sorted(unknown)[0]}: unknown key")
-    return data
-
-
 def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
-    base = QuadParams(
-        autopilot=args.autopilot,
-        estimator=args.estimator,
-        autopilot_tau_s=args.autopilot_tau_s,
-        command_delay_s=args.command_delay_s,
-        mass_kg=args.mass_kg,
-        motor_max_thrust_n=args.max_thrust_n / 4.0,
-    )
+    base = QuadParams(**model_params({f.key: getattr(args, f.key) for f in FACTS}))
     positions: dict[int, tuple[float, float, float]] = {}
     yaws: dict[int, float] = {}
     windows: dict[int | None, list[DisturbanceWindow]] = {}
     if args.config:
-        path = Path(args.config)
-        where = str(path)
-        data = load_config(path)
-        base = params_from_table(where, data.get("vehicle", {}), base)
-        for k, e in enumerate(data.get("instances", [])):
-            w = f"{where}: instances[{k}]"
-            inst = e.get("instance")
-            if not isinstance(inst, int) or isinstance(inst, bool):
-                raise ConfigError(f"{w}.instance: must be an integer (got {inst!r})")
-            if "initial_ned_m" in e:
-                positions[inst] = _vec(w, "initial_ned_m", e["initial_ned_m"])
-            if "yaw_deg" in e:
-                yaws[inst] = math.radians(number(w, "yaw_deg", e["yaw_deg"]))
-        for k, d in enumerate(data.get("disturbances", [])):
-            w = f"{where}: disturbances[{k}]"
-            kind = d.get("kind")
-            if kind not in ("wind", "hold"):
-                raise ConfigError(f"{w}.kind: must be 'wind' or 'hold' (got {kind!r})")
-            start, end = number(w, "start_s", d.get("start_s")), number(w, "end_s", d.get("end_s"))
-            if end <= start:
-                raise ConfigError(f"{w}.end_s: must be after start_s (got {end!r})")
-            force = _vec(w, "force_ned_n", d["force_ned_n"]) if kind == "wind" else (0.0, 0.0, 0.0)
-            target = d.get("instance")
-            windows.setdefault(target, []).append(DisturbanceWindow(0, kind, start, end, force))
+        file = VehicleFile.read(Path(args.config))
+        base = replace(base, **model_params(file.vehicle))
+        for e in file.instances:
+            if e.initial_ned_m is not None:
+                positions[e.instance] = e.initial_ned_m
+            if e.yaw_deg is not None:
+                yaws[e.instance] = math.radians(e.yaw_deg)
+        for d in file.disturbances:
+            w = DisturbanceWindow(0, d.kind, d.start_s, d.end_s, d.force_ned_n)
+            windows.setdefault(d.instance, []).append(w)
     key = None
     if args.signing_key_file or args.signing_key_env:
         from gcs.mavlink.signing import SigningKeyError, load_key
@@ -104,18 +62,16 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             key = load_key(args.signing_key_file, args.signing_key_env)
         except SigningKeyError as exc:
             raise ConfigError(str(exc)) from None
+    # PX4 SITL's layout unless told otherwise (gcs.mavlink.conventions)
+    bind0 = PX4_VEHICLE_BASE + args.instance if args.bind_port is None else args.bind_port
+    remote0 = PX4_GROUND_BASE + args.instance if args.remote_port is None else args.remote_port
     out = []
     for k in range(args.count):
         i = args.instance + k
         sysid = (args.sysid if args.sysid is not None else i + 1) + (k if args.sysid else 0)
         if not 1 <= sysid <= 254:
             raise ConfigError(f"--sysid: {sysid} is outside 1..254")
-        ports = Ports(
-            args.bind_host,
-            (args.bind_port if args.bind_port is not None else 14580 + args.instance) + k,
-            args.remote_host,
-            (args.remote_port if args.remote_port is not None else 14540 + args.instance) + k,
-        )
+        ports = Ports(args.bind_host, bind0 + k, args.remote_host, remote0 + k)
         if not (1 <= ports.bind_port <= 65535 and 1 <= ports.remote_port <= 65535):
             raise ConfigError(
                 f"--instance {i}: ports {ports.bind_port}/{ports.remote_port} invalid"
@@ -188,17 +144,14 @@ def build_parser() -> argparse.ArgumentParser:
         f"{ORPHAN_MAX_S:g} s after): gcs run passes its own",
     )
     p.add_argument("--config", help="TOML file: [vehicle], [[instances]], [[disturbances]]")
-    p.add_argument("--autopilot", choices=AUTOPILOTS, default="rate_loop")
-    p.add_argument(
-        "--estimator",
-        choices=ESTIMATORS,
-        default="ekf2",
-        help="state reported: ekf2 (errors like PX4 EKF2's on SIH, the default) or truth",
-    )
-    p.add_argument("--autopilot-tau-s", type=float, default=0.05)
-    p.add_argument("--command-delay-s", type=float, default=0.0)
-    p.add_argument("--mass-kg", type=float, default=1.0)
-    p.add_argument("--max-thrust-n", type=float, default=20.0)
+    for f in FACTS:  # the mission's [vehicle] keys, as gcs.vehicle_spec defines them
+        if f.choices:
+            p.add_argument(f.flag, choices=f.choices, default=f.default, help=f.doc)
+        else:
+            unit = f", {f.unit}" if f.unit else ""
+            p.add_argument(
+                f.flag, type=float, default=f.default, help=f"{f.doc}{unit} (default {f.default:g})"
+            )
     p.add_argument(
         "--initial-ned",
         type=float,
@@ -236,12 +189,10 @@ def _validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--instance: must be >= 0 (got {args.instance})")
     if args.physics_hz < 500.0 or args.physics_hz > 5000.0:
         raise ConfigError(f"--physics-hz: must be 500..5000 (got {args.physics_hz:g})")
-    for name in ("mass_kg", "max_thrust_n", "autopilot_tau_s"):
-        v = getattr(args, name)
-        if not math.isfinite(v) or v <= 0:
-            raise ConfigError(f"--{name.replace('_', '-')}: must be > 0 (got {v:g})")
-    if not math.isfinite(args.command_delay_s) or args.command_delay_s < 0:
-        raise ConfigError(f"--command-delay-s: must be >= 0 (got {args.command_delay_s:g})")
+    for f in FACTS:
+        why = f.problem(getattr(args, f.key))
+        if why is not None:
+            raise ConfigError(f"{f.flag}: {why}")
 
 
 async def _watch_parent(host: VehicleHost, parent: int, stop: asyncio.Event) -> None:

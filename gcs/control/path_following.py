@@ -29,6 +29,7 @@ import numpy as np
 
 from gcs.control.paths import PathDerivatives
 from gcs.control.so3 import Array, BoolArray, attitude_error, cross, dot, psi
+from gcs.vehicle_spec import GRAVITY  # (one definition, shared with the vehicle model)
 
 __all__ = [
     "Reference",
@@ -42,7 +43,6 @@ __all__ = [
 ]
 
 Reference = Literal["literal", "chain_rule"]
-GRAVITY = 9.80665
 E3 = np.array([0.0, 0.0, 1.0])
 A_MIN = 1e-6  # below this |A| (assumption 8 violated), b3D falls back to e3
 

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-__all__ = ["GCS_LINK_BASE", "MISSION_START_COMMAND", "QGC_PORT"]
+__all__ = [
+    "GCS_LINK_BASE",
+    "MISSION_START_COMMAND",
+    "QGC_PORT",
+    "PX4_GROUND_BASE",
+    "PX4_VEHICLE_BASE",
+]
 
 MISSION_START_COMMAND = 31010
 """MAV_CMD_USER_1 from the ground service: "mission t = 0 is param1 s from now". vehicle-sim
@@ -14,3 +20,8 @@ QGC_PORT = 14550
 
 GCS_LINK_BASE = 18570
 """PX4 SITL's GCS link of instance i binds udp GCS_LINK_BASE + i (and vehicle-sim's does)."""
+
+PX4_VEHICLE_BASE = 14580
+"""PX4 SITL's API link of instance i binds udp PX4_VEHICLE_BASE + i (and vehicle-sim's does)..."""
+PX4_GROUND_BASE = 14540
+"""... and sends to the ground program on PX4_GROUND_BASE + i (gcs.run.ports lays out the rest)."""

@@ -31,6 +31,7 @@ from gcs.mission.schema import (
     VehicleConfig,
     VehicleParamsConfig,
 )
+from gcs.vehicle_spec import FACTS
 
 __all__ = ["load_mission", "parse_mission"]
 
@@ -247,19 +248,20 @@ _PARAM_KEYS = {f.name for f in fields(VehicleParamsConfig)}
 
 
 def _params(t: _Table, base: VehicleParamsConfig) -> VehicleParamsConfig:
-    return VehicleParamsConfig(
-        mass_kg=t.number("mass_kg", base.mass_kg, minimum=0.0, strict_min=True),
-        max_thrust_n=t.number("max_thrust_n", base.max_thrust_n, minimum=0.0, strict_min=True),
-        autopilot=t.string(  # type: ignore[arg-type]
-            "autopilot", base.autopilot, ("ideal", "first_order", "rate_loop")
-        ),
-        autopilot_tau_s=t.number(
-            "autopilot_tau_s", base.autopilot_tau_s, minimum=0.0, strict_min=True, maximum=2.0
-        ),
-        command_delay_s=t.number("command_delay_s", base.command_delay_s, minimum=0.0, maximum=2.0),
-        drag_n_s_per_m=t.number("drag_n_s_per_m", base.drag_n_s_per_m, minimum=0.0, maximum=100.0),
-        estimator=t.string("estimator", base.estimator, ("truth", "ekf2")),  # type: ignore[arg-type]
-    )
+    """The [vehicle] keys over ``base``, each checked as gcs.vehicle_spec says."""
+    kw: dict[str, Any] = {}
+    for f in FACTS:
+        if f.choices:
+            kw[f.key] = t.string(f.key, getattr(base, f.key), f.choices)
+        else:
+            kw[f.key] = t.number(
+                f.key,
+                getattr(base, f.key),
+                minimum=f.minimum,
+                strict_min=f.strict_min,
+                maximum=f.maximum,
+            )
+    return VehicleParamsConfig(**kw)
 
 
 def _points(t: _Table, name: str, minimum: int, maximum: int | None = None) -> tuple[Vec3, ...]:

@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from gcs.vehicle_spec import DEFAULT_AUTOPILOT, DEFAULT_ESTIMATOR, FACT, Autopilot, Estimator
+
 Vec3 = tuple[float, float, float]
 
 KEEP_APART_MARGIN_M = 0.1
@@ -150,22 +152,17 @@ class GainsConfig:
 
 @dataclass(frozen=True)
 class VehicleParamsConfig:
-    mass_kg: float = 1.0
-    """Vehicle mass, kg (PX4 SIH quadx)."""
-    max_thrust_n: float = 20.0
-    """Total thrust at full command, N (4 x 5 N)."""
-    autopilot: Literal["ideal", "first_order", "rate_loop"] = "ideal"
-    """Inner-loop model of the simulated vehicle."""
-    autopilot_tau_s: float = 0.05
-    """first_order: time constant of rates and thrust, s."""
-    command_delay_s: float = 0.0
-    """Pure delay of every command before the inner loop, s."""
-    drag_n_s_per_m: float = 1.0
-    """Linear drag, N per m/s of velocity (PX4 SIH's SIH_KDV): the simulated vehicles feel it,
-    and the path-following law feeds it forward (gcs.control.path_following)."""
-    estimator: Literal["truth", "ekf2"] = "ekf2"
-    """What the simulated vehicle reports as its state: the truth, or errors like PX4 EKF2's
-    on SIH (vehicle_sim.model.estimator). PX4 itself always has EKF2."""
+    """A mission's ``[vehicle]`` keys: each one's unit, default, bounds and meaning are
+    :data:`gcs.vehicle_spec.FACTS` (one definition for the mission, vehicle-sim and the model)."""
+
+    mass_kg: float = float(FACT["mass_kg"].default)
+    max_thrust_n: float = float(FACT["max_thrust_n"].default)
+    autopilot: Autopilot = DEFAULT_AUTOPILOT
+    autopilot_tau_s: float = float(FACT["autopilot_tau_s"].default)
+    command_delay_s: float = float(FACT["command_delay_s"].default)
+    drag_n_s_per_m: float = float(FACT["drag_n_s_per_m"].default)
+    """The path-following law feeds it forward too (gcs.control.path_following)."""
+    estimator: Estimator = DEFAULT_ESTIMATOR
 
 
 @dataclass(frozen=True)

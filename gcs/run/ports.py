@@ -12,7 +12,7 @@ from __future__ import annotations
 import socket
 from dataclasses import dataclass
 
-from gcs.mavlink.conventions import GCS_LINK_BASE, QGC_PORT
+from gcs.mavlink.conventions import GCS_LINK_BASE, PX4_GROUND_BASE, PX4_VEHICLE_BASE, QGC_PORT
 from gcs.mission.schema import VehicleConfig
 from gcs.netutil import free_port_block
 
@@ -31,8 +31,8 @@ __all__ = [
 class Ports:
     """UDP ports: vehicle instance i binds vehicle_base + i, the ground binds ground_base + i."""
 
-    ground_base: int = 14540
-    vehicle_base: int = 14580
+    ground_base: int = PX4_GROUND_BASE
+    vehicle_base: int = PX4_VEHICLE_BASE
     host: str = "127.0.0.1"
     sim_gcs_base: int = GCS_LINK_BASE
     """vehicle-sim's GCS link for instance i (QGroundControl's, as PX4 SITL's; 0: none)."""

@@ -15,6 +15,8 @@ from gcs.frames import enu_to_ned
 from gcs.mavlink.signing import KEY_ENV
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.run.ports import Ports
+from gcs.vehicle_file import DisturbanceEntry, InstanceEntry, VehicleFile
+from gcs.vehicle_spec import FACTS
 
 __all__ = [
     "group_vehicles",
@@ -59,48 +61,38 @@ def group_vehicles(vehicles: list[VehicleConfig], count: int) -> list[list[Vehic
     return groups
 
 
-def _f(x: float) -> str:
-    return repr(float(x))
+def config_file(m: Mission, group: list[VehicleConfig]) -> VehicleFile:
+    """vehicle-sim's config for a group of vehicles that share their parameters: [vehicle] is
+    their mission keys (the QuadParams gcs sim flies for them, gcs.vehicle_spec), positions and
+    disturbances in the simulator's NED frame."""
+    vehicle = {f.key: getattr(group[0].params, f.key) for f in FACTS}
+    instances = tuple(
+        InstanceEntry(v.instance, _vec3(enu_to_ned(np.array(v.initial_position_m)))) for v in group
+    )
+    names = {v.name: v.instance for v in group}
+    disturbances = tuple(
+        DisturbanceEntry(
+            d.kind,
+            d.start_s,
+            d.end_s,
+            _vec3(enu_to_ned(np.array(d.force_n))),
+            names[d.vehicle],
+        )
+        for d in m.disturbances
+        if d.vehicle in names
+    )
+    return VehicleFile(vehicle, instances, disturbances)
 
 
 def config_toml(m: Mission, group: list[VehicleConfig]) -> str:
-    """vehicle-sim's config for a group of vehicles that share their parameters: [vehicle] is
-    the QuadParams that gcs sim flies for them (gcs.vehicles, vehicle_sim.config)."""
-    # imported here: flying PX4 (or vehicles already running) loads nothing of vehicle_sim
-    from gcs.vehicles import quad_params
-    from vehicle_sim.config import params_table
+    """:func:`config_file` as the TOML that vehicle-sim reads."""
+    note = "written by gcs run: this process's vehicles, in the simulator's NED frame"
+    return config_file(m, group).to_toml(note)
 
-    params = quad_params(m)[m.vehicles.index(group[0])]
-    lines = [
-        "# written by gcs run: this process's vehicles, in the simulator's NED frame",
-        "[vehicle]",
-    ]
-    for key, value in params_table(params).items():
-        lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {_f(value)}")
-    for v in group:
-        ned = enu_to_ned(np.array(v.initial_position_m))
-        lines += [
-            "",
-            "[[instances]]",
-            f"instance = {v.instance}",
-            f"initial_ned_m = [{', '.join(_f(c) for c in ned)}]",
-        ]
-    names = {v.name: v.instance for v in group}
-    for d in m.disturbances:
-        if d.vehicle not in names:
-            continue
-        force = enu_to_ned(np.array(d.force_n))
-        lines += [
-            "",
-            "[[disturbances]]",
-            f"instance = {names[d.vehicle]}",
-            f'kind = "{d.kind}"',
-            f"start_s = {_f(d.start_s)}",
-            f"end_s = {_f(d.end_s)}",
-        ]
-        if d.kind == "wind":
-            lines.append(f"force_ned_n = [{', '.join(_f(c) for c in force)}]")
-    return "\n".join(lines) + "\n"
+
+def _vec3(a: np.ndarray) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in a)
+    return (x, y, z)
 
 
 def vehicle_sim_argv(first: int, count: int, ports: Ports) -> list[str]:

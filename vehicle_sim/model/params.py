@@ -3,35 +3,43 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
 
-GRAVITY = 9.80665  # m/s^2, as PX4's CONSTANTS_ONE_G
+from gcs.vehicle_spec import (
+    AUTOPILOTS,
+    DEFAULT_AUTOPILOT,
+    DEFAULT_ESTIMATOR,
+    ESTIMATORS,
+    FACT,
+    GRAVITY,
+    MOTORS,
+    Autopilot,
+    Estimator,
+)
 
-Autopilot = Literal["ideal", "first_order", "rate_loop"]
-AUTOPILOTS: tuple[str, ...] = ("ideal", "first_order", "rate_loop")
+__all__ = ["AUTOPILOTS", "ESTIMATORS", "GRAVITY", "QuadParams", "BOOT_YAW_NED_RAD"]
+
 BOOT_YAW_NED_RAD = 0.0
 """Heading at boot: PX4 SIH starts facing north whatever the mission (the take-off turns)."""
-Estimator = Literal["truth", "ekf2"]
-ESTIMATORS: tuple[str, ...] = ("truth", "ekf2")
 
 
 @dataclass(frozen=True)
 class QuadParams:
     """One vehicle. Units are SI; frames are NED / FRD."""
 
-    mass_kg: float = 1.0  # total mass, kg
+    mass_kg: float = float(FACT["mass_kg"].default)  # total mass, kg (gcs.vehicle_spec)
     inertia_kg_m2: tuple[float, float, float] = (0.025, 0.025, 0.030)  # diag(Ixx, Iyy, Izz), kg m^2
     roll_arm_m: float = 0.2  # roll moment arm of each rotor's thrust, m (SIH_L_ROLL)
     pitch_arm_m: float = 0.2  # pitch moment arm, m (SIH_L_PITCH)
-    motor_max_thrust_n: float = 5.0  # one rotor at full command, N
+    motor_max_thrust_n: float = float(FACT["max_thrust_n"].default) / MOTORS  # one rotor, N
     motor_tau_s: float = 0.05  # rotor thrust first-order time constant, s
     yaw_moment_coeff_m: float = (
         0.02  # reaction torque / thrust of one rotor, m (SIH: 0.1 N m / 5 N)
     )
-    autopilot: Autopilot = "rate_loop"  # inner loop model, see vehicle_sim.model.quadrotor
-    autopilot_tau_s: float = 0.05  # first_order: time constant of rates and thrust, s
-    command_delay_s: float = 0.0  # pure delay of every command before the inner loop, s
-    drag_n_s_per_m: float = 1.0  # linear drag F = -c v on the body, N/(m/s) (SIH_KDV)
+    # the keys a mission and vehicle-sim set, with gcs.vehicle_spec's defaults:
+    autopilot: Autopilot = DEFAULT_AUTOPILOT  # inner loop model, see vehicle_sim.model.quadrotor
+    autopilot_tau_s: float = float(FACT["autopilot_tau_s"].default)  # first_order, s
+    command_delay_s: float = float(FACT["command_delay_s"].default)  # before the inner loop, s
+    drag_n_s_per_m: float = float(FACT["drag_n_s_per_m"].default)  # F = -c v (SIH_KDV)
     angular_damping_n_m_s: float = 0.025  # aerodynamic moment -k omega, N m/(rad/s) (SIH_KDW)
     # PX4 v1.16's multicopter rate controller, in its normalized torque units (1 = the
     # allocator's full differential), with PX4's default gains:
@@ -44,7 +52,7 @@ class QuadParams:
     dgyro_cutoff_hz: float = 30.0  # low-pass on the angular acceleration for D (IMU_DGYRO_CUTOFF)
     mpc_thr_hover: float = 0.5  # the hover throttle the autopilot reports (PX4's default), 0..1
     # the state estimate the autopilot reports (vehicle_sim.model.estimator), NED axes:
-    estimator: Estimator = "ekf2"  # "truth", or errors like PX4 EKF2's on SIH
+    estimator: Estimator = DEFAULT_ESTIMATOR  # "truth", or errors like PX4 EKF2's on SIH
     estimator_pos_sigma_m: tuple[float, float, float] = (0.06, 0.05, 0.06)  # position error, m
     estimator_pos_tau_s: float = 1.2  # its correlation time, s
     estimator_vel_sigma_mps: tuple[float, float, float] = (0.10, 0.07, 0.08)  # velocity error
@@ -53,7 +61,7 @@ class QuadParams:
     @property
     def max_thrust_n(self) -> float:
         """All four rotors at full command, N."""
-        return 4.0 * self.motor_max_thrust_n
+        return MOTORS * self.motor_max_thrust_n
 
     @property
     def hover_throttle(self) -> float:
