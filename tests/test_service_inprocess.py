@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as m2
 from gcs.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage, encode, gamma_key
+from gcs.summary import build_summary
 from tests.helpers import CONFIGS, check_figures, fly, mission
 from tests.inprocess import InProcessRun, fly_in_process
 
@@ -69,6 +70,21 @@ def test_gcs_run_flies_square_swap_as_gcs_sim_does(tmp_path):
         assert abs(v["final_position_error_m"] - w["final_position_error_m"]) < 0.01
     assert abs(s["min_separation_m"] - sim["min_separation_m"]) < 0.02
     assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
+    # the summary comes from the steps in memory; log.csv, their export, gives the same figures
+    plan = run.service.record.plan
+    assert plan is not None
+    again = build_summary(
+        read_log(tmp_path / "run" / "log.csv"),
+        plan.paths,
+        status=s["status"],
+        mode="run",
+        coordination=m.coordination.mode,
+        section=m.mission,
+        sim_time_s=s["sim_time_s"],
+        wall_time_s=0.0,
+    )
+    for key in ("arrival_spread_s", "min_separation_m", "gamma_spread_final"):
+        assert again[key] == pytest.approx(s[key], rel=1e-9, abs=1e-9), key
     pre = s["realtime"]["preflight"]  # a machine that keeps up passes the real-time gate
     assert pre["refused"] is None and pre["deadline_miss_fraction"] == 0.0
     assert all(f > 0.9 for f in pre["odometry_rate_fraction"].values())

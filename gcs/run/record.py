@@ -3,8 +3,8 @@
 The service fills it as the run goes (what the vehicles reported at start-up, the plan, the
 take-off time, which had landed at the end) and the parts keep their own figures (the links,
 the gamma bus, the control loop, the vehicles' watch, the launcher); :meth:`RunRecord.summary`
-puts them together, with the flight's figures computed from its log (gcs.summary), as
-``gcs sim`` does.
+puts them together, with the flight's figures computed from the steps kept in memory
+(gcs.summary), as ``gcs sim`` does: log.csv is their export, not read back.
 """
 
 from __future__ import annotations
@@ -19,14 +19,14 @@ from typing import Any
 import numpy as np
 
 from gcs.fleet.plan import FlightPlan, build_plan
-from gcs.flightlog import read_log
+from gcs.flightlog import StepKeeper
 from gcs.mission.schema import Mission
 from gcs.run.control_loop import ControlLoop, LoopStats
 from gcs.run.gamma_bus import GammaBus
 from gcs.run.launcher import Launcher
 from gcs.run.link import VehicleLink
 from gcs.run.vehicle_watch import VehicleWatch
-from gcs.summary import build_summary, controller_figures, write_summary
+from gcs.summary import LOG_COLUMNS, build_summary, controller_figures, write_summary
 
 __all__ = ["RunRecord", "process_figures"]
 
@@ -49,7 +49,7 @@ class RunRecord:
     launcher: Launcher
     loop: ControlLoop | None = None
     priority: str = "normal priority"
-    """The control loop's scheduling, as granted (gcs.run.realtime)."""
+    """The control loop's scheduling, as granted (gcs.realtime)."""
     plan: FlightPlan | None = None
     hover: np.ndarray | None = None
     """MPC_THR_HOVER of each vehicle, as read at start-up."""
@@ -59,6 +59,12 @@ class RunRecord:
     """The loop's clock at the take-off."""
     landed_at_exit: dict[str, bool] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    steps: StepKeeper | None = None
+    """The flown steps, the columns the summary reads (log.csv is their export)."""
+
+    def keep_steps(self) -> StepKeeper:
+        self.steps = StepKeeper([lk.name for lk in self.links], LOG_COLUMNS)
+        return self.steps
 
     def _startup(self) -> dict[str, float | None]:
         """From the first vehicle's first heartbeat: to the take-off, and to mission t = 0."""
@@ -133,15 +139,15 @@ class RunRecord:
 
     def summary(self, status: str, sim_time: float, wall: float, reason: str) -> dict[str, Any]:
         """summary.json, written to the run's folder and returned."""
-        log_path = self.out_dir / "log.csv"
         plan = self.plan or build_plan(self.sub_mission)  # the paths, also after a failed start
         extra = self._sections()
         if reason:
             extra["reason"] = reason
         vehicles = self._vehicles()
-        if log_path.exists() and log_path.stat().st_size > 0:
+        log = self.steps.log() if self.steps is not None else None
+        if log is not None and len(log.t) > 0:
             summary = build_summary(
-                read_log(log_path),
+                log,
                 plan.paths,
                 status=status,
                 mode="run",
