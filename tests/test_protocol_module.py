@@ -1,5 +1,6 @@
 """What the two sides share is a bottom layer of gcs: the protocol (gcs.mavlink), the vehicle's
-facts (gcs.vehicle_spec) and vehicle-sim's config file (gcs.vehicle_file). The ground service
+facts (gcs.vehicle_spec), vehicle-sim's config file (gcs.vehicle_file) and the scheduling
+priority both ask for (gcs.realtime). The ground service
 flies PX4 without loading anything of vehicle_sim, and vehicle-sim loads nothing else of gcs."""
 
 from __future__ import annotations
@@ -27,18 +28,18 @@ def test_flying_px4_loads_nothing_of_vehicle_sim():
 def test_vehicle_sim_takes_only_the_bottom_layer_from_gcs():
     mods = _loaded("import vehicle_sim.cli, vehicle_sim.host")
     gcs = [m for m in mods if m == "gcs" or m.startswith("gcs.")]
-    allowed = ("gcs", "gcs.mavlink", "gcs.vehicle_spec", "gcs.vehicle_file")
+    allowed = ("gcs", "gcs.mavlink", "gcs.vehicle_spec", "gcs.vehicle_file", "gcs.realtime")
     assert gcs and all(m in allowed or m.startswith("gcs.mavlink.") for m in gcs), gcs
 
 
 def test_the_bottom_layer_imports_nothing_above_it():
-    mods = _loaded("import gcs.vehicle_spec, gcs.vehicle_file, gcs.mavlink.codec")
+    mods = _loaded("import gcs.vehicle_spec, gcs.vehicle_file, gcs.realtime, gcs.mavlink.codec")
     above = [
         m
         for m in mods
         if (
             m.startswith("gcs.")
-            and m.split(".")[1] not in ("mavlink", "vehicle_spec", "vehicle_file")
+            and m.split(".")[1] not in ("mavlink", "vehicle_spec", "vehicle_file", "realtime")
         )
         or m.startswith("vehicle_sim")
     ]

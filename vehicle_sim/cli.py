@@ -23,6 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from gcs.mavlink.conventions import GCS_LINK_BASE, PX4_GROUND_BASE, PX4_VEHICLE_BASE, QGC_PORT
+from gcs.realtime import raise_priority
 from gcs.vehicle_file import VehicleFile
 from gcs.vehicle_spec import FACTS, model_params
 from vehicle_sim.config import ConfigError
@@ -178,6 +179,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--signing-key-env", help="... or the name of an environment variable holding it"
     )
+    p.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="stay at normal priority (by default it asks for SCHED_FIFO, or nice -10, where "
+        "the system allows, as PX4 SITL's threads do and as gcs run's loop does)",
+    )
     p.add_argument("--log-level", default="WARNING")
     return p
 
@@ -243,6 +250,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"vehicle-sim: {exc}", file=sys.stderr)
         return EXIT_INVALID
+    if not args.no_realtime:  # as PX4 SITL's threads: SCHED_FIFO where allowed
+        log.info("vehicle-sim: %s", raise_priority())
     try:
         asyncio.run(_serve(host, args.exit_when_orphaned))
     except OSError as exc:

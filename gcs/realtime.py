@@ -1,4 +1,5 @@
-"""What the control loop's process can do to stay on time on a busy machine.
+"""What a real-time process of ours can do to stay on time on a busy machine: the ground
+service's control loop, and vehicle-sim (which, as PX4 SITL's threads, asks for it too).
 
 By default (not with ``gcs run --no-realtime``) the control loop's thread asks for SCHED_FIFO
 at priority ``FIFO_PRIORITY`` (Linux, needs CAP_SYS_NICE or root); where that is refused, a
