@@ -1,4 +1,4 @@
-"""``gcs bench --batch``: vehicle-steps per second of the physics, ours against rotorpy's.
+"""``gcs bench batch``: vehicle-steps per second of the physics, ours against rotorpy's.
 
 The vehicle model that ``gcs sim`` and ``vehicle-sim`` step (``vehicle_sim.model``,
 ``QuadrotorFleet``: RK4 at 500 Hz with PX4's rate controller, motor lag and drag, numpy,

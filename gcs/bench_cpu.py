@@ -1,4 +1,4 @@
-"""``gcs bench --cpu``: what the simulators and the ground service cost per vehicle, idle and in
+"""``gcs bench cpu``: what the simulators and the ground service cost per vehicle, idle and in
 flight, at 1, 4, 16 and 64 vehicles, with PX4 SITL SIH's beside them when it is built.
 
 Figures, not assertions. Every figure is a share of one core, read from /proc (user + system

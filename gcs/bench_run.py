@@ -1,4 +1,4 @@
-"""``gcs bench --run``: ``gcs run``'s figures as the fleet grows and the machine gets busy.
+"""``gcs bench run``: ``gcs run``'s figures as the fleet grows and the machine gets busy.
 
 Figures, not assertions (these machines are shared and noisy). Every row is a real ``gcs run``
 process flying spawned ``vehicle-sim`` processes over loopback, as a user runs it:
@@ -9,7 +9,7 @@ process flying spawned ``vehicle-sim`` processes over loopback, as a user runs i
   priority (K = 2, 4: each a Python loop that never sleeps), and with the ground service frozen
   once (SIGSTOP, then SIGCONT 100, 300 or 500 ms later, 3 s into the coordinated phase);
 - the largest ring and square_swap beside 4 busy processes again with ``--no-realtime``
-  (the control loop at normal priority, gcs.run.realtime).
+  (the control loop at normal priority, gcs.realtime).
 
 Per row: the summary's status, arrival spread, min separation, coordinated-phase max ||e_x||,
 last arrival, deadline misses, tick lateness and command latency p50/p99, the take-off after the

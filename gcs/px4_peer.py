@@ -1,4 +1,4 @@
-"""``gcs bench --px4 DIR``: the TCPF path-following law against PX4's own position controller,
+"""``gcs bench px4 DIR``: the TCPF path-following law against PX4's own position controller,
 side by side on PX4 SIH, the same x_d(t), in one run.
 
 Two PX4 SITL SIH instances fly at the same time (so that they share the machine's load):

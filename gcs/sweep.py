@@ -103,7 +103,7 @@ BATCH_MAX = 64
 per call is shared out and a bigger batch only holds more memory."""
 BATCH_MAX_VEHICLES = 1024
 """... and the most vehicles (16 runs of a 64-vehicle ring): beyond, the cost per vehicle no
-longer falls (gcs bench --batch) and the kept steps grow."""
+longer falls (gcs bench batch) and the kept steps grow."""
 
 
 def _row(job: Job) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""gcs bench --run reads what the simulators and the service report about their processes."""
+"""gcs bench run reads what the simulators and the service report about their processes."""
 
 from __future__ import annotations
 

@@ -60,7 +60,7 @@ def _args(**kw):
 
 
 def test_a_large_spawned_fleet_gets_the_wide_layout_and_says_so(capsys, tmp_path):
-    from gcs.cli import _run_ports
+    from gcs.commands.run import run_ports as _run_ports
     from gcs.mission import load_mission
     from gcs.mission.generate import RingSpec, ring_mission
 

@@ -124,5 +124,5 @@ def test_two_tables_printed_apart_stay_two_tables():
     from gcs.results import render
 
     out = "| a |\n|---|\n| 1 |\n\nsome text\n| b |\n|---|\n| 2 |\n"
-    body = render("gcs bench --cpu", out)[2:]
+    body = render("gcs bench cpu", out)[2:]
     assert body == ["| a |", "|---|", "| 1 |", "", "| b |", "|---|", "| 2 |"]

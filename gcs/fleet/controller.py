@@ -78,7 +78,7 @@ ground loop (up to COM_OF_LOSS_T, beyond which the autopilot's failsafe flies), 
 where its last commands took it meanwhile, and gamma goes on from where the elapsed time puts
 it. With a cap of 0.1 s, one 300 ms stall left the references behind the vehicles (0.19 m),
 eq 29 raced to catch up with gamma_ddot at its bound and the fleet arrived 2 s early; over the
-elapsed time: 0.05 m and on time (gcs bench --run). Longer stalls count as this long."""
+elapsed time: 0.05 m and on time (gcs bench run). Longer stalls count as this long."""
 STALL_S = 0.1
 """An interval longer than this is a stall: the force observer re-syncs instead of reading the
 unknown interval's momentum change as a force, s."""

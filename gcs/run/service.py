@@ -24,30 +24,28 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 from gcs.check import mission_signing_key
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
-from gcs.flightlog import FlightLogWriter, StepRecord
+from gcs.flightlog import FlightLogWriter, StepRecord, step_table
 from gcs.mavlink.conventions import MISSION_START_COMMAND
 from gcs.mission.schema import Mission
 from gcs.network.payload import gamma_key
+from gcs.realtime import raise_priority
 from gcs.run.control_loop import ControlLoop
 from gcs.run.errors import StartupError
 from gcs.run.gamma_bus import GammaBus, GammaTransport
 from gcs.run.gamma_zenoh import ZenohTransport
 from gcs.run.launcher import External, Launcher, Px4Launcher, VehicleSimLauncher
 from gcs.run.link import VehicleLink
-from gcs.run.ports import Ports
-from gcs.run.realtime import raise_priority
+from gcs.run.options import RunOptions
 from gcs.run.realtime_gate import RealtimeGate
 from gcs.run.record import RunRecord
 from gcs.run.startup import FleetSteps
 from gcs.run.vehicle_watch import VehicleWatch
-from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder, LiveView
+from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 
 __all__ = ["RunOptions", "run_mission", "StartupError", "FleetService", "launcher_for"]
 
@@ -56,42 +54,6 @@ ODOMETRY_PER_CONTROL = 4
 than a fraction of a period; PX4 (and vehicle-sim) send it at most at EKF2's 100 Hz."""
 START_MARGIN_S = 0.5
 """The common start: this long after the latest vehicle said it was ready."""
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    out_dir: Path
-    vehicles: tuple[str, ...] | None = None
-    """The shard this process flies (None: the whole mission)."""
-    spawn: bool = True
-    count: int = 1
-    ports: Ports = Ports()
-    zenoh_host: str = "127.0.0.1"
-    zenoh_base_port: int = 7447
-    zenoh_router: tuple[str, ...] = ()
-    """Zenoh routers to connect to as a client (``--zenoh-router``): shards on other hosts meet
-    there. Empty: peers on ``tcp/<zenoh_host>:<zenoh_base_port + instance>``."""
-    heartbeat_timeout_s: float = 15.0
-    vehicle_timeout_s: float = 1.5
-    """A vehicle whose heartbeat or telemetry stops for longer is marked lost."""
-    start_timeout_s: float = 30.0
-    align_origins: bool = False
-    """Take each vehicle's start position as the mission's initial position (PX4 SITL)."""
-    progress: TextIO | None = None
-    px4_dir: Path | None = None
-    """A PX4 SITL build: start one PX4 SIH instance per vehicle instead of vehicle-sim."""
-    px4_params: tuple[tuple[str, float], ...] = ()
-    """Extra PX4 parameters for every instance (--px4-param), applied last."""
-    px4_ulog: bool = False
-    """Let PX4 write its ulog files (off by default)."""
-    ready_timeout_s: float = 60.0
-    """How long the vehicles may take to pass their pre-arm checks (PX4: EKF2 aligning)."""
-    realtime: bool = True
-    """Raise the control loop's scheduling priority where allowed (gcs.run.realtime)."""
-    foxglove: LiveView | None = None
-    """Serve the flight live over Foxglove's WebSocket protocol (``--foxglove``)."""
-    mcap: bool = True
-    """Write ``flight.mcap``."""
 
 
 def launcher_for(m: Mission, opt: RunOptions, key: bytes | None) -> Launcher:
@@ -262,8 +224,12 @@ class FleetService:
         t0_wall = self.bus.t0_wall
         assert t0_wall is not None
 
+        keeper = self.record.keep_steps()
+
         def on_step(rec: StepRecord, t: float) -> None:
-            log.write(rec)
+            table = step_table(rec)
+            log.write(rec, table=table)
+            keeper.keep(rec, table)
             if self.recorder is not None:  # log time: wall time, as mission time has it
                 wall_t = t0_wall + t
                 self.recorder.write(rec, round(wall_t * 1e9), wall_t)

@@ -20,7 +20,6 @@ Mission time t (0 starts the coordinated phase) is the ``t`` field of every
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import foxglove
@@ -31,7 +30,7 @@ from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from gcs.control.paths import PathSet
 from gcs.flightlog import StepRecord
-from gcs.viewer import DEFAULT_PORT, LAYOUT_NAME, MCAP_NAME, series
+from gcs.viewer import DEFAULT_PORT, LAYOUT_NAME, MCAP_NAME, LiveView, series
 from gcs.viewer import messages as fm
 from gcs.viewer.layout import layout_json
 
@@ -53,14 +52,6 @@ CHUNK_BYTES = 256 * 1024
 the chunks before it read back (the file's summary is written at the end). At 4 vehicles that
 is under a second of flight, as the CSV's flush is (killed 14 s in: 0.09 s lost; with the
 SDK's default of 1 MiB, 1.9 s)."""
-
-
-@dataclass(frozen=True)
-class LiveView:
-    """Where ``gcs run --foxglove`` serves: host and port (0: a free one)."""
-
-    host: str = "127.0.0.1"
-    port: int = DEFAULT_PORT
 
 
 class FoxgloveRecorder:

@@ -1,0 +1,295 @@
+"""``gcs run MISSION``: fly a mission's vehicles over MAVLink, gamma over zenoh (gcs.run)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from gcs.commands.common import (
+    EXIT_INVALID,
+    print_warnings,
+    print_wrote,
+)
+from gcs.mavlink.conventions import GCS_LINK_BASE
+from gcs.mission import Mission, MissionError, load_mission
+from gcs.run.options import RunOptions
+from gcs.run.ports import Ports
+from gcs.viewer import DEFAULT_PORT as DEFAULT_FOXGLOVE_PORT
+from gcs.viewer import LiveView
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    r = sub.add_parser("run", help="fly a mission: vehicles over MAVLink, gamma over zenoh")
+    r.add_argument("mission")
+    r.add_argument("--out", help="output folder (default runs/<name>-run)")
+    r.add_argument("--vehicles", help="comma-separated shard of the mission flown here")
+    r.add_argument(
+        "--no-spawn",
+        action="store_true",
+        help="fly vehicles that already run (vehicle-sim or PX4 SITL instances)",
+    )
+    r.add_argument(
+        "--count",
+        type=int,
+        help="vehicles per vehicle-sim process (default: up to 9, by the measured cost of a "
+        "process and of a vehicle in it, and at most one process per core)",
+    )
+    r.add_argument("--host", default="127.0.0.1", help="address of the vehicles' MAVLink ports")
+    r.add_argument(
+        "--ground-port-base",
+        type=int,
+        help="the ground's UDP port for instance i is BASE+i (default: PX4's 14540, or 15000 "
+        "for a fleet started here that PX4's layout does not hold)",
+    )
+    r.add_argument(
+        "--vehicle-port-base",
+        type=int,
+        help="vehicle instance i binds BASE+i (default: PX4's 14580, or 16000 as above)",
+    )
+    r.add_argument(
+        "--sim-gcs-port-base",
+        type=int,
+        default=GCS_LINK_BASE,
+        help="GCS links of the vehicle-sim processes started here: instance i binds BASE+i "
+        "and streams to 14550 for QGroundControl, as PX4 SITL does (0: none)",
+    )
+    r.add_argument("--zenoh-host", default=RunOptions.zenoh_host)
+    r.add_argument("--zenoh-base-port", type=int, default=RunOptions.zenoh_base_port)
+    r.add_argument(
+        "--zenoh-router",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="connect to this zenoh router (tcp/HOST:PORT, repeatable) as a client instead of "
+        "peering on --zenoh-host: how shards on other hosts meet (see gcs router)",
+    )
+    r.add_argument("--vehicle-timeout-s", type=float, default=RunOptions.vehicle_timeout_s)
+    r.add_argument("--heartbeat-timeout-s", type=float, default=RunOptions.heartbeat_timeout_s)
+    r.add_argument(
+        "--align-origins",
+        action="store_true",
+        help="each vehicle's local frame starts where the mission says it stands "
+        "(PX4 SITL); without it a vehicle elsewhere is refused",
+    )
+    r.add_argument(
+        "--px4",
+        nargs="?",
+        const="",
+        metavar="DIR",
+        help="fly PX4 SITL instead of vehicle-sim: start one PX4 SIH instance per vehicle from "
+        "the build folder DIR (bin/px4, etc/; default: $TCPF_PX4_SITL)",
+    )
+    r.add_argument(
+        "--px4-param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="with --px4: a PX4 parameter for every instance (repeatable; applied last)",
+    )
+    r.add_argument("--px4-ulog", action="store_true", help="with --px4: keep PX4's ulog files")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=DEFAULT_FOXGLOVE_PORT,
+        metavar="PORT",
+        help="serve the flight live to Foxglove (WebSocket, ws://HOST:PORT; PORT defaults to "
+        f"{DEFAULT_FOXGLOVE_PORT}, Foxglove's own default)",
+    )
+    r.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        help="address the live view listens on (default loopback only; 0.0.0.0 for all)",
+    )
+    r.add_argument("--no-mcap", action="store_true", help="do not write flight.mcap")
+    r.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="leave the control loop at normal priority (by default it asks for SCHED_FIFO, or "
+        "nice -10, where the system allows; what it got is said at start)",
+    )
+    r.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="fly the mission N times in this one process (a soak run: each into OUT/01, "
+        "OUT/02, ...; open files, child processes, threads and memory printed after each)",
+    )
+    r.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    import asyncio
+    import dataclasses
+    import signal
+
+    from gcs.check import validate_feasibility
+    from gcs.run.gamma_zenoh import valid_endpoint
+    from gcs.run.link import LinkError
+    from gcs.run.ports import PX4_LAYOUT
+    from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
+    from gcs.run.service import StartupError, run_mission
+    from gcs.run.spawn import vehicles_per_process
+
+    mission = load_mission(args.mission)
+    validate_feasibility(mission)
+    build = None
+    extra: tuple[tuple[str, float], ...] = ()
+    if args.px4 is not None:
+        try:
+            build = px4_dir(args.px4)
+            extra = tuple(parse_param(p) for p in args.px4_param)
+            default_ports = args.ground_port_base in (
+                None,
+                PX4_LAYOUT.ground_base,
+            ) and args.vehicle_port_base in (None, PX4_LAYOUT.vehicle_base)
+            check_px4_mission(mission, list(mission.vehicles), default_ports)
+        except Px4Error as exc:
+            print(f"gcs run: {exc}", file=sys.stderr)
+            return EXIT_INVALID
+    elif args.px4_param or args.px4_ulog:
+        print("gcs run: --px4-param and --px4-ulog need --px4", file=sys.stderr)
+        return EXIT_INVALID
+    names = [v.name for v in mission.vehicles]
+    shard = None
+    if args.vehicles:
+        shard = tuple(x.strip() for x in args.vehicles.split(",") if x.strip())
+        unknown = [x for x in shard if x not in names]
+        if unknown or not shard:
+            raise MissionError(
+                args.mission,
+                "--vehicles",
+                f"names no vehicle of the mission ({', '.join(names)})",
+                args.vehicles,
+            )
+    ports = run_ports(args, mission, shard, build is None and not args.no_spawn)
+    out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
+    if args.repeat < 1:
+        raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
+    for ep in args.zenoh_router:
+        if not valid_endpoint(ep):
+            raise MissionError(args.mission, "--zenoh-router", "is not tcp/HOST:PORT", ep)
+    live = None
+    if args.foxglove is not None:
+        if not 0 <= args.foxglove <= 65535:
+            raise MissionError(args.mission, "--foxglove", "is not a port", args.foxglove)
+        live = LiveView(args.foxglove_host, args.foxglove)
+    count = args.count
+    if count is None:
+        flown = len(shard or names)
+        count = vehicles_per_process(flown, os.cpu_count() or 1)
+        if 1 < count < flown and not args.no_spawn and build is None and not args.quiet:
+            print(
+                f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)",
+                file=sys.stderr,
+            )
+    opt = RunOptions(
+        out_dir=out,
+        vehicles=shard,
+        spawn=not args.no_spawn,
+        count=count,
+        ports=ports,
+        zenoh_host=args.zenoh_host,
+        zenoh_base_port=args.zenoh_base_port,
+        zenoh_router=tuple(args.zenoh_router),
+        vehicle_timeout_s=args.vehicle_timeout_s,
+        heartbeat_timeout_s=args.heartbeat_timeout_s,
+        align_origins=args.align_origins,
+        progress=None if args.quiet else sys.stdout,
+        realtime=not args.no_realtime,
+        px4_dir=build,
+        px4_params=extra,
+        px4_ulog=args.px4_ulog,
+        foxglove=live,
+        mcap=not args.no_mcap,
+    )
+    runs = [out] if args.repeat == 1 else [out / f"{k + 1:02d}" for k in range(args.repeat)]
+
+    async def main_task() -> list[str]:
+        from gcs.run.resources import resource_counts
+
+        loop = asyncio.get_running_loop()
+        task = asyncio.current_task()
+        assert task is not None
+        loop.add_signal_handler(signal.SIGINT, task.cancel)
+        loop.add_signal_handler(signal.SIGTERM, task.cancel)
+        statuses = []  # not the summaries: a soak run's counts must not include them
+        if args.repeat > 1:
+            print(f"resources before run 1: {resource_counts().line()}", flush=True)
+        for k, run_out in enumerate(runs):
+            s = await run_mission(mission, dataclasses.replace(opt, out_dir=run_out))
+            statuses.append(s["status"])
+            if not args.quiet and sys.stdout.isatty():
+                print()
+            print_run(s, run_out)
+            del s
+            if args.repeat > 1:
+                print(f"resources after run {k + 1}: {resource_counts().line()}", flush=True)
+        return statuses
+
+    try:
+        statuses = asyncio.run(main_task())
+    except (StartupError, LinkError) as exc:
+        print(f"gcs run: {exc}", file=sys.stderr)
+        return 3
+    except OSError as exc:
+        print(f"gcs run: cannot open sockets: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    return 0 if all(st == "completed" for st in statuses) else 1
+
+
+def run_ports(
+    args: argparse.Namespace, mission: Mission, shard: tuple[str, ...] | None, sim: bool
+) -> Ports:
+    """PX4's port layout; for a fleet of vehicle-sim started here that it does not hold
+    (more than 10 vehicles), a wide one, said on stderr. Given bases that clash are refused
+    (exit 2), naming the option, its value and the clash."""
+    import dataclasses
+
+    from gcs.run.ports import PX4_LAYOUT, WIDE_LAYOUT, port_clashes
+
+    flown = [v.instance for v in mission.vehicles if shard is None or v.name in shard]
+    given = args.ground_port_base is not None or args.vehicle_port_base is not None
+    gcs_base = args.sim_gcs_port_base if sim else 0
+
+    def layout(base: Ports) -> Ports:
+        return Ports(
+            base.ground_base if args.ground_port_base is None else args.ground_port_base,
+            base.vehicle_base if args.vehicle_port_base is None else args.vehicle_port_base,
+            args.host,
+            gcs_base,
+        )
+
+    ports = layout(PX4_LAYOUT)
+    clashes = port_clashes(ports, flown)
+    if clashes and sim and not given:
+        ports = layout(WIDE_LAYOUT)
+        print(
+            f"gcs run: {len(flown)} vehicles do not fit PX4's ports ({clashes[0]}): ground "
+            f"{ports.ground_base}+i, vehicles {ports.vehicle_base}+i",
+            file=sys.stderr,
+        )
+        clashes = port_clashes(ports, flown)
+    if clashes:
+        key = "--vehicle-port-base" if args.vehicle_port_base is not None else "--ground-port-base"
+        value = args.vehicle_port_base if key == "--vehicle-port-base" else args.ground_port_base
+        raise MissionError(args.mission, key, f"the ports clash: {clashes[0]}", value)
+    return dataclasses.replace(ports, sim_gcs_base=args.sim_gcs_port_base)
+
+
+def print_run(s: dict, out: Path) -> None:
+    from gcs.summary import format_figure as fig
+
+    lat = s["control"]["latency_ms"]
+    print(
+        f"{s['status']}: arrival spread {fig(s.get('arrival_spread_s'), '.2f')} s, min "
+        f"separation {fig(s.get('min_separation_m'), '.2f')} m, latency p50 "
+        f"{fig(lat['p50'], '.1f')} ms p99 {fig(lat['p99'], '.1f')} ms, "
+        f"deadline misses {s['control']['deadline_misses']}, lost {list(s['vehicles_lost'])}, "
+        f"held {list(s['vehicles_held'])}"
+    )
+    print_warnings(s)
+    print_wrote(out)
