@@ -146,8 +146,10 @@ def test_steady_wind_on_one_vehicle_neither_stalls_nor_biases_the_fleet(tmp_path
     eq 29 reads as lag, and the fleet crawls (66 s in gcs variants, not flown here: the drag
     test above shows the crawl); the integral of e_x removes the bias too, later and with more
     overshoot (docs/results.md, "Steady wind")."""
-    windless = fly(mission("square_swap"), tmp_path / "windless")
-    wind = fly(mission("square_swap_wind"), tmp_path / "wind")
+    # side by side in one batch (each bit for bit as flown alone): only the wind differs
+    windy = mission("square_swap_wind")
+    calm = dataclasses.replace(windy, disturbances=())
+    (windless, _), (wind, _) = fly_batch([calm, windy])
     assert wind["status"] == "completed" and wind["arrival_spread_s"] < 0.1
     assert abs(last_arrival(wind) - last_arrival(windless)) < 0.5
     assert wind["vehicles"]["B"]["max_position_error_settled_m"] < 0.1
@@ -174,16 +176,18 @@ def with_network(m: Any, **kw: Any) -> Any:
     return dataclasses.replace(m, network=dataclasses.replace(m.network, **kw))
 
 
-@pytest.mark.parametrize("loss,delay", [(0.5, 0.03), (0.2, 0.2), (0.5, 0.2)])
-def test_coordination_degrades_gracefully_through_loss_and_delay(tmp_path, loss, delay):
+def test_coordination_degrades_gracefully_through_loss_and_delay():
     """The dropout mission at up to 50 % loss and 200 ms delay still arrives together: the
-    consensus gains are scaled down with the age of the neighbours' gamma (delay_ref_s)."""
-    m = with_network(mission("square_swap_dropouts"), loss_probability=loss, delay_s=delay)
-    s = fly(m, tmp_path)
-    assert s["status"] == "completed"
-    assert s["arrival_spread_s"] < 0.1 and s["gamma_spread_final"] < 0.02
-    assert s["min_separation_m"] > 1.0
-    assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
+    consensus gains are scaled down with the age of the neighbours' gamma (delay_ref_s). The
+    three networks fly side by side in one batch (each bit for bit as flown alone)."""
+    nets = [(0.5, 0.03), (0.2, 0.2), (0.5, 0.2)]
+    m = mission("square_swap_dropouts")
+    runs = [with_network(m, loss_probability=p, delay_s=d) for p, d in nets]
+    for (loss, delay), (s, _) in zip(nets, fly_batch(runs), strict=True):
+        assert s["status"] == "completed", (loss, delay)
+        assert s["arrival_spread_s"] < 0.1 and s["gamma_spread_final"] < 0.02, (loss, delay)
+        assert s["min_separation_m"] > 1.0
+        assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
 
 
 def test_without_delay_scaling_200_ms_leaves_the_consensus_ringing(tmp_path):
