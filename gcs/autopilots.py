@@ -9,7 +9,7 @@ over UDP, zenoh; the table shows how late the service's ticks were (p99), the ma
 load as the flight saw it: past ~60 ms of lateness the PX4-like rate loop loses the attitude
 (docs/results.md, "Flying PX4"). The
 docs/results.md's PX4 table is this command's output; ``--json FILE`` keeps the figures (the CI test
-``tests/test_px4_reference.py`` compares vehicle-sim against the PX4 figures kept there).
+``tests/sim/test_px4_reference.py`` compares vehicle-sim against the PX4 figures kept there).
 """
 
 from __future__ import annotations

@@ -56,7 +56,7 @@ def with_vehicle_params(m: Mission, **kw: Any) -> Mission:
 
 
 def fly(m: Mission, out: Path) -> dict[str, Any]:
-    """gcs sim's summary; without flight.mcap, which tests/test_foxglove.py checks."""
+    """gcs sim's summary; without flight.mcap, which tests/unit/test_foxglove.py checks."""
     return run_sim(m, out, mcap=False).summary
 
 

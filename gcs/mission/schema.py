@@ -256,7 +256,7 @@ class RealtimeConfig:
     """Control periods skipped, of those due in the window (a period that starts late overtakes
     the ones before it): the service frozen 40-90 ms twice a second skips about 13 % and flies;
     the whole process frozen 120 ms of every 320 ms skipped 34 % and crawled to its time limit
-    (tests/test_service_inprocess.py)."""
+    (tests/service/test_service_inprocess.py)."""
     max_tick_lateness_p95_ms: float = 90.0
     """95th percentile of how late the control periods started, ms: a command that late is
     what the PX4-like rate loop tolerates (it lost the attitude at 90 ms of command delay)."""

@@ -1,7 +1,7 @@
 """What the path-following law adds to the paper, checked on its own: the yaw gain of eq 28,
 the heading turn, the force estimate (observer and integral) and the velocity made consistent
 with the position estimate. The drag feedforward's A_dot is checked against finite
-differences in tests/test_path_following.py."""
+differences in tests/unit/test_path_following.py."""
 
 from __future__ import annotations
 

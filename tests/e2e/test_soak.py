@@ -2,7 +2,7 @@
 with the process's open files, child processes, threads and memory printed before and after
 every run. Skipped unless TCPF_SOAK=1 (about ten minutes):
 
-    TCPF_SOAK=1 python -m pytest -m soak -s tests/test_soak.py
+    TCPF_SOAK=1 python -m pytest -m soak -s tests/e2e/test_soak.py
 """
 
 from __future__ import annotations

@@ -88,7 +88,7 @@ def test_a_broken_file_is_one_line_and_exit_2(tmp_path, capsys, text, said):
 
 
 def test_the_repository_results_name_their_commands(capsys):
-    doc = Path(__file__).resolve().parent.parent / "docs" / "results.md"
+    doc = Path(__file__).resolve().parents[2] / "docs" / "results.md"
     assert main(["results", str(doc), "--list"]) == 0
     commands = capsys.readouterr().out.split("\n")
     assert "gcs variants configs/square_swap_held.toml" in commands

@@ -22,7 +22,7 @@ from tests.helpers import fly, mission, with_vehicle_params
 
 pytestmark = pytest.mark.slow  # flies whole missions (pyproject.toml)
 
-REFERENCE = Path(__file__).parent / "data" / "px4_sih_reference.json"
+REFERENCE = Path(__file__).parent.parent / "data" / "px4_sih_reference.json"
 
 
 def within_two(ours: float, px4: list[float]) -> bool:

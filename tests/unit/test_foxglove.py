@@ -1,7 +1,7 @@
 """flight.mcap and the live view, read back by readers we did not write (tests/foxglove_reading).
 
 The fast tests record steps of gcs run's tick in-process; the slow one flies gcs sim and checks
-the file against the run's log.csv. gcs run's file and its live view: tests/test_gcs_run.py.
+the file against the run's log.csv. gcs run's file and its live view: tests/e2e/test_gcs_run.py.
 """
 
 from __future__ import annotations
