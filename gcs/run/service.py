@@ -31,7 +31,7 @@ from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
 from gcs.flightlog import FlightLogWriter, StepRecord, step_table
 from gcs.mavlink.conventions import MISSION_START_COMMAND
-from gcs.mission.schema import Mission
+from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.payload import gamma_key
 from gcs.realtime import raise_priority
 from gcs.run.control_loop import ControlLoop
@@ -56,9 +56,11 @@ START_MARGIN_S = 0.5
 """The common start: this long after the latest vehicle said it was ready."""
 
 
-def launcher_for(m: Mission, opt: RunOptions, key: bytes | None) -> Launcher:
-    """vehicle-sim processes, PX4 SITL instances, or none (``--no-spawn``)."""
-    local = [v for v in m.vehicles if opt.vehicles is None or v.name in opt.vehicles]
+def launcher_for(
+    m: Mission, opt: RunOptions, local: list[VehicleConfig], key: bytes | None
+) -> Launcher:
+    """For the vehicles ``local``: vehicle-sim processes, PX4 SITL instances, or none
+    (``--no-spawn``)."""
     if not opt.spawn:
         return External()
     if opt.px4_dir is not None:
@@ -89,7 +91,7 @@ class FleetService:
         self.local = [v for v in m.vehicles if opt.vehicles is None or v.name in opt.vehicles]
         self.local_names = [v.name for v in self.local]
         key = mission_signing_key(m)
-        self.launcher = launcher if launcher is not None else launcher_for(m, opt, key)
+        self.launcher = launcher if launcher is not None else launcher_for(m, opt, self.local, key)
         if transport is None:
             transport = ZenohTransport(
                 m.mission.name,
