@@ -121,50 +121,56 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     r.set_defaults(func=main)
 
 
-def main(args: argparse.Namespace) -> int:
-    import asyncio
-    import dataclasses
-    import signal
+class _RefusedError(Exception):
+    """A --px4 option that cannot be used: one line, exit code 2."""
 
-    from gcs.check import validate_feasibility
-    from gcs.run.gamma_zenoh import valid_endpoint
-    from gcs.run.link import LinkError
+
+def _px4(
+    args: argparse.Namespace, mission: Mission
+) -> tuple[Path | None, tuple[tuple[str, float], ...]]:
+    """The PX4 SITL build and its extra parameters (--px4, --px4-param), checked."""
     from gcs.run.ports import PX4_LAYOUT
     from gcs.run.px4_sitl import Px4Error, check_px4_mission, parse_param, px4_dir
-    from gcs.run.service import StartupError, run_mission
+
+    if args.px4 is None:
+        if args.px4_param or args.px4_ulog:
+            raise _RefusedError("--px4-param and --px4-ulog need --px4")
+        return None, ()
+    try:
+        build = px4_dir(args.px4)
+        extra = tuple(parse_param(p) for p in args.px4_param)
+        default_ports = args.ground_port_base in (
+            None,
+            PX4_LAYOUT.ground_base,
+        ) and args.vehicle_port_base in (None, PX4_LAYOUT.vehicle_base)
+        check_px4_mission(mission, list(mission.vehicles), default_ports)
+    except Px4Error as exc:
+        raise _RefusedError(str(exc)) from None
+    return build, extra
+
+
+def _shard(args: argparse.Namespace, mission: Mission) -> tuple[str, ...] | None:
+    names = [v.name for v in mission.vehicles]
+    if not args.vehicles:
+        return None
+    shard = tuple(x.strip() for x in args.vehicles.split(",") if x.strip())
+    if not shard or any(x not in names for x in shard):
+        raise MissionError(
+            args.mission,
+            "--vehicles",
+            f"names no vehicle of the mission ({', '.join(names)})",
+            args.vehicles,
+        )
+    return shard
+
+
+def options(args: argparse.Namespace, mission: Mission) -> RunOptions:
+    """The run's options, every one of the command line checked (a mistake: one line)."""
+    from gcs.run.gamma_zenoh import valid_endpoint
     from gcs.run.spawn import vehicles_per_process
 
-    mission = load_mission(args.mission)
-    validate_feasibility(mission)
-    build = None
-    extra: tuple[tuple[str, float], ...] = ()
-    if args.px4 is not None:
-        try:
-            build = px4_dir(args.px4)
-            extra = tuple(parse_param(p) for p in args.px4_param)
-            default_ports = args.ground_port_base in (
-                None,
-                PX4_LAYOUT.ground_base,
-            ) and args.vehicle_port_base in (None, PX4_LAYOUT.vehicle_base)
-            check_px4_mission(mission, list(mission.vehicles), default_ports)
-        except Px4Error as exc:
-            print(f"gcs run: {exc}", file=sys.stderr)
-            return EXIT_INVALID
-    elif args.px4_param or args.px4_ulog:
-        print("gcs run: --px4-param and --px4-ulog need --px4", file=sys.stderr)
-        return EXIT_INVALID
-    names = [v.name for v in mission.vehicles]
-    shard = None
-    if args.vehicles:
-        shard = tuple(x.strip() for x in args.vehicles.split(",") if x.strip())
-        unknown = [x for x in shard if x not in names]
-        if unknown or not shard:
-            raise MissionError(
-                args.mission,
-                "--vehicles",
-                f"names no vehicle of the mission ({', '.join(names)})",
-                args.vehicles,
-            )
+    build, extra = _px4(args, mission)
+    shard = _shard(args, mission)
     ports = run_ports(args, mission, shard, build is None and not args.no_spawn)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
     if args.repeat < 1:
@@ -179,14 +185,14 @@ def main(args: argparse.Namespace) -> int:
         live = LiveView(args.foxglove_host, args.foxglove)
     count = args.count
     if count is None:
-        flown = len(shard or names)
+        flown = len(shard or mission.vehicles)
         count = vehicles_per_process(flown, os.cpu_count() or 1)
         if 1 < count < flown and not args.no_spawn and build is None and not args.quiet:
             print(
                 f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)",
                 file=sys.stderr,
             )
-    opt = RunOptions(
+    return RunOptions(
         out_dir=out,
         vehicles=shard,
         spawn=not args.no_spawn,
@@ -206,32 +212,55 @@ def main(args: argparse.Namespace) -> int:
         foxglove=live,
         mcap=not args.no_mcap,
     )
-    runs = [out] if args.repeat == 1 else [out / f"{k + 1:02d}" for k in range(args.repeat)]
 
-    async def main_task() -> list[str]:
-        from gcs.run.resources import resource_counts
 
-        loop = asyncio.get_running_loop()
-        task = asyncio.current_task()
-        assert task is not None
-        loop.add_signal_handler(signal.SIGINT, task.cancel)
-        loop.add_signal_handler(signal.SIGTERM, task.cancel)
-        statuses = []  # not the summaries: a soak run's counts must not include them
-        if args.repeat > 1:
-            print(f"resources before run 1: {resource_counts().line()}", flush=True)
-        for k, run_out in enumerate(runs):
-            s = await run_mission(mission, dataclasses.replace(opt, out_dir=run_out))
-            statuses.append(s["status"])
-            if not args.quiet and sys.stdout.isatty():
-                print()
-            print_run(s, run_out)
-            del s
-            if args.repeat > 1:
-                print(f"resources after run {k + 1}: {resource_counts().line()}", flush=True)
-        return statuses
+async def _fly(mission: Mission, opt: RunOptions, repeat: int, quiet: bool) -> list[str]:
+    """The mission flown ``repeat`` times (each into its own folder); their statuses."""
+    import asyncio
+    import dataclasses
+    import signal
 
+    from gcs.run.resources import resource_counts
+    from gcs.run.service import run_mission
+
+    loop = asyncio.get_running_loop()
+    task = asyncio.current_task()
+    assert task is not None
+    loop.add_signal_handler(signal.SIGINT, task.cancel)
+    loop.add_signal_handler(signal.SIGTERM, task.cancel)
+    out = opt.out_dir
+    runs = [out] if repeat == 1 else [out / f"{k + 1:02d}" for k in range(repeat)]
+    statuses = []  # not the summaries: a soak run's counts must not include them
+    if repeat > 1:
+        print(f"resources before run 1: {resource_counts().line()}", flush=True)
+    for k, run_out in enumerate(runs):
+        s = await run_mission(mission, dataclasses.replace(opt, out_dir=run_out))
+        statuses.append(s["status"])
+        if not quiet and sys.stdout.isatty():
+            print()
+        print_run(s, run_out)
+        del s
+        if repeat > 1:
+            print(f"resources after run {k + 1}: {resource_counts().line()}", flush=True)
+    return statuses
+
+
+def main(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from gcs.check import validate_feasibility
+    from gcs.run.link import LinkError
+    from gcs.run.service import StartupError
+
+    mission = load_mission(args.mission)
+    validate_feasibility(mission)
     try:
-        statuses = asyncio.run(main_task())
+        opt = options(args, mission)
+    except _RefusedError as exc:
+        print(f"gcs run: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        statuses = asyncio.run(_fly(mission, opt, args.repeat, args.quiet))
     except (StartupError, LinkError) as exc:
         print(f"gcs run: {exc}", file=sys.stderr)
         return 3
