@@ -227,7 +227,13 @@ class StepKeeper:
     ``columns`` kept (a sweep keeps only those the summary reads).
     """
 
-    def __init__(self, names: list[str], columns: Sequence[str] | None = None) -> None:
+    def __init__(
+        self,
+        names: list[str],
+        columns: Sequence[str] | None = None,
+        fleet_names: list[str] | None = None,
+    ) -> None:
+        """``fleet_names``: the columns of the link masks (the whole fleet, for a shard)."""
         self.names = list(names)
         self.columns = list(_NUMERIC if columns is None else columns)
         """The numeric columns kept (all by default)."""
@@ -237,7 +243,8 @@ class StepKeeper:
         self._phase: list[NDArray[np.int64]] = []
         self._table: list[Array] = []
         self._links: list[tuple[NDArray[np.bool_], NDArray[np.bool_]]] = []
-        self._link_names = _LinkNames(self.names)  # every fleet's masks are over the same names
+        # every fleet's masks are over the same names: its own, or the whole fleet of a shard
+        self._link_names = _LinkNames(self.names if fleet_names is None else list(fleet_names))
 
     def keep(self, rec: StepRecord, table: Array | None = None) -> None:
         step = rec.step

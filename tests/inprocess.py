@@ -35,7 +35,14 @@ from gcs.run.spawn import group_args, group_vehicles
 from vehicle_sim.cli import _validate, build_configs, build_parser
 from vehicle_sim.host import VehicleHost
 
-__all__ = ["VirtualTimeLoop", "InProcessLauncher", "InProcessRun", "fly_in_process", "EPOCH"]
+__all__ = [
+    "VirtualTimeLoop",
+    "InProcessLauncher",
+    "InProcessRun",
+    "fly_in_process",
+    "fly_shards_in_process",
+    "EPOCH",
+]
 
 EPOCH = 1.8e9
 """The virtual wall clock's reading at virtual time 0 (seconds since 1970, in 2027)."""
@@ -226,24 +233,15 @@ class InProcessRun:
 Act = Callable[[InProcessRun], Awaitable[None]]
 
 
-def fly_in_process(
+def _service(
+    loop: VirtualTimeLoop,
     m: Mission,
-    out: Path,
-    act: Act | None = None,
-    *,
-    count: int = 4,
-    **options: Any,
+    opt: RunOptions,
+    transport: LocalTransport,
 ) -> InProcessRun:
-    """Fly ``m`` with gcs run's service in-process on a virtual clock (out: the run's folder);
-    ``act(run)`` runs beside it (to end a vehicle mid-flight, say). RunOptions from
-    ``options``; the summary and every line the service said are on the returned run."""
-    loop = VirtualTimeLoop()
-    ports = free_ports(len(m.vehicles))
-    opt = RunOptions(out_dir=out, ports=ports, count=count, realtime=False, mcap=False, **options)
     local = [v for v in m.vehicles if opt.vehicles is None or v.name in opt.vehicles]
-    launcher = InProcessLauncher(m, local, out, ports, count)
+    launcher = InProcessLauncher(m, local, opt.out_dir, opt.ports, opt.count)
     said: list[str] = []
-    transport = LocalTransport(loop.time)
     service = FleetService(
         m,
         opt,
@@ -253,12 +251,19 @@ def fly_in_process(
         transport=transport,
         say=said.append,
     )
-    run = InProcessRun(loop, service, launcher, transport, said)
+    return InProcessRun(loop, service, launcher, transport, said)
+
+
+def _fly(loop: VirtualTimeLoop, runs: list[InProcessRun], act: Act | None) -> None:
+    """Every service to its end on the loop, ``act(runs[0])`` beside them."""
+
+    async def one(run: InProcessRun) -> None:
+        run.summary = await run.service.run()
 
     async def main() -> None:
-        side = asyncio.ensure_future(act(run)) if act is not None else None
+        side = asyncio.ensure_future(act(runs[0])) if act is not None else None
         try:
-            run.summary = await service.run()
+            await asyncio.gather(*(one(r) for r in runs))
         finally:
             if side is not None:
                 failed = side.done() and not side.cancelled() and side.exception()
@@ -273,4 +278,47 @@ def fly_in_process(
     finally:
         loop.run_until_complete(loop.shutdown_asyncgens())
         loop.close()
+
+
+def fly_in_process(
+    m: Mission,
+    out: Path,
+    act: Act | None = None,
+    *,
+    count: int = 4,
+    **options: Any,
+) -> InProcessRun:
+    """Fly ``m`` with gcs run's service in-process on a virtual clock (out: the run's folder);
+    ``act(run)`` runs beside it (to end a vehicle mid-flight, say). RunOptions from
+    ``options``; the summary and every line the service said are on the returned run."""
+    loop = VirtualTimeLoop()
+    ports = free_ports(len(m.vehicles))
+    opt = RunOptions(out_dir=out, ports=ports, count=count, realtime=False, mcap=False, **options)
+    run = _service(loop, m, opt, LocalTransport(loop.time))
+    _fly(loop, [run], act)
     return run
+
+
+def fly_shards_in_process(
+    m: Mission, out: Path, shards: list[tuple[str, ...]], **options: Any
+) -> list[InProcessRun]:
+    """The mission as ``gcs run --vehicles`` shards, one service each (out/<shard>), on one
+    loop and one gamma bus: what the shards of one fleet on separate machines do, which meet
+    only through gamma and the start barrier."""
+    loop = VirtualTimeLoop()
+    ports = free_ports(len(m.vehicles))
+    bus = LocalTransport(loop.time)
+    runs = []
+    for shard in shards:
+        opt = RunOptions(
+            out_dir=out / "".join(shard),
+            vehicles=shard,
+            ports=ports,
+            count=len(shard),
+            realtime=False,
+            mcap=False,
+            **options,
+        )
+        runs.append(_service(loop, m, opt, bus))
+    _fly(loop, runs, None)
+    return runs

@@ -63,7 +63,8 @@ class RunRecord:
     """The flown steps, the columns the summary reads (log.csv is their export)."""
 
     def keep_steps(self) -> StepKeeper:
-        self.steps = StepKeeper([lk.name for lk in self.links], LOG_COLUMNS)
+        fleet = [v.name for v in self.m.vehicles]  # a shard's link masks span the whole fleet
+        self.steps = StepKeeper([lk.name for lk in self.links], LOG_COLUMNS, fleet)
         return self.steps
 
     def _startup(self) -> dict[str, float | None]:

@@ -19,7 +19,7 @@ from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage, encode, gamma_key
 from gcs.summary import build_summary
 from tests.helpers import CONFIGS, check_figures, fly, mission
-from tests.inprocess import InProcessRun, fly_in_process
+from tests.inprocess import InProcessRun, fly_in_process, fly_shards_in_process
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
@@ -301,6 +301,22 @@ def test_the_others_keep_apart_from_a_vehicle_held_in_their_way(tmp_path):
 
 
 # ----------------------------------------------------------------- the gamma bus
+def test_two_shards_meet_only_through_gamma_and_arrive_together(tmp_path):
+    """square_swap as two services of two vehicles each (gcs run --vehicles A,B and C,D), one
+    bus: each waits at the start barrier for the other's, each hears the other's vehicles,
+    and the fleet arrives together, as the whole fleet in one service does."""
+    ab, cd = fly_shards_in_process(mission("square_swap"), tmp_path, [("A", "B"), ("C", "D")])
+    for run, mine in ((ab, ["A", "B"]), (cd, ["C", "D"])):
+        s = run.summary
+        assert s["status"] == "completed" and s["shard"] == mine, s.get("reason")
+        assert sorted(s["vehicles"]) == mine
+        log = read_log(run.service.opt.out_dir / "log.csv")
+        heard = {n for row in log.neighbours for cell in row for n in cell.split("+") if n}
+        assert heard - set(mine), heard  # the other shard's vehicles were neighbours in eq 29
+    last = [max(v["arrival_time_s"] for v in r.summary["vehicles"].values()) for r in (ab, cd)]
+    assert abs(last[0] - last[1]) < 0.1
+
+
 def test_forged_and_replayed_gamma_never_reach_the_law(tmp_path):
     """With a mission key gamma is authenticated: another party on the bus publishing
     unauthenticated, wrongly keyed and replayed gamma for B changes nothing."""
