@@ -68,6 +68,13 @@ def fly_batch(ms: list[Mission]) -> list[tuple[dict[str, Any], FlightLog]]:
     return [(summarize(m, r, 1.0), r.log) for m, r in zip(ms, runs, strict=True)]
 
 
+def fly_log(m: Mission) -> tuple[dict[str, Any], FlightLog]:
+    """gcs sim's summary and its log in memory, without files or the exports' process (the
+    flight is the one gcs sim flies; tests/sim/test_sim_missions.py checks that log.csv is an
+    export of these steps)."""
+    return fly_batch([m])[0]
+
+
 def gcs_cli(*args: Any, timeout: float = 60) -> subprocess.CompletedProcess[str]:
     """``python -m gcs ARGS`` as a separate process, its output captured."""
     return subprocess.run(

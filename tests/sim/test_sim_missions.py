@@ -22,6 +22,7 @@ from tests.helpers import (
     CONFIGS,
     fly,
     fly_batch,
+    fly_log,
     mission,
     with_coordination,
     with_gains,
@@ -55,11 +56,9 @@ def check_paper_figures(
 
 
 @pytest.fixture(scope="module")
-def square_swap(tmp_path_factory) -> tuple[dict[str, Any], FlightLog]:
+def square_swap() -> tuple[dict[str, Any], FlightLog]:
     """The paper's scenario on the paper's vehicle model: eq 1 has no drag."""
-    out = tmp_path_factory.mktemp("square_swap")
-    s = fly(with_vehicle_params(mission("square_swap"), drag_n_s_per_m=0.0), out)
-    return s, read_log(out / "log.csv")
+    return fly_log(with_vehicle_params(mission("square_swap"), drag_n_s_per_m=0.0))
 
 
 def test_square_swap_meets_the_paper_figures(square_swap):
@@ -126,15 +125,13 @@ def test_square_swap_with_the_sih_drag_meets_them_too(tmp_path):
     """The shipped mission on the PX4 SIH-like vehicle (linear drag 1 N per m/s): the drag is
     fed forward and what is left is estimated (gains.disturbance), so the fleet neither crawls
     nor races. Without both, the steady lag of ~c |v| / k_x is read as "behind" by eq 29."""
-    s = fly(mission("square_swap"), tmp_path / "ff")
-    log = read_log(tmp_path / "ff" / "log.csv")
+    s, log = fly_log(mission("square_swap"))
     # A's initial transient decays later (gamma_dot off by 0.031 at 5 s, 0.014 at 6 s, 0.005
     # at 7 s, against 0.0065 at 5 s without drag): the drag adds c to k_v in its approach
     check_paper_figures(s, log, settle_s=7.0, gamma_dot_tol=0.01)
     # the paper's law on the same vehicle: neither feedforward nor estimate
     m = with_gains(mission("square_swap"), drag_feedforward=False, disturbance="none")
-    s_paper = fly(m, tmp_path / "paper")
-    log_p = read_log(tmp_path / "paper" / "log.csv")
+    s_paper, log_p = fly_log(m)
     late = coordinated(log_p) & (log_p.t >= 5.0)
     assert np.nanmin(log_p.num["gamma_dot"][late]) < 0.8  # it crawls
     assert s_paper["sim_time_s"] > s["sim_time_s"] + 2.0
@@ -154,14 +151,13 @@ def test_steady_wind_on_one_vehicle_neither_stalls_nor_biases_the_fleet(tmp_path
     assert abs(last_arrival(wind) - last_arrival(windless)) < 0.5
     assert wind["vehicles"]["B"]["max_position_error_settled_m"] < 0.1
     assert all(v["final_position_error_m"] < 0.05 for v in wind["vehicles"].values())
-    integral = fly(with_gains(mission("square_swap_wind"), disturbance="integral"), tmp_path / "i")
+    integral, _ = fly_log(with_gains(mission("square_swap_wind"), disturbance="integral"))
     assert integral["status"] == "completed"
     assert integral["vehicles"]["B"]["max_position_error_settled_m"] < 0.1
 
 
 def test_dropout_loss_lag_gust_mission_meets_them_too(tmp_path):
-    s = fly(mission("square_swap_dropouts"), tmp_path)
-    log = read_log(tmp_path / "log.csv")
+    s, log = fly_log(mission("square_swap_dropouts"))
     # after the gust (5-7 s) and the last dropout have been absorbed
     c = np.flatnonzero(coordinated(log))
     # the rate loop's tracking errors keep alpha_bar, and so gamma_dot - 1, at about 0.013
@@ -198,8 +194,8 @@ def test_without_delay_scaling_200_ms_leaves_the_consensus_ringing(tmp_path):
     gains at this delay, to about 0.016 s; at 300 ms they ring through it, docs/results.md.)"""
     m = with_network(mission("square_swap_dropouts"), loss_probability=0.5, delay_s=0.2)
     m = with_coordination(m, gamma_ddot_max=1000.0)
-    scaled = fly(m, tmp_path / "scaled")
-    fixed = fly(with_coordination(m, delay_ref_s=0.0), tmp_path / "fixed")
+    scaled, _ = fly_log(m)
+    fixed, _ = fly_log(with_coordination(m, delay_ref_s=0.0))
     assert scaled["gamma_spread_final"] < 0.02
     assert fixed["gamma_spread_final"] > 0.1
     assert fixed["gamma_spread_final"] > 5.0 * scaled["gamma_spread_final"]
@@ -216,20 +212,19 @@ def test_commanded_v_dot_flies_through_50_ms_of_command_delay(tmp_path):
     attitude (DESIGN.md's form), with the PX4-like rate loop and its command delay raised from
     10 ms: the first still meets the figures at 50 ms, the second loses the attitude at 30 ms."""
     m = mission("square_swap_dropouts")
-    s = fly(with_vehicle_params(m, command_delay_s=0.05), tmp_path / "commanded")
-    log = read_log(tmp_path / "commanded" / "log.csv")
+    s, log = fly_log(with_vehicle_params(m, command_delay_s=0.05))
     assert s["status"] == "completed" and s["arrival_spread_s"] < 0.1
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
     assert max_attitude_error(log) < 0.5
     att = dataclasses.replace(m, gains=dataclasses.replace(m.gains, v_dot="attitude"))
-    fly(with_vehicle_params(att, command_delay_s=0.03), tmp_path / "attitude")
-    assert max_attitude_error(read_log(tmp_path / "attitude" / "log.csv")) > 0.5
+    _, att_log = fly_log(with_vehicle_params(att, command_delay_s=0.03))
+    assert max_attitude_error(att_log) > 0.5
 
 
 def test_tcpf_keeps_a_held_back_fleet_together(tmp_path):
     m = mission("square_swap_held")
-    tcpf = fly(m, tmp_path / "tcpf")
-    clock = fly(with_coordination(m, mode="clock"), tmp_path / "clock")
+    tcpf, _ = fly_log(m)
+    clock, _ = fly_log(with_coordination(m, mode="clock"))
     assert tcpf["status"] == "completed" and tcpf["warnings"] == []
     # the clock flies on without B: the summary says what that cost. The keep-apart barrier
     # brakes A behind the held B (1.38 m apart, A 1.04 m off its path, measured); without it
@@ -239,14 +234,13 @@ def test_tcpf_keeps_a_held_back_fleet_together(tmp_path):
     assert any(w.startswith("vehicle A was") for w in clock["warnings"])
     assert any(w.startswith("vehicle B was") for w in clock["warnings"])
     unkept = dataclasses.replace(m, mission=dataclasses.replace(m.mission, keep_apart_m=0.0))
-    clock_unkept = fly(with_coordination(unkept, mode="clock"), tmp_path / "clock_unkept")
+    clock_unkept, _ = fly_log(with_coordination(unkept, mode="clock"))
     assert any(w.startswith("vehicles A and B came within") for w in clock_unkept["warnings"])
     assert tcpf["progress_spread_max_s"] < 0.5 * clock["progress_spread_max_s"]
     assert tcpf["min_separation_m"] > clock["min_separation_m"] + 0.5
     # the paper's literal law does not (DESIGN section 2): measured, not assumed
-    literal = fly(
-        with_coordination(m, reference="literal", a=1.0, b=2.0, d=0.0, alpha_scale=1.0),
-        tmp_path / "literal",
+    literal, _ = fly_log(
+        with_coordination(m, reference="literal", a=1.0, b=2.0, d=0.0, alpha_scale=1.0)
     )
     assert literal["progress_spread_max_s"] > 0.8 * clock["progress_spread_max_s"]
 
@@ -258,9 +252,9 @@ def test_on_time_schedule_catches_up_with_the_clock_after_a_hold(tmp_path):
     from gcs.check import check_report
 
     held = mission("square_swap_held")
-    relative = fly(held, tmp_path / "relative")
+    relative, _ = fly_log(held)
     on_time_m = with_coordination(held, schedule="on_time")
-    on_time = fly(on_time_m, tmp_path / "on_time")
+    on_time, _ = fly_log(on_time_m)
     assert on_time["status"] == "completed" and on_time["warnings"] == []
     assert on_time["arrival_spread_s"] < 0.1
     assert on_time["progress_spread_max_s"] < 1.0
@@ -273,7 +267,7 @@ def test_on_time_schedule_catches_up_with_the_clock_after_a_hold(tmp_path):
     assert last_arrival(on_time) < sched["predicted_arrival_s"] + 0.5
     # and without a hold the on-time fleet keeps the schedule (the relative one, pushed by
     # A's initial error, arrives 0.28 s early)
-    plain = fly(with_coordination(mission("square_swap"), schedule="on_time"), tmp_path / "plain")
+    plain, _ = fly_log(with_coordination(mission("square_swap"), schedule="on_time"))
     assert all(abs(v["schedule_slip_s"]) < 0.05 for v in plain["vehicles"].values())
     assert plain["arrival_spread_s"] < 0.1
 
