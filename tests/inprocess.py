@@ -109,10 +109,19 @@ class InProcessLauncher:
     """vehicle-sim hosts on this process's loop, one per group of gcs run's processes."""
 
     def __init__(
-        self, m: Mission, vehicles: list[VehicleConfig], out_dir: Path, ports: Ports, count: int
+        self,
+        m: Mission,
+        vehicles: list[VehicleConfig],
+        out_dir: Path,
+        ports: Ports,
+        count: int,
+        own_frames: bool = False,
     ) -> None:
+        """``own_frames``: every vehicle's local frame starts where it stands, as PX4 SITL's
+        instances do (each reports (0, 0, 0) at first, wherever the mission has it)."""
         self.m, self.vehicles, self.out_dir, self.ports = m, vehicles, out_dir, ports
         self.count = max(1, count)
+        self.own_frames = own_frames
         self.key = mission_signing_key(m)
         self.groups: list[_Group] = []
         self._reported: set[int] = set()
@@ -126,6 +135,8 @@ class InProcessLauncher:
         args = build_parser().parse_args(group_args(self.m, group, self.ports, vdir))
         _validate(args)
         configs = [dataclasses.replace(c, signing_key=self.key) for c in build_configs(args)]
+        if self.own_frames:
+            configs = [dataclasses.replace(c, initial_ned=(0.0, 0.0, 0.0)) for c in configs]
         loop = asyncio.get_running_loop()
         return VehicleHost(configs, args.physics_hz, clock=loop.time, integrator=args.integrator)
 
@@ -238,9 +249,10 @@ def _service(
     m: Mission,
     opt: RunOptions,
     transport: LocalTransport,
+    own_frames: bool = False,
 ) -> InProcessRun:
     local = [v for v in m.vehicles if opt.vehicles is None or v.name in opt.vehicles]
-    launcher = InProcessLauncher(m, local, opt.out_dir, opt.ports, opt.count)
+    launcher = InProcessLauncher(m, local, opt.out_dir, opt.ports, opt.count, own_frames)
     said: list[str] = []
     service = FleetService(
         m,
@@ -286,15 +298,17 @@ def fly_in_process(
     act: Act | None = None,
     *,
     count: int = 4,
+    own_frames: bool = False,
     **options: Any,
 ) -> InProcessRun:
     """Fly ``m`` with gcs run's service in-process on a virtual clock (out: the run's folder);
     ``act(run)`` runs beside it (to end a vehicle mid-flight, say). RunOptions from
-    ``options``; the summary and every line the service said are on the returned run."""
+    ``options``; the summary and every line the service said are on the returned run. With
+    ``own_frames`` the vehicles start their local frames where they stand (PX4 SITL)."""
     loop = VirtualTimeLoop()
     ports = free_ports(len(m.vehicles))
     opt = RunOptions(out_dir=out, ports=ports, count=count, realtime=False, mcap=False, **options)
-    run = _service(loop, m, opt, LocalTransport(loop.time))
+    run = _service(loop, m, opt, LocalTransport(loop.time), own_frames)
     _fly(loop, [run], act)
     return run
 

@@ -155,21 +155,46 @@ def spawned_simulators(out: Path) -> dict[int, list[bytes]]:
 
 
 @REALTIME
-def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
-    """kill -9 of gcs run mid-mission: the simulators it started fall back on PX4's offboard
-    failsafe (Hold, then Land after SIM_OBL_LAND_T 10 s), disarm on the ground and then end,
-    instead of living on as orphans that hold their ports."""
+def test_kill_9_of_the_service_lands_the_vehicles_ends_the_simulators_and_keeps_its_logs(
+    tmp_path,
+):
+    """kill -9 of gcs run mid-mission (no landing, no summary, no goodbye): every vehicle
+    leaves OFFBOARD after COM_OF_LOSS_T for Hold, lands after SIM_OBL_LAND_T 10 s and
+    disarms (PX4's offboard failsafe, seen on the ground ports that are free now); the
+    simulators it started then end instead of living on as orphans that hold their ports;
+    log.csv was flushed within a second and flight.mcap keeps its chunks but the last."""
+    from tests.mavclient import GroundLink
+
+    ports = port_args()
+    gbase, vbase = int(ports[1]), int(ports[3])
     out = tmp_path / "run"
-    proc = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "2", *port_args())
+    proc = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "2", *ports)
     sims: list[int] = []
+    links: list[GroundLink] = []
     try:
         wait_for_log(out, proc=proc)
         sims = list(spawned_simulators(out))
         assert len(sims) == 2, sims  # --count 2: two simulator processes
-        time.sleep(2.0)
+        time.sleep(1.5)
         proc.kill()
         proc.wait()
         killed = time.monotonic()
+        links = [GroundLink(gbase + i, vbase + i) for i in range(4)]
+        modes: list[list[tuple[float, int]]] = [[] for _ in links]
+        landed = [False] * 4
+        while time.monotonic() < killed + 40 and not all(landed):
+            for i, g in enumerate(links):
+                for msg in g.poll(0.05):
+                    if msg.get_type() == "HEARTBEAT":
+                        main, sub = (msg.custom_mode >> 16) & 0xFF, msg.custom_mode >> 24
+                        modes[i].append((time.monotonic() - killed, main * 10 + sub))
+                        if not msg.base_mode & 128 and (main, sub) == (4, 6):
+                            landed[i] = True
+        assert all(landed), modes
+        for seq in modes:
+            kinds = [k for _, k in seq]
+            assert 43 in kinds and 46 in kinds  # AUTO.LOITER (Hold), then AUTO.LAND
+            assert next(t for t, k in seq if k == 43) < 1.0 + 1.2  # COM_OF_LOSS_T = 1 s
         while any(_running(p) for p in sims) and time.monotonic() - killed < 45.0:
             time.sleep(0.5)
         took = time.monotonic() - killed
@@ -178,15 +203,17 @@ def test_simulators_land_and_end_when_their_ground_service_is_killed(tmp_path):
         for log in (out / "vehicles").glob("instance*.log"):
             text = log.read_text()
             assert "exiting without the process that started it: every vehicle disarmed" in text
-        # the logs of the killed service: log.csv flushed within a second, flight.mcap's
-        # chunks but the one it was writing
+        assert not (out / "summary.json").exists()
         rows = log_rows(out / "log.csv")["A"]
         counts, _ = read_truncated(out / MCAP_NAME)
         kept = counts["/vehicles/A"]
         assert kept > 0 and abs(counts["/tf"] - kept) <= 1, counts
-        lost_s = (len(rows) - kept) / 100.0  # control steps at 100 Hz
-        assert lost_s < 1.5, (len(rows), kept)
+        assert (len(rows) - kept) / 100.0 < 1.5, (len(rows), kept)  # steps at 100 Hz
+        log = read_log(out / "log.csv")
+        assert len(log.t) > 100 and "coordinated" in set(log.phase.ravel())
     finally:
+        for g in links:
+            g.close()
         if proc.poll() is None:
             proc.kill()
         for p in sims:
@@ -287,61 +314,6 @@ name = "B"
 initial_position_m = [0.0, 3.0, 0.0]
 path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
 """
-
-
-@REALTIME
-def test_px4_style_local_frames_need_align_origins(tmp_path):
-    """PX4 SITL starts every instance's local frame at its spawn point: B reports (0, 0, 0)
-    although the mission has it 3 m north. gcs run refuses that unless told to align."""
-    mission = tmp_path / "two.toml"
-    mission.write_text(TWO)
-    ports = port_args()
-    gbase, vbase = int(ports[1]), int(ports[3])
-    procs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "vehicle_sim",
-                "--instance",
-                str(i),
-                "--autopilot",
-                "ideal",
-                "--estimator",
-                "truth",
-                "--bind-port",
-                str(vbase + i),
-                "--remote-port",
-                str(gbase + i),
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        for i in range(2)
-    ]
-    try:
-        r = gcs_cli(
-            "run",
-            str(mission),
-            "--no-spawn",
-            "--quiet",
-            "--out",
-            str(tmp_path / "refused"),
-            *ports,
-            timeout=60,
-        )
-        assert r.returncode == 3
-        assert "B (3.00 m)" in r.stderr and "--align-origins" in r.stderr
-        assert r.stderr.strip().count("\n") == 0
-        s = gcs_run(mission, tmp_path / "aligned", "--no-spawn", "--align-origins", *ports)
-        assert s["_rc"] == 0, s["_stderr"][-2000:]
-        assert s["status"] == "completed"
-        assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
-        assert s["min_separation_m"] > 2.9  # flown in the mission frame: 3 m apart
-    finally:
-        for p in procs:
-            p.terminate()
-            p.wait(timeout=10)
 
 
 @REALTIME

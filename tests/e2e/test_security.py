@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import os
 import socket
-import subprocess
 import threading
 import time
 from pathlib import Path
@@ -130,52 +129,3 @@ def test_ground_service_survives_10000_hostile_datagrams(tmp_path):
     check_figures(summary)
     rejected = sum(sum(v["mavlink_rejected"].values()) for v in summary["vehicles"].values())
     assert rejected > 1000, summary["vehicles"]
-
-
-def test_kill_9_of_the_ground_service_leaves_vehicles_landing_and_a_readable_log(tmp_path):
-    """After kill -9 of gcs run every vehicle leaves OFFBOARD after COM_OF_LOSS_T, holds,
-    lands after SIM_OBL_LAND_T and disarms; the log written so far reads back."""
-    from gcs.flightlog import read_log
-    from tests.mavclient import GroundLink
-
-    ports = port_args()
-    gbase, vbase = int(ports[1]), int(ports[3])
-    out = tmp_path / "run"
-    p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *ports)
-    links: list[GroundLink] = []
-    try:
-        wait_for_log(out, marker=",coordinated,")
-        time.sleep(1.0)
-        p.kill()  # SIGKILL: no landing, no summary, no goodbye
-        p.wait(timeout=10)
-        t_kill = time.monotonic()
-        links = [GroundLink(gbase + i, vbase + i) for i in range(4)]  # the ports are free now
-        modes: list[list[tuple[float, int, bool]]] = [[] for _ in links]
-        landed = [False] * 4
-        deadline = t_kill + 40
-        while time.monotonic() < deadline and not all(landed):
-            for i, g in enumerate(links):
-                for m in g.poll(0.05):
-                    if m.get_type() == "HEARTBEAT":
-                        main = (m.custom_mode >> 16) & 0xFF
-                        sub = m.custom_mode >> 24
-                        modes[i].append(
-                            (time.monotonic() - t_kill, main * 10 + sub, bool(m.base_mode & 128))
-                        )
-                        if not m.base_mode & 128 and main == 4 and sub == 6:
-                            landed[i] = True
-        assert all(landed), modes
-        for seq in modes:
-            kinds = [k for _, k, _ in seq]
-            assert 43 in kinds and 46 in kinds  # AUTO.LOITER (Hold), then AUTO.LAND
-            first_hold = next(t for t, k, _ in seq if k == 43)
-            assert first_hold < 1.0 + 1.2  # COM_OF_LOSS_T = 1 s (+ heartbeat and poll slack)
-        log = read_log(out / "log.csv")
-        assert len(log.t) > 100 and "coordinated" in set(log.phase.ravel())
-        assert not (out / "summary.json").exists()
-    finally:
-        for g in links:
-            g.close()
-        if p.poll() is None:
-            p.kill()
-        subprocess.run(["pkill", "-f", "--", f"--bind-port {vbase} "], check=False)

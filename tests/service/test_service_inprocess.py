@@ -377,3 +377,45 @@ def test_a_machine_that_stalls_in_the_hover_is_refused_before_t0_and_lands(tmp_p
     assert all(s["landed_at_exit"].values())
     log = read_log(tmp_path / "run" / "log.csv")
     assert not np.any(log.phase == "coordinated")
+
+
+TWO = """
+[mission]
+name = "two"
+duration_s = 5.0
+hold_s = 0.5
+
+[vehicle]
+autopilot = "ideal"
+estimator = "truth"
+
+[[vehicles]]
+name = "A"
+initial_position_m = [0.0, 0.0, 0.0]
+path = { kind = "line", from_m = [0, 0, 1.0], to_m = [3, 0, 1.0] }
+
+[[vehicles]]
+name = "B"
+initial_position_m = [0.0, 3.0, 0.0]
+path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
+"""
+
+
+def test_px4_style_local_frames_need_align_origins(tmp_path):
+    """PX4 SITL starts every instance's local frame at its spawn point: B reports (0, 0, 0)
+    although the mission has it 3 m north. The service refuses that, in one line that names
+    the cure, unless told to align; aligned, it flies them in the mission's frame."""
+    from gcs.run.errors import StartupError
+
+    p = tmp_path / "two.toml"
+    p.write_text(TWO)
+    m = load_mission(p)
+    with pytest.raises(StartupError) as refused:
+        fly_in_process(m, tmp_path / "refused", count=2, own_frames=True)
+    why = str(refused.value)
+    assert "B (3.00 m)" in why and "--align-origins" in why and "\n" not in why
+    s = fly_in_process(m, tmp_path / "aligned", count=2, own_frames=True, align_origins=True)
+    s = s.summary
+    assert s["status"] == "completed"
+    assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
+    assert s["min_separation_m"] > 2.9  # flown in the mission frame: 3 m apart
