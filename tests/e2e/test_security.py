@@ -59,10 +59,40 @@ def signed_square_swap(tmp_path: Path) -> Path:
     return mission
 
 
-def test_signed_mission_survives_an_attacker(tmp_path):
+def hostile_datagrams(gbase: int, n: int = 10_000) -> None:
+    """Random and mutated datagrams at the ground service's MAVLink ports, pretending to be
+    vehicle 1 and others."""
+    import random
+
+    from tests.helpers import mutate
+
+    rng = random.Random(99)
+    src = m2.MAVLink(None, 1, 1)
+    valid = [
+        src.heartbeat_encode(2, 12, 129, 6 << 16, 4).pack(src),
+        src.odometry_encode(
+            0, 1, 12, float("nan"), 0, 0, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, [0.0] * 21, [0.0] * 21
+        ).pack(src),
+        src.command_ack_encode(400, 0, 0, 0, 255, 190).pack(src),
+        src.param_value_encode(b"MPC_THR_HOVER", 0.9, 9, 1, 0).pack(src),
+        m2.MAVLink(None, 77, 1).heartbeat_encode(2, 12, 0, 0, 3).pack(m2.MAVLink(None, 77, 1)),
+    ]
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for k in range(n):
+            s.sendto(mutate(rng, valid), ("127.0.0.1", gbase + k % 4))
+            if k % 100 == 0:
+                time.sleep(0.01)
+
+
+def test_a_signed_flight_survives_an_attacker_and_10000_hostile_datagrams(tmp_path):
+    """square_swap signed, while an attacker sends the vehicles unsigned, wrongly signed and
+    replayed setpoints and forced disarms from the take-off on, and 10,000 random and mutated
+    datagrams reach the ground service's ports in the coordinated phase: every one is dropped
+    and counted on its side, and the mission meets its figures. The key is never printed or
+    written into the run folder."""
     mission = signed_square_swap(tmp_path)
     ports = port_args()
-    vbase = int(ports[3])
+    gbase, vbase = int(ports[1]), int(ports[3])
     out = tmp_path / "run"
     p = start_gcs_run(mission, out, "--count", "4", *ports)
     stop, sent = threading.Event(), [0]
@@ -70,6 +100,8 @@ def test_signed_mission_survives_an_attacker(tmp_path):
     try:
         wait_for_log(out, marker=",takeoff,")
         t.start()
+        wait_for_log(out, marker=",coordinated,")
+        hostile_datagrams(gbase)
         _, err = p.communicate(timeout=200)
     finally:
         stop.set()
@@ -83,49 +115,10 @@ def test_signed_mission_survives_an_attacker(tmp_path):
     report = (out / "vehicles" / "instance0.log").read_text()
     for kind in ("unsigned message", "bad signature", "replayed or old signature timestamp"):
         assert kind in report, report[-2000:]
-    # the key is never printed or written into the run folder
+    rejected = sum(sum(v["mavlink_rejected"].values()) for v in s["vehicles"].values())
+    assert rejected > 1000, s["vehicles"]
     for f in out.rglob("*"):
         if f.is_file():
             assert KEY.hex() not in f.read_text(errors="replace"), f
     assert KEY.hex() not in err
     assert os.environ.get("TCPF_MAVLINK_KEY") is None
-
-
-def test_ground_service_survives_10000_hostile_datagrams(tmp_path):
-    """Random and mutated datagrams at the ground service's MAVLink ports during a mission are
-    dropped and counted; the mission still completes with its figures."""
-    import random
-
-    from tests.helpers import mutate
-
-    ports = port_args()
-    gbase = int(ports[1])
-    out = tmp_path / "run"
-    p = start_gcs_run(CONFIGS / "square_swap.toml", out, "--count", "4", *ports)
-    rng = random.Random(99)
-    src = m2.MAVLink(None, 1, 1)  # pretending to be vehicle 1, and others
-    valid = [
-        src.heartbeat_encode(2, 12, 129, 6 << 16, 4).pack(src),
-        src.odometry_encode(
-            0, 1, 12, float("nan"), 0, 0, [1, 0, 0, 0], 0, 0, 0, 0, 0, 0, [0.0] * 21, [0.0] * 21
-        ).pack(src),
-        src.command_ack_encode(400, 0, 0, 0, 255, 190).pack(src),
-        src.param_value_encode(b"MPC_THR_HOVER", 0.9, 9, 1, 0).pack(src),
-        m2.MAVLink(None, 77, 1).heartbeat_encode(2, 12, 0, 0, 3).pack(m2.MAVLink(None, 77, 1)),
-    ]
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        wait_for_log(out, marker=",coordinated,")
-        for k in range(10_000):
-            s.sendto(mutate(rng, valid), ("127.0.0.1", gbase + k % 4))
-            if k % 100 == 0:
-                time.sleep(0.01)
-        p.communicate(timeout=200)
-    finally:
-        s.close()
-        if p.poll() is None:
-            p.kill()
-    summary = json.loads((out / "summary.json").read_text())
-    check_figures(summary)
-    rejected = sum(sum(v["mavlink_rejected"].values()) for v in summary["vehicles"].values())
-    assert rejected > 1000, summary["vehicles"]
