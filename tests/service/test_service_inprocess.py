@@ -18,7 +18,7 @@ from gcs.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage, encode, gamma_key
 from gcs.summary import build_summary
-from tests.helpers import CONFIGS, check_figures, fly, mission
+from tests.helpers import CONFIGS, check_figures, fly_log, mission
 from tests.inprocess import InProcessRun, fly_in_process, fly_shards_in_process
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
@@ -60,7 +60,7 @@ def test_gcs_run_flies_square_swap_as_gcs_sim_does(tmp_path):
     final errors to 1 cm (measured: 0-10 ms, under 1 cm and 1 mm)."""
     m = mission("square_swap")
     run = fly_in_process(m, tmp_path / "run")
-    s, sim = run.summary, fly(m, tmp_path / "sim")
+    s, (sim, _) = run.summary, fly_log(m)
     check_figures(s)
     assert s["control"]["deadline_misses"] == 0 and s["vehicles_lost"] == {}
     assert run.said == ["take-off; control loop at normal priority"]

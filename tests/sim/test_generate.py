@@ -98,9 +98,9 @@ def test_a_16_ring_without_a_hold_flies_as_the_small_missions_do(tmp_path):
     """gcs sim of the generated 16-ring with dropouts and loss but nobody held: completed,
     together (measured 0.00 s) and apart (2.20 m); the held case is docs/results.md, "Large sparse
     fleets", where its targets are missed and why."""
-    from tests.helpers import fly
+    from tests.helpers import fly_log
 
-    s = fly(load_mission(ring(tmp_path, count=16, hold_s=0.0)), tmp_path / "run")
+    s, _ = fly_log(load_mission(ring(tmp_path, count=16, hold_s=0.0)))
     assert s["status"] == "completed" and s["warnings"] == []
     assert s["arrival_spread_s"] < 0.1 and s["min_separation_m"] > 1.5
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
@@ -111,16 +111,16 @@ def test_the_held_16_ring_keeps_its_separation_with_the_keep_apart_barrier(tmp_p
     """V00 held 2 s on the 16-ring: its follower V15 brakes behind it (the keep-apart barrier,
     d_s = min_separation_m + 0.1 = 1.6 m by default) and the fleet still arrives together;
     without the barrier V15 follows its consensus-pulled reference to 0.61 m (measured)."""
-    from tests.helpers import fly
+    from tests.helpers import fly_log
 
     m = load_mission(ring(tmp_path, count=16))
     assert m.mission.min_separation_m == 1.5 and m.mission.keep_apart_distance_m == 1.6
-    s = fly(m, tmp_path / "kept")
+    s, _ = fly_log(m)
     assert s["min_separation_m"] > 1.5
     # degraded only by the held vehicle's own distance from its path
     assert s["warnings"] and all(w.startswith("vehicle V00 was") for w in s["warnings"])
     assert s["arrival_spread_s"] < 0.2
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
     off = dataclasses.replace(m, mission=dataclasses.replace(m.mission, keep_apart_m=0.0))
-    s_off = fly(off, tmp_path / "off")
+    s_off, _ = fly_log(off)
     assert s_off["min_separation_m"] < 1.0

@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from gcs.autopilots import figures
-from tests.helpers import fly, mission, with_vehicle_params
+from tests.helpers import fly_log, mission, with_vehicle_params
 
 pytestmark = pytest.mark.slow  # flies whole missions (pyproject.toml)
 
@@ -36,7 +36,7 @@ def test_vehicle_sim_flies_like_px4_sih_did(tmp_path, name):
     runs: list[dict[str, Any]] = ref_all["px4_runs"][name]
     px4 = {k: [r[k] for r in runs] for k in runs[0] if k != "status"}
     m = with_vehicle_params(mission(name), autopilot="rate_loop", estimator="ekf2")
-    f = figures(fly(m, tmp_path))
+    f = figures(fly_log(m)[0])
     print(f"\n{name}: vehicle-sim {f}\n{name}: PX4 SIH {px4} ({ref_all['measured']})")
     assert f["status"] == "completed" and all(r["status"] == "completed" for r in runs)
     assert within_two(f["max_position_error_settled_m"], px4["max_position_error_settled_m"])
