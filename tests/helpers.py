@@ -34,6 +34,23 @@ REALTIME_B = pytest.mark.xdist_group("realtime-b")
 (vehicle-sim on the wire, MAVSDK), a refusal before anything flies, the gate's refusal at
 t = 0."""
 CONFIGS = ROOT / "configs"
+TWO = """
+[mission]
+name = "two"
+duration_s = 5.0
+hold_s = 0.5
+
+[[vehicles]]
+name = "A"
+initial_position_m = [0.0, 0.0, 0.0]
+path = { kind = "line", from_m = [0, 0, 1.0], to_m = [3, 0, 1.0] }
+
+[[vehicles]]
+name = "B"
+initial_position_m = [0.0, 3.0, 0.0]
+path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
+"""
+"""Two vehicles 3 m apart on parallel 3 m lines: the shortest mission that flies a fleet."""
 
 
 def mission(name: str) -> Mission:

@@ -27,9 +27,8 @@ from typing import Any
 
 from gcs.check import mission_signing_key
 from gcs.mission.schema import Mission, VehicleConfig
-from gcs.netutil import free_port_block
 from gcs.run.gamma_local import LocalTransport
-from gcs.run.ports import Ports, busy_simulator_ports
+from gcs.run.ports import Ports, busy_simulator_ports, free_layout
 from gcs.run.service import FleetService, RunOptions
 from gcs.run.spawn import group_args, group_vehicles
 from vehicle_sim.cli import _validate, build_configs, build_parser
@@ -207,12 +206,6 @@ class InProcessLauncher:
         return self.groups[self._of(name)].host
 
 
-def free_ports(n: int) -> Ports:
-    """A port layout on free loopback ports for n instances, GCS links included."""
-    base = free_port_block(3 * n)
-    return Ports(base, base + n, sim_gcs_base=base + 2 * n)
-
-
 @dataclass
 class InProcessRun:
     """One in-process ``gcs run``: its service, its vehicles, what it said."""
@@ -306,7 +299,7 @@ def fly_in_process(
     ``options``; the summary and every line the service said are on the returned run. With
     ``own_frames`` the vehicles start their local frames where they stand (PX4 SITL)."""
     loop = VirtualTimeLoop()
-    ports = free_ports(len(m.vehicles))
+    ports = free_layout(len(m.vehicles))
     opt = RunOptions(out_dir=out, ports=ports, count=count, realtime=False, mcap=False, **options)
     run = _service(loop, m, opt, LocalTransport(loop.time), own_frames)
     _fly(loop, [run], act)
@@ -320,7 +313,7 @@ def fly_shards_in_process(
     loop and one gamma bus: what the shards of one fleet on separate machines do, which meet
     only through gamma and the start barrier."""
     loop = VirtualTimeLoop()
-    ports = free_ports(len(m.vehicles))
+    ports = free_layout(len(m.vehicles))
     bus = LocalTransport(loop.time)
     runs = []
     for shard in shards:

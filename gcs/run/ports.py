@@ -21,6 +21,7 @@ __all__ = [
     "PX4_LAYOUT",
     "WIDE_LAYOUT",
     "port_clashes",
+    "free_layout",
     "free_port_args",
     "busy_simulator_ports",
     "busy_tcp_ports",
@@ -54,21 +55,27 @@ WIDE_LAYOUT = Ports(15000, 16000)
 (up to 1,000 vehicles, below the ephemeral ports)."""
 
 
-def free_port_args(n: int, gcs_links: bool = True) -> list[str]:
-    """gcs run's port options with every port of n instances on free loopback ports (tests,
-    benchmarks, runs side by side); without ``gcs_links`` the simulators get no GCS link. The
-    UDP ports are one free block cut in three, so that they cannot overlap (three blocks drawn
-    one after another, none of them bound yet, once made a GCS link port a ground port)."""
+def free_layout(n: int, gcs_links: bool = True) -> Ports:
+    """A layout with every UDP port of n instances free on loopback now (tests, benchmarks,
+    runs side by side); without ``gcs_links`` the simulators get no GCS link. The ports are
+    one free block cut in three, so that they cannot overlap (three blocks drawn one after
+    another, none of them bound yet, once made a GCS link port a ground port)."""
     base = free_port_block(3 * n)
+    return Ports(base, base + n, sim_gcs_base=base + 2 * n if gcs_links else 0)
+
+
+def free_port_args(n: int, gcs_links: bool = True) -> list[str]:
+    """gcs run's port options for :func:`free_layout`, and a free block of zenoh ports."""
+    ports = free_layout(n, gcs_links)
     return [
         "--ground-port-base",
-        str(base),
+        str(ports.ground_base),
         "--vehicle-port-base",
-        str(base + n),
+        str(ports.vehicle_base),
         "--zenoh-base-port",
         str(free_port_block(n, socket.SOCK_STREAM)),
         "--sim-gcs-port-base",
-        str(base + 2 * n) if gcs_links else "0",
+        str(ports.sim_gcs_base),
     ]
 
 

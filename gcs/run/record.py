@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import resource
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +58,6 @@ class RunRecord:
     t_start_local: float | None = None
     """The loop's clock at the take-off."""
     landed_at_exit: dict[str, bool] | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
     steps: StepKeeper | None = None
     """The flown steps, the columns the summary reads (log.csv is their export)."""
 
@@ -114,7 +113,6 @@ class RunRecord:
             "landed_at_exit": self.landed_at_exit,
             "shard": [lk.name for lk in self.links],
             "autopilot": self.launcher.autopilot(),
-            **self.extra,
         }
 
     def _vehicles(self) -> dict[str, dict[str, Any]]:

@@ -34,6 +34,7 @@ from tests.helpers import (
     CONFIGS,
     REALTIME,
     REALTIME_B,
+    TWO,
     check_figures,
     gcs_cli,
     gcs_run,
@@ -296,24 +297,6 @@ def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
     assert p.returncode == 1
     assert s["status"] == "aborted" and s["reason"] == "interrupted"
     assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
-
-
-TWO = """
-[mission]
-name = "two"
-duration_s = 5.0
-hold_s = 0.5
-
-[[vehicles]]
-name = "A"
-initial_position_m = [0.0, 0.0, 0.0]
-path = { kind = "line", from_m = [0, 0, 1.0], to_m = [3, 0, 1.0] }
-
-[[vehicles]]
-name = "B"
-initial_position_m = [0.0, 3.0, 0.0]
-path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
-"""
 
 
 @REALTIME

@@ -18,7 +18,7 @@ from gcs.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage, encode, gamma_key
 from gcs.summary import build_summary
-from tests.helpers import CONFIGS, check_figures, fly_log, mission
+from tests.helpers import CONFIGS, TWO, check_figures, fly_log, mission
 from tests.inprocess import InProcessRun, fly_in_process, fly_shards_in_process
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
@@ -379,28 +379,6 @@ def test_a_machine_that_stalls_in_the_hover_is_refused_before_t0_and_lands(tmp_p
     assert not np.any(log.phase == "coordinated")
 
 
-TWO = """
-[mission]
-name = "two"
-duration_s = 5.0
-hold_s = 0.5
-
-[vehicle]
-autopilot = "ideal"
-estimator = "truth"
-
-[[vehicles]]
-name = "A"
-initial_position_m = [0.0, 0.0, 0.0]
-path = { kind = "line", from_m = [0, 0, 1.0], to_m = [3, 0, 1.0] }
-
-[[vehicles]]
-name = "B"
-initial_position_m = [0.0, 3.0, 0.0]
-path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
-"""
-
-
 def test_px4_style_local_frames_need_align_origins(tmp_path):
     """PX4 SITL starts every instance's local frame at its spawn point: B reports (0, 0, 0)
     although the mission has it 3 m north. The service refuses that, in one line that names
@@ -408,7 +386,8 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
     from gcs.run.errors import StartupError
 
     p = tmp_path / "two.toml"
-    p.write_text(TWO)
+    # vehicle-sim's paper-like vehicles, as the real-process test started them by hand
+    p.write_text(TWO + '\n[vehicle]\nautopilot = "ideal"\nestimator = "truth"\n')
     m = load_mission(p)
     with pytest.raises(StartupError) as refused:
         fly_in_process(m, tmp_path / "refused", count=2, own_frames=True)
