@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.bench_run import RunCase, fly
+from gcs.machine import whole_cores
 from gcs.mission.generate import RingSpec, ring_mission
 from gcs.netutil import free_port_block
 from gcs.run.ports import Ports
@@ -105,7 +106,7 @@ def _started(argvs: list[list[str]], **kw: object) -> Iterator[list[int]]:
 def _sim_argvs(n: int) -> list[list[str]]:
     """vehicle-sim processes for n vehicles as gcs run groups them, on free ports, their
     streams (the GCS links' to QGroundControl's port on the same loopback) going nowhere."""
-    per = vehicles_per_process(n, os.cpu_count() or 1)
+    per = vehicles_per_process(n, whole_cores())
     ports = Ports(free_port_block(n), free_port_block(n), sim_gcs_base=free_port_block(n))
     return [vehicle_sim_argv(first, min(per, n - first), ports) for first in range(0, n, per)]
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -34,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs.machine import whole_cores
 from gcs.mission import MissionError, load_mission
 from gcs.mission.overrides import parse_key_path
 from gcs.mission.schema import Mission
@@ -251,7 +251,7 @@ def run_sweep(
     modes = [base.coordination.mode] + (["clock"] if compare_clock else [])
     work = [(file, run_overrides(seed + i, varies), mode) for i in range(runs) for mode in modes]
     t0 = wall_clock()
-    n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(work)))
+    n_jobs = max(1, min(jobs or whole_cores(), len(work)))
     parts = batches(work, n_jobs)
     slots: list[dict[str, Any] | None] = [None] * len(work)
     far = [0.0] * len(parts)  # how far each batch has flown, 0..1

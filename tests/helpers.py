@@ -24,8 +24,8 @@ from gcs.sim.runner import run_sim, summarize
 ROOT = Path(__file__).resolve().parent.parent
 REALTIME = pytest.mark.xdist_group("realtime")
 """Tests that fly fleets of real processes in real time (gcs run, vehicle-sim): with
-``pytest -n 2 --dist loadgroup`` they run one after another on one worker, beside the other
-worker's in-process tests, so that two fleets never share the two cores. Two side by side can
+``pytest -n auto --dist loadgroup`` they run one after another on one worker, beside the other
+workers' in-process tests, so that two fleets never share the two cores. Two side by side can
 fit since vehicle-sim batches its vehicles (two square_swap flights completed with 0 deadline
 misses), but not one that runs a simulator per vehicle beside another: in CI the real-time gate
 then refused a flight (one vehicle's ODOMETRY at 35 Hz in the hover)."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -166,6 +165,7 @@ def _shard(args: argparse.Namespace, mission: Mission) -> tuple[str, ...] | None
 
 def options(args: argparse.Namespace, mission: Mission) -> RunOptions:
     """The run's options, every one of the command line checked (a mistake: one line)."""
+    from gcs.machine import whole_cores
     from gcs.run.gamma_zenoh import valid_endpoint
     from gcs.run.spawn import vehicles_per_process
 
@@ -186,7 +186,7 @@ def options(args: argparse.Namespace, mission: Mission) -> RunOptions:
     count = args.count
     if count is None:
         flown = len(shard or mission.vehicles)
-        count = vehicles_per_process(flown, os.cpu_count() or 1)
+        count = vehicles_per_process(flown, whole_cores())
         if 1 < count < flown and not args.no_spawn and build is None and not args.quiet:
             print(
                 f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)",

@@ -106,7 +106,7 @@ def test_run_through_half_loss_200_ms_delay_and_a_session_restart(tmp_path):
     closed at t = 4 s and opened again at t = 6 s. The fleet still arrives together (the
     consensus gains follow the age of the gamma), a little less tightly than on a clean net."""
     s = gcs_run(CONFIGS / "square_swap_faults.toml", tmp_path / "run", "--count", "4", *port_args())
-    assert s["_rc"] == 0, s["_stderr"][-2000:]
+    assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
     assert s["status"] == "completed" and s["vehicles_lost"] == {}
     # measured 0.00-0.18 s over fifteen runs here (sim: 0.07 s): the septic ends are slow, and
     # C, pushed by its gust while cut off, finishes a little behind in space although gamma

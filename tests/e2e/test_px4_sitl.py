@@ -54,7 +54,7 @@ def test_px4_sih_flies_the_mission_without_crawling_and_lands(tmp_path, name):
         f"landing {s['landing_s']:.1f} s, final errors "
         + ", ".join(f"{v['final_position_error_m']:.3f}" for v in s["vehicles"].values())
     )
-    assert s["_rc"] == 0, s["_stderr"][-2000:]
+    assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
     assert s["status"] == "completed"
     assert s["autopilot"]["kind"] == "px4_sitl_sih"
     # no crawl: the fleet keeps its nominal pace (it waited 30 s for 12 before the fixes)
