@@ -7,6 +7,7 @@ needing more thrust than the vehicle has, eq 9; a link schedule that never conne
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,7 @@ from gcs.mission.schema import Mission
 from gcs.network.schedule import LinkSchedule
 from gcs.summary import nominal_arrivals
 
-__all__ = ["validate_feasibility", "check_report", "format_report"]
+__all__ = ["Feasible", "feasible", "validate_feasibility", "check_report", "format_report"]
 
 LATE_S = 0.1
 """An on-time fleet predicted to arrive later than this after the schedule: catch-up infeasible."""
@@ -60,9 +61,23 @@ def mission_signing_key(m: Mission) -> bytes | None:
         raise MissionError(m.file, key, str(exc)) from None
 
 
+@dataclass(frozen=True)
+class Feasible:
+    """A mission that can be flown: its plan, and its signing key loaded (None: unsigned)."""
+
+    plan: FlightPlan
+    signing_key: bytes | None
+
+
 def validate_feasibility(m: Mission) -> FlightPlan:
     """Build the flight plan, refusing missions that cannot be flown. Returns the plan."""
-    mission_signing_key(m)
+    return feasible(m).plan
+
+
+def feasible(m: Mission) -> Feasible:
+    """:func:`validate_feasibility` with the signing key it loaded, for ``gcs run`` to use
+    (the key file is read once)."""
+    key = mission_signing_key(m)
     plan = build_plan(m)
     bounds = path_bounds(plan.paths, plan.mass)
     f_max = plan.params.f_max
@@ -100,7 +115,7 @@ def validate_feasibility(m: Mission) -> FlightPlan:
                 "the link schedule never connects the graph over the mission "
                 "(eq 19 cannot hold); add links or shorten the dropouts",
             )
-    return plan
+    return Feasible(plan, key)
 
 
 def _schedule_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[str, Any]:

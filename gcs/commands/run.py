@@ -163,8 +163,11 @@ def _shard(args: argparse.Namespace, mission: Mission) -> tuple[str, ...] | None
     return shard
 
 
-def options(args: argparse.Namespace, mission: Mission) -> RunOptions:
-    """The run's options, every one of the command line checked (a mistake: one line)."""
+def options(
+    args: argparse.Namespace, mission: Mission, signing_key: bytes | None = None
+) -> RunOptions:
+    """The run's options, every one of the command line checked (a mistake: one line);
+    ``signing_key``: the mission's, loaded once (gcs.check.feasible)."""
     from gcs.machine import whole_cores
     from gcs.run.gamma_zenoh import valid_endpoint
     from gcs.run.spawn import vehicles_per_process
@@ -211,6 +214,7 @@ def options(args: argparse.Namespace, mission: Mission) -> RunOptions:
         px4_ulog=args.px4_ulog,
         foxglove=live,
         mcap=not args.no_mcap,
+        signing_key=signing_key,
     )
 
 
@@ -248,14 +252,14 @@ async def _fly(mission: Mission, opt: RunOptions, repeat: int, quiet: bool) -> l
 def main(args: argparse.Namespace) -> int:
     import asyncio
 
-    from gcs.check import validate_feasibility
+    from gcs.check import feasible
     from gcs.run.link import LinkError
     from gcs.run.service import StartupError
 
     mission = load_mission(args.mission)
-    validate_feasibility(mission)
+    key = feasible(mission).signing_key
     try:
-        opt = options(args, mission)
+        opt = options(args, mission, key)
     except _RefusedError as exc:
         print(f"gcs run: {exc}", file=sys.stderr)
         return EXIT_INVALID

@@ -3,7 +3,7 @@ one frozen dataclass, whose defaults are also the command line's."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
@@ -47,3 +47,6 @@ class RunOptions:
     """Serve the flight live over Foxglove's WebSocket protocol (``--foxglove``)."""
     mcap: bool = True
     """Write ``flight.mcap``."""
+    signing_key: bytes | None = field(default=None, repr=False)
+    """The mission's MAVLink signing key as loaded when the options were resolved; None: the
+    service loads it (gcs.check.mission_signing_key), an unsigned mission has none."""

@@ -90,7 +90,7 @@ class FleetService:
         self._names = [v.name for v in m.vehicles]
         self.local = [v for v in m.vehicles if opt.vehicles is None or v.name in opt.vehicles]
         self.local_names = [v.name for v in self.local]
-        key = mission_signing_key(m)
+        key = opt.signing_key if opt.signing_key is not None else mission_signing_key(m)
         self.launcher = launcher if launcher is not None else launcher_for(m, opt, self.local, key)
         if transport is None:
             transport = ZenohTransport(
