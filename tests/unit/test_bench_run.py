@@ -59,10 +59,11 @@ def test_the_batched_physics_benchmark_steps_our_fleet_and_says_when_rotorpy_is_
 
 def test_the_cpu_bench_groups_simulators_as_gcs_run_and_fits_the_services_cost():
     from gcs.bench_cpu import CpuRow, _sim_argvs, format_cpu, service_fit
+    from gcs.machine import whole_cores
     from gcs.run.spawn import vehicles_per_process
 
     argvs = _sim_argvs(16)
-    per = vehicles_per_process(16, __import__("os").cpu_count() or 1)
+    per = vehicles_per_process(16, whole_cores())  # inside a CPU quota too
     counts = [int(a[a.index("--count") + 1]) for a in argvs]
     assert sum(counts) == 16 and max(counts) == per
     firsts = [int(a[a.index("--instance") + 1]) for a in argvs]
