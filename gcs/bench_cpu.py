@@ -39,6 +39,7 @@ from gcs.bench_run import RunCase, fly
 from gcs.machine import whole_cores
 from gcs.mission.generate import RingSpec, ring_mission
 from gcs.netutil import free_port_block
+from gcs.processes import end_processes
 from gcs.run.ports import Ports
 from gcs.run.px4_sitl import SIH_MODEL
 from gcs.run.spawn import vehicle_sim_argv, vehicles_per_process
@@ -93,14 +94,7 @@ def _started(argvs: list[list[str]], **kw: object) -> Iterator[list[int]]:
     try:
         yield [p.pid for p in procs]
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        end_processes(procs)
 
 
 def _sim_argvs(n: int) -> list[list[str]]:

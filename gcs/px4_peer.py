@@ -34,6 +34,7 @@ from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.px4_modes import AutoSubMode, MainMode
 from gcs.mission import Mission, load_mission
 from gcs.run.link import VehicleLink
+from gcs.run.link_hub import LinkHub
 from gcs.run.ports import Ports
 from gcs.run.px4_sitl import spawn_px4
 from gcs.run.service import RunOptions, run_mission
@@ -83,10 +84,9 @@ async def _fly_px4_controller(
     plan = build_plan(m)
     procs, _ = await spawn_px4(build, [v], out)
     ports = Ports()
-    link = VehicleLink(
-        v.name, v.instance + 1, ports.ground(v.instance), (ports.host, ports.vehicle(v.instance))
-    )
-    await link.open()
+    link = VehicleLink(v.name, v.instance + 1, ports.endpoint(v.instance))
+    hub = LinkHub([link])
+    await hub.open()
     try:
         end = time.monotonic() + 60.0
         while link.odometry is None or not link.ready_to_arm:
@@ -140,7 +140,7 @@ async def _fly_px4_controller(
         e = np.array(errors)
         return float(np.sqrt(np.mean(e**2))), float(e.max())
     finally:
-        link.close()
+        hub.close()
         for p in procs:
             if p.returncode is None:
                 p.terminate()

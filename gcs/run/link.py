@@ -1,4 +1,5 @@
-"""One vehicle's MAVLink 2 connection from the ground: asyncio UDP, handlers by message type.
+"""One vehicle's MAVLink 2 connection from the ground: handlers by message type, over a channel
+of any kind (gcs.mavlink.channel) that it may share with other vehicles (gcs.run.link_hub).
 
 The link keeps the newest ODOMETRY (converted to NED velocity when it arrives in BODY_FRD, as
 PX4 sends it) with the arrival time of its datagram, the newest HEARTBEAT and landed state, and
@@ -10,7 +11,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
-import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,7 +20,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.control.so3 import quat_to_rot
+from gcs.mavlink.channel import Channel
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from gcs.mavlink.endpoint import Endpoint
 from gcs.mavlink.hot import HotDecoder, single_frame_msgid
 from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS, UNUSED_STREAMS
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
@@ -33,9 +35,6 @@ GCS_COMPID = 190
 MAV_FRAME_BODY_FRD = 12
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
-
-
-RECV_BYTES = 65535
 
 
 class LinkError(RuntimeError):
@@ -68,17 +67,19 @@ class VehicleLink:
         self,
         name: str,
         sysid: int,
-        ground_port: int,
-        vehicle_addr: tuple[str, int],
+        endpoint: Endpoint,
         clock: Callable[[], float] = time.perf_counter,
-        bind_host: str = "127.0.0.1",
         signing_key: bytes | None = None,
+        autopilot: int | None = None,
     ) -> None:
         self.name = name
         self.sysid = sysid
-        self.ground_port = ground_port
-        self.vehicle_addr = vehicle_addr
-        self.bind_host = bind_host
+        self.endpoint = endpoint
+        """Where the vehicle is (PX4 SITL's layout: udp to its port, bound to the ground's)."""
+        self.autopilot = autopilot
+        """The MAV_AUTOPILOT its heartbeat must carry (a fleet file's ``autopilot``)."""
+        self.channel: Channel | None = None
+        """The open link to it, set by the hub (gcs.run.link_hub), maybe shared with others."""
         self.clock = clock
         self.mav = new_mav(GCS_SYSID, GCS_COMPID)
         # PX4 streams messages of its own dialect (EVENT, 410, and others) that pymavlink's
@@ -92,7 +93,6 @@ class VehicleLink:
             verifier = Verifier(signing_key)
         self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, verifier)
         self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], verifier)
-        self.sock: socket.socket | None = None
         self.odometry_row: tuple[float, ...] | None = None
         """The newest valid ODOMETRY as the control loop takes it, 13 plain floats: position
         NED (3), velocity NED (3), unit quaternion NED->FRD (4), body rates FRD (3). At 100s of
@@ -150,49 +150,17 @@ class VehicleLink:
         )
         return handlers, ignored, ids
 
-    async def open(self) -> None:
-        """Bind the ground end. Its reader takes every datagram that is waiting each time the
-        socket is readable (asyncio's datagram transport takes one per turn of the loop): after
-        a stall of the ground service the next tick sees the newest ODOMETRY, not the oldest of
-        those that queued up meanwhile."""
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            sock.setblocking(False)
-            sock.bind((self.bind_host, self.ground_port))
-        except OSError as exc:
-            sock.close()
-            raise LinkError(
-                f"{self.name}: cannot bind udp {self.bind_host}:{self.ground_port} "
-                f"(the ground end of its link): {exc.strerror or exc}"
-            ) from exc
-        self.sock = sock
-        asyncio.get_running_loop().add_reader(sock.fileno(), self._drain)
-
-    def _drain(self) -> None:
-        sock = self.sock
-        while sock is not None:
-            try:
-                data, addr = sock.recvfrom(RECV_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError as exc:  # ICMP port unreachable reported on a later receive
-                self.errors("send error", type(exc).__name__)
-                continue
-            self.on_datagram(data, addr)
-
     def close(self) -> None:
-        if self.sock is not None:
-            with contextlib.suppress(RuntimeError):  # the loop is already closed
-                asyncio.get_running_loop().remove_reader(self.sock.fileno())
-            self.sock.close()
-            self.sock = None
+        """Cancel what waits for a reply (the hub closes the channel)."""
+        self.channel = None
         futures: list[asyncio.Future[Any]] = [*self._acks.values(), *self._params.values()]
         for f in futures:
             if not f.done():
                 f.cancel()
 
     # ---------------------------------------------------------------- inbound
-    def on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+    def on_datagram(self, data: bytes, addr: Any) -> None:
+        """One datagram (or one frame of a stream) from ``addr``, the channel's source."""
         now = self.clock()
         self.datagrams_in += 1
         if single_frame_msgid(data) in self._ignored_ids:
@@ -204,17 +172,25 @@ class VehicleLink:
                 self.errors("message from another system", f"sysid {hot.sysid}")
             else:
                 f = hot.fields  # wire order: time, x y z, q, v, rates, covariances, frames
+                self._heard(addr)
                 self._odometry_sample(f[0], f[1:8], f[8:11], f[11:14], f[57], now)
             return
         for msg in self.parser.parse(data):
             if msg.get_srcSystem() != self.sysid:
                 self.errors("message from another system", f"sysid {msg.get_srcSystem()}")
                 continue
+            self._heard(addr)
             h = self._handlers.get(msg.get_type())
             if h is not None:
                 h(msg, now)
             elif msg.get_type() not in self._known_ignored:
                 self.errors("unhandled message", msg.get_type())
+
+    def _heard(self, addr: Any) -> None:
+        """A checked message of this vehicle came from ``addr``: its replies go there."""
+        ch = self.channel
+        if ch is not None and ch.peers.get(self.sysid) != addr:
+            ch.learn(self.sysid, addr)
 
     def _odometry(self, m: Any, now: float) -> None:
         pose = (m.x, m.y, m.z, *m.q)
@@ -288,12 +264,11 @@ class VehicleLink:
 
     # --------------------------------------------------------------- outbound
     def _send(self, msg: Any) -> None:
+        """Out on the channel to this vehicle (a frame the channel cannot send yet, or drops,
+        is counted there: gcs.mavlink.channel.ChannelStats)."""
         keep_up_with_wall_clock(self.mav)
-        if self.sock is not None:
-            try:
-                self.sock.sendto(msg.pack(self.mav), self.vehicle_addr)
-            except OSError as exc:  # a full buffer or an unreachable port: a lost datagram
-                self.errors("send error", type(exc).__name__)
+        if self.channel is not None:
+            self.channel.send(msg.pack(self.mav), self.sysid)
 
     async def configure_streams(self, odometry_hz: float) -> None:
         """ODOMETRY at ``odometry_hz``, and the streams of UNUSED_STREAMS off (on PX4 and

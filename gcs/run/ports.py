@@ -13,6 +13,7 @@ import socket
 from dataclasses import dataclass
 
 from gcs.mavlink.conventions import GCS_LINK_BASE, PX4_GROUND_BASE, PX4_VEHICLE_BASE, QGC_PORT
+from gcs.mavlink.endpoint import Endpoint
 from gcs.mission.schema import VehicleConfig
 from gcs.netutil import free_port_block
 
@@ -43,6 +44,10 @@ class Ports:
 
     def vehicle(self, instance: int) -> int:
         return self.vehicle_base + instance
+
+    def endpoint(self, instance: int) -> Endpoint:
+        """The ground's link to instance i: udp to the vehicle's port, from the ground's."""
+        return Endpoint("udp", self.host, self.vehicle(instance), bind_port=self.ground(instance))
 
     def sim_gcs(self, instance: int) -> int | None:
         """vehicle-sim's GCS link port for the instance, None without one."""

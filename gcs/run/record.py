@@ -25,6 +25,7 @@ from gcs.run.control_loop import ControlLoop, LoopStats
 from gcs.run.gamma_bus import GammaBus
 from gcs.run.launcher import Launcher
 from gcs.run.link import VehicleLink
+from gcs.run.link_hub import LinkHub
 from gcs.run.vehicle_watch import VehicleWatch
 from gcs.summary import LOG_COLUMNS, build_summary, controller_figures, write_summary
 
@@ -60,6 +61,8 @@ class RunRecord:
     landed_at_exit: dict[str, bool] | None = None
     steps: StepKeeper | None = None
     """The flown steps, the columns the summary reads (log.csv is their export)."""
+    hub: LinkHub | None = None
+    """The MAVLink channels, whose traffic the summary gives by endpoint."""
 
     def keep_steps(self) -> StepKeeper:
         fleet = [v.name for v in self.m.vehicles]  # a shard's link masks span the whole fleet
@@ -112,6 +115,7 @@ class RunRecord:
             },
             "landed_at_exit": self.landed_at_exit,
             "shard": [lk.name for lk in self.links],
+            "mavlink_links": self.hub.stats() if self.hub is not None else [],
             "autopilot": self.launcher.autopilot(),
         }
 

@@ -31,6 +31,8 @@ from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
 from gcs.flightlog import FlightLogWriter, StepRecord, step_table
 from gcs.mavlink.conventions import MISSION_START_COMMAND
+from gcs.mavlink.endpoint import Endpoint
+from gcs.mission.fleet_file import AUTOPILOT_IDS
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.payload import gamma_key
 from gcs.realtime import raise_priority
@@ -40,6 +42,7 @@ from gcs.run.gamma_bus import GammaBus, GammaTransport
 from gcs.run.gamma_zenoh import ZenohTransport
 from gcs.run.launcher import External, Launcher, Px4Launcher, VehicleSimLauncher
 from gcs.run.link import VehicleLink
+from gcs.run.link_hub import LinkHub
 from gcs.run.options import RunOptions
 from gcs.run.realtime_gate import RealtimeGate
 from gcs.run.record import RunRecord
@@ -60,8 +63,8 @@ def launcher_for(
     m: Mission, opt: RunOptions, local: list[VehicleConfig], key: bytes | None
 ) -> Launcher:
     """For the vehicles ``local``: vehicle-sim processes, PX4 SITL instances, or none
-    (``--no-spawn``)."""
-    if not opt.spawn:
+    (``--no-spawn``, or a fleet file's vehicles, which are out there already)."""
+    if not opt.spawn or opt.fleet is not None:
         return External()
     if opt.px4_dir is not None:
         return Px4Launcher(opt.px4_dir, m, local, opt.out_dir, opt.px4_params, opt.px4_ulog)
@@ -102,23 +105,16 @@ class FleetService:
                 clock,
             )
         self.links = [
-            VehicleLink(
-                v.name,
-                v.instance + 1,
-                opt.ports.ground(v.instance),
-                (opt.ports.host, opt.ports.vehicle(v.instance)),
-                clock,
-                signing_key=key,
-            )
-            for v in self.local
+            VehicleLink(v.name, *self._where(v), clock, key, self._autopilot(v)) for v in self.local
         ]
+        self.hub = LinkHub(self.links)
         bus_key = gamma_key(key) if key is not None else None
         self.bus = GammaBus(m, self.local, transport, bus_key, wall_clock, say)
         self.steps = FleetSteps(self.links, self.local, self.launcher, clock)
         self.watch = VehicleWatch(self.links, self.local, self.launcher, opt.vehicle_timeout_s, say)
         sub = dataclasses.replace(m, vehicles=tuple(self.local))
         self.record = RunRecord(
-            m, sub, opt.out_dir, self.links, self.bus, self.watch, self.launcher
+            m, sub, opt.out_dir, self.links, self.bus, self.watch, self.launcher, hub=self.hub
         )
         self.recorder: FoxgloveRecorder | None = None
         """flight.mcap and the live view, from the start-up on."""
@@ -158,19 +154,35 @@ class FleetService:
         busy = self.bus.busy()
         if busy:
             raise StartupError("cannot open the zenoh sessions: " + "; ".join(busy))
-        for link in self.links:
-            await link.open()
+        await self.hub.open()
         await self.launcher.start(self.say)
         await self.bus.open()
 
-    def _udp_of(self, name: str) -> str:
-        v = self.local[self.local_names.index(name)]
-        return f"udp {self.opt.ports.ground(v.instance)}"
+    def _where(self, v: VehicleConfig) -> tuple[int, Endpoint]:
+        """The vehicle's system id and endpoint: the fleet file's, or PX4 SITL's layout."""
+        fleet = self.opt.fleet
+        if fleet is None:
+            return v.instance + 1, self.opt.ports.endpoint(v.instance)
+        fv = fleet.of(v.name)
+        return fv.sysid, fv.endpoint
+
+    def _autopilot(self, v: VehicleConfig) -> int | None:
+        """The MAV_AUTOPILOT the fleet file says the vehicle's heartbeat must carry."""
+        fleet = self.opt.fleet
+        name = None if fleet is None else fleet.of(v.name).autopilot
+        return None if name is None else AUTOPILOT_IDS[name]
+
+    def _where_looked(self, name: str) -> str:
+        """Where a vehicle was looked for, and where its system id was heard instead."""
+        link = self.links[self.local_names.index(name)]
+        elsewhere = sorted({ep for ep, sysid in self.hub.heard if sysid == link.sysid})
+        also = f", but heard on {', '.join(elsewhere)}" if elsewhere else ""
+        return f"sysid {link.sysid} on {link.endpoint}{also}"
 
     async def _to_the_start(self) -> tuple[FlightPlan, Any]:
         """From the first heartbeat to the take-off: the plan, the vehicles' frame offsets."""
         steps, opt = self.steps, self.opt
-        await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._udp_of)
+        await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._where_looked)
         origin = steps.origin_offsets(opt.align_origins or opt.px4_dir is not None)
         odometry_hz = ODOMETRY_PER_CONTROL * self.m.mission.control_rate_hz
         await steps.each(lambda lk: lk.configure_streams(odometry_hz))
@@ -283,8 +295,7 @@ class FleetService:
         if self.record.loop is not None:
             await self.record.loop.close()
         await self.bus.close()
-        for lk in self.links:
-            lk.close()
+        self.hub.close()
         if self.recorder is not None:
             self.recorder.close()
         await self.launcher.stop()

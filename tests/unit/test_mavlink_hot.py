@@ -11,9 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as m2
 
+from gcs.mavlink.endpoint import parse_endpoint
 from gcs.mavlink.hot import HotDecoder, crc16
 from gcs.mavlink.signing import Verifier, sign_outgoing
 from gcs.run.link import VehicleLink
+
+LOOP = parse_endpoint("udp://127.0.0.1:9")
 
 KEY = bytes(range(32))
 ODO = m2.MAVLink_odometry_message
@@ -130,8 +133,8 @@ def test_link_takes_the_same_odometry_either_way(frame):
     vals = [1.0, -2.0, -3.0, 0.1, 0.2, 0.3, 0.5, -0.25, 0.125, 0.01, 0.02, 0.03]
     data = _odometry(mav, vals, frame=frame)
     hb = bytes(mav.heartbeat_encode(2, 12, 0, 0, 3).pack(mav))
-    fast = VehicleLink("A", 3, 0, ("127.0.0.1", 0))
-    slow = VehicleLink("A", 3, 0, ("127.0.0.1", 0))
+    fast = VehicleLink("A", 3, LOOP)
+    slow = VehicleLink("A", 3, LOOP)
     fast.on_datagram(data, ("127.0.0.1", 1))
     slow.on_datagram(data + hb, ("127.0.0.1", 1))
     assert fast.odometry_row is not None and slow.odometry_row is not None
@@ -140,6 +143,6 @@ def test_link_takes_the_same_odometry_either_way(frame):
     fo = fast.odometry
     assert fo is not None and fo.time_usec == 123_456_789
     assert abs(float((fo.q_ned_frd**2).sum()) - 1.0) < 1e-12
-    other = VehicleLink("B", 4, 0, ("127.0.0.1", 0))
+    other = VehicleLink("B", 4, LOOP)
     other.on_datagram(data, ("127.0.0.1", 1))
     assert other.odometry_row is None and other.errors.counts["message from another system"] == 1
