@@ -2,7 +2,7 @@
 ``add_parser`` and its ``main``.
 
     check, sim, sweep, run, plot, variants, autopilots, bench (batch, cpu, run, px4), router,
-    results, layout, generate
+    results, layout, generate, keygen
 
 A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
 nothing is started before the mission has been validated. Ctrl-C is exit code 130 (``gcs run``
@@ -20,6 +20,7 @@ from gcs.commands import (
     bench,
     check,
     generate,
+    keygen,
     layout,
     plot,
     results,
@@ -47,6 +48,7 @@ COMMANDS = (
     results,
     layout,
     generate,
+    keygen,
 )
 
 

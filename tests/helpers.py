@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import random
+import secrets
 import subprocess
 import sys
 import time
@@ -178,3 +179,13 @@ def mutate(rng: random.Random, valid: list[bytes]) -> bytes:
     else:
         d = d * rng.randint(2, 4)
     return bytes(d)
+
+
+def signed(mission: Path, out: Path) -> Path:
+    """A copy of the mission in ``out`` naming a new key file beside it (as gcs keygen makes
+    one): what gcs run needs to fly off loopback (a fleet file, --host, a router)."""
+    key = out / "fleet.key"
+    key.write_text(secrets.token_hex(32))
+    copy = out / f"signed_{mission.name}"
+    copy.write_text(mission.read_text() + f'\n[security]\nsigning_key_file = "{key.name}"\n')
+    return copy

@@ -18,11 +18,12 @@ def fly_shards(
     ab: list[str],
     cd: list[str],
     prefix: tuple[list[str], ...] = ([], []),
+    mission: Path = CONFIGS / "square_swap_held.toml",
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Start both shards at once (each command behind its ``prefix``, e.g. ``ip netns exec``),
     wait for both, and return their summaries; a shard that failed is reported with its
     stderr."""
-    cmd = [sys.executable, "-m", "gcs", "run", str(CONFIGS / "square_swap_held.toml"), "--quiet"]
+    cmd = [sys.executable, "-m", "gcs", "run", str(mission), "--quiet"]
     procs = {
         name: subprocess.Popen(
             [*pre, *cmd, *common, *own, "--vehicles", vehicles, "--out", str(out / name)],

@@ -22,7 +22,9 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
+from gcs.mavlink.channel import ChannelError
 from gcs.mavlink.conventions import GCS_LINK_BASE, PX4_GROUND_BASE, PX4_VEHICLE_BASE, QGC_PORT
+from gcs.mavlink.endpoint import EndpointError, parse_endpoint
 from gcs.realtime import raise_priority
 from gcs.vehicle_file import VehicleFile
 from gcs.vehicle_spec import FACTS, model_params
@@ -63,6 +65,12 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             key = load_key(args.signing_key_file, args.signing_key_env)
         except SigningKeyError as exc:
             raise ConfigError(str(exc)) from None
+    link = None
+    if args.link is not None:
+        try:
+            link = parse_endpoint(args.link)
+        except EndpointError as exc:
+            raise ConfigError(f"--link: {exc}") from None
     # PX4 SITL's layout unless told otherwise (gcs.mavlink.conventions)
     bind0 = PX4_VEHICLE_BASE + args.instance if args.bind_port is None else args.bind_port
     remote0 = PX4_GROUND_BASE + args.instance if args.remote_port is None else args.remote_port
@@ -109,6 +117,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
                 signing_key=key,
                 seed=None if args.seed is None else args.seed + k,
                 gcs=gcs,
+                link=link,
             )
         )
     return out
@@ -136,6 +145,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"where the GCS link streams: QGroundControl listens on {QGC_PORT} (the default)",
     )
     p.add_argument("--no-gcs-link", action="store_true", help="only the API link")
+    p.add_argument(
+        "--link",
+        metavar="URL",
+        help="the API link of every instance of this process on one MAVLink endpoint instead "
+        "of PX4's UDP ports: serial:///dev/ttyUSB0?baud=921600, tcpin://ADDR:PORT (a server "
+        "for the ground), udpin://ADDR:PORT (the ground sends first), udp://HOST:PORT; the "
+        "instances are told apart by system id, as on a telemetry radio",
+    )
     p.add_argument(
         "--exit-when-orphaned",
         type=int,
@@ -254,6 +271,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.info("vehicle-sim: %s", raise_priority())
     try:
         asyncio.run(_serve(host, args.exit_when_orphaned))
+    except ChannelError as exc:  # --link: it names the endpoint
+        print(f"vehicle-sim: {exc}", file=sys.stderr)
+        return 1
     except OSError as exc:
         print(f"vehicle-sim: cannot open UDP sockets: {exc.strerror or exc}", file=sys.stderr)
         return 1

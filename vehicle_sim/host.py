@@ -11,16 +11,21 @@ wakes only when a stream falls due.
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 import math
 import resource
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.mavlink.channel import Channel, open_channel
+from gcs.mavlink.endpoint import Endpoint
+from gcs.mavlink.framing import frame_sysid
 from gcs.mavlink.px4_modes import TAKEOFF
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.mavlink.telemetry import Snapshot
@@ -59,6 +64,9 @@ class InstanceConfig:
     gcs: Ports | None = None
     """The GCS link, as PX4 SITL has it (binds 18570+i, streams to 14550), for
     QGroundControl or MAVProxy beside the API link; None: no GCS link."""
+    link: Endpoint | None = None
+    """The API link on this endpoint instead of ``ports`` (a serial port, TCP, udpin/udp),
+    shared by every instance of the process given the same one, told apart by system id."""
 
 
 @dataclass
@@ -129,7 +137,13 @@ class VehicleHost:
             )
         self.land_detector = LandDetector(len(configs))
         self._stall_since = np.full(len(configs), np.nan)
-        self.transports: list[asyncio.DatagramTransport] = []
+        self.transports: dict[int, asyncio.DatagramTransport] = {}
+        self.channels: dict[Endpoint, Channel] = {}
+        """The shared API links (InstanceConfig.link), one per endpoint."""
+        self._channel_of: dict[int, Channel] = {}
+        self._ground_of: dict[int, int] = {}
+        """Each instance's ground program's system id, once a message of it passed."""
+        self._sender: int | None = None
         self.gcs_transports: dict[int, asyncio.DatagramTransport] = {}
         self._gcs_peer: dict[int, tuple[str, int]] = {
             row: (c.gcs.remote_host, c.gcs.remote_port)
@@ -214,7 +228,28 @@ class VehicleHost:
         for r in replies:
             self._send(inst, r)
 
+    def _on_channel(self, insts: list[VehicleInstance], data: bytes, src: Any) -> None:
+        """A frame on a shared link: for every instance on it (each keeps what is for it, as
+        PX4 on a radio link ignores what is for another system)."""
+        self._sender = frame_sysid(data) if len(data) > 5 else None
+        for inst in insts:
+            self.on_datagram(inst, data, src)
+
+    def _learn(self, ch: Channel, row: int, addr: Any) -> None:
+        """An instance accepted a message from ``addr``: its ground is there (set before the
+        replies go out, never from unchecked bytes)."""
+        if self._sender is not None:
+            ch.learn(self._sender, addr)
+            self._ground_of[row] = self._sender
+
     def _send(self, inst: VehicleInstance, data: bytes) -> None:
+        ch = self._channel_of.get(inst.row)
+        if ch is not None:
+            if ch.send(data, self._ground_of.get(inst.row)):
+                self.stats.datagrams_out += 1
+            else:
+                self.stats.send_errors += 1
+            return
         cfg = self.configs[inst.row]
         addr = inst.peer or (cfg.ports.remote_host, cfg.ports.remote_port)
         try:
@@ -388,13 +423,17 @@ class VehicleHost:
 
     async def run(self, stop: asyncio.Event) -> None:
         loop = asyncio.get_running_loop()
+        await self._open_channels()
         for inst in self.instances:
+            if inst.row in self._channel_of:
+                await self._open_gcs_link(inst)
+                continue
             p = self.configs[inst.row].ports
             transport, _ = await loop.create_datagram_endpoint(
                 lambda inst=inst: _Protocol(self, inst),  # type: ignore[misc]
                 local_addr=(p.bind_host, p.bind_port),
             )
-            self.transports.append(transport)
+            self.transports[inst.row] = transport
             log.info(
                 "vehicle-sim[%d]: sysid %d on udp %s:%d -> %s:%d",
                 inst.instance,
@@ -411,8 +450,26 @@ class VehicleHost:
                 await stop.wait()
                 task.cancel()
         finally:
-            for tr in [*self.transports, *self.gcs_transports.values()]:
+            for tr in [*self.transports.values(), *self.gcs_transports.values()]:
                 tr.close()
+            for ch in self.channels.values():
+                ch.close()
+
+    async def _open_channels(self) -> None:
+        """One channel per shared endpoint (a ChannelError names it: the CLI says it)."""
+        groups: dict[Endpoint, list[VehicleInstance]] = {}
+        for inst in self.instances:
+            ep = self.configs[inst.row].link
+            if ep is not None:
+                groups.setdefault(ep, []).append(inst)
+        for ep, insts in groups.items():
+            ch = await open_channel(ep, functools.partial(self._on_channel, insts))
+            self.channels[ep] = ch
+            for inst in insts:
+                self._channel_of[inst.row] = ch
+                inst.shared_link = len(insts) > 1
+                inst.on_heard = functools.partial(self._learn, ch, inst.row)
+            log.info("vehicle-sim: sysids %s on %s", ", ".join(str(i.sysid) for i in insts), ep)
 
     async def _open_gcs_link(self, inst: VehicleInstance) -> None:
         """The GCS link is a convenience beside the API link: a port that is taken (another

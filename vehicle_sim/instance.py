@@ -70,6 +70,11 @@ class VehicleInstance:
     """MAVLink 2 signing key: sign everything, accept unsigned HEARTBEAT/RADIO_STATUS only."""
     gcs_streams: dict[int, Stream] = field(default_factory=dict)
     """The streams of the GCS link (PX4 SITL: udp 18570+i -> 14550), for QGroundControl."""
+    shared_link: bool = False
+    """The API link carries other systems too (a radio): what is for them is not an error."""
+    on_heard: Callable[[Any], None] | None = None
+    """Told the sender's address of each message that passed the checks (the host's shared
+    link learns where its ground is)."""
 
     def __post_init__(self) -> None:
         self.mav = new_mav(self.sysid, self.compid)
@@ -140,8 +145,11 @@ class VehicleInstance:
     def _heard(self, addr: tuple[str, int], link: str) -> None:
         """One valid message received: counted; the API link learns its ground's address."""
         self.received += 1
-        if self.peer is None and link == "api":
-            self.peer = addr
+        if link == "api":
+            if self.peer is None:
+                self.peer = addr
+            if self.on_heard is not None:
+                self.on_heard(addr)
 
     def _ignore(self, msg: Any, t: float) -> list[bytes]:
         return []
@@ -150,7 +158,7 @@ class VehicleInstance:
         ok = target_system in (0, self.sysid) and (
             target_component is None or target_component in (0, self.compid)
         )
-        if not ok:
+        if not ok and not self.shared_link:
             self.errors("message for another system", f"target {target_system}")
         return ok
 

@@ -13,7 +13,7 @@ from gcs.commands.common import (
 )
 from gcs.mavlink.conventions import GCS_LINK_BASE
 from gcs.mission import Mission, MissionError, load_mission
-from gcs.run.options import RunOptions
+from gcs.run.options import RunOptions, exposed
 from gcs.run.ports import Ports
 from gcs.viewer import DEFAULT_PORT as DEFAULT_FOXGLOVE_PORT
 from gcs.viewer import LiveView
@@ -28,6 +28,19 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "--no-spawn",
         action="store_true",
         help="fly vehicles that already run (vehicle-sim or PX4 SITL instances)",
+    )
+    r.add_argument(
+        "--fleet",
+        metavar="FILE",
+        help="where the vehicles are: a fleet file of MAVLink endpoints (udp://, udpin://, "
+        "tcp://, serial://) and system ids; its vehicles are not started here",
+    )
+    r.add_argument(
+        "--insecure",
+        action="store_true",
+        help="fly without a signing key although MAVLink or zenoh leaves this host (a fleet "
+        "file, --host, --zenoh-host, --zenoh-router): anyone on that network can then command "
+        "the vehicles and feed the consensus",
     )
     r.add_argument(
         "--count",
@@ -169,12 +182,19 @@ def options(
     """The run's options, every one of the command line checked (a mistake: one line);
     ``signing_key``: the mission's, loaded once (gcs.check.feasible)."""
     from gcs.machine import whole_cores
+    from gcs.mission.fleet_file import load_fleet
     from gcs.run.gamma_zenoh import valid_endpoint
     from gcs.run.spawn import vehicles_per_process
 
     build, extra = _px4(args, mission)
     shard = _shard(args, mission)
-    ports = run_ports(args, mission, shard, build is None and not args.no_spawn)
+    fleet = None
+    if args.fleet is not None:
+        if build is not None:
+            raise MissionError(args.fleet, "--fleet", "flies vehicles out there, not --px4")
+        fleet = load_fleet(args.fleet, mission, shard)
+    spawn = not args.no_spawn and fleet is None
+    ports = run_ports(args, mission, shard, build is None and spawn)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
     if args.repeat < 1:
         raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
@@ -190,15 +210,16 @@ def options(
     if count is None:
         flown = len(shard or mission.vehicles)
         count = vehicles_per_process(flown, whole_cores())
-        if 1 < count < flown and not args.no_spawn and build is None and not args.quiet:
+        if 1 < count < flown and spawn and build is None and not args.quiet:
             print(
                 f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)",
                 file=sys.stderr,
             )
-    return RunOptions(
+    opt = RunOptions(
         out_dir=out,
         vehicles=shard,
-        spawn=not args.no_spawn,
+        spawn=spawn,
+        fleet=fleet,
         count=count,
         ports=ports,
         zenoh_host=args.zenoh_host,
@@ -216,6 +237,16 @@ def options(
         mcap=not args.no_mcap,
         signing_key=signing_key,
     )
+    leaves = exposed(opt)
+    if leaves and signing_key is None and not args.insecure:
+        raise MissionError(
+            args.mission,
+            "security",
+            f"has no signing key, and {leaves[0]} leaves this host: anyone on that network "
+            "could command the vehicles and feed the consensus. Make one (gcs keygen KEY), "
+            'name it ([security] signing_key_file = "KEY"), or fly --insecure',
+        )
+    return opt
 
 
 async def _fly(mission: Mission, opt: RunOptions, repeat: int, quiet: bool) -> list[str]:

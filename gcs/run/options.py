@@ -7,10 +7,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from gcs.mission.fleet_file import FleetFile
 from gcs.run.ports import Ports
 from gcs.viewer import LiveView
 
-__all__ = ["RunOptions"]
+__all__ = ["RunOptions", "exposed", "is_loopback"]
+
+
+def is_loopback(host: str) -> bool:
+    return host.startswith("127.") or host in ("localhost", "::1")
 
 
 @dataclass(frozen=True)
@@ -47,6 +52,34 @@ class RunOptions:
     """Serve the flight live over Foxglove's WebSocket protocol (``--foxglove``)."""
     mcap: bool = True
     """Write ``flight.mcap``."""
+    fleet: FleetFile | None = None
+    """Where the vehicles are (``--fleet``): their endpoints and system ids; None: PX4 SITL's
+    layout on ``ports``, with vehicle-sim or PX4 started here."""
     signing_key: bytes | None = field(default=None, repr=False)
     """The mission's MAVLink signing key as loaded when the options were resolved; None: the
     service loads it (gcs.check.mission_signing_key), an unsigned mission has none."""
+
+
+def exposed(opt: RunOptions) -> list[str]:
+    """What of the run's MAVLink and zenoh leaves this host: a fleet file's endpoints (a
+    serial radio always does), ``--host``, ``--zenoh-host``, ``--zenoh-router``. Anyone on
+    that network could command the vehicles or feed the consensus (an outsider's forged gamma
+    took a keyless fleet to gamma_dot = 2 and an arrival 3.8 s early), so such a run needs a
+    key (``gcs run`` refuses it without one unless ``--insecure``)."""
+    out = []
+    if opt.fleet is not None:
+        flown = opt.vehicles
+        out += [
+            f"{v.name} at {v.endpoint}"
+            for v in opt.fleet.vehicles
+            if v.endpoint.remote and (flown is None or v.name in flown)
+        ]
+    elif not is_loopback(opt.ports.host):
+        out.append(f"--host {opt.ports.host}")
+    if not opt.zenoh_router and not is_loopback(opt.zenoh_host):
+        out.append(f"--zenoh-host {opt.zenoh_host}")
+    for r in opt.zenoh_router:
+        host = r.removeprefix("tcp/").rsplit(":", 1)[0]
+        if not is_loopback(host):
+            out.append(f"--zenoh-router {r}")
+    return out

@@ -21,6 +21,7 @@ import numpy as np
 from gcs.frames import enu_to_ned
 from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.px4_modes import AutoSubMode, MainMode
+from gcs.mission.fleet_file import AUTOPILOT_IDS
 from gcs.mission.schema import VehicleConfig
 from gcs.run.errors import StartupError
 from gcs.run.launcher import Launcher
@@ -36,6 +37,11 @@ IDLE_SETPOINT_S = 0.02
 READY_SILENT_S = 3.0
 """A vehicle that sends no SYS_STATUS for this long after connecting reports no pre-arm state."""
 T = TypeVar("T")
+
+
+def _autopilot(mav_autopilot: int) -> str:
+    name = next((k for k, v in AUTOPILOT_IDS.items() if v == mav_autopilot), None)
+    return f"{mav_autopilot} ({name})" if name else str(mav_autopilot)
 
 
 class IdleStream:
@@ -109,6 +115,7 @@ class FleetSteps:
             for link in self.links:
                 link.send_heartbeat()
             if all(lk.heartbeat is not None and lk.odometry is not None for lk in self.links):
+                self._check_autopilots()
                 return
             await asyncio.sleep(0.1)
         missing = [lk.name for lk in self.links if lk.heartbeat is None or lk.odometry is None]
@@ -116,6 +123,17 @@ class FleetSteps:
             f"no heartbeat/telemetry within {timeout_s:g} s from "
             + ", ".join(f"{n} ({where(n)})" for n in missing)
         )
+
+    def _check_autopilots(self) -> None:
+        """A vehicle whose heartbeat names another autopilot than the fleet file: refused."""
+        wrong = [
+            f"{lk.name}: its HEARTBEAT says autopilot {_autopilot(lk.heartbeat.autopilot)}, the "
+            f"fleet file says {_autopilot(lk.autopilot)}"
+            for lk in self.links
+            if lk.autopilot is not None and lk.heartbeat.autopilot != lk.autopilot
+        ]
+        if wrong:
+            raise StartupError("; ".join(wrong))
 
     def origin_offsets(self, align: bool) -> np.ndarray:
         """Each vehicle's frame offset, NED (added to every position it reports).

@@ -18,7 +18,7 @@ import pytest
 
 from gcs.netutil import free_port_block
 from gcs.run.ports import free_port_args
-from tests.helpers import REALTIME
+from tests.helpers import CONFIGS, REALTIME, signed
 from tests.shards import assert_they_waited_for_b, fly_shards
 
 pytestmark = [pytest.mark.timeout(300), pytest.mark.slow, REALTIME]
@@ -99,12 +99,21 @@ def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, two_
             text=True,
         )
         assert probe.stdout.strip() != "0", "the two namespaces reach each other directly"
+        # off loopback: gcs run refuses to fly without a key (one line, before anything)
+        cmd = [sys.executable, "-m", "gcs", "run", str(CONFIGS / "square_swap_held.toml")]
+        refused = subprocess.run(
+            ["ip", "netns", "exec", ns_a, *cmd, "--host", addr_a, "--out", str(tmp_path / "x")],
+            capture_output=True,
+            text=True,
+        )
+        assert refused.returncode == 2 and f"--host {addr_a} leaves this host" in refused.stderr
         sa, sb = fly_shards(
             tmp_path,
             ["--count", "2", *free_port_args(4)],
             ["--host", addr_a, "--zenoh-router", f"tcp/{router_a}:{port}"],
             ["--host", addr_b, "--zenoh-router", f"tcp/{router_b}:{port}"],
             (["ip", "netns", "exec", ns_a], ["ip", "netns", "exec", ns_b]),
+            signed(CONFIGS / "square_swap_held.toml", tmp_path),
         )
     finally:
         router.terminate()

@@ -218,3 +218,59 @@ def test_final_lines_round_their_figures():
     nan, inf = float("nan"), float("inf")
     assert format_figure(None, ".2f") == format_figure(nan, ".2f") == format_figure(inf, ".1f")
     assert format_figure(inf, ".1f") == "n/a"
+
+
+def test_gcs_keygen_writes_a_key_only_its_owner_reads_and_keeps_one_that_exists(tmp_path: Path):
+    from gcs.mavlink.signing import load_key
+
+    k = tmp_path / "fleet.key"
+    r = gcs_cli("keygen", str(k), timeout=60)
+    assert r.returncode == 0 and f'signing_key_file = "{k}"' in r.stdout
+    assert len(load_key(k)) == 32 and (k.stat().st_mode & 0o777) == 0o600
+    first = k.read_text()
+    r = gcs_cli("keygen", str(k), timeout=60)
+    assert r.returncode == 2 and "exists (--force replaces it)" in r.stderr
+    assert k.read_text() == first
+    assert gcs_cli("keygen", str(k), "--force", timeout=60).returncode == 0
+    assert k.read_text() != first
+
+
+@pytest.mark.parametrize(
+    "extra,named",
+    [
+        (["--host", "10.0.0.2"], "--host 10.0.0.2"),
+        (["--zenoh-host", "0.0.0.0"], "--zenoh-host 0.0.0.0"),
+        (["--zenoh-router", "tcp/10.0.0.1:7447"], "--zenoh-router tcp/10.0.0.1:7447"),
+        (["--fleet", "FLEET"], "A at udpin://0.0.0.0:14550"),
+    ],
+)
+def test_gcs_run_refuses_to_leave_loopback_without_a_key(tmp_path: Path, extra, named):
+    """Off loopback without a key: one line naming what leaves the host and the cure, exit 2,
+    nothing started; with a key, or --insecure, it is not refused (--fleet's vehicles are not
+    there, so that flight ends at the heartbeat wait, which is not what is tested here)."""
+    g = tmp_path / "g.toml"
+    g.write_text(GOOD)
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text(
+        "".join(
+            f'[[vehicles]]\nname = "{n}"\nendpoint = "udpin://0.0.0.0:14550"\nsysid = {i + 1}\n'
+            for i, n in enumerate(("A", "B"))
+        )
+    )
+    args = [str(fleet) if a == "FLEET" else a for a in extra]
+    r = gcs_cli("run", str(g), *args, "--quiet", "--out", str(tmp_path / "run"), timeout=60)
+    assert r.returncode == 2, r.stderr
+    (line,) = r.stderr.strip().splitlines()
+    assert f"{g}: security: has no signing key, and {named} leaves this host" in line
+    assert "gcs keygen" in line and "--insecure" in line
+    assert not (tmp_path / "run").exists()
+    # the same options resolve with a key, or with --insecure (nothing flown here)
+    from gcs.cli import build_parser
+    from gcs.commands.run import options
+    from gcs.mission import load_mission
+
+    m = load_mission(g)
+    for more, key in (([], bytes(32)), (["--insecure"], None)):
+        parsed = build_parser().parse_args(["run", str(g), *args, *more, "--quiet"])
+        opt = options(parsed, m, key)
+        assert opt.signing_key == key

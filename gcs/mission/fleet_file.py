@@ -1,0 +1,104 @@
+"""The fleet file: where each vehicle of a mission is, as MAVLink endpoints and system ids.
+
+It is separate from the mission, so that one mission flies on SITL or on hardware
+(``gcs run MISSION --fleet fleet.toml``)::
+
+    [[vehicles]]
+    name = "A"                                 # a vehicle of the mission
+    endpoint = "serial:///dev/ttyUSB0?baud=57600"
+    sysid = 1
+    autopilot = "px4"                          # what its HEARTBEAT must say (optional)
+
+    [[vehicles]]
+    name = "B"
+    endpoint = "serial:///dev/ttyUSB0?baud=57600"   # the same radio: told apart by sysid
+    sysid = 2
+
+Endpoint URLs are gcs.mavlink.endpoint's (udp, udpin, tcp, serial). Every mistake is one
+line naming the file, the key and the value (:class:`gcs.mission.errors.MissionError`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from gcs.mavlink.endpoint import Endpoint, EndpointError, parse_endpoint
+from gcs.mission.errors import MissionError
+from gcs.mission.schema import Mission
+from gcs.mission.table import Table, read_toml
+
+__all__ = ["FleetFile", "FleetVehicle", "load_fleet", "AUTOPILOT_IDS"]
+
+AUTOPILOT_IDS = {"px4": 12, "ardupilot": 3, "generic": 0}
+"""MAV_AUTOPILOT of a HEARTBEAT, by the name a fleet file gives it."""
+
+
+@dataclass(frozen=True)
+class FleetVehicle:
+    name: str
+    endpoint: Endpoint
+    sysid: int
+    autopilot: str | None = None
+    """What the vehicle's HEARTBEAT must say (a key of AUTOPILOT_IDS); None: any."""
+
+
+@dataclass(frozen=True)
+class FleetFile:
+    file: str
+    vehicles: tuple[FleetVehicle, ...]
+
+    def of(self, name: str) -> FleetVehicle:
+        return next(v for v in self.vehicles if v.name == name)
+
+
+def _vehicle(t: Table, names: tuple[str, ...]) -> FleetVehicle:
+    t.check_keys({"name", "endpoint", "sysid", "autopilot"})
+    name = t.string("name")
+    if name not in names:
+        raise t.error("name", f"is no vehicle of the mission ({', '.join(names)})", name)
+    url = t.string("endpoint")
+    try:
+        endpoint = parse_endpoint(url)
+    except EndpointError as exc:
+        raise t.error("endpoint", str(exc).split(": ", 1)[-1], url) from None
+    sysid = t.integer("sysid", minimum=1)
+    if sysid > 255:
+        raise t.error("sysid", "must be 1..255", sysid)
+    autopilot = t.string("autopilot", "any", ("any", *AUTOPILOT_IDS))
+    return FleetVehicle(name, endpoint, sysid, None if autopilot == "any" else autopilot)
+
+
+def parse_fleet(data: dict[str, object], file: str, mission: Mission) -> FleetFile:
+    top = Table(file, "", data)
+    top.check_keys({"vehicles"})
+    names = tuple(v.name for v in mission.vehicles)
+    tables = top.array_of_tables("vehicles")
+    if not tables:
+        raise top.error("vehicles", "is required: one [[vehicles]] table for each vehicle")
+    vehicles: list[FleetVehicle] = []
+    for t in tables:
+        v = _vehicle(t, names)
+        for other in vehicles:
+            if other.name == v.name:
+                raise t.error("name", "is given twice", v.name)
+            if other.endpoint == v.endpoint and other.sysid == v.sysid:
+                raise t.error(
+                    "sysid", f"is {other.name}'s too, on the same endpoint {v.endpoint}", v.sysid
+                )
+        vehicles.append(v)
+    return FleetFile(file, tuple(vehicles))
+
+
+def load_fleet(
+    path: str | Path, mission: Mission, flown: tuple[str, ...] | None = None
+) -> FleetFile:
+    """Read and check a fleet file for ``mission``; every vehicle ``flown`` (None: all of the
+    mission's) must be in it."""
+    file = str(path)
+    fleet = parse_fleet(read_toml(path), file, mission)
+    given = {v.name for v in fleet.vehicles}
+    for name in flown if flown is not None else tuple(v.name for v in mission.vehicles):
+        if name not in given:
+            raise MissionError(file, "vehicles", f"has no entry for vehicle {name} of the mission")
+    return fleet

@@ -1,0 +1,205 @@
+"""gcs run --fleet: vehicles reached over MAVLink endpoints of every kind, as real fleets are
+(a telemetry radio's serial port carrying several system ids, vehicles on WiFi that send first
+to the ground's one UDP port), with vehicle-sim processes started by the test on those links."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from gcs.check import mission_signing_key
+from gcs.mavlink.signing import KEY_ENV
+from gcs.mission import Mission, load_mission
+from gcs.processes import end_processes
+from gcs.run.ports import Ports
+from gcs.run.spawn import group_args
+from tests.helpers import (
+    CONFIGS,
+    REALTIME,
+    REALTIME_B,
+    TWO,
+    check_figures,
+    gcs_cli,
+    gcs_run,
+    port_args,
+    signed,
+)
+from tests.serial_link import PtyCable
+
+pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
+
+
+@contextlib.contextmanager
+def vehicle_sims(
+    m: Mission, groups: list[list[str]], links: list[str], out: Path
+) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """One vehicle-sim process per group of the mission's vehicles, each on its link (a
+    vehicle-sim as gcs run would start it, but on --link instead of PX4's UDP ports; the
+    mission's key in its environment, as gcs run hands it over)."""
+    by_name = {v.name: v for v in m.vehicles}
+    key = mission_signing_key(m)
+    env = dict(os.environ)
+    key_args: list[str] = []
+    if key is not None:
+        env[KEY_ENV] = key.hex()
+        key_args = ["--signing-key-env", KEY_ENV]
+    out.mkdir(parents=True, exist_ok=True)
+    procs = []
+    try:
+        for names, link in zip(groups, links, strict=True):
+            group = [by_name[n] for n in names]
+            args = group_args(m, group, Ports(sim_gcs_base=0), out)
+            log = open(out / f"{names[0]}.log", "wb")  # noqa: SIM115 (closed with the process)
+            procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-m", "vehicle_sim", *args, "--link", link, *key_args],
+                    stderr=log,
+                    env=env,
+                )
+            )
+            log.close()
+        yield procs
+    finally:
+        end_processes(procs)
+
+
+def fleet_toml(entries: list[tuple[str, str, int]], autopilot: str = "px4") -> str:
+    return "".join(
+        f'[[vehicles]]\nname = "{n}"\nendpoint = "{url}"\nsysid = {sysid}\n'
+        f'autopilot = "{autopilot}"\n\n'
+        for n, url, sysid in entries
+    )
+
+
+@REALTIME
+def test_square_swap_over_two_serial_radios_of_two_vehicles_each(tmp_path):
+    """Two pty cables at 921,600 baud, each carrying two system ids (A, B on one; C, D on the
+    other), one vehicle-sim process at the far end of each: the paper's figures, as over UDP;
+    every frame reached its own vehicle. Signed: a serial link leaves the host (a radio), and
+    gcs run refuses it without a key."""
+    mission_file = signed(CONFIGS / "square_swap.toml", tmp_path)
+    m = load_mission(mission_file)
+    with PtyCable() as radio1, PtyCable() as radio2:
+        fleet = tmp_path / "fleet.toml"
+        fleet.write_text(
+            fleet_toml(
+                [
+                    ("A", radio1.url(0), 1),
+                    ("B", radio1.url(0), 2),
+                    ("C", radio2.url(0), 3),
+                    ("D", radio2.url(0), 4),
+                ]
+            )
+        )
+        sims = [["A", "B"], ["C", "D"]]
+        with vehicle_sims(m, sims, [radio1.url(1), radio2.url(1)], tmp_path / "sims"):
+            s = gcs_run(mission_file, tmp_path / "run", "--fleet", str(fleet), *port_args())
+        carried = radio1.bytes[1] + radio2.bytes[1]  # from the vehicles' ends
+    assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
+    check_figures(s)
+    links = {ln["endpoint"]: ln for ln in s["mavlink_links"]}
+    assert set(links) == {radio1.url(0), radio2.url(0)}
+    for ln in links.values():
+        # the vehicles stream before the ground opens its port: at most the torn frame it
+        # finds waiting there (measured 0 and 14 bytes)
+        assert len(ln["vehicles"]) == 2 and ln["skipped_bytes"] < 280 and ln["dropped_out"] == 0
+        assert ln["frames_in"] > 2000 and ln["frames_out"] > 2000
+    # what the cables carried from the vehicles reached the ground, but for what they sent
+    # before its ports opened and after they closed (the simulators outlive the run)
+    got = sum(links[r.url(0)]["bytes_in"] for r in (radio1, radio2))
+    assert 0.95 * carried < got <= carried
+    for v in s["vehicles"].values():
+        assert "message from another system" not in v["mavlink_rejected"]
+
+
+@REALTIME_B
+def test_fleet_file_mistakes_are_one_line_each(tmp_path):
+    """Each mistake in a fleet file: exit 2, one line naming the file, the key and the value,
+    before anything starts."""
+    mission_file = CONFIGS / "square_swap.toml"
+    good = [("A", "udpin://127.0.0.1:14550", 1), ("B", "udpin://127.0.0.1:14550", 2)]
+    good += [("C", "udpin://127.0.0.1:14550", 3), ("D", "udpin://127.0.0.1:14550", 4)]
+    cases = [
+        (fleet_toml(good).replace("udpin://", "udpn://", 1), "vehicles[0].endpoint: unknown kind"),
+        (fleet_toml(good).replace('name = "D"', 'name = "E"'), "vehicles[3].name: is no vehicle"),
+        (fleet_toml(good[:3]), "vehicles: has no entry for vehicle D"),
+        (fleet_toml(good).replace("sysid = 4", "sysid = 3"), "vehicles[3].sysid: is C's too"),
+        (fleet_toml(good).replace("sysid = 4", "sysid = 300"), "vehicles[3].sysid: must be 1..255"),
+        (fleet_toml(good, "betaflight"), "vehicles[0].autopilot: must be one of"),
+        (fleet_toml(good) + "radio = 1\n", "radio: unknown key"),
+    ]
+    for k, (text, expected) in enumerate(cases):
+        f = tmp_path / f"fleet{k}.toml"
+        f.write_text(text)
+        r = gcs_cli("run", mission_file, "--fleet", f, "--out", tmp_path / f"run{k}", "--quiet")
+        assert r.returncode == 2, (expected, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(f) in lines[0] and expected in lines[0], lines
+        assert not (tmp_path / f"run{k}").exists()
+
+
+@REALTIME_B
+def test_a_vehicle_of_another_autopilot_is_refused_before_take_off(tmp_path):
+    """The fleet file says ArduPilot; vehicle-sim's heartbeat says PX4: refused at start-up
+    with one line, nothing armed."""
+    mission_file = tmp_path / "two.toml"
+    mission_file.write_text(TWO)
+    mission_file = signed(mission_file, tmp_path)
+    m = load_mission(mission_file)
+    with PtyCable() as radio:
+        fleet = tmp_path / "fleet.toml"
+        entries = [("A", radio.url(0), 1), ("B", radio.url(0), 2)]
+        fleet.write_text(fleet_toml(entries, "ardupilot"))
+        with vehicle_sims(m, [["A", "B"]], [radio.url(1)], tmp_path / "sims"):
+            r = gcs_cli(
+                "run",
+                mission_file,
+                "--fleet",
+                fleet,
+                "--out",
+                tmp_path / "run",
+                "--quiet",
+                *port_args(),
+                timeout=120,
+            )
+    assert r.returncode == 3, r.stderr
+    assert "A: its HEARTBEAT says autopilot 12 (px4), the fleet file says 3 (ardupilot)" in r.stderr
+
+
+@REALTIME_B
+def test_a_vehicle_on_another_link_than_the_fleet_file_says_is_named_with_where_it_was_heard(
+    tmp_path,
+):
+    """B's vehicle-sim is on the first radio, the fleet file puts B on the second: the start
+    fails in one line that says where B's system id was heard instead."""
+    mission_file = tmp_path / "two.toml"
+    mission_file.write_text(TWO)
+    mission_file = signed(mission_file, tmp_path)
+    m = load_mission(mission_file)
+    with PtyCable() as radio1, PtyCable() as radio2:
+        fleet = tmp_path / "fleet.toml"
+        fleet.write_text(fleet_toml([("A", radio1.url(0), 1), ("B", radio2.url(0), 2)]))
+        with vehicle_sims(m, [["A", "B"]], [radio1.url(1)], tmp_path / "sims"):
+            r = gcs_cli(
+                "run",
+                mission_file,
+                "--fleet",
+                fleet,
+                "--out",
+                tmp_path / "run",
+                "--quiet",
+                "--heartbeat-timeout-s",
+                "3",
+                *port_args(),
+                timeout=120,
+            )
+    assert r.returncode == 3, r.stderr
+    assert f"from B (sysid 2 on {radio2.url(0)}, but heard on {radio1.url(0)})" in r.stderr, (
+        r.stderr
+    )
