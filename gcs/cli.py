@@ -2,7 +2,7 @@
 ``add_parser`` and its ``main``.
 
     check, sim, sweep, run, plot, variants, autopilots, bench (batch, cpu, run, px4), router,
-    results, layout, generate, keygen
+    results, layout, generate, keygen, fleet (budget)
 
 A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
 nothing is started before the mission has been validated. Ctrl-C is exit code 130 (``gcs run``
@@ -19,6 +19,7 @@ from gcs.commands import (
     autopilots,
     bench,
     check,
+    fleet,
     generate,
     keygen,
     layout,
@@ -49,6 +50,7 @@ COMMANDS = (
     layout,
     generate,
     keygen,
+    fleet,
 )
 
 

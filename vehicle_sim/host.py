@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.mavlink.budget import px4_datarate
 from gcs.mavlink.channel import Channel, open_channel
 from gcs.mavlink.endpoint import Endpoint
 from gcs.mavlink.framing import frame_sysid
@@ -468,6 +469,8 @@ class VehicleHost:
             for inst in insts:
                 self._channel_of[inst.row] = ch
                 inst.shared_link = len(insts) > 1
+                if ep.kind == "serial":  # PX4's data rate on a serial port: half of it
+                    inst.limit_datarate(px4_datarate(ep.baud))
                 inst.on_heard = functools.partial(self._learn, ch, inst.row)
             log.info("vehicle-sim: sysids %s on %s", ", ".join(str(i.sysid) for i in insts), ep)
 

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.mavlink.budget import frame_bytes
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.conventions import MISSION_START_COMMAND
 from gcs.mavlink.hot import HotDecoder
@@ -72,6 +73,10 @@ class VehicleInstance:
     """The streams of the GCS link (PX4 SITL: udp 18570+i -> 14550), for QGroundControl."""
     shared_link: bool = False
     """The API link carries other systems too (a radio): what is for them is not an error."""
+    datarate: float | None = None
+    """What the API link may carry, bytes a second (PX4: a serial port's baud / 20, half the
+    link, unless MAV_x_RATE says otherwise; None: no limit, as on SITL's UDP). Beyond it the
+    streams are slowed down together, as PX4's rate multiplier does."""
     on_heard: Callable[[Any], None] | None = None
     """Told the sender's address of each message that passed the checks (the host's shared
     link learns where its ground is)."""
@@ -87,6 +92,7 @@ class VehicleInstance:
         self.hot = HotDecoder([mavlink2.MAVLink_set_attitude_target_message], verifier)
         """SET_ATTITUDE_TARGET, 100 times a second a vehicle, without pymavlink's objects."""
         self.received = 0
+        self._rate_mult = self._bandwidth_mult()
         for msg_id, hz in telemetry.DEFAULT_RATES_HZ.items():
             self.streams[msg_id] = Stream(1.0 / hz)
         for msg_id, hz in telemetry.GCS_RATES_HZ.items():
@@ -250,7 +256,28 @@ class VehicleInstance:
             cap = telemetry.MAX_RATES_HZ.get(msg_id)
             interval = interval_us * 1e-6 if cap is None else max(interval_us * 1e-6, 1.0 / cap)
             streams[msg_id] = Stream(interval, t)
+        if not gcs:
+            self._rate_mult = self._bandwidth_mult()
         return Result.ACCEPTED
+
+    def limit_datarate(self, bytes_per_s: float | None) -> None:
+        """The API link's data rate (see ``datarate``)."""
+        self.datarate = bytes_per_s
+        self._rate_mult = self._bandwidth_mult()
+
+    def _bandwidth_mult(self) -> float:
+        """PX4's rate multiplier (Mavlink::update_rate_mult): the streams other than HEARTBEAT
+        (its constant-rate one) slowed down by one factor so that their bytes fit in what the
+        data rate leaves beside HEARTBEAT; never sped up."""
+        if self.datarate is None:
+            return 1.0
+        signed = self.signing_key is not None
+        hb = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
+        const = rate = 0.0
+        for msg_id, st in self.streams.items():
+            load = frame_bytes(msg_id, signed) / st.interval_s
+            const, rate = (const + load, rate) if msg_id == hb else (const, rate + load)
+        return 1.0 if rate <= 0.0 else max(min(1.0, (self.datarate - const) / rate), 1e-3)
 
     def _set_attitude_target(self, msg: Any, t: float) -> list[bytes]:
         self._setpoint(
@@ -386,12 +413,15 @@ class VehicleInstance:
             return out
         keep_up_with_wall_clock(self.mav)
         snap = None
+        mult = 1.0 if link == "gcs" else self._rate_mult
+        hb = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
         for msg_id, st in streams.items():
             if t + 1e-9 >= st.next_due:
                 if snap is None:
                     snap = self.snapshot()
                 out.append(bytes(telemetry.BUILDERS[msg_id](self.mav, snap).pack(self.mav)))
-                st.next_due = max(st.next_due + st.interval_s, t - st.interval_s)
+                interval = st.interval_s if msg_id == hb else st.interval_s / mult
+                st.next_due = max(st.next_due + interval, t - interval)
         return out
 
     def next_due(self, link: str = "api") -> float:

@@ -184,6 +184,7 @@ def options(
     from gcs.machine import whole_cores
     from gcs.mission.fleet_file import load_fleet
     from gcs.run.gamma_zenoh import valid_endpoint
+    from gcs.run.link_budget import refuse_overloaded
     from gcs.run.spawn import vehicles_per_process
 
     build, extra = _px4(args, mission)
@@ -193,6 +194,7 @@ def options(
         if build is not None:
             raise MissionError(args.fleet, "--fleet", "flies vehicles out there, not --px4")
         fleet = load_fleet(args.fleet, mission, shard)
+        refuse_overloaded(mission, fleet, shard)
     spawn = not args.no_spawn and fleet is None
     ports = run_ports(args, mission, shard, build is None and spawn)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"

@@ -41,6 +41,11 @@ class FleetVehicle:
     sysid: int
     autopilot: str | None = None
     """What the vehicle's HEARTBEAT must say (a key of AUTOPILOT_IDS); None: any."""
+    odometry_hz: float | None = None
+    """ODOMETRY's rate on this vehicle's link (None: 4x the control rate, at most 100 Hz)."""
+    capacity_bytes_per_s: float | None = None
+    """What its link carries, bytes a second, where the URL does not say it (a radio whose air
+    rate is not its serial baud rate; a network link); None: a serial port's baud / 10."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +58,7 @@ class FleetFile:
 
 
 def _vehicle(t: Table, names: tuple[str, ...]) -> FleetVehicle:
-    t.check_keys({"name", "endpoint", "sysid", "autopilot"})
+    t.check_keys({"name", "endpoint", "sysid", "autopilot", "odometry_hz", "capacity_bytes_per_s"})
     name = t.string("name")
     if name not in names:
         raise t.error("name", f"is no vehicle of the mission ({', '.join(names)})", name)
@@ -66,7 +71,15 @@ def _vehicle(t: Table, names: tuple[str, ...]) -> FleetVehicle:
     if sysid > 255:
         raise t.error("sysid", "must be 1..255", sysid)
     autopilot = t.string("autopilot", "any", ("any", *AUTOPILOT_IDS))
-    return FleetVehicle(name, endpoint, sysid, None if autopilot == "any" else autopilot)
+    odometry = t.number("odometry_hz", 0.0, minimum=1.0) if t.has("odometry_hz") else None
+    capacity = (
+        t.number("capacity_bytes_per_s", 0.0, minimum=1.0)
+        if t.has("capacity_bytes_per_s")
+        else endpoint.bytes_per_s()
+    )
+    return FleetVehicle(
+        name, endpoint, sysid, None if autopilot == "any" else autopilot, odometry, capacity
+    )
 
 
 def parse_fleet(data: dict[str, object], file: str, mission: Mission) -> FleetFile:
@@ -85,6 +98,15 @@ def parse_fleet(data: dict[str, object], file: str, mission: Mission) -> FleetFi
             if other.endpoint == v.endpoint and other.sysid == v.sysid:
                 raise t.error(
                     "sysid", f"is {other.name}'s too, on the same endpoint {v.endpoint}", v.sysid
+                )
+            if (
+                other.endpoint == v.endpoint
+                and other.capacity_bytes_per_s != v.capacity_bytes_per_s
+            ):
+                raise t.error(
+                    "capacity_bytes_per_s",
+                    f"differs from {other.name}'s on the same endpoint {v.endpoint}",
+                    v.capacity_bytes_per_s,
                 )
         vehicles.append(v)
     return FleetFile(file, tuple(vehicles))

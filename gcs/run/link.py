@@ -78,6 +78,8 @@ class VehicleLink:
         """Where the vehicle is (PX4 SITL's layout: udp to its port, bound to the ground's)."""
         self.autopilot = autopilot
         """The MAV_AUTOPILOT its heartbeat must carry (a fleet file's ``autopilot``)."""
+        self.odometry_hz: float | None = None
+        """ODOMETRY's rate asked on this link (a fleet file's; None: from the control rate)."""
         self.channel: Channel | None = None
         """The open link to it, set by the hub (gcs.run.link_hub), maybe shared with others."""
         self.clock = clock

@@ -30,6 +30,7 @@ from gcs.check import mission_signing_key
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
 from gcs.flightlog import FlightLogWriter, StepRecord, step_table
+from gcs.mavlink.budget import odometry_rate_hz
 from gcs.mavlink.conventions import MISSION_START_COMMAND
 from gcs.mavlink.endpoint import Endpoint
 from gcs.mission.fleet_file import AUTOPILOT_IDS
@@ -52,9 +53,6 @@ from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 
 __all__ = ["RunOptions", "run_mission", "StartupError", "FleetService", "launcher_for"]
 
-ODOMETRY_PER_CONTROL = 4
-"""ODOMETRY is asked for at 4x the control rate, so that the newest sample is never much older
-than a fraction of a period; PX4 (and vehicle-sim) send it at most at EKF2's 100 Hz."""
 START_MARGIN_S = 0.5
 """The common start: this long after the latest vehicle said it was ready."""
 
@@ -107,6 +105,9 @@ class FleetService:
         self.links = [
             VehicleLink(v.name, *self._where(v), clock, key, self._autopilot(v)) for v in self.local
         ]
+        if opt.fleet is not None:
+            for lk in self.links:
+                lk.odometry_hz = opt.fleet.of(lk.name).odometry_hz
         self.hub = LinkHub(self.links)
         bus_key = gamma_key(key) if key is not None else None
         self.bus = GammaBus(m, self.local, transport, bus_key, wall_clock, say)
@@ -184,8 +185,8 @@ class FleetService:
         steps, opt = self.steps, self.opt
         await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._where_looked)
         origin = steps.origin_offsets(opt.align_origins or opt.px4_dir is not None)
-        odometry_hz = ODOMETRY_PER_CONTROL * self.m.mission.control_rate_hz
-        await steps.each(lambda lk: lk.configure_streams(odometry_hz))
+        rate = self.m.mission.control_rate_hz
+        await steps.each(lambda lk: lk.configure_streams(odometry_rate_hz(rate, lk.odometry_hz)))
         self.record.hover = await steps.read_param("MPC_THR_HOVER")
         self.record.loss_t = await steps.read_param("COM_OF_LOSS_T")
         await steps.arm_and_offboard(opt.ready_timeout_s)

@@ -133,6 +133,11 @@ def test_fleet_file_mistakes_are_one_line_each(tmp_path):
         (fleet_toml(good).replace("sysid = 4", "sysid = 300"), "vehicles[3].sysid: must be 1..255"),
         (fleet_toml(good, "betaflight"), "vehicles[0].autopilot: must be one of"),
         (fleet_toml(good) + "radio = 1\n", "radio: unknown key"),
+        (
+            fleet_toml(good).replace("sysid = 1\n", "sysid = 1\ncapacity_bytes_per_s = 900\n"),
+            "vehicles[1].capacity_bytes_per_s: differs from A's on the same endpoint",
+        ),
+        (fleet_toml(good).replace("sysid = 2\n", "sysid = 2\nodometry_hz = 0\n"), "odometry_hz"),
     ]
     for k, (text, expected) in enumerate(cases):
         f = tmp_path / f"fleet{k}.toml"
@@ -203,3 +208,45 @@ def test_a_vehicle_on_another_link_than_the_fleet_file_says_is_named_with_where_
     assert f"from B (sysid 2 on {radio2.url(0)}, but heard on {radio1.url(0)})" in r.stderr, (
         r.stderr
     )
+
+
+def _two_at(rate_hz: float, tmp_path: Path) -> Path:
+    """The two-vehicle mission at a control rate, signed."""
+    f = tmp_path / f"two_{rate_hz:g}.toml"
+    f.write_text(TWO.replace("[mission]\n", f"[mission]\ncontrol_rate_hz = {rate_hz:g}\n", 1))
+    return signed(f, tmp_path)
+
+
+@REALTIME
+def test_radios_of_115200_baud_refuse_100_hz_and_fly_the_20_hz_their_budget_allows(tmp_path):
+    """One 115,200-baud radio per vehicle (pty cables that carry baud / 10 bytes a second each
+    way and drop what does not fit, vehicle-sim sending at most PX4's baud / 20): at 100 Hz
+    the link budget refuses before anything starts and names the rate that fits, 20 Hz with
+    ODOMETRY at 20 Hz; at that rate the mission flies, ODOMETRY at the rate asked, nothing
+    dropped on the way."""
+    with PtyCable(115200) as radio1, PtyCable(115200) as radio2:
+        fleet = tmp_path / "fleet.toml"
+        entries = [("A", radio1.url(0), 1), ("B", radio2.url(0), 2)]
+        fleet.write_text(fleet_toml(entries))
+        fast = _two_at(100, tmp_path)
+        r = gcs_cli("run", fast, "--fleet", fleet, "--out", tmp_path / "fast", "--quiet")
+        assert r.returncode == 2 and not (tmp_path / "fast").exists(), r.stderr
+        (line,) = r.stderr.strip().splitlines()
+        assert f"{fleet}: vehicles[0].endpoint: {radio1.url(0)} carries 11,520 B/s" in line
+        assert "20 Hz would with ODOMETRY at that rate too" in line
+        fleet.write_text(fleet_toml(entries).replace("sysid = ", "odometry_hz = 20\nsysid = "))
+        slow = _two_at(20, tmp_path)
+        m = load_mission(slow)
+        with vehicle_sims(m, [["A"], ["B"]], [radio1.url(1), radio2.url(1)], tmp_path / "sims"):
+            s = gcs_run(slow, tmp_path / "run", "--fleet", str(fleet), *port_args())
+        dropped = radio1.dropped + radio2.dropped
+    assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
+    # measured once: arrival spread 0.05 s, final errors 0.04 and 0.07 m (at 20 Hz, against
+    # under 0.05 s and 0.01 m at 100 Hz over UDP)
+    assert s["arrival_spread_s"] < 0.2 and s["min_separation_m"] > 2.0
+    assert all(v["final_position_error_m"] < 0.15 for v in s["vehicles"].values())
+    pre = s["realtime"]["preflight"]
+    assert all(f > 0.9 for f in pre["odometry_rate_fraction"].values()), pre
+    assert dropped == [0, 0, 0, 0]
+    for ln in s["mavlink_links"]:
+        assert ln["bytes_in"] / s["wall_time_s"] < 115200 / 20  # PX4's data rate, not more
