@@ -272,6 +272,26 @@ class VehicleLink:
         if self.channel is not None:
             self.channel.send(msg.pack(self.mav), self.sysid)
 
+    def ask_for_odometry(self, hz: float = 30.0) -> None:
+        """SET_MESSAGE_INTERVAL for ODOMETRY, not waited for: a link that does not stream it by
+        itself (PX4's GCS or "normal" telemetry link, where the onboard link does), before
+        configure_streams sets the rate the loop needs."""
+        self._send(
+            self.mav.command_long_encode(
+                self.sysid,
+                1,
+                mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
+                0,
+                float(mavlink2.MAVLINK_MSG_ID_ODOMETRY),
+                1e6 / hz,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
+        )
+
     async def configure_streams(self, odometry_hz: float) -> None:
         """ODOMETRY at ``odometry_hz``, and the streams of UNUSED_STREAMS off (on PX4 and
         vehicle-sim alike, SET_MESSAGE_INTERVAL -1 on this link only; a refusal is no error:

@@ -34,6 +34,8 @@ AUTO_LAND, AUTO_LOITER = int(AutoSubMode.LAND), int(AutoSubMode.LOITER)
 ORIGIN_TOLERANCE_M = 0.5
 IDLE_SETPOINT_S = 0.02
 """Zero-rate setpoints before the take-off: 50 Hz (PX4 wants more than 2 Hz for OFFBOARD)."""
+ASK_ODOMETRY_S = 1.0
+"""A vehicle heard but sending no ODOMETRY is asked for it this often while the start waits."""
 READY_SILENT_S = 3.0
 """A vehicle that sends no SYS_STATUS for this long after connecting reports no pre-arm state."""
 T = TypeVar("T")
@@ -107,13 +109,20 @@ class FleetSteps:
         """Until every vehicle has sent a heartbeat and an ODOMETRY (a process started here
         that ends meanwhile is said at once, with its log)."""
         end = self.clock() + timeout_s
+        asked: dict[str, float] = {}
         while self.clock() < end:
             for group, code in self.launcher.exited():
                 raise StartupError(
                     ", ".join(v.name for v in group) + ": " + self.launcher.exit_line(group, code)
                 )
+            now = self.clock()
             for link in self.links:
                 link.send_heartbeat()
+                # heard, but no ODOMETRY yet: a link that does not stream it unasked
+                silent = link.heartbeat is not None and link.odometry is None
+                if silent and now - asked.get(link.name, -ASK_ODOMETRY_S) >= ASK_ODOMETRY_S:
+                    asked[link.name] = now
+                    link.ask_for_odometry()
             if all(lk.heartbeat is not None and lk.odometry is not None for lk in self.links):
                 self._check_autopilots()
                 return

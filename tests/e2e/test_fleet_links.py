@@ -16,6 +16,7 @@ import pytest
 from gcs.check import mission_signing_key
 from gcs.mavlink.signing import KEY_ENV
 from gcs.mission import Mission, load_mission
+from gcs.netutil import free_port_block
 from gcs.processes import end_processes
 from gcs.run.ports import Ports
 from gcs.run.spawn import group_args
@@ -250,3 +251,48 @@ def test_radios_of_115200_baud_refuse_100_hz_and_fly_the_20_hz_their_budget_allo
     assert dropped == [0, 0, 0, 0]
     for ln in s["mavlink_links"]:
         assert ln["bytes_in"] / s["wall_time_s"] < 115200 / 20  # PX4's data rate, not more
+
+
+@REALTIME
+def test_fleet_discover_finds_the_simulators_and_gcs_run_flies_the_fleet_file_it_wrote(tmp_path):
+    """Two vehicles whose GCS links send to one ground port (as PX4 on WiFi sends to 14550):
+    gcs fleet discover lists them (PX4, v1.16.0, their mode, position and battery) and writes
+    a fleet file named after the mission's vehicles; gcs run --fleet flies it over udpin."""
+    mission_file = tmp_path / "two.toml"
+    mission_file.write_text(TWO)
+    m = load_mission(mission_file)
+    ground = free_port_block(1)
+    ports = Ports(free_port_block(2), free_port_block(2), sim_gcs_base=free_port_block(2))
+    args = group_args(m, list(m.vehicles), ports, tmp_path)
+    cmd = [sys.executable, "-m", "vehicle_sim", *args, "--gcs-remote-port", str(ground)]
+    sim = subprocess.Popen(cmd, stderr=subprocess.DEVNULL)
+    try:
+        fleet = tmp_path / "fleet.toml"
+        url = f"udpin://127.0.0.1:{ground}"
+        r = gcs_cli(
+            "fleet",
+            "discover",
+            "--listen",
+            url,
+            "--seconds",
+            "3",
+            "--mission",
+            mission_file,
+            "--out",
+            fleet,
+        )
+        assert r.returncode == 0, r.stderr
+        rows = [ln for ln in r.stdout.splitlines() if ln.startswith(("| 1 ", "| 2 "))]
+        assert len(rows) == 2 and all(
+            f"| {url} |" in ln and "| px4 | 1.16.0 |" in ln for ln in rows
+        )
+        assert all("disarmed" in ln and "100 %" in ln for ln in rows), rows
+        assert f"wrote {fleet}: A, B" in r.stdout
+        s = gcs_run(mission_file, tmp_path / "run", "--fleet", str(fleet), *port_args())
+    finally:
+        end_processes([sim])
+    assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
+    # the short two-vehicle mission: gcs sim gives it 0.09 s (0.14 s measured here)
+    assert s["arrival_spread_s"] < 0.3 and s["min_separation_m"] > 2.0
+    (link,) = s["mavlink_links"]
+    assert link["endpoint"] == url and link["vehicles"] == ["A", "B"]

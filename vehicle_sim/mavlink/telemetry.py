@@ -187,7 +187,7 @@ def autopilot_version(mav: mavlink2.MAVLink, sysid: int) -> Any:
         | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     )
-    version = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reported as PX4 1.15.0 (release)
+    version = (1 << 24) | (16 << 16) | (0 << 8) | 255  # PX4 v1.16.0 (release), as it stands in for
     return mav.autopilot_version_encode(
         caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, sysid, [0] * 18
     )
