@@ -30,6 +30,7 @@ from gcs.vehicle_file import VehicleFile
 from gcs.vehicle_spec import FACTS, model_params
 from vehicle_sim.config import ConfigError
 from vehicle_sim.host import InstanceConfig, VehicleHost
+from vehicle_sim.impairment import LinkImpairment
 from vehicle_sim.instance import Ports
 from vehicle_sim.model import DisturbanceWindow, QuadParams
 from vehicle_sim.model.quadrotor import INTEGRATORS
@@ -65,6 +66,13 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             key = load_key(args.signing_key_file, args.signing_key_env)
         except SigningKeyError as exc:
             raise ConfigError(str(exc)) from None
+    impairment = LinkImpairment(
+        args.link_loss,
+        args.link_latency_ms * 1e-3,
+        args.link_jitter_ms * 1e-3,
+        None if args.link_baud is None else args.link_baud / 10.0,
+        seed=args.seed if args.seed is not None else args.instance,
+    )
     link = None
     if args.link is not None:
         try:
@@ -118,6 +126,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
                 seed=None if args.seed is None else args.seed + k,
                 gcs=gcs,
                 link=link,
+                impairment=impairment,
             )
         )
     return out
@@ -145,6 +154,17 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"where the GCS link streams: QGroundControl listens on {QGC_PORT} (the default)",
     )
     p.add_argument("--no-gcs-link", action="store_true", help="only the API link")
+    p.add_argument("--link-loss", type=float, default=0.0, help="API link: frames lost, 0..1")
+    p.add_argument("--link-latency-ms", type=float, default=0.0, help="API link: latency, ms")
+    p.add_argument(
+        "--link-jitter-ms", type=float, default=0.0, help="API link: latency jitter (uniform), ms"
+    )
+    p.add_argument(
+        "--link-baud",
+        type=int,
+        help="API link: the bandwidth of a radio of this baud rate (baud / 10 bytes a second, "
+        "a small buffer, the rest dropped), both ways",
+    )
     p.add_argument(
         "--link",
         metavar="URL",
@@ -217,6 +237,14 @@ def _validate(args: argparse.Namespace) -> None:
         why = f.problem(getattr(args, f.key))
         if why is not None:
             raise ConfigError(f"{f.flag}: {why}")
+    if not 0.0 <= args.link_loss < 1.0:
+        raise ConfigError(f"--link-loss: must be 0 <= p < 1 (got {args.link_loss:g})")
+    for flag in ("link_latency_ms", "link_jitter_ms"):
+        v = getattr(args, flag)
+        if not (v >= 0.0 and math.isfinite(v)):
+            raise ConfigError(f"--{flag.replace('_', '-')}: must be >= 0 (got {v:g})")
+    if args.link_baud is not None and args.link_baud < 300:
+        raise ConfigError(f"--link-baud: must be >= 300 (got {args.link_baud})")
 
 
 async def _watch_parent(host: VehicleHost, parent: int, stop: asyncio.Event) -> None:

@@ -28,6 +28,7 @@ from gcs.mavlink.channel import Channel, open_channel
 from gcs.mavlink.endpoint import Endpoint
 from gcs.mavlink.framing import frame_sysid
 from gcs.mavlink.px4_modes import TAKEOFF
+from vehicle_sim.impairment import Impairer, LinkImpairment
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
@@ -65,6 +66,8 @@ class InstanceConfig:
     gcs: Ports | None = None
     """The GCS link, as PX4 SITL has it (binds 18570+i, streams to 14550), for
     QGroundControl or MAVProxy beside the API link; None: no GCS link."""
+    impairment: LinkImpairment = LinkImpairment()
+    """Loss, latency, jitter and bandwidth of the API link, both ways (none by default)."""
     link: Endpoint | None = None
     """The API link on this endpoint instead of ``ports`` (a serial port, TCP, udpin/udp),
     shared by every instance of the process given the same one, told apart by system id."""
@@ -102,7 +105,11 @@ class _Protocol(asyncio.DatagramProtocol):
         self.host, self.inst, self.link = host, inst, link
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        self.host.on_datagram(self.inst, data, addr, self.link)
+        if self.link == "api":
+            h, inst = self.host, self.inst
+            h.impaired(inst.row, "in", data, lambda: h.on_datagram(inst, data, addr))
+        else:
+            self.host.on_datagram(self.inst, data, addr, self.link)
 
     def error_received(self, exc: Exception) -> None:
         self.host.stats.send_errors += 1
@@ -145,6 +152,14 @@ class VehicleHost:
         self._ground_of: dict[int, int] = {}
         """Each instance's ground program's system id, once a message of it passed."""
         self._sender: int | None = None
+        self._impairers: dict[tuple[Any, str], Impairer] = {}
+        """Each impaired wire's two directions (InstanceConfig.impairment), by link key."""
+        for row, c in enumerate(configs):
+            if c.impairment.on:
+                key = c.link if c.link is not None else row
+                for k, direction in enumerate(("in", "out")):
+                    salt = 2 * c.instance + k
+                    self._impairers.setdefault((key, direction), Impairer(c.impairment, salt))
         self.gcs_transports: dict[int, asyncio.DatagramTransport] = {}
         self._gcs_peer: dict[int, tuple[str, int]] = {
             row: (c.gcs.remote_host, c.gcs.remote_port)
@@ -232,9 +247,30 @@ class VehicleHost:
     def _on_channel(self, insts: list[VehicleInstance], data: bytes, src: Any) -> None:
         """A frame on a shared link: for every instance on it (each keeps what is for it, as
         PX4 on a radio link ignores what is for another system)."""
-        self._sender = frame_sysid(data) if len(data) > 5 else None
-        for inst in insts:
-            self.on_datagram(inst, data, src)
+
+        def deliver() -> None:
+            self._sender = frame_sysid(data) if len(data) > 5 else None
+            for inst in insts:
+                self.on_datagram(inst, data, src)
+
+        self.impaired(self._link_key(insts[0]), "in", data, deliver)
+
+    def _link_key(self, inst: VehicleInstance) -> Any:
+        """What one impaired wire serves: a shared endpoint, or one instance's own link."""
+        ep = self.configs[inst.row].link
+        return ep if ep is not None else inst.row
+
+    def impaired(self, key: Any, direction: str, data: bytes, deliver: Callable[[], None]) -> None:
+        """``deliver`` when the impaired link delivers ``data`` (at once on a clean link,
+        later, or never: vehicle_sim.impairment)."""
+        imp = self._impairers.get((key, direction))
+        if imp is None:
+            deliver()
+            return
+        loop = asyncio.get_running_loop()  # its clock: call_at keeps the order it is given
+        at = imp.arrival(loop.time(), len(data))
+        if at is not None:
+            loop.call_at(at, deliver)
 
     def _learn(self, ch: Channel, row: int, addr: Any) -> None:
         """An instance accepted a message from ``addr``: its ground is there (set before the
@@ -244,6 +280,9 @@ class VehicleHost:
             self._ground_of[row] = self._sender
 
     def _send(self, inst: VehicleInstance, data: bytes) -> None:
+        self.impaired(self._link_key(inst), "out", data, lambda: self._put(inst, data))
+
+    def _put(self, inst: VehicleInstance, data: bytes) -> None:
         ch = self._channel_of.get(inst.row)
         if ch is not None:
             if ch.send(data, self._ground_of.get(inst.row)):
@@ -508,6 +547,12 @@ class VehicleHost:
             # read by gcs bench --run (one line, this form)
             f"process: cpu {ru.ru_utime + ru.ru_stime:.2f} s, max rss {ru.ru_maxrss / 1024:.1f} MB",
         ]
+        for (key, direction), imp in self._impairers.items():
+            st = imp.stats
+            lines.append(
+                f"impaired link {key} {direction}: passed {st.passed}, lost {st.lost}, "
+                f"overflowed {st.overflowed}"
+            )
         for inst in self.instances:
             c = dict(inst.errors.counts)
             lines.append(

@@ -356,6 +356,7 @@ def _realtime(t: _Table) -> RealtimeConfig:
         max_tick_lateness_p95_ms=positive("max_tick_lateness_p95_ms"),
         min_odometry_rate_fraction=fraction("min_odometry_rate_fraction"),
         max_odometry_age_p95_ms=positive("max_odometry_age_p95_ms"),
+        max_round_trip_p95_ms=positive("max_round_trip_p95_ms"),
         hold_tick_lateness_ms=t.number(
             "hold_tick_lateness_ms", d.hold_tick_lateness_ms, minimum=0.0
         ),

@@ -264,6 +264,11 @@ class RealtimeConfig:
     """Each vehicle's ODOMETRY rate in the window, as a fraction of the rate asked for."""
     max_odometry_age_p95_ms: float = 90.0
     """95th percentile of each vehicle's ODOMETRY age when the control period reads it, ms."""
+    max_round_trip_p95_ms: float = 90.0
+    """95th percentile of each vehicle's MAVLink round trip (TIMESYNC), ms: the delay from its
+    state to a command acting on it. An ODOMETRY that arrives on time but 120 ms old (a radio's
+    latency) is fresh by its arrival, and the fleet flew 4 m off its paths; the rate loop loses
+    the attitude at 90 ms of command delay (docs/results.md)."""
     hold_tick_lateness_ms: float = 500.0
     """In flight: one control period this late holds the fleet, ms; 0: never."""
     hold_odometry_age_ms: float = 500.0

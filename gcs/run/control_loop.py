@@ -103,6 +103,9 @@ class ControlLoop:
         self.clock, self.say, self.progress = clock, say, progress
         self.stats = LoopStats()
         self.preflight: Preflight | None = None
+        self._trips_from: list[int] | None = None
+        """Each link's count of round trips when the pre-flight window began."""
+        self._timesync_due = 0
         """The real-time gate's figures over the hover before t = 0."""
         self.realtime_hold: str | None = None
         """Why the gate's hard limits held the fleet in flight (None: they did not)."""
@@ -198,9 +201,19 @@ class ControlLoop:
         ages = [now - lk.odometry_at for lk in self.links]
         if t < 0.0:
             self.gate.sample(t, lateness_s, ages, [lk.odometry_count for lk in self.links])
+            if t >= -self.gate.cfg.window_s:
+                if self._trips_from is None:
+                    self._trips_from = [len(lk.round_trips_s) for lk in self.links]
+                self._timesync_due -= 1
+                if self._timesync_due <= 0:  # ten round trips a second a vehicle
+                    self._timesync_due = max(1, round(0.1 * self.gate.control_hz))
+                    for lk in self.links:
+                        lk.request_timesync()
             return False
         if self.preflight is None:
-            self.preflight = self.gate.preflight()
+            start = self._trips_from or [0] * len(self.links)
+            trips = {lk.name: lk.round_trips_s[k:] for lk, k in zip(self.links, start, strict=True)}
+            self.preflight = self.gate.preflight(trips)
             if self.preflight.refusal is not None:
                 self.say(f"refused before t = 0: {self.preflight.refusal}")
                 return True

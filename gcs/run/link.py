@@ -114,6 +114,9 @@ class VehicleLink:
         self.boot = BootWatch()
         self.restarted_at: float | None = None
         """Local time of the newest confirmed restart of the vehicle's autopilot."""
+        self.round_trips_s: list[float] = []
+        """MAVLink round trips measured by TIMESYNC (request_timesync), s."""
+        self._timesync_sent: dict[int, float] = {}
         self.commands_sent = 0
         self.datagrams_in = 0
         self._acks: dict[int, asyncio.Future[int]] = {}
@@ -134,12 +137,12 @@ class VehicleLink:
             "SYS_STATUS": self._sys_status,
             "COMMAND_ACK": self._command_ack,
             "PARAM_VALUE": self._param_value,
+            "TIMESYNC": self._timesync,
         }
         ignored = {
             "ATTITUDE_QUATERNION",
             "LOCAL_POSITION_NED",
             "HOME_POSITION",
-            "TIMESYNC",
             "AUTOPILOT_VERSION",
             "ATTITUDE",
             "STATUSTEXT",
@@ -257,6 +260,20 @@ class VehicleLink:
         f = self._acks.get(m.command)
         if f is not None and not f.done():
             f.set_result(int(m.result))
+
+    def request_timesync(self) -> None:
+        """A TIMESYNC request (tc1 = 0, ts1 = our clock in ns); its reply echoes ts1, so the
+        round trip is what passed since: the link's latency both ways, and the vehicle's."""
+        ts1 = int(self.clock() * 1e9)
+        if len(self._timesync_sent) > 64:  # unanswered ones (a lost reply) do not pile up
+            self._timesync_sent.clear()
+        self._timesync_sent[ts1] = self.clock()
+        self._send(self.mav.timesync_encode(0, ts1))
+
+    def _timesync(self, m: Any, now: float) -> None:
+        sent = self._timesync_sent.pop(int(m.ts1), None) if m.tc1 != 0 else None
+        if sent is not None:
+            self.round_trips_s.append(now - sent)
 
     def _param_value(self, m: Any, now: float) -> None:
         name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()

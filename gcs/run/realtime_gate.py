@@ -42,6 +42,8 @@ class Preflight:
     odometry_rate_fraction: dict[str, float]
     odometry_age_p95_ms: dict[str, float]
     refusal: str | None
+    round_trip_p95_ms: dict[str, float] = field(default_factory=dict)
+    """Each vehicle's MAVLink round trip (TIMESYNC) in the window, p95 (none: no reply)."""
 
     def figures(self) -> dict[str, object]:
         return {
@@ -51,6 +53,7 @@ class Preflight:
             "tick_lateness_p95_ms": self.tick_lateness_p95_ms,
             "odometry_rate_fraction": self.odometry_rate_fraction,
             "odometry_age_p95_ms": self.odometry_age_p95_ms,
+            "round_trip_p95_ms": self.round_trip_p95_ms,
             "refused": self.refusal,
         }
 
@@ -78,8 +81,9 @@ class RealtimeGate:
         self._ages_s.append(list(ages_s))
         self._counts.append(list(counts))
 
-    def preflight(self) -> Preflight:
-        """The window's figures against the limits; the first figure past its limit refuses."""
+    def preflight(self, round_trips_s: dict[str, list[float]] | None = None) -> Preflight:
+        """The window's figures against the limits; the first figure past its limit refuses.
+        ``round_trips_s``: each vehicle's TIMESYNC round trips measured in the window."""
         n = len(self._t)
         period = 1.0 / self.control_hz
         late = np.array(self._lateness_s)
@@ -99,7 +103,10 @@ class RealtimeGate:
                 got = (counts[-1, j] - counts[0, j]) / span if span > 0 else 0.0
                 rates[name] = float(got / self.control_hz)
                 ages[name] = float(np.percentile(age[:, j], 95) * 1e3)
-        p = Preflight(n, misses, skipped, p95, rates, ages, None)
+        trips = {
+            nm: float(np.percentile(rt, 95) * 1e3) for nm, rt in (round_trips_s or {}).items() if rt
+        }
+        p = Preflight(n, misses, skipped, p95, rates, ages, None, trips)
         return dataclasses.replace(p, refusal=self._refusal(p))
 
     def _refusal(self, p: Preflight) -> str | None:
@@ -141,6 +148,15 @@ class RealtimeGate:
             return (
                 f"vehicle {nm}: its ODOMETRY was {a:.0f} ms old (p95) when the control loop "
                 f"read it before t = 0 (limit {c.max_odometry_age_p95_ms:g} ms); {CURE}"
+            )
+        far = [(a, nm) for nm, a in p.round_trip_p95_ms.items() if a > c.max_round_trip_p95_ms]
+        if far:
+            a, nm = max(far)
+            return (
+                f"vehicle {nm}: its MAVLink round trip was {a:.0f} ms (p95, TIMESYNC) before "
+                f"t = 0 (limit {c.max_round_trip_p95_ms:g} ms): its state reaches the law and "
+                "the law's command reaches it too late; the cure: a faster link (a radio's "
+                "latency), or the law onboard"
             )
         return None
 

@@ -38,7 +38,7 @@ pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
 
 @contextlib.contextmanager
 def vehicle_sims(
-    m: Mission, groups: list[list[str]], links: list[str], out: Path
+    m: Mission, groups: list[list[str]], links: list[str], out: Path, *extra: str
 ) -> Iterator[list[subprocess.Popen[bytes]]]:
     """One vehicle-sim process per group of the mission's vehicles, each on its link (a
     vehicle-sim as gcs run would start it, but on --link instead of PX4's UDP ports; the
@@ -59,7 +59,7 @@ def vehicle_sims(
             log = open(out / f"{names[0]}.log", "wb")  # noqa: SIM115 (closed with the process)
             procs.append(
                 subprocess.Popen(
-                    [sys.executable, "-m", "vehicle_sim", *args, "--link", link, *key_args],
+                    [sys.executable, "-m", "vehicle_sim", *args, "--link", link, *key_args, *extra],
                     stderr=log,
                     env=env,
                 )
@@ -296,3 +296,45 @@ def test_fleet_discover_finds_the_simulators_and_gcs_run_flies_the_fleet_file_it
     assert s["arrival_spread_s"] < 0.3 and s["min_separation_m"] > 2.0
     (link,) = s["mavlink_links"]
     assert link["endpoint"] == url and link["vehicles"] == ["A", "B"]
+
+
+@REALTIME
+def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_is_refused(
+    tmp_path,
+):
+    """vehicle-sim's API link impaired both ways as a radio would (loss, latency, jitter):
+    at 10 % loss and 20-30 ms the two vehicles fly the mission; at 120 ms, past what the law
+    holds (docs/results.md: the rate loop loses the attitude at 90 ms), the real-time gate
+    measures the round trip (TIMESYNC) in the hover and refuses the coordinated phase, and the
+    fleet lands instead of flying on 4 m off its paths."""
+    two = tmp_path / "two.toml"
+    two.write_text(TWO)
+    mission_file = signed(two, tmp_path)
+    m = load_mission(mission_file)
+    results = {}
+    for name, impair in (
+        ("lossy", ["--link-loss", "0.1", "--link-latency-ms", "20", "--link-jitter-ms", "10"]),
+        ("late", ["--link-latency-ms", "120"]),
+    ):
+        with PtyCable() as radio:
+            fleet = tmp_path / f"fleet_{name}.toml"
+            fleet.write_text(fleet_toml([("A", radio.url(0), 1), ("B", radio.url(0), 2)]))
+            sims = tmp_path / f"sims_{name}"
+            with vehicle_sims(m, [["A", "B"]], [radio.url(1)], sims, *impair):
+                out = tmp_path / name
+                results[name] = gcs_run(mission_file, out, "--fleet", str(fleet), *port_args())
+    lossy, late = results["lossy"], results["late"]
+    assert lossy["_rc"] == 0, (lossy["status"], lossy["warnings"], lossy["_stderr"][-2000:])
+    # gcs sim gives this short mission 0.09 s on a clean link
+    assert lossy["arrival_spread_s"] < 0.5 and lossy["min_separation_m"] > 2.0
+    trips = lossy["realtime"]["preflight"]["round_trip_p95_ms"]
+    assert all(40 < v < 90 for v in trips.values()), trips  # 2 x (20 + 0..10) ms
+    # 120 ms each way: ODOMETRY arrives on time, 120 ms old (its age by arrival was 2 ms,
+    # measured); without the round trip the fleet flew 4 m off its paths (aborted)
+    assert late["_rc"] == 1 and late["status"] == "refused", late["_stderr"][-2000:]
+    refused = late["realtime"]["preflight"]["refused"]
+    assert "MAVLink round trip was" in refused and "(limit 90 ms)" in refused, refused
+    assert all(v > 230 for v in late["realtime"]["preflight"]["round_trip_p95_ms"].values())
+    assert late["landed_at_exit"] == {"A": True, "B": True}
+    report = (tmp_path / "sims_lossy" / "A.log").read_text()
+    assert "impaired link" in report and " lost 0," not in report.split("impaired link")[1]
