@@ -11,25 +11,21 @@ wakes only when a stream falls due.
 from __future__ import annotations
 
 import asyncio
-import functools
 import logging
 import math
 import resource
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.mavlink.budget import px4_datarate
-from gcs.mavlink.channel import Channel, open_channel
 from gcs.mavlink.endpoint import Endpoint
-from gcs.mavlink.framing import frame_sysid
 from gcs.mavlink.px4_modes import TAKEOFF
-from vehicle_sim.impairment import Impairer, LinkImpairment
+from vehicle_sim.impairment import LinkImpairment
 from vehicle_sim.instance import Ports, VehicleInstance
+from vehicle_sim.links import HostLinks
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
 from vehicle_sim.model.quadrotor import Integrator, quat_to_rot, quat_yaw
@@ -100,21 +96,6 @@ class _FleetView:
     rates_frd: NDArray[np.float64]
 
 
-class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, host: VehicleHost, inst: VehicleInstance, link: str = "api") -> None:
-        self.host, self.inst, self.link = host, inst, link
-
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        if self.link == "api":
-            h, inst = self.host, self.inst
-            h.impaired(inst.row, "in", data, lambda: h.on_datagram(inst, data, addr))
-        else:
-            self.host.on_datagram(self.inst, data, addr, self.link)
-
-    def error_received(self, exc: Exception) -> None:
-        self.host.stats.send_errors += 1
-
-
 class VehicleHost:
     def __init__(
         self,
@@ -145,28 +126,6 @@ class VehicleHost:
             )
         self.land_detector = LandDetector(len(configs))
         self._stall_since = np.full(len(configs), np.nan)
-        self.transports: dict[int, asyncio.DatagramTransport] = {}
-        self.channels: dict[Endpoint, Channel] = {}
-        """The shared API links (InstanceConfig.link), one per endpoint."""
-        self._channel_of: dict[int, Channel] = {}
-        self._ground_of: dict[int, int] = {}
-        """Each instance's ground program's system id, once a message of it passed."""
-        self._sender: int | None = None
-        self._impairers: dict[tuple[Any, str], Impairer] = {}
-        """Each impaired wire's two directions (InstanceConfig.impairment), by link key."""
-        for row, c in enumerate(configs):
-            if c.impairment.on:
-                key = c.link if c.link is not None else row
-                for k, direction in enumerate(("in", "out")):
-                    salt = 2 * c.instance + k
-                    self._impairers.setdefault((key, direction), Impairer(c.impairment, salt))
-        self.gcs_transports: dict[int, asyncio.DatagramTransport] = {}
-        self._gcs_peer: dict[int, tuple[str, int]] = {
-            row: (c.gcs.remote_host, c.gcs.remote_port)
-            for row, c in enumerate(configs)
-            if c.gcs is not None
-        }
-        """Where each GCS link streams: its configured remote, then whoever spoke to it last."""
         self.stats = HostStats()
         self.t = 0.0
         """Simulator time since start, s (the physics clock, following the wall clock)."""
@@ -182,6 +141,9 @@ class VehicleHost:
         """The reported state, made when first asked for after the state moved (None)."""
         for inst in self.instances:
             inst.view = lambda inst=inst: self.snapshot(inst)
+        self.links = HostLinks(configs, self.instances, self.stats, self.on_datagram)
+        """The MAVLink links: each instance's UDP ports or a shared channel, the GCS links,
+        their impairment (vehicle_sim.links)."""
 
     # ------------------------------------------------------------------ views
     def _fleet_view(self) -> _FleetView:
@@ -230,9 +192,9 @@ class VehicleHost:
         inst.boot_us = int(self.t * 1e6)
         replies = inst.handle_datagram(data, addr, link)
         if link == "gcs":
-            self._gcs_peer[inst.row] = addr
+            self.links.gcs_peer[inst.row] = addr
             for r in replies:
-                self._send_gcs(inst, r)
+                self.links.send_gcs(inst, r)
             replies = []
         if inst.mission_t0 is not None:
             self.fleet.disturbance_t0 = inst.mission_t0  # one mission clock for the process
@@ -242,71 +204,7 @@ class VehicleHost:
             self.fleet.command_row(self.t, inst.row, sp.rates_frd, sp.thrust)
             self._resting = False
         for r in replies:
-            self._send(inst, r)
-
-    def _on_channel(self, insts: list[VehicleInstance], data: bytes, src: Any) -> None:
-        """A frame on a shared link: for every instance on it (each keeps what is for it, as
-        PX4 on a radio link ignores what is for another system)."""
-
-        def deliver() -> None:
-            self._sender = frame_sysid(data) if len(data) > 5 else None
-            for inst in insts:
-                self.on_datagram(inst, data, src)
-
-        self.impaired(self._link_key(insts[0]), "in", data, deliver)
-
-    def _link_key(self, inst: VehicleInstance) -> Any:
-        """What one impaired wire serves: a shared endpoint, or one instance's own link."""
-        ep = self.configs[inst.row].link
-        return ep if ep is not None else inst.row
-
-    def impaired(self, key: Any, direction: str, data: bytes, deliver: Callable[[], None]) -> None:
-        """``deliver`` when the impaired link delivers ``data`` (at once on a clean link,
-        later, or never: vehicle_sim.impairment)."""
-        imp = self._impairers.get((key, direction))
-        if imp is None:
-            deliver()
-            return
-        loop = asyncio.get_running_loop()  # its clock: call_at keeps the order it is given
-        at = imp.arrival(loop.time(), len(data))
-        if at is not None:
-            loop.call_at(at, deliver)
-
-    def _learn(self, ch: Channel, row: int, addr: Any) -> None:
-        """An instance accepted a message from ``addr``: its ground is there (set before the
-        replies go out, never from unchecked bytes)."""
-        if self._sender is not None:
-            ch.learn(self._sender, addr)
-            self._ground_of[row] = self._sender
-
-    def _send(self, inst: VehicleInstance, data: bytes) -> None:
-        self.impaired(self._link_key(inst), "out", data, lambda: self._put(inst, data))
-
-    def _put(self, inst: VehicleInstance, data: bytes) -> None:
-        ch = self._channel_of.get(inst.row)
-        if ch is not None:
-            if ch.send(data, self._ground_of.get(inst.row)):
-                self.stats.datagrams_out += 1
-            else:
-                self.stats.send_errors += 1
-            return
-        cfg = self.configs[inst.row]
-        addr = inst.peer or (cfg.ports.remote_host, cfg.ports.remote_port)
-        try:
-            self.transports[inst.row].sendto(data, addr)
-            self.stats.datagrams_out += 1
-        except OSError:
-            self.stats.send_errors += 1
-
-    def _send_gcs(self, inst: VehicleInstance, data: bytes) -> None:
-        tr = self.gcs_transports.get(inst.row)
-        if tr is None:
-            return
-        try:
-            tr.sendto(data, self._gcs_peer[inst.row])
-            self.stats.datagrams_out += 1
-        except OSError:
-            self.stats.send_errors += 1
+            self.links.send(inst, r)
 
     # --------------------------------------------------------------- physics
     def _commander_tick(self) -> None:
@@ -450,91 +348,26 @@ class VehicleHost:
 
     def _next_due(self, inst: VehicleInstance) -> float:
         """When the instance's next message falls due on the links it has open, s."""
-        gcs = inst.next_due("gcs") if inst.row in self.gcs_transports else math.inf
+        gcs = inst.next_due("gcs") if self.links.has_gcs(inst.row) else math.inf
         return min(inst.next_due(), gcs)
 
     def _send_telemetry(self) -> None:
         for inst in self.instances:
             for data in inst.due_telemetry(self.t):
-                self._send(inst, data)
-            if inst.row in self.gcs_transports:
+                self.links.send(inst, data)
+            if self.links.has_gcs(inst.row):
                 for data in inst.due_telemetry(self.t, "gcs"):
-                    self._send_gcs(inst, data)
+                    self.links.send_gcs(inst, data)
 
     async def run(self, stop: asyncio.Event) -> None:
-        loop = asyncio.get_running_loop()
-        await self._open_channels()
-        for inst in self.instances:
-            if inst.row in self._channel_of:
-                await self._open_gcs_link(inst)
-                continue
-            p = self.configs[inst.row].ports
-            transport, _ = await loop.create_datagram_endpoint(
-                lambda inst=inst: _Protocol(self, inst),  # type: ignore[misc]
-                local_addr=(p.bind_host, p.bind_port),
-            )
-            self.transports[inst.row] = transport
-            log.info(
-                "vehicle-sim[%d]: sysid %d on udp %s:%d -> %s:%d",
-                inst.instance,
-                inst.sysid,
-                p.bind_host,
-                p.bind_port,
-                p.remote_host,
-                p.remote_port,
-            )
-            await self._open_gcs_link(inst)
+        await self.links.open()
         try:
             async with asyncio.TaskGroup() as tg:
                 task = tg.create_task(self._loop())
                 await stop.wait()
                 task.cancel()
         finally:
-            for tr in [*self.transports.values(), *self.gcs_transports.values()]:
-                tr.close()
-            for ch in self.channels.values():
-                ch.close()
-
-    async def _open_channels(self) -> None:
-        """One channel per shared endpoint (a ChannelError names it: the CLI says it)."""
-        groups: dict[Endpoint, list[VehicleInstance]] = {}
-        for inst in self.instances:
-            ep = self.configs[inst.row].link
-            if ep is not None:
-                groups.setdefault(ep, []).append(inst)
-        for ep, insts in groups.items():
-            ch = await open_channel(ep, functools.partial(self._on_channel, insts))
-            self.channels[ep] = ch
-            for inst in insts:
-                self._channel_of[inst.row] = ch
-                inst.shared_link = len(insts) > 1
-                if ep.kind == "serial":  # PX4's data rate on a serial port: half of it
-                    inst.limit_datarate(px4_datarate(ep.baud))
-                inst.on_heard = functools.partial(self._learn, ch, inst.row)
-            log.info("vehicle-sim: sysids %s on %s", ", ".join(str(i.sysid) for i in insts), ep)
-
-    async def _open_gcs_link(self, inst: VehicleInstance) -> None:
-        """The GCS link is a convenience beside the API link: a port that is taken (another
-        simulator, a PX4 instance) costs a warning, not the vehicle."""
-        g = self.configs[inst.row].gcs
-        if g is None:
-            return
-        loop = asyncio.get_running_loop()
-        try:
-            tr, _ = await loop.create_datagram_endpoint(
-                lambda inst=inst: _Protocol(self, inst, "gcs"),  # type: ignore[misc]
-                local_addr=(g.bind_host, g.bind_port),
-            )
-        except OSError as exc:
-            log.warning(
-                "vehicle-sim[%d]: no GCS link on udp %s:%d (%s)",
-                inst.instance,
-                g.bind_host,
-                g.bind_port,
-                exc.strerror or exc,
-            )
-            return
-        self.gcs_transports[inst.row] = tr
+            self.links.close()
 
     def report(self) -> str:
         ru = resource.getrusage(resource.RUSAGE_SELF)
@@ -547,12 +380,7 @@ class VehicleHost:
             # read by gcs bench --run (one line, this form)
             f"process: cpu {ru.ru_utime + ru.ru_stime:.2f} s, max rss {ru.ru_maxrss / 1024:.1f} MB",
         ]
-        for (key, direction), imp in self._impairers.items():
-            st = imp.stats
-            lines.append(
-                f"impaired link {key} {direction}: passed {st.passed}, lost {st.lost}, "
-                f"overflowed {st.overflowed}"
-            )
+        lines += self.links.report_lines()
         for inst in self.instances:
             c = dict(inst.errors.counts)
             lines.append(
