@@ -1,7 +1,7 @@
 """The ``gcs`` command: one module per subcommand in gcs/commands, each with its
 ``add_parser`` and its ``main``.
 
-    check, sim, sweep, run, plot, variants, autopilots, bench (batch, cpu, run, px4), router,
+    check, sim, sweep, run, agent, plot, variants, autopilots, bench (batch, cpu, run, px4), router,
     results, layout, generate, keygen, fleet (budget)
 
 A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from gcs.commands import (
+    agent,
     autopilots,
     bench,
     check,
@@ -41,6 +42,7 @@ COMMANDS = (
     sim,
     sweep,
     run,
+    agent,
     plot,
     variants,
     autopilots,

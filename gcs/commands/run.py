@@ -189,11 +189,12 @@ def options(
 
     build, extra = _px4(args, mission)
     shard = _shard(args, mission)
-    fleet = None
-    if args.fleet is not None:
+    fleet = getattr(args, "fleet_file", None)  # gcs agent's, made from its --link
+    if fleet is None and args.fleet is not None:
         if build is not None:
             raise MissionError(args.fleet, "--fleet", "flies vehicles out there, not --px4")
         fleet = load_fleet(args.fleet, mission, shard)
+    if fleet is not None:
         refuse_overloaded(mission, fleet, shard)
     spawn = not args.no_spawn and fleet is None
     ports = run_ports(args, mission, shard, build is None and spawn)
@@ -282,7 +283,7 @@ async def _fly(mission: Mission, opt: RunOptions, repeat: int, quiet: bool) -> l
     return statuses
 
 
-def main(args: argparse.Namespace) -> int:
+def main(args: argparse.Namespace, who: str = "gcs run") -> int:
     import asyncio
 
     from gcs.check import feasible
@@ -294,15 +295,15 @@ def main(args: argparse.Namespace) -> int:
     try:
         opt = options(args, mission, key)
     except _RefusedError as exc:
-        print(f"gcs run: {exc}", file=sys.stderr)
+        print(f"{who}: {exc}", file=sys.stderr)
         return EXIT_INVALID
     try:
         statuses = asyncio.run(_fly(mission, opt, args.repeat, args.quiet))
     except (StartupError, LinkError) as exc:
-        print(f"gcs run: {exc}", file=sys.stderr)
+        print(f"{who}: {exc}", file=sys.stderr)
         return 3
     except OSError as exc:
-        print(f"gcs run: cannot open sockets: {exc.strerror or exc}", file=sys.stderr)
+        print(f"{who}: cannot open sockets: {exc.strerror or exc}", file=sys.stderr)
         return 1
     return 0 if all(st == "completed" for st in statuses) else 1
 

@@ -5,7 +5,9 @@ to the ground's one UDP port), with vehicle-sim processes started by the test on
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import socket
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -338,3 +340,56 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
     assert late["landed_at_exit"] == {"A": True, "B": True}
     report = (tmp_path / "sims_lossy" / "A.log").read_text()
     assert "impaired link" in report and " lost 0," not in report.split("impaired link")[1]
+
+
+@REALTIME
+def test_two_agents_onboard_fly_their_vehicles_and_meet_only_through_gamma(tmp_path):
+    """gcs agent, one per vehicle, each with a serial link of its own to its autopilot (a
+    vehicle-sim at the far end of a pty cable), as on two companion computers: each flies its
+    vehicle, they start together (the shards' barrier) and coordinate through zenoh only; a
+    mistake in an agent's command line is one line."""
+    two = tmp_path / "two.toml"
+    two.write_text(TWO)
+    mission_file = signed(two, tmp_path)
+    m = load_mission(mission_file)
+    zenoh = str(free_port_block(2, socket.SOCK_STREAM))
+    bad = gcs_cli("agent", mission_file, "--vehicle", "Q", "--link", "serial:///dev/x")
+    assert bad.returncode == 2 and "--vehicle: is none of A, B (got 'Q')" in bad.stderr
+    with PtyCable() as radio_a, PtyCable() as radio_b:
+        sims = [["A"], ["B"]]
+        with vehicle_sims(m, sims, [radio_a.url(1), radio_b.url(1)], tmp_path / "sims"):
+            agents = {
+                name: subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "gcs",
+                        "agent",
+                        str(mission_file),
+                        "--vehicle",
+                        name,
+                        "--link",
+                        radio.url(0),
+                        "--sysid",
+                        str(k + 1),
+                        "--zenoh-base-port",
+                        zenoh,
+                        "--out",
+                        str(tmp_path / name),
+                        "--quiet",
+                    ],
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                )
+                for k, (name, radio) in enumerate((("A", radio_a), ("B", radio_b)))
+            }
+            said = {name: p.communicate(timeout=200) for name, p in agents.items()}
+    codes = {name: p.returncode for name, p in agents.items()}
+    assert codes == {"A": 0, "B": 0}, {n: s[1][-1500:] for n, s in said.items()}
+    sa, sb = (json.loads((tmp_path / n / "summary.json").read_text()) for n in ("A", "B"))
+    assert sa["shard"] == ["A"] and sb["shard"] == ["B"]
+    assert sa["network"]["gamma_received"] > 0 and sb["network"]["gamma_received"] > 0
+    arrivals = [s["vehicles"][n]["arrival_time_s"] for s, n in ((sa, "A"), (sb, "B"))]
+    assert abs(arrivals[0] - arrivals[1]) < 0.3, arrivals  # gcs sim: 0.09 s
+    assert sa["mavlink_links"][0]["endpoint"] == radio_a.url(0)
