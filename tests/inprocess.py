@@ -162,14 +162,14 @@ class InProcessLauncher:
     async def freeze(self, name: str, seconds: float) -> None:
         """The simulator of ``name`` stops for ``seconds`` (as under SIGSTOP): it neither
         sends nor hears; then it goes on, its physics caught up."""
-        host = self.groups[self._of(name)].host
-        send, hear = host._send, host.on_datagram
-        host._send = lambda *a: None  # type: ignore[method-assign]
-        host.on_datagram = lambda *a: None  # type: ignore[method-assign]
+        links = self.groups[self._of(name)].host.links
+        send, hear = links.send, links.deliver
+        links.send = lambda *a: None  # type: ignore[method-assign]
+        links.deliver = lambda *a: None
         try:
             await asyncio.sleep(seconds)
         finally:
-            host._send, host.on_datagram = send, hear  # type: ignore[method-assign]
+            links.send, links.deliver = send, hear  # type: ignore[method-assign]
 
     async def restart(self, name: str) -> None:
         """The simulator of ``name`` ends and starts again at once: its autopilot reboots."""
