@@ -2,6 +2,8 @@
 
 from hypothesis import settings
 
+pytest_plugins = ["tests.netns"]  # the two_hosts fixture (network namespaces)
+
 settings.register_profile("ci", derandomize=True, deadline=None)
 settings.load_profile("ci")
 

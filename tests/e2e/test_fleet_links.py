@@ -393,3 +393,55 @@ def test_two_agents_onboard_fly_their_vehicles_and_meet_only_through_gamma(tmp_p
     arrivals = [s["vehicles"][n]["arrival_time_s"] for s, n in ((sa, "A"), (sb, "B"))]
     assert abs(arrivals[0] - arrivals[1]) < 0.3, arrivals  # gcs sim: 0.09 s
     assert sa["mavlink_links"][0]["endpoint"] == radio_a.url(0)
+
+
+@REALTIME
+def test_vehicles_at_their_own_addresses_send_first_to_one_ground_port(tmp_path, two_hosts):
+    """As on WiFi: each vehicle on a host of its own (a network namespace with its own
+    address), sending first to the ground's one udpin port; the ground answers each at its
+    own address. Signed: off loopback gcs run refuses to fly without a key."""
+    (ns_a, addr_a, gw_a), (ns_b, addr_b, gw_b) = two_hosts
+    two = tmp_path / "two.toml"
+    two.write_text(TWO)
+    mission_file = signed(two, tmp_path)
+    m = load_mission(mission_file)
+    port = free_port_block(1)
+    fleet = tmp_path / "fleet.toml"
+    url = f"udpin://0.0.0.0:{port}"
+    fleet.write_text(fleet_toml([("A", url, 1), ("B", url, 2)]))
+    key = mission_signing_key(m)
+    assert key is not None
+    env = {**os.environ, KEY_ENV: key.hex()}
+    sims = []
+    try:
+        for k, (ns, gw) in enumerate(((ns_a, gw_a), (ns_b, gw_b))):
+            v = m.vehicles[k]
+            args = group_args(m, [v], Ports(sim_gcs_base=0), tmp_path)
+            sims.append(
+                subprocess.Popen(
+                    [
+                        "ip",
+                        "netns",
+                        "exec",
+                        ns,
+                        sys.executable,
+                        "-m",
+                        "vehicle_sim",
+                        *args,
+                        "--link",
+                        f"udp://{gw}:{port}",
+                        "--signing-key-env",
+                        KEY_ENV,
+                    ],
+                    stderr=subprocess.DEVNULL,
+                    env=env,
+                )
+            )
+        s = gcs_run(mission_file, tmp_path / "run", "--fleet", str(fleet), *port_args())
+    finally:
+        end_processes(sims)
+    assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
+    assert s["arrival_spread_s"] < 0.3 and s["min_separation_m"] > 2.0  # gcs sim: 0.09 s
+    (link,) = s["mavlink_links"]
+    # dropped: what the ground sent before a vehicle had spoken (nowhere to send it yet)
+    assert link["endpoint"] == url and link["dropped_out"] < 50 and link["frames_in"] > 1000
