@@ -33,7 +33,9 @@ then refused a flight (one vehicle's ODOMETRY at 35 Hz in the hover)."""
 REALTIME_B = pytest.mark.xdist_group("realtime-b")
 """Real-process tests light enough to run beside a REALTIME fleet: one simulated vehicle
 (vehicle-sim on the wire, MAVSDK), a refusal before anything flies, the gate's refusal at
-t = 0."""
+t = 0, two vehicles of one simulator process over a link of their own (tests/e2e/
+test_fleet_links.py: the simulators and the service run at SCHED_FIFO where allowed,
+gcs.realtime, and keep their time beside the CPU-bound worker)."""
 CONFIGS = ROOT / "configs"
 TWO = """
 [mission]

@@ -220,7 +220,7 @@ def _two_at(rate_hz: float, tmp_path: Path) -> Path:
     return signed(f, tmp_path)
 
 
-@REALTIME
+@REALTIME_B  # two vehicles: light enough beside a REALTIME fleet
 def test_radios_of_115200_baud_refuse_100_hz_and_fly_the_20_hz_their_budget_allows(tmp_path):
     """One 115,200-baud radio per vehicle (pty cables that carry baud / 10 bytes a second each
     way and drop what does not fit, vehicle-sim sending at most PX4's baud / 20): at 100 Hz
@@ -255,7 +255,7 @@ def test_radios_of_115200_baud_refuse_100_hz_and_fly_the_20_hz_their_budget_allo
         assert ln["bytes_in"] / s["wall_time_s"] < 115200 / 20  # PX4's data rate, not more
 
 
-@REALTIME
+@REALTIME_B  # two vehicles: light enough beside a REALTIME fleet
 def test_fleet_discover_finds_the_simulators_and_gcs_run_flies_the_fleet_file_it_wrote(tmp_path):
     """Two vehicles whose GCS links send to one ground port (as PX4 on WiFi sends to 14550):
     gcs fleet discover lists them (PX4, v1.16.0, their mode, position and battery) and writes
@@ -300,7 +300,7 @@ def test_fleet_discover_finds_the_simulators_and_gcs_run_flies_the_fleet_file_it
     assert link["endpoint"] == url and link["vehicles"] == ["A", "B"]
 
 
-@REALTIME
+@REALTIME_B  # two vehicles: light enough beside a REALTIME fleet
 def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_is_refused(
     tmp_path,
 ):
