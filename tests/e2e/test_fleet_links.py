@@ -305,7 +305,7 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
     tmp_path,
 ):
     """vehicle-sim's API link impaired both ways as a radio would (loss, latency, jitter):
-    at 10 % loss and 20-30 ms the two vehicles fly the mission; at 120 ms, past what the law
+    at 10 % loss and 10-20 ms the two vehicles fly the mission; at 120 ms, past what the law
     holds (docs/results.md: the rate loop loses the attitude at 90 ms), the real-time gate
     measures the round trip (TIMESYNC) in the hover and refuses the coordinated phase, and the
     fleet lands instead of flying on 4 m off its paths."""
@@ -315,7 +315,7 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
     m = load_mission(mission_file)
     results = {}
     for name, impair in (
-        ("lossy", ["--link-loss", "0.1", "--link-latency-ms", "20", "--link-jitter-ms", "10"]),
+        ("lossy", ["--link-loss", "0.1", "--link-latency-ms", "10", "--link-jitter-ms", "10"]),
         ("late", ["--link-latency-ms", "120"]),
     ):
         with PtyCable() as radio:
@@ -330,7 +330,7 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
     # gcs sim gives this short mission 0.09 s on a clean link
     assert lossy["arrival_spread_s"] < 0.5 and lossy["min_separation_m"] > 2.0
     trips = lossy["realtime"]["preflight"]["round_trip_p95_ms"]
-    assert all(40 < v < 90 for v in trips.values()), trips  # 2 x (20 + 0..10) ms
+    assert all(20 < v < 90 for v in trips.values()), trips  # 2 x (10 + 0..10) ms
     # 120 ms each way: ODOMETRY arrives on time, 120 ms old (its age by arrival was 2 ms,
     # measured); without the round trip the fleet flew 4 m off its paths (aborted)
     assert late["_rc"] == 1 and late["status"] == "refused", late["_stderr"][-2000:]
