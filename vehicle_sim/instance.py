@@ -194,7 +194,7 @@ class VehicleInstance:
             return v if math.isfinite(v) else 0.0
 
         cm = self.commander
-        extra: list[bytes] = []
+        extra: list[Any] = []  # messages sent after the ACK, packed after it (signed in order)
         if c == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
             landed = self.snapshot().landed
             result = cm.arm(msg.param1 >= 0.5, finite(msg.param2) == FORCE_DISARM, landed, t)
@@ -210,15 +210,15 @@ class VehicleInstance:
         elif c == mavlink2.MAV_CMD_REQUEST_MESSAGE:
             msg_id = int(msg.param1)
             if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-                extra = [telemetry.autopilot_version(self.mav, self.sysid).pack(self.mav)]
+                extra = [telemetry.autopilot_version(self.mav, self.sysid)]
                 result = Result.ACCEPTED
             elif msg_id in telemetry.BUILDERS:
-                extra = [telemetry.BUILDERS[msg_id](self.mav, self.snapshot()).pack(self.mav)]
+                extra = [telemetry.BUILDERS[msg_id](self.mav, self.snapshot())]
                 result = Result.ACCEPTED
             else:
                 result = Result.UNSUPPORTED
         elif c == mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            extra = [telemetry.autopilot_version(self.mav, self.sysid).pack(self.mav)]
+            extra = [telemetry.autopilot_version(self.mav, self.sysid)]
             result = Result.ACCEPTED
         elif c == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._set_interval(int(msg.param1), msg.param2, t)
@@ -229,7 +229,8 @@ class VehicleInstance:
             result = Result.ACCEPTED
         else:
             result = Result.UNSUPPORTED
-        return self._ack(msg, c, result) + extra
+        acks = self._ack(msg, c, result)
+        return acks + [m.pack(self.mav) for m in extra]
 
     def _set_mode(self, mode: FlightMode, t: float) -> int:
         s = self.snapshot()

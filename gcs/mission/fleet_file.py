@@ -41,6 +41,8 @@ class FleetVehicle:
     sysid: int
     autopilot: str | None = None
     """What the vehicle's HEARTBEAT must say (a key of AUTOPILOT_IDS); None: any."""
+    firmware: str | None = None
+    """The version its AUTOPILOT_VERSION must report, as "1.16" or "1.16.0" (None: any)."""
     odometry_hz: float | None = None
     """ODOMETRY's rate on this vehicle's link (None: 4x the control rate, at most 100 Hz)."""
     capacity_bytes_per_s: float | None = None
@@ -58,7 +60,17 @@ class FleetFile:
 
 
 def _vehicle(t: Table, names: tuple[str, ...]) -> FleetVehicle:
-    t.check_keys({"name", "endpoint", "sysid", "autopilot", "odometry_hz", "capacity_bytes_per_s"})
+    t.check_keys(
+        {
+            "name",
+            "endpoint",
+            "sysid",
+            "autopilot",
+            "firmware",
+            "odometry_hz",
+            "capacity_bytes_per_s",
+        }
+    )
     name = t.string("name")
     if name not in names:
         raise t.error("name", f"is no vehicle of the mission ({', '.join(names)})", name)
@@ -71,6 +83,9 @@ def _vehicle(t: Table, names: tuple[str, ...]) -> FleetVehicle:
     if sysid > 255:
         raise t.error("sysid", "must be 1..255", sysid)
     autopilot = t.string("autopilot", "any", ("any", *AUTOPILOT_IDS))
+    firmware = t.string("firmware") if t.has("firmware") else None
+    if firmware is not None and not all(p.isdigit() for p in firmware.split(".")):
+        raise t.error("firmware", 'must be a version such as "1.16" or "1.16.0"', firmware)
     odometry = t.number("odometry_hz", 0.0, minimum=1.0) if t.has("odometry_hz") else None
     capacity = (
         t.number("capacity_bytes_per_s", 0.0, minimum=1.0)
@@ -78,7 +93,13 @@ def _vehicle(t: Table, names: tuple[str, ...]) -> FleetVehicle:
         else endpoint.bytes_per_s()
     )
     return FleetVehicle(
-        name, endpoint, sysid, None if autopilot == "any" else autopilot, odometry, capacity
+        name,
+        endpoint,
+        sysid,
+        None if autopilot == "any" else autopilot,
+        firmware,
+        odometry,
+        capacity,
     )
 
 

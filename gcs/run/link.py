@@ -78,6 +78,10 @@ class VehicleLink:
         """Where the vehicle is (PX4 SITL's layout: udp to its port, bound to the ground's)."""
         self.autopilot = autopilot
         """The MAV_AUTOPILOT its heartbeat must carry (a fleet file's ``autopilot``)."""
+        self.firmware: str | None = None
+        """major.minor.patch of its AUTOPILOT_VERSION, once asked for (check_firmware)."""
+        self.expected_firmware: str | None = None
+        """The version the fleet file says it runs (None: any)."""
         self.odometry_hz: float | None = None
         """ODOMETRY's rate asked on this link (a fleet file's; None: from the control rate)."""
         self.channel: Channel | None = None
@@ -138,12 +142,12 @@ class VehicleLink:
             "COMMAND_ACK": self._command_ack,
             "PARAM_VALUE": self._param_value,
             "TIMESYNC": self._timesync,
+            "AUTOPILOT_VERSION": self._autopilot_version,
         }
         ignored = {
             "ATTITUDE_QUATERNION",
             "LOCAL_POSITION_NED",
             "HOME_POSITION",
-            "AUTOPILOT_VERSION",
             "ATTITUDE",
             "STATUSTEXT",
             *PX4_ONBOARD_EXTRAS,
@@ -274,6 +278,29 @@ class VehicleLink:
         sent = self._timesync_sent.pop(int(m.ts1), None) if m.tc1 != 0 else None
         if sent is not None:
             self.round_trips_s.append(now - sent)
+
+    def _autopilot_version(self, m: Any, now: float) -> None:
+        v = int(m.flight_sw_version)
+        self.firmware = f"{v >> 24 & 0xFF}.{v >> 16 & 0xFF}.{v >> 8 & 0xFF}"
+
+    async def check_firmware(self) -> None:
+        """Ask for AUTOPILOT_VERSION; a LinkError where it is not the one expected."""
+        want = self.expected_firmware
+        if want is None:
+            return
+        await self.command(
+            mavlink2.MAV_CMD_REQUEST_MESSAGE, float(mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        )
+        for _ in range(20):  # the message follows its ACK
+            if self.firmware is not None:
+                break
+            await asyncio.sleep(0.05)
+        got = self.firmware
+        if got is None or not (got == want or got.startswith(want + ".")):
+            raise LinkError(
+                f"{self.name}: its AUTOPILOT_VERSION says firmware {got or 'nothing'}, the "
+                f"fleet file says {want}"
+            )
 
     def _param_value(self, m: Any, now: float) -> None:
         name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()

@@ -107,7 +107,8 @@ class FleetService:
         ]
         if opt.fleet is not None:
             for lk in self.links:
-                lk.odometry_hz = opt.fleet.of(lk.name).odometry_hz
+                fv = opt.fleet.of(lk.name)
+                lk.odometry_hz, lk.expected_firmware = fv.odometry_hz, fv.firmware
         self.hub = LinkHub(self.links)
         bus_key = gamma_key(key) if key is not None else None
         self.bus = GammaBus(m, self.local, transport, bus_key, wall_clock, say)
@@ -184,6 +185,7 @@ class FleetService:
         """From the first heartbeat to the take-off: the plan, the vehicles' frame offsets."""
         steps, opt = self.steps, self.opt
         await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._where_looked)
+        await steps.each(lambda lk: lk.check_firmware())
         origin = steps.origin_offsets(opt.align_origins or opt.px4_dir is not None)
         rate = self.m.mission.control_rate_hz
         await steps.each(lambda lk: lk.configure_streams(odometry_rate_hz(rate, lk.odometry_hz)))

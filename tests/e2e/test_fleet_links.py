@@ -141,6 +141,10 @@ def test_fleet_file_mistakes_are_one_line_each(tmp_path):
             "vehicles[1].capacity_bytes_per_s: differs from A's on the same endpoint",
         ),
         (fleet_toml(good).replace("sysid = 2\n", "sysid = 2\nodometry_hz = 0\n"), "odometry_hz"),
+        (
+            fleet_toml(good).replace("sysid = 2\n", 'sysid = 2\nfirmware = "v1.16"\n'),
+            "vehicles[1].firmware: must be a version such as",
+        ),
     ]
     for k, (text, expected) in enumerate(cases):
         f = tmp_path / f"fleet{k}.toml"
@@ -153,31 +157,40 @@ def test_fleet_file_mistakes_are_one_line_each(tmp_path):
 
 
 @REALTIME_B
-def test_a_vehicle_of_another_autopilot_is_refused_before_take_off(tmp_path):
-    """The fleet file says ArduPilot; vehicle-sim's heartbeat says PX4: refused at start-up
-    with one line, nothing armed."""
+def test_a_vehicle_of_another_autopilot_or_firmware_is_refused_before_take_off(tmp_path):
+    """The fleet file says ArduPilot, or PX4 1.15; vehicle-sim's heartbeat says PX4, its
+    AUTOPILOT_VERSION 1.16.0: refused at start-up with one line each time, nothing armed;
+    with "1.16" it is not refused there."""
     mission_file = tmp_path / "two.toml"
     mission_file.write_text(TWO)
     mission_file = signed(mission_file, tmp_path)
     m = load_mission(mission_file)
+    cases = [
+        ("ardupilot", None, "A: its HEARTBEAT says autopilot 12 (px4), the fleet file says 3"),
+        ("px4", "1.15", "A: its AUTOPILOT_VERSION says firmware 1.16.0, the fleet file says 1.15"),
+    ]
     with PtyCable() as radio:
-        fleet = tmp_path / "fleet.toml"
         entries = [("A", radio.url(0), 1), ("B", radio.url(0), 2)]
-        fleet.write_text(fleet_toml(entries, "ardupilot"))
         with vehicle_sims(m, [["A", "B"]], [radio.url(1)], tmp_path / "sims"):
-            r = gcs_cli(
-                "run",
-                mission_file,
-                "--fleet",
-                fleet,
-                "--out",
-                tmp_path / "run",
-                "--quiet",
-                *port_args(),
-                timeout=120,
-            )
-    assert r.returncode == 3, r.stderr
-    assert "A: its HEARTBEAT says autopilot 12 (px4), the fleet file says 3 (ardupilot)" in r.stderr
+            for k, (autopilot, firmware, said) in enumerate(cases):
+                fleet = tmp_path / f"fleet{k}.toml"
+                text = fleet_toml(entries, autopilot)
+                if firmware is not None:
+                    text = text.replace("sysid = ", f'firmware = "{firmware}"\nsysid = ')
+                fleet.write_text(text)
+                r = gcs_cli(
+                    "run",
+                    mission_file,
+                    "--fleet",
+                    fleet,
+                    "--out",
+                    tmp_path / f"run{k}",
+                    "--quiet",
+                    *port_args(),
+                    timeout=120,
+                )
+                assert r.returncode == 3 and said in r.stderr, r.stderr
+                assert "arm" not in r.stderr.lower(), r.stderr
 
 
 @REALTIME_B
