@@ -72,6 +72,15 @@ def vehicle_sims(
         end_processes(procs)
 
 
+def run_fleet(
+    mission: Path, fleet: Path, out: Path, *extra: str
+) -> subprocess.CompletedProcess[str]:
+    """``gcs run MISSION --fleet FLEET`` as a process (quiet), on free ports."""
+    return gcs_cli(
+        "run", mission, "--fleet", fleet, "--out", out, "--quiet", *extra, *port_args(), timeout=120
+    )
+
+
 def fleet_toml(entries: list[tuple[str, str, int]], autopilot: str = "px4") -> str:
     return "".join(
         f'[[vehicles]]\nname = "{n}"\nendpoint = "{url}"\nsysid = {sysid}\n'
@@ -178,17 +187,7 @@ def test_a_vehicle_of_another_autopilot_or_firmware_is_refused_before_take_off(t
                 if firmware is not None:
                     text = text.replace("sysid = ", f'firmware = "{firmware}"\nsysid = ')
                 fleet.write_text(text)
-                r = gcs_cli(
-                    "run",
-                    mission_file,
-                    "--fleet",
-                    fleet,
-                    "--out",
-                    tmp_path / f"run{k}",
-                    "--quiet",
-                    *port_args(),
-                    timeout=120,
-                )
+                r = run_fleet(mission_file, fleet, tmp_path / f"run{k}")
                 assert r.returncode == 3 and said in r.stderr, r.stderr
                 assert "arm" not in r.stderr.lower(), r.stderr
 
@@ -207,19 +206,7 @@ def test_a_vehicle_on_another_link_than_the_fleet_file_says_is_named_with_where_
         fleet = tmp_path / "fleet.toml"
         fleet.write_text(fleet_toml([("A", radio1.url(0), 1), ("B", radio2.url(0), 2)]))
         with vehicle_sims(m, [["A", "B"]], [radio1.url(1)], tmp_path / "sims"):
-            r = gcs_cli(
-                "run",
-                mission_file,
-                "--fleet",
-                fleet,
-                "--out",
-                tmp_path / "run",
-                "--quiet",
-                "--heartbeat-timeout-s",
-                "3",
-                *port_args(),
-                timeout=120,
-            )
+            r = run_fleet(mission_file, fleet, tmp_path / "run", "--heartbeat-timeout-s", "3")
     assert r.returncode == 3, r.stderr
     assert f"from B (sysid 2 on {radio2.url(0)}, but heard on {radio1.url(0)})" in r.stderr, (
         r.stderr
