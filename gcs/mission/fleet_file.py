@@ -8,6 +8,7 @@ It is separate from the mission, so that one mission flies on SITL or on hardwar
     endpoint = "serial:///dev/ttyUSB0?baud=57600"
     sysid = 1
     autopilot = "px4"                          # what its HEARTBEAT must say (optional)
+    firmware = "1.16"                          # and its AUTOPILOT_VERSION (optional)
 
     [[vehicles]]
     name = "B"
