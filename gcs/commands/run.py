@@ -189,12 +189,12 @@ def options(
 
     build, extra = _px4(args, mission)
     shard = _shard(args, mission)
-    fleet = getattr(args, "fleet_file", None)  # gcs agent's, made from its --link
+    fleet = getattr(args, "fleet_file", None)  # main's, or gcs agent's made from its --link
     if fleet is None and args.fleet is not None:
-        if build is not None:
-            raise MissionError(args.fleet, "--fleet", "flies vehicles out there, not --px4")
         fleet = load_fleet(args.fleet, mission, shard)
     if fleet is not None:
+        if build is not None:
+            raise MissionError(fleet.file, "--fleet", "flies vehicles out there, not --px4")
         refuse_overloaded(mission, fleet, shard)
     spawn = not args.no_spawn and fleet is None
     ports = run_ports(args, mission, shard, build is None and spawn)
@@ -291,6 +291,11 @@ def main(args: argparse.Namespace, who: str = "gcs run") -> int:
     from gcs.run.service import StartupError
 
     mission = load_mission(args.mission)
+    if args.fleet is not None and getattr(args, "fleet_file", None) is None:
+        from gcs.mission.fleet_file import keyed, load_fleet
+
+        args.fleet_file = load_fleet(args.fleet, mission, _shard(args, mission))
+        mission = keyed(mission, args.fleet_file)  # a key the fleet file names
     key = feasible(mission).signing_key
     try:
         opt = options(args, mission, key)

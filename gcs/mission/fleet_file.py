@@ -3,6 +3,8 @@
 It is separate from the mission, so that one mission flies on SITL or on hardware
 (``gcs run MISSION --fleet fleet.toml``)::
 
+    signing_key_file = "fleet.key"             # gcs keygen's, if the mission names none
+
     [[vehicles]]
     name = "A"                                 # a vehicle of the mission
     endpoint = "serial:///dev/ttyUSB0?baud=57600"
@@ -21,15 +23,16 @@ line naming the file, the key and the value (:class:`gcs.mission.errors.MissionE
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.mavlink.endpoint import Endpoint, EndpointError, parse_endpoint
 from gcs.mission.errors import MissionError
-from gcs.mission.schema import Mission
+from gcs.mission.schema import Mission, SecurityConfig
 from gcs.mission.table import Table, read_toml
 
-__all__ = ["FleetFile", "FleetVehicle", "load_fleet", "AUTOPILOT_IDS"]
+__all__ = ["FleetFile", "FleetVehicle", "load_fleet", "keyed", "AUTOPILOT_IDS"]
 
 AUTOPILOT_IDS = {"px4": 12, "ardupilot": 3, "generic": 0}
 """MAV_AUTOPILOT of a HEARTBEAT, by the name a fleet file gives it."""
@@ -55,6 +58,9 @@ class FleetVehicle:
 class FleetFile:
     file: str
     vehicles: tuple[FleetVehicle, ...]
+    signing_key_file: str | None = None
+    """The fleet's MAVLink signing key (``gcs keygen``), for a mission that names none; a path
+    relative to the fleet file's folder."""
 
     def of(self, name: str) -> FleetVehicle:
         return next(v for v in self.vehicles if v.name == name)
@@ -106,7 +112,14 @@ def _vehicle(t: Table, names: tuple[str, ...]) -> FleetVehicle:
 
 def parse_fleet(data: dict[str, object], file: str, mission: Mission) -> FleetFile:
     top = Table(file, "", data)
-    top.check_keys({"vehicles"})
+    top.check_keys({"vehicles", "signing_key_file"})
+    key_file = top.string("signing_key_file") if top.has("signing_key_file") else None
+    if key_file is not None and not Path(key_file).is_absolute():
+        key_file = str(Path(file).resolve().parent / key_file)
+    if key_file is not None and mission.security.signing:
+        raise top.error(
+            "signing_key_file", "the mission names a key already: give it in one of the two"
+        )
     names = tuple(v.name for v in mission.vehicles)
     tables = top.array_of_tables("vehicles")
     if not tables:
@@ -131,7 +144,21 @@ def parse_fleet(data: dict[str, object], file: str, mission: Mission) -> FleetFi
                     v.capacity_bytes_per_s,
                 )
         vehicles.append(v)
-    return FleetFile(file, tuple(vehicles))
+    return FleetFile(file, tuple(vehicles), key_file)
+
+
+def keyed(mission: Mission, fleet: FleetFile) -> Mission:
+    """The mission with the fleet file's signing key, where it names one (a key that cannot
+    be loaded is the fleet file's mistake, said so)."""
+    from gcs.mavlink.signing import SigningKeyError, load_key
+
+    if fleet.signing_key_file is None:
+        return mission
+    try:
+        load_key(fleet.signing_key_file)
+    except SigningKeyError as exc:
+        raise MissionError(fleet.file, "signing_key_file", str(exc)) from None
+    return dataclasses.replace(mission, security=SecurityConfig(fleet.signing_key_file))
 
 
 def load_fleet(

@@ -274,3 +274,40 @@ def test_gcs_run_refuses_to_leave_loopback_without_a_key(tmp_path: Path, extra, 
         parsed = build_parser().parse_args(["run", str(g), *args, *more, "--quiet"])
         opt = options(parsed, m, key)
         assert opt.signing_key == key
+
+
+def test_a_fleet_file_can_name_the_key_for_a_mission_that_names_none(tmp_path: Path):
+    """signing_key_file in the fleet file (relative to it): the run is signed with it, so off
+    loopback it is not refused; a key the mission names already, or one that cannot be
+    loaded, is the fleet file's mistake, in one line."""
+    from gcs.cli import build_parser
+    from gcs.commands.run import options
+    from gcs.mavlink.signing import load_key
+    from gcs.mission import load_mission
+    from gcs.mission.fleet_file import keyed, load_fleet
+
+    g = tmp_path / "g.toml"
+    g.write_text(GOOD)
+    assert gcs_cli("keygen", str(tmp_path / "fleet.key"), timeout=60).returncode == 0
+    body = "".join(
+        f'[[vehicles]]\nname = "{n}"\nendpoint = "udpin://0.0.0.0:14550"\nsysid = {i + 1}\n'
+        for i, n in enumerate(("A", "B"))
+    )
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text('signing_key_file = "fleet.key"\n' + body)
+    m = load_mission(g)
+    loaded = load_fleet(fleet, m)
+    signed = keyed(m, loaded)
+    assert signed.security.signing and not m.security.signing
+    args = build_parser().parse_args(["run", str(g), "--fleet", str(fleet), "--quiet"])
+    args.fleet_file = loaded  # as gcs run's main hands it on
+    key = load_key(tmp_path / "fleet.key")
+    assert options(args, signed, key).signing_key == key  # not refused: it is signed
+    fleet.write_text('signing_key_file = "missing.key"\n' + body)
+    r = gcs_cli("run", str(g), "--fleet", str(fleet), "--quiet", timeout=60)
+    assert r.returncode == 2 and f"{fleet}: signing_key_file: " in r.stderr, r.stderr
+    assert "no such key file" in r.stderr
+    g.write_text(GOOD + '\n[security]\nsigning_key_file = "fleet.key"\n')
+    fleet.write_text('signing_key_file = "fleet.key"\n' + body)
+    r = gcs_cli("run", str(g), "--fleet", str(fleet), "--quiet", timeout=60)
+    assert r.returncode == 2 and "the mission names a key already" in r.stderr, r.stderr
