@@ -4,6 +4,7 @@ and removed after it. Skipped, saying why, where namespaces cannot be made (not 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import shutil
@@ -12,23 +13,24 @@ from collections.abc import Iterator
 
 import pytest
 
-__all__ = ["two_hosts"]
+__all__ = ["two_hosts", "three_hosts", "make_hosts"]
 
 
 def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
 
 
-@pytest.fixture
-def two_hosts() -> Iterator[list[tuple[str, str, str]]]:
-    """Two namespaces, each (name, its address, the router's address on its link)."""
+@contextlib.contextmanager
+def make_hosts(n: int) -> Iterator[list[tuple[str, str, str]]]:
+    """n namespaces, each (name, its address, the address of the namespace that made them on
+    its link); they reach that namespace only, not each other."""
     if os.geteuid() != 0 or shutil.which("ip") is None:
         pytest.skip("network namespaces need root and iproute2's ip")
     tag = f"{os.getpid() % 10000}{random.randrange(100)}"
     net = random.randrange(16, 250)
     hosts, made = [], []
     try:
-        for k in (1, 2):
+        for k in range(1, n + 1):
             ns, veth = f"tcpf{tag}h{k}", f"tv{tag}h{k}"
             _ip("netns", "add", ns)
             made.append(("netns", ns))
@@ -48,6 +50,20 @@ def two_hosts() -> Iterator[list[tuple[str, str, str]]]:
         yield hosts
     finally:
         _remove(made)
+
+
+@pytest.fixture
+def two_hosts() -> Iterator[list[tuple[str, str, str]]]:
+    """Two namespaces, each (name, its address, the router's address on its link)."""
+    with make_hosts(2) as hosts:
+        yield hosts
+
+
+@pytest.fixture
+def three_hosts() -> Iterator[list[tuple[str, str, str]]]:
+    """Three: two for a fleet's shards, one for an outsider on the same router."""
+    with make_hosts(3) as hosts:
+        yield hosts
 
 
 def _remove(made: list[tuple[str, str]]) -> None:

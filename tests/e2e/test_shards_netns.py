@@ -30,8 +30,39 @@ def _listening(host: str, port: int, timeout: float = 20.0) -> None:
     raise AssertionError(f"no router on {host}:{port} after {timeout} s")
 
 
-def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, two_hosts):
-    (ns_a, addr_a, router_a), (ns_b, addr_b, router_b) = two_hosts
+OUTSIDER = """
+import json, os, sys, time
+import zenoh
+from gcs.network.payload import GammaMessage, encode, gamma_key
+router, mission, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
+c = zenoh.Config()
+c.insert_json5("mode", '"client"')
+c.insert_json5("connect/endpoints", json.dumps([router]))
+c.insert_json5("scouting/multicast/enabled", "false")
+session = zenoh.open(c)
+pubs = {v: session.declare_publisher(f"tcpf/{mission}/gamma/{v}") for v in "ABCD"}
+wrong = gamma_key(os.urandom(32))
+end, k, sent = time.time() + seconds, 0, 0
+while time.time() < end:
+    for v, pub in pubs.items():
+        fake = GammaMessage(v, 10**9 + k, 0.0, 50.0, 5.0)  # "far ahead, racing"
+        for payload in (encode(fake), encode(fake, wrong), os.urandom(40)):
+            pub.put(payload)
+            sent += 1
+    k += 1
+    time.sleep(0.02)
+print(sent)
+session.close()
+"""
+"""An outsider on the router's network: forged gamma on every agent's key, unauthenticated,
+with another key, and garbage."""
+
+
+def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, three_hosts):
+    """Besides the two hosts, an outsider in a third namespace on the same router publishes
+    forged gamma on every vehicle's key throughout: the signed fleet is not moved by it, and
+    each shard counts what it rejected."""
+    (ns_a, addr_a, router_a), (ns_b, addr_b, router_b), (ns_x, _, router_x) = three_hosts
     port = free_port_block(1, socket.SOCK_STREAM)
     router = subprocess.Popen(
         [sys.executable, "-m", "gcs", "router", "--listen", f"tcp/0.0.0.0:{port}"],
@@ -60,19 +91,46 @@ def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, two_
             text=True,
         )
         assert refused.returncode == 2 and f"--host {addr_a} leaves this host" in refused.stderr
-        sa, sb = fly_shards(
-            tmp_path,
-            ["--count", "2", *free_port_args(4)],
-            ["--host", addr_a, "--zenoh-router", f"tcp/{router_a}:{port}"],
-            ["--host", addr_b, "--zenoh-router", f"tcp/{router_b}:{port}"],
-            (["ip", "netns", "exec", ns_a], ["ip", "netns", "exec", ns_b]),
-            signed(CONFIGS / "square_swap_held.toml", tmp_path),
+        mission = CONFIGS / "square_swap_held.toml"
+        outsider = subprocess.Popen(
+            [
+                "ip",
+                "netns",
+                "exec",
+                ns_x,
+                sys.executable,
+                "-c",
+                OUTSIDER,
+                f"tcp/{router_x}:{port}",
+                "square_swap_held",
+                "60",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
+        try:
+            sa, sb = fly_shards(
+                tmp_path,
+                ["--count", "2", *free_port_args(4)],
+                ["--host", addr_a, "--zenoh-router", f"tcp/{router_a}:{port}"],
+                ["--host", addr_b, "--zenoh-router", f"tcp/{router_b}:{port}"],
+                (["ip", "netns", "exec", ns_a], ["ip", "netns", "exec", ns_b]),
+                signed(mission, tmp_path),
+            )
+        finally:
+            outsider.terminate()
+            attack_out, attack_err = outsider.communicate(timeout=20)
     finally:
         router.terminate()
         out, err = router.communicate(timeout=20)
     assert router.returncode == 0, err
     assert f"zenoh router listening on tcp/0.0.0.0:{port}" in out
     assert_they_waited_for_b(sa, sb)
+    assert "Traceback" not in attack_err, attack_err[-1500:]
+    for s in (sa, sb):  # each shard heard the outsider and let none of it through
+        kinds = s["network"]["gamma_rejected_by_kind"]
+        assert kinds.get("unauthenticated", 0) > 100 and kinds.get("bad MAC", 0) > 100, kinds
+        assert kinds.get("malformed", 0) > 100, kinds
     arrivals = [v["arrival_time_s"] for v in {**sa["vehicles"], **sb["vehicles"]}.values()]
     assert max(arrivals) - min(arrivals) < 0.1, arrivals
