@@ -23,7 +23,15 @@ from dataclasses import dataclass
 from typing import Literal
 from urllib.parse import parse_qs, urlsplit
 
-__all__ = ["Endpoint", "EndpointKind", "parse_endpoint", "EndpointError", "BAUD_RATES", "KINDS"]
+__all__ = [
+    "Endpoint",
+    "EndpointKind",
+    "parse_endpoint",
+    "EndpointError",
+    "BAUD_RATES",
+    "KINDS",
+    "is_loopback",
+]
 
 EndpointKind = Literal["udp", "udpin", "tcp", "tcpin", "serial"]
 KINDS: tuple[EndpointKind, ...] = ("udp", "udpin", "tcp", "tcpin", "serial")
@@ -45,6 +53,11 @@ BAUD_RATES = (
 )
 """The rates a serial port is opened at (termios' B constants; what telemetry radios and
 companion-computer UARTs use)."""
+
+
+def is_loopback(host: str) -> bool:
+    """An address of this host only (127/8, localhost, ::1)."""
+    return host.startswith("127.") or host in ("localhost", "::1")
 
 
 class EndpointError(ValueError):
@@ -70,9 +83,7 @@ class Endpoint:
     @property
     def remote(self) -> bool:
         """Leaves this host: the peer is not on loopback (a key should sign it, issue 25)."""
-        if self.kind == "serial":
-            return True
-        return not (self.host.startswith("127.") or self.host in ("localhost", "::1"))
+        return self.kind == "serial" or not is_loopback(self.host)
 
     def __str__(self) -> str:
         if self.kind == "serial":

@@ -27,15 +27,13 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.mavlink.conventions import AUTOPILOT_IDS
 from gcs.mavlink.endpoint import Endpoint, EndpointError, parse_endpoint
 from gcs.mission.errors import MissionError
 from gcs.mission.schema import Mission, SecurityConfig
 from gcs.mission.table import Table, read_toml
 
-__all__ = ["FleetFile", "FleetVehicle", "load_fleet", "keyed", "AUTOPILOT_IDS"]
-
-AUTOPILOT_IDS = {"px4": 12, "ardupilot": 3, "generic": 0}
-"""MAV_AUTOPILOT of a HEARTBEAT, by the name a fleet file gives it."""
+__all__ = ["FleetFile", "FleetVehicle", "load_fleet", "keyed"]
 
 
 @dataclass(frozen=True)

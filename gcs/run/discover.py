@@ -16,9 +16,9 @@ from typing import Any
 
 from gcs.mavlink.channel import Channel, open_channel
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from gcs.mavlink.conventions import AUTOPILOT_IDS, autopilot_name, firmware_text
 from gcs.mavlink.endpoint import Endpoint
 from gcs.mavlink.px4_modes import decode_custom_mode
-from gcs.mission.fleet_file import AUTOPILOT_IDS
 
 __all__ = ["Heard", "discover", "format_heard", "fleet_toml"]
 
@@ -43,8 +43,7 @@ class Heard:
 
     @property
     def autopilot_name(self) -> str:
-        name = next((k for k, v in AUTOPILOT_IDS.items() if v == self.autopilot), None)
-        return name or f"MAV_AUTOPILOT {self.autopilot}"
+        return autopilot_name(self.autopilot) or f"MAV_AUTOPILOT {self.autopilot}"
 
     @property
     def mode(self) -> str:
@@ -52,12 +51,6 @@ class Heard:
             return f"custom {self.custom_mode}"
         armed = "armed" if self.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED else "disarmed"
         return f"{decode_custom_mode(self.custom_mode).name}, {armed}"
-
-
-def _firmware(flight_sw_version: int) -> str:
-    """PX4's flight_sw_version: major, minor, patch and the release type, a byte each."""
-    v = flight_sw_version
-    return f"{v >> 24 & 0xFF}.{v >> 16 & 0xFF}.{v >> 8 & 0xFF}"
 
 
 class _Listener:
@@ -108,7 +101,7 @@ class _Listener:
                     )
                     ch.send(ask.pack(self.mav), sysid)
         elif kind == "AUTOPILOT_VERSION":
-            h.firmware = _firmware(msg.flight_sw_version)
+            h.firmware = firmware_text(msg.flight_sw_version)
         elif kind in ("LOCAL_POSITION_NED", "ODOMETRY"):
             h.position_ned = (float(msg.x), float(msg.y), float(msg.z))
         elif kind == "SYS_STATUS" and msg.battery_remaining >= 0:

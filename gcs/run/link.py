@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from gcs.control.so3 import quat_to_rot
 from gcs.mavlink.channel import Channel
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
+from gcs.mavlink.conventions import firmware_text
 from gcs.mavlink.endpoint import Endpoint
 from gcs.mavlink.hot import HotDecoder, single_frame_msgid
 from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS, UNUSED_STREAMS
@@ -71,6 +72,8 @@ class VehicleLink:
         clock: Callable[[], float] = time.perf_counter,
         signing_key: bytes | None = None,
         autopilot: int | None = None,
+        expected_firmware: str | None = None,
+        odometry_hz: float | None = None,
     ) -> None:
         self.name = name
         self.sysid = sysid
@@ -80,9 +83,9 @@ class VehicleLink:
         """The MAV_AUTOPILOT its heartbeat must carry (a fleet file's ``autopilot``)."""
         self.firmware: str | None = None
         """major.minor.patch of its AUTOPILOT_VERSION, once asked for (check_firmware)."""
-        self.expected_firmware: str | None = None
+        self.expected_firmware = expected_firmware
         """The version the fleet file says it runs (None: any)."""
-        self.odometry_hz: float | None = None
+        self.odometry_hz = odometry_hz
         """ODOMETRY's rate asked on this link (a fleet file's; None: from the control rate)."""
         self.channel: Channel | None = None
         """The open link to it, set by the hub (gcs.run.link_hub), maybe shared with others."""
@@ -280,8 +283,7 @@ class VehicleLink:
             self.round_trips_s.append(now - sent)
 
     def _autopilot_version(self, m: Any, now: float) -> None:
-        v = int(m.flight_sw_version)
-        self.firmware = f"{v >> 24 & 0xFF}.{v >> 16 & 0xFF}.{v >> 8 & 0xFF}"
+        self.firmware = firmware_text(int(m.flight_sw_version))
 
     async def check_firmware(self) -> None:
         """Ask for AUTOPILOT_VERSION; a LinkError where it is not the one expected."""
@@ -320,21 +322,8 @@ class VehicleLink:
         """SET_MESSAGE_INTERVAL for ODOMETRY, not waited for: a link that does not stream it by
         itself (PX4's GCS or "normal" telemetry link, where the onboard link does), before
         configure_streams sets the rate the loop needs."""
-        self._send(
-            self.mav.command_long_encode(
-                self.sysid,
-                1,
-                mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
-                0,
-                float(mavlink2.MAVLINK_MSG_ID_ODOMETRY),
-                1e6 / hz,
-                0,
-                0,
-                0,
-                0,
-                0,
-            )
-        )
+        odometry = float(mavlink2.MAVLINK_MSG_ID_ODOMETRY)
+        self._send(self._command_long(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, odometry, 1e6 / hz))
 
     async def configure_streams(self, odometry_hz: float) -> None:
         """ODOMETRY at ``odometry_hz``, and the streams of UNUSED_STREAMS off (on PX4 and
@@ -438,16 +427,20 @@ class VehicleLink:
                 pending.pop(key, None)
         raise LinkError(f"{self.name}: {what} not answered")
 
+    def _command_long(self, command: int, confirmation: int, *params: float) -> Any:
+        """COMMAND_LONG to the vehicle, its unused parameters 0."""
+        p = [*params] + [0.0] * (7 - len(params))
+        return self.mav.command_long_encode(self.sysid, 1, command, confirmation, *p)
+
     async def command(
         self, command: int, *params: float, timeout: float = 1.0, retries: int = 3
     ) -> int:
         """COMMAND_LONG to the vehicle; the MAV_RESULT of its COMMAND_ACK."""
-        p = [*params] + [0.0] * (7 - len(params))
         return int(
             await self._request(
                 self._acks,
                 command,
-                lambda attempt: self.mav.command_long_encode(self.sysid, 1, command, attempt, *p),
+                lambda attempt: self._command_long(command, attempt, *params),
                 timeout,
                 retries,
                 f"command {command}",

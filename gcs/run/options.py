@@ -7,15 +7,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from gcs.mavlink.endpoint import is_loopback
 from gcs.mission.fleet_file import FleetFile
 from gcs.run.ports import Ports
 from gcs.viewer import LiveView
 
-__all__ = ["RunOptions", "exposed", "is_loopback"]
-
-
-def is_loopback(host: str) -> bool:
-    return host.startswith("127.") or host in ("localhost", "::1")
+__all__ = ["RunOptions", "exposed"]
 
 
 @dataclass(frozen=True)

@@ -31,9 +31,7 @@ from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
 from gcs.flightlog import FlightLogWriter, StepRecord, step_table
 from gcs.mavlink.budget import odometry_rate_hz
-from gcs.mavlink.conventions import MISSION_START_COMMAND
-from gcs.mavlink.endpoint import Endpoint
-from gcs.mission.fleet_file import AUTOPILOT_IDS
+from gcs.mavlink.conventions import AUTOPILOT_IDS, MISSION_START_COMMAND
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.payload import gamma_key
 from gcs.realtime import raise_priority
@@ -102,13 +100,7 @@ class FleetService:
                 opt.zenoh_router,
                 clock,
             )
-        self.links = [
-            VehicleLink(v.name, *self._where(v), clock, key, self._autopilot(v)) for v in self.local
-        ]
-        if opt.fleet is not None:
-            for lk in self.links:
-                fv = opt.fleet.of(lk.name)
-                lk.odometry_hz, lk.expected_firmware = fv.odometry_hz, fv.firmware
+        self.links = [self._link(v, clock, key) for v in self.local]
         self.hub = LinkHub(self.links)
         bus_key = gamma_key(key) if key is not None else None
         self.bus = GammaBus(m, self.local, transport, bus_key, wall_clock, say)
@@ -160,19 +152,19 @@ class FleetService:
         await self.launcher.start(self.say)
         await self.bus.open()
 
-    def _where(self, v: VehicleConfig) -> tuple[int, Endpoint]:
-        """The vehicle's system id and endpoint: the fleet file's, or PX4 SITL's layout."""
+    def _link(self, v: VehicleConfig, clock: Callable[[], float], key: bytes | None) -> VehicleLink:
+        """The vehicle's link: where the fleet file says it is, and what it must answer as; or
+        PX4 SITL's layout."""
         fleet = self.opt.fleet
         if fleet is None:
-            return v.instance + 1, self.opt.ports.endpoint(v.instance)
+            return VehicleLink(
+                v.name, v.instance + 1, self.opt.ports.endpoint(v.instance), clock, key
+            )
         fv = fleet.of(v.name)
-        return fv.sysid, fv.endpoint
-
-    def _autopilot(self, v: VehicleConfig) -> int | None:
-        """The MAV_AUTOPILOT the fleet file says the vehicle's heartbeat must carry."""
-        fleet = self.opt.fleet
-        name = None if fleet is None else fleet.of(v.name).autopilot
-        return None if name is None else AUTOPILOT_IDS[name]
+        autopilot = None if fv.autopilot is None else AUTOPILOT_IDS[fv.autopilot]
+        return VehicleLink(
+            v.name, fv.sysid, fv.endpoint, clock, key, autopilot, fv.firmware, fv.odometry_hz
+        )
 
     def _where_looked(self, name: str) -> str:
         """Where a vehicle was looked for, and where its system id was heard instead."""

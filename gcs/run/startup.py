@@ -20,8 +20,8 @@ import numpy as np
 
 from gcs.frames import enu_to_ned
 from gcs.mavlink.codec import mavlink2
+from gcs.mavlink.conventions import autopilot_name
 from gcs.mavlink.px4_modes import AutoSubMode, MainMode
-from gcs.mission.fleet_file import AUTOPILOT_IDS
 from gcs.mission.schema import VehicleConfig
 from gcs.run.errors import StartupError
 from gcs.run.launcher import Launcher
@@ -42,7 +42,7 @@ T = TypeVar("T")
 
 
 def _autopilot(mav_autopilot: int) -> str:
-    name = next((k for k, v in AUTOPILOT_IDS.items() if v == mav_autopilot), None)
+    name = autopilot_name(mav_autopilot)
     return f"{mav_autopilot} ({name})" if name else str(mav_autopilot)
 
 
