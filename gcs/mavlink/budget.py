@@ -74,10 +74,14 @@ def frame_bytes(msg_id: int, signed: bool) -> int:
     return FRAME_OVERHEAD + payload + (SIGNATURE_BYTES if signed else 0)
 
 
-def odometry_rate_hz(control_hz: float, asked_hz: float | None = None) -> float:
-    """ODOMETRY's rate: as asked (a fleet file's ``odometry_hz``) or 4x the control rate, at
-    most EKF2's."""
-    return min(asked_hz if asked_hz is not None else ODOMETRY_PER_CONTROL * control_hz, EKF2_HZ)
+def odometry_rate_hz(
+    control_hz: float,
+    asked_hz: float | None = None,
+    per_control: float = ODOMETRY_PER_CONTROL,
+) -> float:
+    """ODOMETRY's rate: as asked (a fleet file's ``odometry_hz``) or ``per_control`` times the
+    control rate (4, as gcs run asks), at most EKF2's."""
+    return min(asked_hz if asked_hz is not None else per_control * control_hz, EKF2_HZ)
 
 
 def vehicle_bytes_per_s(control_hz: float, odometry_hz: float, signed: bool) -> tuple[float, float]:
@@ -159,8 +163,8 @@ def fitting_rate_hz(
     not even MIN_CONTROL_HZ does."""
 
     def fits(hz: float) -> bool:
-        odo = asked_odometry_hz if asked_odometry_hz is not None else odometry_per_control * hz
-        d, u = vehicle_bytes_per_s(hz, min(odo, EKF2_HZ), signed)
+        odo = odometry_rate_hz(hz, asked_odometry_hz, odometry_per_control)
+        d, u = vehicle_bytes_per_s(hz, odo, signed)
         cap, lim = capacity_bytes_per_s, vehicle_in_limit_bytes_per_s
         return (cap is None or n_vehicles * (d + u) <= USABLE * cap) and (lim is None or d <= lim)
 

@@ -103,10 +103,11 @@ class ControlLoop:
         self.clock, self.say, self.progress = clock, say, progress
         self.stats = LoopStats()
         self.preflight: Preflight | None = None
+        """The real-time gate's figures over the hover before t = 0."""
         self._trips_from: list[int] | None = None
         """Each link's count of round trips when the pre-flight window began."""
         self._timesync_due = 0
-        """The real-time gate's figures over the hover before t = 0."""
+        """Control periods until the next TIMESYNC requests."""
         self.realtime_hold: str | None = None
         """Why the gate's hard limits held the fleet in flight (None: they did not)."""
         self.fleet_hold: Breach | None = None

@@ -64,6 +64,7 @@ def budget_rows(m: Mission, fleet: FleetFile) -> list[dict[str, Any]]:
     """gcs check's ``links``: each endpoint's traffic at the mission's rates."""
     rows = []
     for load in fleet_loads(m, fleet):
+        hz, one = (None, None) if load.fits else _fitting(m, fleet, load)
         rows.append(
             {
                 "endpoint": load.endpoint,
@@ -73,10 +74,8 @@ def budget_rows(m: Mission, fleet: FleetFile) -> list[dict[str, Any]]:
                 "capacity_bytes_per_s": load.capacity_bytes_per_s,
                 "use": load.use,
                 "fits": load.fits,
-                "fitting_control_rate_hz": None if load.fits else _fitting(m, fleet, load)[0],
-                "fitting_with_odometry_at_control_rate_hz": None
-                if load.fits
-                else _fitting(m, fleet, load)[1],
+                "fitting_control_rate_hz": hz,
+                "fitting_with_odometry_at_control_rate_hz": one,
             }
         )
     return rows
