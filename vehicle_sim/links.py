@@ -154,7 +154,7 @@ class HostLinks:
         PX4 on a radio link ignores what is for another system)."""
 
         def deliver() -> None:
-            self._sender = frame_sysid(data) if len(data) > 5 else None
+            self._sender = frame_sysid(data)
             for inst in insts:
                 self.deliver(inst, data, src, "api")
 

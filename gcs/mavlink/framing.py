@@ -20,7 +20,7 @@ from __future__ import annotations
 from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.hot import HEADER, INCOMPAT_SIGNED, SIGNATURE, crc16
 
-__all__ = ["FrameSplitter", "frame_sysid", "frames_of", "MAX_BUFFER"]
+__all__ = ["FrameSplitter", "frame_sysid", "MAX_BUFFER"]
 
 STX_V2 = mavlink2.PROTOCOL_MARKER_V2
 STX_V1 = mavlink2.PROTOCOL_MARKER_V1
@@ -31,9 +31,14 @@ MAX_BUFFER = 1 << 16
 _CRC_EXTRA = {int(msgid): int(cls.crc_extra) for msgid, cls in mavlink2.mavlink_map.items()}
 
 
-def frame_sysid(frame: bytes) -> int:
-    """The sender's system id of one frame (MAVLink 2 or 1)."""
-    return frame[5] if frame[0] == STX_V2 else frame[3]
+def frame_sysid(data: bytes) -> int | None:
+    """The sender's system id of the frame ``data`` starts with (MAVLink 2 or 1); None where
+    it starts with no frame header (raw bytes: the parsers judge the rest)."""
+    if len(data) > 5 and data[0] == STX_V2:
+        return data[5]
+    if len(data) > 3 and data[0] == STX_V1:
+        return data[3]
+    return None
 
 
 def _frame_length(buf: bytearray, i: int) -> int | None:
@@ -126,20 +131,3 @@ def _next_start(buf: bytearray, i: int) -> int:
     if a < 0:
         return len(buf) if b < 0 else b
     return a if b < 0 else min(a, b)
-
-
-def frames_of(datagram: bytes) -> list[bytes]:
-    """The frames of one UDP datagram (most hold one; mavlink-router may pack several). A
-    datagram that is exactly one frame by its length comes back as it is, unchecked: the
-    parsers check it."""
-    if len(datagram) >= 3 and datagram[0] == STX_V2:
-        n = HEADER + datagram[1] + 2 + (SIGNATURE if datagram[2] & INCOMPAT_SIGNED else 0)
-        if n == len(datagram):
-            return [datagram]
-    elif (
-        len(datagram) >= 2
-        and datagram[0] == STX_V1
-        and HEADER_V1 + datagram[1] + 2 == len(datagram)
-    ):
-        return [datagram]
-    return FrameSplitter().feed(datagram)

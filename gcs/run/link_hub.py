@@ -17,19 +17,10 @@ from typing import Any
 
 from gcs.mavlink.channel import Channel, ChannelError, open_channel
 from gcs.mavlink.endpoint import Endpoint
-from gcs.mavlink.framing import STX_V1, STX_V2
+from gcs.mavlink.framing import frame_sysid
 from gcs.run.link import LinkError, VehicleLink
 
 __all__ = ["LinkHub"]
-
-
-def _sender(data: bytes) -> int | None:
-    """The system id of a datagram's (first) frame; None where it starts with no frame."""
-    if len(data) > 5 and data[0] == STX_V2:
-        return data[5]
-    if len(data) > 3 and data[0] == STX_V1:
-        return data[3]
-    return None
 
 
 class LinkHub:
@@ -82,7 +73,7 @@ class LinkHub:
         where = str(self.endpoints[k])
 
         def deliver(data: bytes, source: Any) -> None:
-            sysid = _sender(data)
+            sysid = frame_sysid(data)
             link = route.get(sysid) if sysid is not None else None
             if link is None:
                 if sysid is not None:

@@ -12,7 +12,7 @@ import pytest
 from gcs.mavlink.channel import ChannelError, open_channel
 from gcs.mavlink.codec import mavlink2, new_mav
 from gcs.mavlink.endpoint import EndpointError, parse_endpoint
-from gcs.mavlink.framing import FrameSplitter, frame_sysid, frames_of
+from gcs.mavlink.framing import FrameSplitter, frame_sysid
 from gcs.netutil import free_port_block
 
 
@@ -101,10 +101,9 @@ def test_frames_come_out_of_noise_in_pieces_of_any_size():
     assert {frame_sysid(f) for f in got} == {3, 7}
 
 
-def test_a_datagram_of_several_frames_is_split():
-    fs = _frames(5, 3)
-    assert frames_of(fs[0]) == [fs[0]]
-    assert frames_of(b"".join(fs)) == fs
+def test_a_datagram_that_starts_with_no_frame_has_no_sender():
+    (f,) = _frames(5, 1)
+    assert frame_sysid(f) == 5 and frame_sysid(b"\x00" + f) is None and frame_sysid(b"") is None
 
 
 def test_pymavlink_parses_what_the_splitter_gives():
