@@ -144,7 +144,7 @@ def recording_costs(steps: int = 300) -> list[tuple[int, float, float]]:
 
     from gcs.fleet.plan import build_plan
     from gcs.fleet.tick import FleetTick, TickIn, standing_odometry
-    from gcs.flightlog import FlightLogWriter, StepRecord
+    from gcs.flightlog import FlightLogWriter, StepRecord, step_frame
     from gcs.mission import parse_mission
     from gcs.mission.generate import RingSpec, ring_mission
     from gcs.network.schedule import LinkSchedule
@@ -164,7 +164,8 @@ def recording_costs(steps: int = 300) -> list[tuple[int, float, float]]:
         recs = []
         for k in range(steps):
             o = tick(k, TickIn(-plan.pre_s + k * dt, odo, flags, ~flags, []))
-            recs.append(StepRecord(o.step, o.x, o.v, o.R, o.rates_frd, o.thrust, links))
+            record = StepRecord(o.step, o.x, o.v, o.R, o.rates_frd, o.thrust, links)
+            recs.append(step_frame(record))
         best_csv = best_mcap = np.inf
         with tempfile.TemporaryDirectory() as d:
             for r in range(3):

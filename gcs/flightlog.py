@@ -46,9 +46,12 @@ __all__ = [
     "FlightLogWriter",
     "FlightLog",
     "StepKeeper",
+    "StepFrame",
     "StepRecord",
     "read_log",
+    "step_frame",
     "step_table",
+    "NUMERIC",
 ]
 
 PHASE_NAMES = {p.value: p.name.lower() for p in Phase}
@@ -79,6 +82,8 @@ COLUMNS = (
 _N_NUMERIC = len(COLUMNS) - 7  # all but t, vehicle, phase, the flags, links_up, neighbours
 _NUMERIC = [c for c in COLUMNS if c not in ("t", "vehicle", "phase", "links_up", "neighbours")]
 """The numeric columns, in file order: the keys of a :class:`FlightLog`'s ``num``."""
+NUMERIC = tuple(_NUMERIC)
+_COL = {c: k for k, c in enumerate(_NUMERIC)}
 
 
 @dataclass(frozen=True)
@@ -134,6 +139,42 @@ def step_table(rec: StepRecord) -> Array:
     )
 
 
+@dataclass(frozen=True)
+class StepFrame:
+    """One control step of N vehicles as the flight's files and views read it (log.csv, the
+    summary's steps, flight.mcap and the live view): its numbers in file order, phases,
+    attitudes and link masks. Made from a control step (:func:`step_frame`), or from the
+    steps that agents publish (gcs.monitor), so that every sink reads one form."""
+
+    t: float
+    """Mission time, s."""
+    phase: NDArray[np.int64]
+    """(N,) :class:`gcs.fleet.controller.Phase` values."""
+    table: Array
+    """(N, len(NUMERIC)) the numeric columns (:func:`step_table`)."""
+    R: Array
+    """(N, 3, 3) attitudes, body FLU in ENU."""
+    links_up: NDArray[np.bool_]
+    """(N, fleet) links the schedule has up now, row i hearing column j."""
+    linked: NDArray[np.bool_]
+    """(N, fleet) neighbours used in eq 29 now."""
+
+    def col(self, name: str) -> Array:
+        """(N,) one numeric column."""
+        return self.table[:, _COL[name]]
+
+    def vec(self, key: str) -> Array:
+        """(N, 3) for one of pos, vel, xd, ex, ev, eR, w, rate, dhat."""
+        k = _COL[_VEC[key][0]]
+        return self.table[:, k : k + 3]
+
+
+def step_frame(rec: StepRecord) -> StepFrame:
+    """The frame of a control step."""
+    step = rec.step
+    return StepFrame(step.t, step.phase, step_table(rec), rec.R, rec.links_up, step.linked)
+
+
 class _LinkNames:
     """'+'-joined names of the columns set in a link mask's rows, cached by mask."""
 
@@ -184,23 +225,20 @@ class FlightLogWriter:
         self.rows = 0
         self._links = _LinkNames(self.fleet_names)
 
-    def write(
-        self, rec: StepRecord, rows: NDArray[np.bool_] | None = None, table: Array | None = None
-    ) -> None:
-        """Rows for every vehicle (or those in ``rows``) at one control step; ``table`` is
-        :func:`step_table` of ``rec`` if the caller has it already."""
-        step, links_up = rec.step, rec.links_up
-        t = _fmt(step.t)
-        values = (step_table(rec) if table is None else table).tolist()
+    def write(self, frame: StepFrame, rows: NDArray[np.bool_] | None = None) -> None:
+        """Rows for every vehicle (or those in ``rows``) at one control step."""
+        links_up, linked, phase = frame.links_up, frame.linked, frame.phase
+        t = _fmt(frame.t)
+        values = frame.table.tolist()
         which = range(len(self.names)) if rows is None else np.flatnonzero(rows).tolist()
         # one formatting of every row of the step: the vehicle's text fields, its numbers,
         # its flags and its link names, in file order
         fields: list[object] = []
         for i in which:
-            fields += (t, self.names[i], PHASE_NAMES[int(step.phase[i])])
+            fields += (t, self.names[i], PHASE_NAMES[int(phase[i])])
             fields += values[i][:_N_NUMERIC]
             fields += (int(values[i][_N_NUMERIC]), int(values[i][_N_NUMERIC + 1]))
-            fields += (self._links.row(links_up[i]), self._links.row(step.linked[i]))
+            fields += (self._links.row(links_up[i]), self._links.row(linked[i]))
         self._fh.write((self._row_fmt * len(which)) % tuple(fields))
         self.rows += len(which)
         now = self._clock()
@@ -246,13 +284,12 @@ class StepKeeper:
         # every fleet's masks are over the same names: its own, or the whole fleet of a shard
         self._link_names = _LinkNames(self.names if fleet_names is None else list(fleet_names))
 
-    def keep(self, rec: StepRecord, table: Array | None = None) -> None:
-        step = rec.step
-        self._t.append(float(_fmt(step.t)))  # the time as written: 9.87, not 9.870000000000001
-        self._phase.append(step.phase.copy())
-        table = step_table(rec) if table is None else table
+    def keep(self, frame: StepFrame) -> None:
+        self._t.append(float(_fmt(frame.t)))  # the time as written: 9.87, not 9.870000000000001
+        self._phase.append(frame.phase.copy())
+        table = frame.table
         self._table.append(table if self._all else table[:, self._cols])
-        self._links.append((rec.links_up, step.linked))
+        self._links.append((frame.links_up, frame.linked))
 
     def log(self, fleet: int = 0, steps: int | None = None) -> FlightLog:
         """Fleet ``fleet``'s first ``steps`` steps (all kept steps by default)."""

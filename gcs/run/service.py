@@ -29,7 +29,7 @@ from typing import Any
 from gcs.check import mission_signing_key
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
-from gcs.flightlog import FlightLogWriter, StepRecord, step_table
+from gcs.flightlog import FlightLogWriter, StepRecord, step_frame
 from gcs.mavlink.budget import odometry_rate_hz
 from gcs.mavlink.conventions import AUTOPILOT_IDS, MISSION_START_COMMAND
 from gcs.mission.schema import Mission, VehicleConfig
@@ -236,12 +236,12 @@ class FleetService:
         keeper = self.record.keep_steps()
 
         def on_step(rec: StepRecord, t: float) -> None:
-            table = step_table(rec)
-            log.write(rec, table=table)
-            keeper.keep(rec, table)
+            frame = step_frame(rec)
+            log.write(frame)
+            keeper.keep(frame)
             if self.recorder is not None:  # log time: wall time, as mission time has it
                 wall_t = t0_wall + t
-                self.recorder.write(rec, round(wall_t * 1e9), wall_t)
+                self.recorder.write(frame, round(wall_t * 1e9), wall_t)
 
         start = self.record.t_start_local = self.watch.start = self.clock()
         self.say(f"take-off; control loop at {self.record.priority}")

@@ -20,9 +20,7 @@ import traceback
 from multiprocessing.connection import Connection
 from pathlib import Path
 
-import numpy as np
-
-from gcs.flightlog import FlightLogWriter, StepRecord
+from gcs.flightlog import FlightLogWriter, StepFrame
 from gcs.mission.schema import Mission
 
 __all__ = ["ExportError", "Exports"]
@@ -54,10 +52,10 @@ def _write(
                 break
             if item is None:
                 break
-            k, step, table = item
-            log.write(step, table=table)
+            k, frame = item
+            log.write(frame)
             if rec is not None:  # log time: the simulation's, from the take-off
-                rec.write(step, round(k * dt * 1e9))
+                rec.write(frame, round(k * dt * 1e9))
     except BaseException:
         errors.send(traceback.format_exc(limit=3).strip().splitlines()[-1])
         raise
@@ -89,10 +87,10 @@ class Exports:
                 why = self._errors.recv()
         return ExportError(f"writing log.csv / flight.mcap failed: {why}")
 
-    def write(self, k: int, step: StepRecord, table: np.ndarray) -> None:
-        """Step k (its record and :func:`gcs.flightlog.step_table`) to the files."""
+    def write(self, k: int, frame: StepFrame) -> None:
+        """Step k's frame to the files."""
         try:
-            self._send.send((k, step, table))
+            self._send.send((k, frame))
         except (BrokenPipeError, ConnectionResetError):
             raise self._failed() from None
 

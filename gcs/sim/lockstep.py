@@ -23,7 +23,7 @@ import numpy as np
 
 from gcs.fleet.plan import FlightPlan, build_plan, stack_plans
 from gcs.fleet.tick import FleetTick, TickIn
-from gcs.flightlog import FlightLog, StepKeeper, StepRecord, step_table
+from gcs.flightlog import FlightLog, StepFrame, StepKeeper, StepRecord, step_frame
 from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import ReceiveFilter
@@ -40,8 +40,8 @@ PHYSICS_MIN_HZ = 500.0
 PROGRESS_EVERY = 100
 """Control steps between two reports of ``on_progress``."""
 
-StepHook = Callable[[int, StepRecord, np.ndarray], None]
-"""Called after every control step of a single run: (k, record, :func:`step_table` of it)."""
+StepHook = Callable[[int, StepFrame], None]
+"""Called after every control step of a single run: (k, its frame)."""
 
 
 @dataclass(frozen=True)
@@ -209,11 +209,10 @@ def fly(
             if runs == 1
             else np.concatenate([now[id(sc)] for sc in schedules])
         )
-        rec = StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links)
-        table = step_table(rec)
-        keeper.keep(rec, table)
+        frame = step_frame(StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links))
+        keeper.keep(frame)
         if on_step is not None:
-            on_step(k, rec, table)
+            on_step(k, frame)
         finished = ctrl.finished_runs
         for r in flying:
             if finished[r]:  # its tracking bounds as they stand (a hover's vehicles fly on)

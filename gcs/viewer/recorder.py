@@ -29,7 +29,7 @@ from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from gcs.control.paths import PathSet
-from gcs.flightlog import StepRecord
+from gcs.flightlog import StepFrame
 from gcs.viewer import DEFAULT_PORT, LAYOUT_NAME, MCAP_NAME, LiveView, series
 from gcs.viewer import messages as fm
 from gcs.viewer.layout import layout_json
@@ -119,20 +119,20 @@ class FoxgloveRecorder:
         """The live server's port (the one bound, for port 0), or None."""
         return None if self.server is None else self.server.port
 
-    def write(self, rec: StepRecord, log_time_ns: int, wall_time: float | None = None) -> None:
+    def write(self, frame: StepFrame, log_time_ns: int, wall_time: float | None = None) -> None:
         """One step of every vehicle of ``names``."""
-        step, x = rec.step, rec.x
+        x = frame.vec("pos")
         ns = int(log_time_ns)
         if self.scene is None:
             assert self.paths is not None, "the paths are set before the first step"
             self.scene = fm.Scene(self.names, self.paths)
-        if step.t >= self._next_mission:
+        if frame.t >= self._next_mission:
             self.mission.log(self.scene.mission(ns), log_time=ns)
-            self._next_mission = step.t + MISSION_EVERY_S
-        self.tf.log(self.scene.transforms(x, rec.R, ns), log_time=ns)
-        self.references.log(self.scene.references(step.x_d, ns), log_time=ns)
-        self.links.log(self.scene.links(x, rec.links_up, self.cols, ns), log_time=ns)
-        msgs = self.encoder.encode(rec, wall_time)
+            self._next_mission = frame.t + MISSION_EVERY_S
+        self.tf.log(self.scene.transforms(x, frame.R, ns), log_time=ns)
+        self.references.log(self.scene.references(frame.vec("xd"), ns), log_time=ns)
+        self.links.log(self.scene.links(x, frame.links_up, self.cols, ns), log_time=ns)
+        msgs = self.encoder.encode(frame, wall_time)
         for ch, msg in zip(self.series, msgs, strict=True):
             ch.base.log(msg, ns)
 

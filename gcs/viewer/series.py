@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.fleet.controller import Phase
-from gcs.flightlog import StepRecord
+from gcs.flightlog import StepFrame
 
 __all__ = ["SCHEMA_NAME", "SCHEMA_TEXT", "SCALARS", "VECTORS", "SeriesEncoder", "vehicle_topic"]
 
@@ -102,40 +102,40 @@ class SeriesEncoder:
         self.fleet_names = list(fleet_names)
         self._tails: dict[tuple[object, ...], bytes] = {}
 
-    def encode(self, rec: StepRecord, wall_time: float | None = None) -> list[bytes]:
+    def encode(self, frame: StepFrame, wall_time: float | None = None) -> list[bytes]:
         """One message per vehicle of ``names``, in their order."""
-        step, links_up = rec.step, rec.links_up
-        pf = step.out.pf
         n = len(self.names)
+        col, vec = frame.col, frame.vec
         floats = np.column_stack(
             [
-                np.full(n, step.t),
+                np.full(n, frame.t),
                 np.full(n, np.nan if wall_time is None else wall_time),
-                step.gamma,
-                step.gamma_dot,
-                step.out.gamma_ddot,
-                step.out.alpha_bar,
-                step.L_gamma,
-                np.linalg.norm(pf.e_x, axis=1),
-                np.linalg.norm(pf.e_v, axis=1),
-                np.linalg.norm(pf.e_R, axis=1),
-                pf.psi,
-                pf.f,
-                rec.thrust_norm,
-                step.psi_d,
-                rec.x,
-                rec.v,
-                step.x_d,
-                pf.e_x,
-                pf.omega_c,
-                rec.rates_frd,
-                step.d_hat,
+                col("gamma"),
+                col("gamma_dot"),
+                col("gamma_ddot"),
+                col("alpha_bar"),
+                col("L_gamma"),
+                np.linalg.norm(vec("ex"), axis=1),
+                np.linalg.norm(vec("ev"), axis=1),
+                np.linalg.norm(vec("eR"), axis=1),
+                col("psi"),
+                col("f_n"),
+                col("thrust_norm"),
+                col("psi_d"),
+                vec("pos"),
+                vec("vel"),
+                vec("xd"),
+                vec("ex"),
+                vec("w"),
+                vec("rate"),
+                vec("dhat"),
             ]
         ).astype("<f8", copy=False)
         raw = floats.tobytes()
-        clipped = pf.thrust_clipped.tolist()
-        kept = step.out.kept_apart.tolist()
-        phases = step.phase.tolist()
+        clipped = (col("clipped") != 0).tolist()
+        kept = (col("kept_apart") != 0).tolist()
+        phases = frame.phase.tolist()
+        links_up, linked = frame.links_up, frame.linked
         out = []
         for i, name in enumerate(self.names):
             # what follows the floats changes only with the flags, the phase and the links:
@@ -146,12 +146,12 @@ class SeriesEncoder:
                 kept[i],
                 phases[i],
                 links_up[i].tobytes(),
-                step.linked[i].tobytes(),
+                linked[i].tobytes(),
             )
             tail = self._tails.get(key)
             if tail is None:
                 tail = self._tails[key] = self._tail(
-                    name, clipped[i], kept[i], phases[i], links_up[i], step.linked[i]
+                    name, clipped[i], kept[i], phases[i], links_up[i], linked[i]
                 )
             out.append(_CDR_LE + raw[i * _FIXED : (i + 1) * _FIXED] + tail)
         return out

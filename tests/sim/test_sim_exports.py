@@ -25,7 +25,7 @@ def steps():
     limit = lockstep.time_limit
     try:
         lockstep.time_limit = lambda plan: -plan.pre_s + 1.5  # type: ignore[assignment]
-        lockstep.fly([m], on_step=lambda k, rec, table: got.append((k, rec, table)))
+        lockstep.fly([m], on_step=lambda k, frame: got.append((k, frame)))
     finally:
         lockstep.time_limit = limit  # type: ignore[assignment]
     return m, got
@@ -35,16 +35,16 @@ def test_the_child_writes_the_bytes_the_flights_process_would(tmp_path, steps):
     m, got = steps
     (tmp_path / "child").mkdir()
     with Exports(tmp_path / "child", m, mcap=True) as exports:
-        for k, rec, table in got:
-            exports.write(k, rec, table)
+        for k, frame in got:
+            exports.write(k, frame)
     here = tmp_path / "here"
     here.mkdir()
     names = [v.name for v in m.vehicles]
     log = FlightLogWriter(here / "log.csv", names)
     rec_ = FoxgloveRecorder(names, build_plan(m).paths, mcap_path=here / MCAP_NAME)
-    for k, rec, table in got:
-        log.write(rec, table=table)
-        rec_.write(rec, round(k * 0.01 * 1e9))
+    for k, frame in got:
+        log.write(frame)
+        rec_.write(frame, round(k * 0.01 * 1e9))
     log.close()
     rec_.close()
     for name in ("log.csv", MCAP_NAME):
@@ -55,15 +55,15 @@ def test_a_crash_of_the_flight_leaves_every_step_it_logged(tmp_path, steps, monk
     m, got = steps
 
     def fly(missions, *, physics_hz, on_step):  # the flight fails after 40 steps
-        for k, rec, table in got[:40]:
-            on_step(k, rec, table)
+        for k, frame in got[:40]:
+            on_step(k, frame)
         raise RuntimeError("the flight broke")
 
     monkeypatch.setattr(runner, "fly", fly)
     with pytest.raises(RuntimeError, match="the flight broke"):
         runner.run_sim(m, tmp_path, mcap=False)
     log = read_log(tmp_path / "log.csv")
-    assert len(log.t) == 40 and log.t[-1] == got[39][1].step.t
+    assert len(log.t) == 40 and log.t[-1] == got[39][1].t
 
 
 def test_a_failure_of_the_child_is_an_export_error(tmp_path, steps):
@@ -71,8 +71,8 @@ def test_a_failure_of_the_child_is_an_export_error(tmp_path, steps):
     (tmp_path / "log.csv").mkdir()  # the child cannot open its file
     exports = Exports(tmp_path, m, mcap=False)
     with pytest.raises(ExportError, match="IsADirectoryError"):
-        for k, rec, table in got:
-            exports.write(k, rec, table)
+        for k, frame in got:
+            exports.write(k, frame)
         exports.close()
 
 

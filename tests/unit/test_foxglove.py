@@ -15,7 +15,7 @@ import pytest
 from gcs.cli import main
 from gcs.fleet.plan import build_plan
 from gcs.fleet.tick import FleetTick, TickIn, standing_odometry
-from gcs.flightlog import StepRecord
+from gcs.flightlog import StepRecord, step_frame
 from gcs.mission import load_mission
 from gcs.sim.runner import run_sim
 from gcs.viewer.layout import panel_ids, plot_paths
@@ -61,7 +61,7 @@ def test_steps_of_the_tick_read_back_field_for_field(tmp_path):
         t = -plan.pre_s + k * dt
         out = tick(k, TickIn(t, odo, flags, ~flags, []))
         logged = StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, links)
-        rec.write(logged, k * 10**7, 1e9 + t)
+        rec.write(step_frame(logged), k * 10**7, 1e9 + t)
         times.append(t)
         outs.append(out)
     rec.close()
