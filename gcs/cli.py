@@ -1,8 +1,8 @@
 """The ``gcs`` command: one module per subcommand in gcs/commands, each with its
 ``add_parser`` and its ``main``.
 
-    check, sim, sweep, run, agent, plot, variants, autopilots, bench (batch, cpu, run, px4), router,
-    results, layout, generate, keygen, fleet (budget)
+    check, sim, sweep, run, agent, monitor, plot, variants, autopilots, bench (batch, cpu,
+    run, px4), router, results, layout, generate, keygen, fleet (budget)
 
 A user's mistake (a bad mission file, a missing folder) is one line on stderr and exit code 2;
 nothing is started before the mission has been validated. Ctrl-C is exit code 130 (``gcs run``
@@ -24,6 +24,7 @@ from gcs.commands import (
     generate,
     keygen,
     layout,
+    monitor,
     plot,
     results,
     router,
@@ -43,6 +44,7 @@ COMMANDS = (
     sweep,
     run,
     agent,
+    monitor,
     plot,
     variants,
     autopilots,

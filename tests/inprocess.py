@@ -27,6 +27,8 @@ from typing import Any
 
 from gcs.check import mission_signing_key
 from gcs.mission.schema import Mission, VehicleConfig
+from gcs.monitor.options import MonitorOptions
+from gcs.monitor.service import Monitor
 from gcs.run.gamma_local import LocalTransport
 from gcs.run.ports import Ports, busy_simulator_ports, free_layout
 from gcs.run.service import FleetService, RunOptions
@@ -259,16 +261,24 @@ def _service(
     return InProcessRun(loop, service, launcher, transport, said)
 
 
-def _fly(loop: VirtualTimeLoop, runs: list[InProcessRun], act: Act | None) -> None:
-    """Every service to its end on the loop, ``act(runs[0])`` beside them."""
+def _fly(
+    loop: VirtualTimeLoop,
+    runs: list[InProcessRun],
+    act: Act | None,
+    beside: Callable[[], Awaitable[Any]] | None = None,
+) -> Any:
+    """Every service to its end on the loop, ``act(runs[0])`` beside them; and ``beside()``
+    with them (a ground monitor), whose result is returned."""
 
     async def one(run: InProcessRun) -> None:
         run.summary = await run.service.run()
 
-    async def main() -> None:
+    async def main() -> Any:
         side = asyncio.ensure_future(act(runs[0])) if act is not None else None
         try:
-            await asyncio.gather(*(one(r) for r in runs))
+            also = [beside()] if beside is not None else []
+            got = await asyncio.gather(*also, *(one(r) for r in runs))
+            return got[0] if also else None
         finally:
             if side is not None:
                 failed = side.done() and not side.cancelled() and side.exception()
@@ -279,7 +289,7 @@ def _fly(loop: VirtualTimeLoop, runs: list[InProcessRun], act: Act | None) -> No
                     raise failed
 
     try:
-        loop.run_until_complete(main())
+        return loop.run_until_complete(main())
     finally:
         loop.run_until_complete(loop.shutdown_asyncgens())
         loop.close()
@@ -312,6 +322,20 @@ def fly_shards_in_process(
     """The mission as ``gcs run --vehicles`` shards, one service each (out/<shard>), on one
     loop and one gamma bus: what the shards of one fleet on separate machines do, which meet
     only through gamma and the start barrier."""
+    runs, _ = fly_shards_with_monitor(m, out, shards, None, **options)
+    return runs
+
+
+def fly_shards_with_monitor(
+    m: Mission,
+    out: Path,
+    shards: list[tuple[str, ...]],
+    monitor: MonitorOptions | None,
+    act: Act | None = None,
+    **options: Any,
+) -> tuple[list[InProcessRun], Monitor | None]:
+    """:func:`fly_shards_in_process`, with a ground monitor on the same bus (given its
+    options; it has run when this returns) and ``act(first shard)`` beside them."""
     loop = VirtualTimeLoop()
     ports = free_layout(len(m.vehicles))
     bus = LocalTransport(loop.time)
@@ -327,5 +351,10 @@ def fly_shards_in_process(
             **options,
         )
         runs.append(_service(loop, m, opt, bus))
-    _fly(loop, runs, None)
-    return runs
+    watcher = None
+    if monitor is not None:
+        watcher = Monitor(
+            m, monitor, bus, clock=loop.time, wall_clock=loop.wall, say=lambda _: None
+        )
+    _fly(loop, runs, act, watcher.run if watcher is not None else None)
+    return runs, watcher

@@ -9,15 +9,19 @@ shards. So the 100 Hz commands and ODOMETRY stay on the vehicle's own wire, and 
 crosses the radio network; every vehicle brings its own CPU. A key is needed as soon as its
 link or its zenoh leaves the host (a serial port always does), unless ``--insecure``.
 
-Not built yet: a ground monitor that builds Foxglove's view, the progress line and a fleet
-summary from what the agents publish (each agent writes its own folder and summary, as a
-shard does).
+Each agent writes its own folder and summary, as a shard does, and publishes its steps (at
+``--publish-state``, the control rate by default) and its summary for ``gcs monitor``, the
+ground's view: the progress line, Foxglove, flight.mcap and the fleet's summary. An agent that
+hears no gamma from the others for ``realtime.hold_gamma_silence_s`` in the coordinated phase
+has lost the zenoh network: it holds, lands, and says so; one that loses its autopilot's
+telemetry says so and leaves it to the autopilot's offboard failsafe, as ``gcs run`` does.
 """
 
 from __future__ import annotations
 
 import argparse
 
+from gcs.commands.common import add_zenoh_args
 from gcs.mission import MissionError, load_mission
 
 
@@ -34,16 +38,21 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     a.add_argument("--sysid", type=int, default=1, help="the autopilot's system id (default 1)")
     a.add_argument("--odometry-hz", type=float, help="ODOMETRY's rate on the link")
     a.add_argument("--out", help="output folder (default runs/<mission>-agent-<vehicle>)")
-    a.add_argument("--zenoh-router", action="append", default=[], metavar="ENDPOINT")
-    a.add_argument("--zenoh-host", default="127.0.0.1")
-    a.add_argument("--zenoh-base-port", type=int)
+    add_zenoh_args(a, "the agents")
+    a.add_argument(
+        "--publish-state",
+        type=float,
+        metavar="HZ",
+        help="the rate of the steps published for gcs monitor (default: the control rate; "
+        "lower it on a slow radio network)",
+    )
     a.add_argument("--insecure", action="store_true", help="fly off loopback without a key")
     a.add_argument("--quiet", action="store_true")
     a.add_argument("--no-realtime", action="store_true")
     a.set_defaults(func=main)
 
 
-def _run_args(args: argparse.Namespace, out: str) -> argparse.Namespace:
+def _run_args(args: argparse.Namespace, out: str, control_hz: float) -> argparse.Namespace:
     """gcs run's options for this agent: the run command's defaults, then the agent's."""
     from gcs.commands import run
 
@@ -51,8 +60,8 @@ def _run_args(args: argparse.Namespace, out: str) -> argparse.Namespace:
     run.add_parser(p.add_subparsers(dest="command"))
     argv = ["run", args.mission, "--vehicles", args.vehicle, "--out", out, "--zenoh-host"]
     argv += [args.zenoh_host, *(x for r in args.zenoh_router for x in ("--zenoh-router", r))]
-    if args.zenoh_base_port is not None:
-        argv += ["--zenoh-base-port", str(args.zenoh_base_port)]
+    argv += ["--zenoh-base-port", str(args.zenoh_base_port)]
+    argv += ["--publish-state", str(args.publish_state or control_hz)]
     for flag in ("insecure", "quiet", "no_realtime"):
         if getattr(args, flag):
             argv.append("--" + flag.replace("_", "-"))
@@ -79,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
     if args.odometry_hz is not None and not args.odometry_hz >= 1.0:
         raise MissionError(args.mission, "--odometry-hz", "must be >= 1", args.odometry_hz)
     out = args.out or f"runs/{mission.mission.name}-agent-{args.vehicle}"
-    run_args = _run_args(args, out)
+    run_args = _run_args(args, out, mission.mission.control_rate_hz)
     vehicle = FleetVehicle(
         args.vehicle,
         endpoint,

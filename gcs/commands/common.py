@@ -8,9 +8,19 @@ from pathlib import Path
 from typing import Any
 
 from gcs.mission import MissionError
-from gcs.viewer import LAYOUT_NAME, MCAP_NAME
+from gcs.viewer import LAYOUT_NAME, MCAP_NAME, LiveView
 
-__all__ = ["EXIT_INVALID", "overrides", "print_warnings", "print_wrote", "write_text"]
+__all__ = [
+    "EXIT_INVALID",
+    "add_foxglove_args",
+    "add_zenoh_args",
+    "live_view",
+    "overrides",
+    "print_warnings",
+    "print_wrote",
+    "write_text",
+    "zenoh_routers",
+]
 
 EXIT_INVALID = 2
 """A user's mistake: one line on stderr, nothing started."""
@@ -29,6 +39,61 @@ def overrides(args: argparse.Namespace) -> dict[str, object]:
     if args.seed is not None:
         out["network.seed"] = args.seed
     return out
+
+
+def add_zenoh_args(p: argparse.ArgumentParser, who: str = "shards on other hosts") -> None:
+    """Where the fleet's zenoh network is: peers on --zenoh-host, or --zenoh-router."""
+    from gcs.run.options import RunOptions
+
+    p.add_argument("--zenoh-host", default=RunOptions.zenoh_host)
+    p.add_argument("--zenoh-base-port", type=int, default=RunOptions.zenoh_base_port)
+    p.add_argument(
+        "--zenoh-router",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="connect to this zenoh router (tcp/HOST:PORT, repeatable) as a client instead of "
+        f"peering on --zenoh-host: how {who} meet (see gcs router)",
+    )
+
+
+def zenoh_routers(args: argparse.Namespace) -> tuple[str, ...]:
+    """--zenoh-router's endpoints, each checked (a mistake: one line)."""
+    from gcs.run.gamma_zenoh import valid_endpoint
+
+    for ep in args.zenoh_router:
+        if not valid_endpoint(ep):
+            raise MissionError(args.mission, "--zenoh-router", "is not tcp/HOST:PORT", ep)
+    return tuple(args.zenoh_router)
+
+
+def add_foxglove_args(p: argparse.ArgumentParser) -> None:
+    from gcs.viewer import DEFAULT_PORT
+
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=DEFAULT_PORT,
+        metavar="PORT",
+        help="serve the flight live to Foxglove (WebSocket, ws://HOST:PORT; PORT defaults to "
+        f"{DEFAULT_PORT}, Foxglove's own default)",
+    )
+    p.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        help="address the live view listens on (default loopback only; 0.0.0.0 for all)",
+    )
+    p.add_argument("--no-mcap", action="store_true", help="do not write flight.mcap")
+
+
+def live_view(args: argparse.Namespace) -> LiveView | None:
+    """--foxglove's live view, its port checked."""
+    if args.foxglove is None:
+        return None
+    if not 0 <= args.foxglove <= 65535:
+        raise MissionError(args.mission, "--foxglove", "is not a port", args.foxglove)
+    return LiveView(args.foxglove_host, args.foxglove)
 
 
 def print_wrote(out: Path) -> None:

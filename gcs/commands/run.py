@@ -8,15 +8,17 @@ from pathlib import Path
 
 from gcs.commands.common import (
     EXIT_INVALID,
+    add_foxglove_args,
+    add_zenoh_args,
+    live_view,
     print_warnings,
     print_wrote,
+    zenoh_routers,
 )
 from gcs.mavlink.conventions import GCS_LINK_BASE
 from gcs.mission import Mission, MissionError, load_mission
 from gcs.run.options import RunOptions, exposed
 from gcs.run.ports import Ports
-from gcs.viewer import DEFAULT_PORT as DEFAULT_FOXGLOVE_PORT
-from gcs.viewer import LiveView
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -67,16 +69,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="GCS links of the vehicle-sim processes started here: instance i binds BASE+i "
         "and streams to 14550 for QGroundControl, as PX4 SITL does (0: none)",
     )
-    r.add_argument("--zenoh-host", default=RunOptions.zenoh_host)
-    r.add_argument("--zenoh-base-port", type=int, default=RunOptions.zenoh_base_port)
-    r.add_argument(
-        "--zenoh-router",
-        action="append",
-        default=[],
-        metavar="ENDPOINT",
-        help="connect to this zenoh router (tcp/HOST:PORT, repeatable) as a client instead of "
-        "peering on --zenoh-host: how shards on other hosts meet (see gcs router)",
-    )
+    add_zenoh_args(r)
     r.add_argument("--vehicle-timeout-s", type=float, default=RunOptions.vehicle_timeout_s)
     r.add_argument("--heartbeat-timeout-s", type=float, default=RunOptions.heartbeat_timeout_s)
     r.add_argument(
@@ -102,21 +95,14 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     r.add_argument("--px4-ulog", action="store_true", help="with --px4: keep PX4's ulog files")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_foxglove_args(r)
     r.add_argument(
-        "--foxglove",
-        nargs="?",
-        type=int,
-        const=DEFAULT_FOXGLOVE_PORT,
-        metavar="PORT",
-        help="serve the flight live to Foxglove (WebSocket, ws://HOST:PORT; PORT defaults to "
-        f"{DEFAULT_FOXGLOVE_PORT}, Foxglove's own default)",
+        "--publish-state",
+        type=float,
+        metavar="HZ",
+        help="publish the vehicles' steps at HZ (at most the control rate) and the summary on "
+        "zenoh, for gcs monitor",
     )
-    r.add_argument(
-        "--foxglove-host",
-        default="127.0.0.1",
-        help="address the live view listens on (default loopback only; 0.0.0.0 for all)",
-    )
-    r.add_argument("--no-mcap", action="store_true", help="do not write flight.mcap")
     r.add_argument(
         "--no-realtime",
         action="store_true",
@@ -183,7 +169,6 @@ def options(
     ``signing_key``: the mission's, loaded once (gcs.check.feasible)."""
     from gcs.machine import whole_cores
     from gcs.mission.fleet_file import load_fleet
-    from gcs.run.gamma_zenoh import valid_endpoint
     from gcs.run.link_budget import refuse_overloaded
     from gcs.run.spawn import vehicles_per_process
 
@@ -201,14 +186,13 @@ def options(
     out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
     if args.repeat < 1:
         raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
-    for ep in args.zenoh_router:
-        if not valid_endpoint(ep):
-            raise MissionError(args.mission, "--zenoh-router", "is not tcp/HOST:PORT", ep)
-    live = None
-    if args.foxglove is not None:
-        if not 0 <= args.foxglove <= 65535:
-            raise MissionError(args.mission, "--foxglove", "is not a port", args.foxglove)
-        live = LiveView(args.foxglove_host, args.foxglove)
+    routers = zenoh_routers(args)
+    live = live_view(args)
+    rate = mission.mission.control_rate_hz
+    if args.publish_state is not None and not 0.1 <= args.publish_state <= rate:
+        raise MissionError(
+            args.mission, "--publish-state", f"must be 0.1..{rate:g} Hz", args.publish_state
+        )
     count = args.count
     if count is None:
         flown = len(shard or mission.vehicles)
@@ -227,7 +211,7 @@ def options(
         ports=ports,
         zenoh_host=args.zenoh_host,
         zenoh_base_port=args.zenoh_base_port,
-        zenoh_router=tuple(args.zenoh_router),
+        zenoh_router=routers,
         vehicle_timeout_s=args.vehicle_timeout_s,
         heartbeat_timeout_s=args.heartbeat_timeout_s,
         align_origins=args.align_origins,
@@ -238,6 +222,7 @@ def options(
         px4_ulog=args.px4_ulog,
         foxglove=live,
         mcap=not args.no_mcap,
+        publish_state_hz=args.publish_state,
         signing_key=signing_key,
     )
     leaves = exposed(opt)

@@ -361,6 +361,7 @@ def _realtime(t: _Table) -> RealtimeConfig:
             "hold_tick_lateness_ms", d.hold_tick_lateness_ms, minimum=0.0
         ),
         hold_odometry_age_ms=t.number("hold_odometry_age_ms", d.hold_odometry_age_ms, minimum=0.0),
+        hold_gamma_silence_s=t.number("hold_gamma_silence_s", d.hold_gamma_silence_s, minimum=0.0),
     )
 
 

@@ -274,6 +274,12 @@ class RealtimeConfig:
     hold_odometry_age_ms: float = 500.0
     """In flight: the median over the live vehicles of their ODOMETRY age past this holds the
     fleet (one vehicle whose telemetry stops is lost, not held: the median), ms; 0: never."""
+    hold_gamma_silence_s: float = 3.0
+    """In flight: a process whose vehicles have neighbours flown elsewhere (an agent, a shard)
+    that has heard no gamma from any vehicle flown elsewhere for this long, outside its
+    scripted session outages, has lost the zenoh network: it holds its vehicles, then lands
+    them, s; 0: never. (One link that drops is the paper's case, flown through; every one at
+    once, for seconds, is a network that is gone.)"""
 
 
 @dataclass(frozen=True)

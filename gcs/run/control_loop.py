@@ -17,12 +17,14 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from gcs.fleet.controller import Phase
 from gcs.fleet.separation import Breach
 from gcs.fleet.tick import FleetTick, TickIn
-from gcs.flightlog import PHASE_NAMES, StepRecord
+from gcs.flightlog import StepFrame, StepRecord, step_frame
 from gcs.mavlink.codec import mavlink2
 from gcs.run.gamma_bus import GammaBus
 from gcs.run.link import LinkError, VehicleLink
+from gcs.run.progress import progress_line, show_progress
 from gcs.run.realtime_gate import Preflight, RealtimeGate
 from gcs.run.vehicle_watch import VehicleWatch
 
@@ -123,7 +125,7 @@ class ControlLoop:
         start: float,
         dt: float,
         limit_t: float,
-        on_step: Callable[[StepRecord, float], None],
+        on_step: Callable[[StepFrame, float], None],
     ) -> tuple[str, float]:
         """Fly from the loop clock's ``start`` until the controller has finished (completed),
         the gate refused (refused), the fleet was held or the time limit came (aborted);
@@ -144,7 +146,7 @@ class ControlLoop:
         return "aborted", t  # (the clock's ticks never end)
 
     def _period(
-        self, k: int, t: float, late: float, on_step: Callable[[StepRecord, float], None]
+        self, k: int, t: float, late: float, on_step: Callable[[StepFrame, float], None]
     ) -> str | None:
         """One period at mission time t: the status if the flight ends with it."""
         tick, bus = self.tick, self.bus
@@ -176,10 +178,13 @@ class ControlLoop:
         self.stats.step_ms.append((self.clock() - now) * 1e3)
         bus.publish(out.gamma_out)
         adj = bus.schedule.adjacency(t)[self._cols]
-        on_step(StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj), t)
+        frame = step_frame(
+            StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj)
+        )
+        on_step(frame, t)
         self.stats.steps += 1
-        if now - self._last_progress >= 0.5:
-            self._progress(out.step, out.estimates.linked)
+        if self.progress is not None and now - self._last_progress >= 0.5:
+            show_progress(self.progress, progress_line(frame, bus.local_names))
             self._last_progress = now
         if tick.ctrl.finished:
             return "completed"
@@ -222,6 +227,9 @@ class ControlLoop:
         gone = self.watch.gone()
         live = [a for a, lk in zip(ages, self.links, strict=True) if lk.name not in gone]
         why = self.gate.in_flight(lateness_s, live)
+        if why is None and bool(np.any(self.tick.ctrl.phase == Phase.COORDINATED)):
+            # gamma matters in the coordinated phase only (a neighbour that landed is silent)
+            why = self.gate.network_lost(self.bus.silence_s(t), self.bus.remote)
         if why is not None and self.realtime_hold is None:
             self.realtime_hold = why
             self._ending = True
@@ -254,18 +262,3 @@ class ControlLoop:
         for task in self._disarms.values():
             with contextlib.suppress(Exception):
                 await task
-
-    def _progress(self, step: Any, linked: Any) -> None:
-        out = self.progress
-        if out is None:
-            return
-        parts = []
-        for i, nm in enumerate(self.bus.local_names):
-            ex = float(np.linalg.norm(step.out.pf.e_x[i]))
-            parts.append(
-                f"{nm}: {PHASE_NAMES[int(step.phase[i])]} gamma {step.gamma[i]:6.2f} "
-                f"gd {step.gamma_dot[i]:4.2f} |e_x| {ex:5.2f} links {int(linked[i].sum())}"
-            )
-        tty = hasattr(out, "isatty") and out.isatty()
-        line = f"t {step.t:6.2f}  " + "  ".join(parts)
-        print(("\r\x1b[2K" + line) if tty else line, end="" if tty else "\n", file=out, flush=True)

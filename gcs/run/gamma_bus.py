@@ -27,7 +27,14 @@ from gcs.network.payload import GammaMessage, PayloadError, decode, encode
 from gcs.network.schedule import LinkSchedule
 from gcs.run.errors import StartupError
 
-__all__ = ["GammaBus", "GammaSessionLike", "GammaTransport", "GAMMA_FUTURE_TOLERANCE_S"]
+__all__ = [
+    "GammaBus",
+    "GammaSessionLike",
+    "GammaTransport",
+    "TapSession",
+    "Tap",
+    "GAMMA_FUTURE_TOLERANCE_S",
+]
 
 GAMMA_FUTURE_TOLERANCE_S = 1.0  # clocks of shards on other hosts may differ a little
 
@@ -35,6 +42,8 @@ OnGamma = Callable[[tuple[str, ...], bytes, float], None]
 """(the session's agents, the payload, its arrival time on the loop's clock)."""
 OnReady = Callable[[str, float], None]
 """(a vehicle, the wall time at which it was ready)."""
+Tap = Callable[[str, str, bytes], None]
+"""A ground monitor's listener: (kind: ready, state or summary; the vehicle; the payload)."""
 
 
 class GammaSessionLike(Protocol):
@@ -45,6 +54,9 @@ class GammaSessionLike(Protocol):
     async def close(self) -> None: ...
     def publish(self, vehicle: str, payload: bytes) -> None: ...
     def announce_ready(self, vehicle: str, wall_time: float) -> None: ...
+    def put(self, kind: str, vehicle: str, payload: bytes) -> None:
+        """Publish on ``tcpf/<mission>/<kind>/<vehicle>`` (the monitor's feed)."""
+        ...
 
 
 class GammaTransport(Protocol):
@@ -59,6 +71,15 @@ class GammaTransport(Protocol):
     def open_error(self, session: GammaSessionLike, exc: Exception) -> str | None:
         """One line for a session that failed to open, None for an error not its own."""
         ...
+
+    def tap(self, on_sample: Tap) -> TapSession:
+        """A ground monitor's session, which hears what the fleet's sessions ``put``."""
+        ...
+
+
+class TapSession(Protocol):
+    async def open(self) -> None: ...
+    async def close(self) -> None: ...
 
 
 class GammaBus:
@@ -112,6 +133,19 @@ class GammaBus:
         self._tasks: dict[str, asyncio.Task[None]] = {}
         self.received = 0
         self.rejected: dict[str, int] = {}
+        hosted = set(self.local_names)
+        self.remote = sorted(
+            {
+                n
+                for n in names
+                if n not in hosted
+                and any(self.schedule.base[self.gidx[r], self.gidx[n]] for r in hosted)
+            }
+        )
+        """The hosted vehicles' neighbours that are flown elsewhere (an agent's: all)."""
+        self.heard_remote_t = 0.0
+        """Mission time at which gamma from a vehicle flown elsewhere last came, or a scripted
+        outage of a hosted session ended (0 until then: silence counts from t = 0)."""
 
     # ------------------------------------------------------------ sessions
     def busy(self) -> list[str]:
@@ -160,6 +194,10 @@ class GammaBus:
         for msg in msgs:
             self.session_of[msg.sender].publish(msg.sender, encode(msg, self.key))
 
+    def put(self, kind: str, vehicle: str, payload: bytes) -> None:
+        """For the ground monitor (gcs.run.state_out): on the vehicle's session."""
+        self.session_of[vehicle].put(kind, vehicle, payload)
+
     # ----------------------------------------------------------------- in
     def reject(self, kind: str, n: int = 1) -> None:
         if n:
@@ -186,6 +224,8 @@ class GammaBus:
         if age > self.m.coordination.stale_after_s or age < -GAMMA_FUTURE_TOLERANCE_S:
             self.reject("stale or future send time")
             return
+        if msg.sender in self.remote:
+            self.heard_remote_t = max(self.heard_remote_t, now)
         for row in self.listeners[msg.sender]:
             receiver = self.local_names[row]
             if receiver in receivers:
@@ -202,6 +242,14 @@ class GammaBus:
             if self._up[self.local_names[row_of_global[r]]]
         ]
 
+    def silence_s(self, t: float) -> float | None:
+        """How long before mission time t gamma last came from a vehicle flown elsewhere;
+        None: there is none, or a hosted session is closed by the script (an outage the
+        mission asked for)."""
+        if not self.remote or not all(self._up.values()):
+            return None
+        return t - self.heard_remote_t
+
     # ---------------------------------------------------- scripted outages
     def script(self, t: float) -> None:
         """Close or reopen the session of a hosted vehicle as ``session_outages`` say; the
@@ -215,6 +263,7 @@ class GammaBus:
             if up:
                 rec = next(o for o in reversed(self.outages) if o["vehicle"] == name)
                 rec["reopened_at_s"] = t
+                self.heard_remote_t = max(self.heard_remote_t, t)  # silence counts anew
             else:
                 self.outages.append(
                     {

@@ -14,9 +14,9 @@ import asyncio
 from collections.abc import Callable
 
 from gcs.mission.schema import VehicleConfig
-from gcs.run.gamma_bus import GammaSessionLike, OnGamma, OnReady
+from gcs.run.gamma_bus import GammaSessionLike, OnGamma, OnReady, Tap
 
-__all__ = ["LocalTransport", "LocalSession"]
+__all__ = ["LocalTransport", "LocalSession", "LocalTap"]
 
 
 class LocalSession:
@@ -45,6 +45,25 @@ class LocalSession:
     def announce_ready(self, vehicle: str, wall_time: float) -> None:
         if self.is_open and vehicle in self.vehicles:
             self.hub.deliver(lambda s: s.on_ready(vehicle, wall_time))
+            self.hub.to_taps("ready", vehicle, repr(wall_time).encode())
+
+    def put(self, kind: str, vehicle: str, payload: bytes) -> None:
+        if self.is_open and vehicle in self.vehicles:
+            self.hub.to_taps(kind, vehicle, payload)
+
+
+class LocalTap:
+    """A ground monitor's session on the hub."""
+
+    def __init__(self, hub: LocalTransport, on_sample: Tap) -> None:
+        self.hub, self.on_sample = hub, on_sample
+
+    async def open(self) -> None:
+        self.hub.taps.append(self.on_sample)
+
+    async def close(self) -> None:
+        if self.on_sample in self.hub.taps:
+            self.hub.taps.remove(self.on_sample)
 
 
 def _if_open(s: LocalSession, call: Callable[[LocalSession], None]) -> None:
@@ -57,6 +76,13 @@ class LocalTransport:
         self.clock = clock
         self.open: list[LocalSession] = []
         """The open sessions, in the order they opened (deliveries keep it)."""
+        self.taps: list[Tap] = []
+        """Listeners to everything but gamma (a ground monitor): (kind, vehicle, payload)."""
+
+    def to_taps(self, kind: str, vehicle: str, payload: bytes) -> None:
+        loop = asyncio.get_running_loop()
+        for tap in list(self.taps):
+            loop.call_soon(tap, kind, vehicle, payload)
 
     def deliver(self, call: Callable[[LocalSession], None]) -> None:
         loop = asyncio.get_running_loop()
@@ -73,3 +99,6 @@ class LocalTransport:
 
     def open_error(self, session: GammaSessionLike, exc: Exception) -> str | None:
         return None
+
+    def tap(self, on_sample: Tap) -> LocalTap:
+        return LocalTap(self, on_sample)

@@ -23,15 +23,38 @@ import asyncio
 import json
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import zenoh
 
-from gcs.mission.schema import VehicleConfig
-from gcs.run.gamma_bus import OnGamma, OnReady
+from gcs.mission.schema import Mission, VehicleConfig
+from gcs.run.gamma_bus import OnGamma, OnReady, Tap
 from gcs.run.ports import busy_tcp_ports
 
-__all__ = ["GammaSession", "ZenohTransport", "endpoint", "router_config", "valid_endpoint"]
+__all__ = [
+    "GammaSession",
+    "ZenohTap",
+    "ZenohTransport",
+    "endpoint",
+    "router_config",
+    "valid_endpoint",
+]
+
+MONITORED = ("ready", "state", "summary")
+"""What a ground monitor hears (gcs.monitor): each vehicle's readiness, steps and summary."""
+MONITOR_RETRY = "{period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2}"
+"""zenoh's default backs off to 4 s: a monitor started first would miss the first seconds."""
+
+
+class ZenohPlace(Protocol):
+    """Where a fleet's zenoh network is (RunOptions, MonitorOptions)."""
+
+    @property
+    def zenoh_host(self) -> str: ...
+    @property
+    def zenoh_base_port(self) -> int: ...
+    @property
+    def zenoh_router(self) -> tuple[str, ...]: ...
 
 
 def endpoint(host: str, base_port: int, instance: int) -> str:
@@ -78,6 +101,7 @@ class GammaSession:
         self.session: Any = None
         self._pubs: dict[str, Any] = {}
         self._ready_pubs: dict[str, Any] = {}
+        self._other_pubs: dict[tuple[str, str], Any] = {}
         self._subs: list[Any] = []
         self.sent = 0
 
@@ -128,12 +152,62 @@ class GammaSession:
         if pub is not None:
             pub.put(repr(wall_time).encode())
 
+    def put(self, kind: str, vehicle: str, payload: bytes) -> None:
+        if self.session is None or vehicle not in self.vehicles:
+            return
+        pub = self._other_pubs.get((kind, vehicle))
+        if pub is None:
+            key = f"tcpf/{self.mission}/{kind}/{vehicle}"
+            pub = self._other_pubs[kind, vehicle] = self.session.declare_publisher(key)
+        pub.put(payload)
+
     async def close(self) -> None:
         if self.session is None:
             return
         session, self.session = self.session, None
         self._pubs.clear()
         self._ready_pubs.clear()
+        self._other_pubs.clear()
+        for s in self._subs:
+            s.undeclare()
+        self._subs.clear()
+        await asyncio.get_running_loop().run_in_executor(None, session.close)
+
+
+class ZenohTap:
+    """A ground monitor's session (gcs.monitor): it hears :data:`MONITORED` of every vehicle
+    and sends nothing; a peer connected to every vehicle's endpoint, or a router's client."""
+
+    def __init__(self, mission: str, connect: list[str], mode: str, on_sample: Tap) -> None:
+        self.mission, self.connect, self.mode, self.on_sample = mission, connect, mode, on_sample
+        self.session: Any = None
+        self._subs: list[Any] = []
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        c = zenoh.Config()
+        c.insert_json5("mode", json.dumps(self.mode))
+        c.insert_json5("listen/endpoints", "[]")
+        c.insert_json5("connect/endpoints", json.dumps(self.connect))
+        # the vehicles may start after the monitor: keep trying, every second at most
+        c.insert_json5("connect/exit_on_failure", "false")
+        c.insert_json5("connect/retry", MONITOR_RETRY)
+        c.insert_json5("scouting/multicast/enabled", "false")
+        self.session = await loop.run_in_executor(None, lambda: zenoh.open(c))
+        for kind in MONITORED:
+
+            def cb(sample: Any, kind: str = kind) -> None:
+                who = str(sample.key_expr).rsplit("/", 1)[-1]
+                data = bytes(sample.payload.to_bytes())
+                loop.call_soon_threadsafe(self.on_sample, kind, who, data)
+
+            key = f"tcpf/{self.mission}/{kind}/*"
+            self._subs.append(self.session.declare_subscriber(key, cb))
+
+    async def close(self) -> None:
+        if self.session is None:
+            return
+        session, self.session = self.session, None
         for s in self._subs:
             s.undeclare()
         self._subs.clear()
@@ -156,6 +230,19 @@ class ZenohTransport:
     ) -> None:
         self.mission, self.fleet, self.host, self.base = mission, fleet, host, base_port
         self.routers, self.clock = list(routers), clock
+
+    @classmethod
+    def of(cls, m: Mission, where: ZenohPlace, clock: Callable[[], float]) -> ZenohTransport:
+        """The mission's fleet on the zenoh network ``where`` says (a run's or a monitor's
+        options)."""
+        return cls(
+            m.mission.name,
+            list(m.vehicles),
+            where.zenoh_host,
+            where.zenoh_base_port,
+            where.zenoh_router,
+            clock,
+        )
 
     def busy(self, vehicles: list[VehicleConfig]) -> list[str]:
         if self.routers:
@@ -188,6 +275,11 @@ class ZenohTransport:
             self.clock,
             "client" if self.routers else "peer",
         )
+
+    def tap(self, on_sample: Tap) -> ZenohTap:
+        """A ground monitor's session on this fleet's zenoh network."""
+        connect = self.routers or [endpoint(self.host, self.base, v.instance) for v in self.fleet]
+        return ZenohTap(self.mission, connect, "client" if self.routers else "peer", on_sample)
 
     def open_error(self, session: object, exc: Exception) -> str | None:
         """Taken since the check, or not ours to listen on."""

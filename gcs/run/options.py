@@ -52,6 +52,9 @@ class RunOptions:
     fleet: FleetFile | None = None
     """Where the vehicles are (``--fleet``): their endpoints and system ids; None: PX4 SITL's
     layout on ``ports``, with vehicle-sim or PX4 started here."""
+    publish_state_hz: float | None = None
+    """Publish the vehicles' steps at this rate, and the summary, for ``gcs monitor``
+    (gcs.run.state_out); None: not."""
     signing_key: bytes | None = field(default=None, repr=False)
     """The mission's MAVLink signing key as loaded when the options were resolved; None: the
     service loads it (gcs.check.mission_signing_key), an unsigned mission has none."""

@@ -160,6 +160,18 @@ class RealtimeGate:
             )
         return None
 
+    def network_lost(self, silence_s: float | None, remote: list[str]) -> str | None:
+        """The reason to hold the vehicles flown here because gamma from those flown
+        elsewhere (``remote``) stopped ``silence_s`` ago, or None."""
+        limit = self.cfg.hold_gamma_silence_s
+        if silence_s is None or limit <= 0 or silence_s <= limit:
+            return None
+        return (
+            f"the zenoh network is lost: no gamma from {', '.join(remote)} for "
+            f"{silence_s:.1f} s (hard limit {limit:g} s, realtime.hold_gamma_silence_s); "
+            "holding, then landing"
+        )
+
     def in_flight(self, lateness_s: float, live_ages_s: list[float]) -> str | None:
         """The reason to hold the fleet now, or None."""
         c = self.cfg

@@ -26,6 +26,7 @@ from gcs.run.gamma_bus import GammaBus
 from gcs.run.launcher import Launcher
 from gcs.run.link import VehicleLink
 from gcs.run.link_hub import LinkHub
+from gcs.run.state_out import StatePublisher
 from gcs.run.vehicle_watch import VehicleWatch
 from gcs.summary import LOG_COLUMNS, build_summary, controller_figures, write_summary
 
@@ -63,6 +64,8 @@ class RunRecord:
     """The flown steps, the columns the summary reads (log.csv is their export)."""
     hub: LinkHub | None = None
     """The MAVLink channels, whose traffic the summary gives by endpoint."""
+    feed: StatePublisher | None = None
+    """What was published for a ground monitor (``--publish-state``)."""
 
     def keep_steps(self) -> StepKeeper:
         fleet = [v.name for v in self.m.vehicles]  # a shard's link masks span the whole fleet
@@ -117,6 +120,7 @@ class RunRecord:
             "shard": [lk.name for lk in self.links],
             "mavlink_links": self.hub.stats() if self.hub is not None else [],
             "autopilot": self.launcher.autopilot(),
+            "monitor_feed": None if self.feed is None else self.feed.figures(),
         }
 
     def _vehicles(self) -> dict[str, dict[str, Any]]:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-import sys
 import time
 from collections.abc import Callable
 from typing import Any
@@ -29,11 +28,12 @@ from typing import Any
 from gcs.check import mission_signing_key
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
-from gcs.flightlog import FlightLogWriter, StepRecord, step_frame
+from gcs.flightlog import FlightLogWriter, StepFrame
 from gcs.mavlink.budget import odometry_rate_hz
 from gcs.mavlink.conventions import AUTOPILOT_IDS, MISSION_START_COMMAND
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.payload import gamma_key
+from gcs.network.state_payload import monitor_key
 from gcs.realtime import raise_priority
 from gcs.run.control_loop import ControlLoop
 from gcs.run.errors import StartupError
@@ -43,9 +43,11 @@ from gcs.run.launcher import External, Launcher, Px4Launcher, VehicleSimLauncher
 from gcs.run.link import VehicleLink
 from gcs.run.link_hub import LinkHub
 from gcs.run.options import RunOptions
+from gcs.run.progress import say_on_stderr
 from gcs.run.realtime_gate import RealtimeGate
 from gcs.run.record import RunRecord
 from gcs.run.startup import FleetSteps
+from gcs.run.state_out import StatePublisher
 from gcs.run.vehicle_watch import VehicleWatch
 from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 
@@ -67,9 +69,7 @@ def launcher_for(
     return VehicleSimLauncher(m, local, opt.out_dir, opt.ports, opt.count, key)
 
 
-def _say(line: str) -> None:
-    """An event worth a line even with --quiet (a lost vehicle): on stderr."""
-    print(f"gcs run: {line}", file=sys.stderr, flush=True)
+_SAY = say_on_stderr("gcs run")
 
 
 class FleetService:
@@ -81,7 +81,7 @@ class FleetService:
         wall_clock: Callable[[], float] = time.time,
         launcher: Launcher | None = None,
         transport: GammaTransport | None = None,
-        say: Callable[[str], None] = _say,
+        say: Callable[[str], None] = _SAY,
     ):
         """``clock`` times the loop (monotonic); ``wall_clock`` is the one the shards share
         (seconds since 1970): the start barrier, mission time, the logs' wall times."""
@@ -92,14 +92,7 @@ class FleetService:
         key = opt.signing_key if opt.signing_key is not None else mission_signing_key(m)
         self.launcher = launcher if launcher is not None else launcher_for(m, opt, self.local, key)
         if transport is None:
-            transport = ZenohTransport(
-                m.mission.name,
-                list(m.vehicles),
-                opt.zenoh_host,
-                opt.zenoh_base_port,
-                opt.zenoh_router,
-                clock,
-            )
+            transport = ZenohTransport.of(m, opt, clock)
         self.links = [self._link(v, clock, key) for v in self.local]
         self.hub = LinkHub(self.links)
         bus_key = gamma_key(key) if key is not None else None
@@ -112,6 +105,17 @@ class FleetService:
         )
         self.recorder: FoxgloveRecorder | None = None
         """flight.mcap and the live view, from the start-up on."""
+        self.state_out: StatePublisher | None = None
+        """The steps and the summary for a ground monitor (``--publish-state``)."""
+        if opt.publish_state_hz is not None:
+            self.state_out = StatePublisher(
+                self.local_names,
+                opt.publish_state_hz,
+                m.mission.control_rate_hz,
+                monitor_key(key) if key is not None else None,
+                self.bus.put,
+            )
+            self.record.feed = self.state_out
 
     # ------------------------------------------------------------ start-up
     def _open_recorder(self) -> None:
@@ -235,10 +239,11 @@ class FleetService:
 
         keeper = self.record.keep_steps()
 
-        def on_step(rec: StepRecord, t: float) -> None:
-            frame = step_frame(rec)
+        def on_step(frame: StepFrame, t: float) -> None:
             log.write(frame)
             keeper.keep(frame)
+            if self.state_out is not None:
+                self.state_out.add(frame)
             if self.recorder is not None:  # log time: wall time, as mission time has it
                 wall_t = t0_wall + t
                 self.recorder.write(frame, round(wall_t * 1e9), wall_t)
@@ -273,23 +278,29 @@ class FleetService:
         status, t_end, reason = "aborted", 0.0, ""
         self.opt.out_dir.mkdir(parents=True, exist_ok=True)
         try:
-            await self._open()
-            plan, origin = await self._to_the_start()
-            status, t_end = await self._fly(plan, origin)
-            t_end += plan.pre_s  # simulated time counts from the take-off
-            reason = await self._end(status)
-        except asyncio.CancelledError:
-            reason = "interrupted"
-            self.record.landed_at_exit = await self.steps.land()
+            try:
+                await self._open()
+                plan, origin = await self._to_the_start()
+                status, t_end = await self._fly(plan, origin)
+                t_end += plan.pre_s  # simulated time counts from the take-off
+                reason = await self._end(status)
+            except asyncio.CancelledError:
+                reason = "interrupted"
+                self.record.landed_at_exit = await self.steps.land()
+            finally:
+                await self._close()
+            summary = self.record.summary(status, t_end, self.clock() - wall0, reason)
+            if self.state_out is not None and self.bus.sessions:
+                await self.state_out.send_summary(summary)  # the last thing on the network
+            return summary
         finally:
-            await self._close()
-        return self.record.summary(status, t_end, self.clock() - wall0, reason)
+            await self.bus.close()
 
     async def _close(self) -> None:
+        """All but the gamma bus, which carries the summary to a monitor."""
         await self.steps.idle.stop()
         if self.record.loop is not None:
             await self.record.loop.close()
-        await self.bus.close()
         self.hub.close()
         if self.recorder is not None:
             self.recorder.close()
