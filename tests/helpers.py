@@ -149,10 +149,11 @@ def wait_for_log(
     raise AssertionError(f"{marker!r} not in {log} after {timeout} s")
 
 
-def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1) -> None:
-    """A gcs run summary of a flight that met the paper's figures."""
+def check_figures(s: dict[str, Any], arrival_spread_s: float = 0.1, mode: str = "run") -> None:
+    """A gcs run summary (or gcs monitor's, ``mode``) of a flight that met the paper's
+    figures."""
     assert s["status"] == "completed", s
-    assert s["mode"] == "run"
+    assert s["mode"] == mode
     assert s["arrival_spread_s"] < arrival_spread_s
     assert s["min_separation_m"] > 0.5
     assert s["gamma_spread_final"] < 1e-3

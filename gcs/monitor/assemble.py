@@ -1,14 +1,15 @@
 """The fleet's steps on one time grid, from the batches each vehicle's agent publishes.
 
 Each agent ticks on its own clock from the common start, so its step k is at mission time
-t = k dt - T_pre plus its lateness; a row goes to the grid step k = round((t + T_pre) / dt).
-A grid step is complete when every vehicle has reported it or a later one; it is also given
-out once the newest step heard is ``lag_s`` past it, with the rows that did not come (a lost
-batch, a silent agent) filled from the vehicle's last row (before its first, from that) and
-counted. The first step is given out when every vehicle has been heard, or ``join_s`` after
-the first was; a vehicle not heard by then has no rows (NaN, phase ``lost``) until it is. So
-the monitor's view and summary run behind the fleet by at most ``lag_s``, and say how much of
-them is filled. No I/O.
+t = k dt - T_pre plus its lateness; a row goes to the grid step k = round((t + T_pre) / dt),
+its gamma carried to the grid's instant at its gamma_dot (the ticks' lateness is not the
+consensus's spread). A grid step is complete when every vehicle has reported it or a later
+one; it is also given out once the newest step heard is ``lag_s`` past it, with the rows that
+did not come (a lost batch, a silent agent) filled from the vehicle's last row (before its
+first, from that) and counted. The first step is given out when every vehicle has been heard,
+or ``join_s`` after the first was; a vehicle not heard by then has no rows (NaN, phase
+``lost``) until it is. So the monitor's view and summary run behind the fleet by at most
+``lag_s``, and say how much of them is filled. No I/O.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from gcs.flightlog import NUMERIC, StepFrame
 from gcs.network.state_payload import StateBatch
 
 __all__ = ["FrameAssembler", "Row"]
+
+_GAMMA, _GAMMA_DOT = NUMERIC.index("gamma"), NUMERIC.index("gamma_dot")
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,7 @@ class FrameAssembler:
         return out
 
     def _frame(self, k: int) -> StepFrame:
+        t = k * self.dt - self.pre_s
         n, cols = len(self.names), len(NUMERIC)
         phase = np.full(n, Phase.LOST.value, dtype=np.int64)
         table = np.full((n, cols), np.nan)
@@ -114,6 +118,12 @@ class FrameAssembler:
         linked = np.zeros((n, self.fleet), dtype=bool)
         for i, v in enumerate(self._v.values()):
             row = v.rows.pop(k, None)
+            if row is not None and row.t != t:
+                # gamma at the grid's instant, from the row's own (its tick's lateness): the
+                # fleet's gamma spread is then its consensus, not the ticks' jitter
+                numbers = row.numbers.copy()
+                numbers[_GAMMA] += numbers[_GAMMA_DOT] * (t - row.t)
+                row = Row(t, row.phase, numbers, row.R, row.links_up, row.linked)
             if row is None:
                 # the last row; before the first one heard (a monitor that connected late),
                 # that first one: on the ground, or hovering, as it was
@@ -125,7 +135,7 @@ class FrameAssembler:
             v.last = row
             phase[i], table[i], R[i] = row.phase, row.numbers, row.R
             up[i], linked[i] = row.links_up, row.linked
-        return StepFrame(k * self.dt - self.pre_s, phase, table, R, up, linked)
+        return StepFrame(t, phase, table, R, up, linked)
 
     def figures(self) -> dict[str, dict[str, int]]:
         """Per vehicle: rows received, grid steps filled from the last row, rows too late."""
