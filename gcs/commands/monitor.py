@@ -36,6 +36,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     add_foxglove_args(mo)
     mo.add_argument("--quiet", action="store_true", help="no progress lines")
+    mo.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="stay at normal priority (by default it asks for SCHED_FIFO, or nice -10, where "
+        "allowed, as gcs run does: a view that falls a second behind fills steps)",
+    )
     mo.set_defaults(func=main)
 
 
@@ -69,6 +75,10 @@ def main(args: argparse.Namespace) -> int:
         mcap=not args.no_mcap,
         signing_key=key,
     )
+    if not args.no_realtime:
+        from gcs.realtime import raise_priority
+
+        raise_priority()  # before zenoh starts its threads, which inherit it
     try:
         s = asyncio.run(monitor_mission(mission, opt))
     except StartupError as exc:

@@ -34,6 +34,11 @@ def main(args: argparse.Namespace) -> int:
         if not valid_endpoint(ep):
             print(f"gcs router: --listen {ep!r}: is not tcp/HOST:PORT", file=sys.stderr)
             return EXIT_INVALID
+    from gcs.realtime import raise_priority
+
+    # gamma passes through here between hosts: the router's threads (made by zenoh.open, which
+    # inherit this one's scheduling) get the priority the agents' loops have
+    priority = raise_priority()
     try:
         session = zenoh.open(router_config(listen))
     except zenoh.ZError as exc:
@@ -42,7 +47,7 @@ def main(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    print(f"gcs router: zenoh router listening on {', '.join(listen)}", flush=True)
+    print(f"gcs router: zenoh router listening on {', '.join(listen)} at {priority}", flush=True)
     stop.wait()
     session.close()
     return 0

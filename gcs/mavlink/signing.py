@@ -94,6 +94,8 @@ class Verifier:
         self._key = key
         self.allow_unsigned = allow_unsigned
         self._streams: dict[tuple[int, int, int], int] = {}
+        self.signed = 0
+        """Messages whose signature passed: the far end signs."""
 
     def __repr__(self) -> str:  # never show the key
         return f"Verifier(streams={len(self._streams)})"
@@ -121,4 +123,5 @@ class Verifier:
         if last is None and ts + NEW_STREAM_WINDOW < signing_timestamp():
             return "stale signature timestamp"
         self._streams[stream] = ts
+        self.signed += 1
         return None

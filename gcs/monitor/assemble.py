@@ -1,15 +1,16 @@
 """The fleet's steps on one time grid, from the batches each vehicle's agent publishes.
 
-Each agent ticks on its own clock from the common start, so its step k is at mission time
-t = k dt - T_pre plus its lateness; a row goes to the grid step k = round((t + T_pre) / dt),
-its gamma carried to the grid's instant at its gamma_dot (the ticks' lateness is not the
-consensus's spread). A grid step is complete when every vehicle has reported it or a later
-one; it is also given out once the newest step heard is ``lag_s`` past it, with the rows that
-did not come (a lost batch, a silent agent) filled from the vehicle's last row (before its
-first, from that) and counted. The first step is given out when every vehicle has been heard,
-or ``join_s`` after the first was; a vehicle not heard by then has no rows (NaN, phase
-``lost``) until it is. So the monitor's view and summary run behind the fleet by at most
-``lag_s``, and say how much of them is filled. No I/O.
+Each agent ticks on its own clock from the common start, so its tick k is due at mission time
+t = k dt - T_pre and comes a little later. A row goes to the grid step of its tick (it says
+which: rounding its time put a tick more than half a period late, common on a loaded machine,
+on the next step), its gamma carried to the grid's instant at its gamma_dot (the ticks'
+lateness is not the consensus's spread). A grid step is complete when every vehicle has
+reported it or a later one; it is also given out once the newest step heard is ``lag_s`` past
+it, with the rows that did not come (a lost batch, a skipped tick, a silent agent) filled from
+the vehicle's last row (before its first, from that) and counted. The first step is given out
+when every vehicle has been heard, or ``join_s`` after the first was; a vehicle not heard by
+then has no rows (NaN, phase ``lost``) until it is. So the monitor's view and summary run
+behind the fleet by at most ``lag_s``, and say how much of them is filled. No I/O.
 """
 
 from __future__ import annotations
@@ -66,13 +67,10 @@ class FrameAssembler:
         self._next: int | None = None
         """The next grid step to give out."""
 
-    def step_of(self, t: float) -> int:
-        return round((t + self.pre_s) / self.dt)
-
     def add(self, batch: StateBatch) -> None:
         v = self._v[batch.sender]
         for r in range(len(batch.t)):
-            k = self.step_of(float(batch.t[r]))
+            k = int(batch.tick[r])
             if self._next is not None and k < self._next:
                 v.late += 1
                 continue

@@ -23,7 +23,7 @@ class MonitorOptions:
     """How long to wait for the first step of any vehicle."""
     silence_s: float = 10.0
     """How long after the last step heard to wait for the summaries still missing."""
-    lag_s: float = 0.5
+    lag_s: float = 1.0
     """The view's delay behind the fleet: a step is given out this late at the latest."""
     progress: TextIO | None = None
     foxglove: LiveView | None = None

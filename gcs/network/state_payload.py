@@ -8,7 +8,8 @@ could show the monitor a fleet that is not there.
 
 State, layout (little endian): magic b"TS", version u8 (1 plain, 2 with a 16-byte
 HMAC-SHA256 MAC at the end), name length u8, sequence u32, rows u16, columns u16, fleet u16,
-then the sender's name in UTF-8, then per row its mission time (f64), its phase (u8), its
+then the sender's name in UTF-8, then per row its tick's index (i32), its mission time (f64),
+its phase (u8), its
 numbers (``columns`` of :data:`gcs.flightlog.NUMERIC`, then the attitude quaternion w, x, y,
 z, as f32) and its two link masks (``links_up``, ``linked``, ``fleet`` bits each, packed).
 At 100 Hz a vehicle's steps are about 20 kB/s; the numbers as f32 keep 7 digits, micrometres
@@ -84,8 +85,11 @@ class StateBatch:
     sender: str
     seq: int
     """Per-sender batch number, increasing."""
+    tick: NDArray[np.int64]
+    """(rows,) the control ticks' indices from the take-off (k = 0 at t = -T_pre, the same k at
+    the same instant in every agent: the start barrier's)."""
     t: Array
-    """(rows,) mission times, s."""
+    """(rows,) mission times at the ticks (their lateness included), s."""
     phase: NDArray[np.int64]
     """(rows,) phase values (gcs.fleet.controller.Phase)."""
     table: Array
@@ -119,6 +123,7 @@ def encode_states(b: StateBatch, key: bytes | None = None) -> bytes:
         [
             head,
             name,
+            np.asarray(b.tick, dtype="<i4").tobytes(),
             np.asarray(b.t, dtype="<f8").tobytes(),
             np.asarray(b.phase, dtype=np.uint8).tobytes(),
             numbers.tobytes(),
@@ -137,12 +142,14 @@ def decode_states(data: bytes, key: bytes | None = None) -> StateBatch:
         raise PayloadError("malformed")
     body = _open(data, version, key)
     mask_bytes = (fleet + 7) // 8
-    sizes = [n, 8 * rows, rows, 4 * rows * (cols + 4), 2 * rows * mask_bytes]
+    sizes = [n, 4 * rows, 8 * rows, rows, 4 * rows * (cols + 4), 2 * rows * mask_bytes]
     if len(body) != _STATE.size + sum(sizes):
         raise PayloadError("malformed")
     at = _STATE.size
     sender = _name(body, at, n)
     at += n
+    tick = np.frombuffer(body, "<i4", rows, at).astype(np.int64)
+    at += 4 * rows
     t = np.frombuffer(body, "<f8", rows, at).astype(float)
     at += 8 * rows
     phase = np.frombuffer(body, np.uint8, rows, at).astype(np.int64)
@@ -155,7 +162,7 @@ def decode_states(data: bytes, key: bytes | None = None) -> StateBatch:
         raise PayloadError("malformed")
     table = numbers[:, :cols].astype(float)
     R = quat_to_rot(numbers[:, cols:].astype(float)).reshape(rows, 3, 3)
-    return StateBatch(sender, seq, t, phase, table, R, masks[:, 0], masks[:, 1])
+    return StateBatch(sender, seq, tick, t, phase, table, R, masks[:, 0], masks[:, 1])
 
 
 def encode_summary(sender: str, summary: dict[str, Any], key: bytes | None = None) -> bytes:

@@ -125,11 +125,12 @@ class ControlLoop:
         start: float,
         dt: float,
         limit_t: float,
-        on_step: Callable[[StepFrame, float], None],
+        on_step: Callable[[int, StepFrame], None],
     ) -> tuple[str, float]:
         """Fly from the loop clock's ``start`` until the controller has finished (completed),
         the gate refused (refused), the fleet was held or the time limit came (aborted);
-        ``on_step(record, t)`` logs each step. The status and the last mission time."""
+        ``on_step(k, frame)`` logs each step (k: the tick's index on the grid from
+        ``start``). The status and the last mission time."""
         bus = self.bus
         self._cols = [bus.gidx[n] for n in bus.local_names]
         self._row_of_global = {g: r for r, g in enumerate(self._cols)}
@@ -146,7 +147,7 @@ class ControlLoop:
         return "aborted", t  # (the clock's ticks never end)
 
     def _period(
-        self, k: int, t: float, late: float, on_step: Callable[[StepFrame, float], None]
+        self, k: int, t: float, late: float, on_step: Callable[[int, StepFrame], None]
     ) -> str | None:
         """One period at mission time t: the status if the flight ends with it."""
         tick, bus = self.tick, self.bus
@@ -181,7 +182,7 @@ class ControlLoop:
         frame = step_frame(
             StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj)
         )
-        on_step(frame, t)
+        on_step(k, frame)
         self.stats.steps += 1
         if self.progress is not None and now - self._last_progress >= 0.5:
             show_progress(self.progress, progress_line(frame, bus.local_names))

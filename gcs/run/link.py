@@ -38,6 +38,12 @@ MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 
 
+RETRIES = 5
+"""Tries of a command or a parameter read, a second each: over a radio that loses 10 % each
+way a round trip fails one time in five, and three tries failed a start in CI (0.2^3 = 1 %;
+0.2^5 = 0.03 %); a vehicle that is not there is known 5 s later."""
+
+
 class LinkError(RuntimeError):
     pass
 
@@ -96,10 +102,10 @@ class VehicleLink:
         self.errors = ErrorCounter(
             f"gcs link {name}", quiet=frozenset({"unknown message", "unhandled message"})
         )
-        verifier = None
+        verifier = self.verifier = None
         if signing_key is not None:
             sign_outgoing(self.mav, signing_key, link_id=0)
-            verifier = Verifier(signing_key)
+            verifier = self.verifier = Verifier(signing_key)
         self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, verifier)
         self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], verifier)
         self.odometry_row: tuple[float, ...] | None = None
@@ -285,6 +291,24 @@ class VehicleLink:
     def _autopilot_version(self, m: Any, now: float) -> None:
         self.firmware = firmware_text(int(m.flight_sw_version))
 
+    async def check_signing(self, wait_s: float = 2.0) -> None:
+        """With a key: a LinkError where the vehicle's messages come unsigned (its heartbeat,
+        allowed unsigned, came; nothing signed follows within ``wait_s``)."""
+        v = self.verifier
+        if v is None:
+            return
+        end = self.clock() + wait_s
+        while v.signed == 0 and self.clock() < end:
+            await asyncio.sleep(0.05)
+        unsigned = self.errors.counts.get("unsigned message", 0)
+        if v.signed == 0 and unsigned:
+            raise LinkError(
+                f"{self.name}: its MAVLink comes unsigned ({unsigned} messages rejected) "
+                "though the mission signs it: its autopilot does not have the key (PX4 v1.16 "
+                "has no MAVLink signing at all); load the key on it, or fly unsigned on a link "
+                "you trust (--insecure, no key)"
+            )
+
     async def check_firmware(self) -> None:
         """Ask for AUTOPILOT_VERSION; a LinkError where it is not the one expected."""
         want = self.expected_firmware
@@ -433,7 +457,7 @@ class VehicleLink:
         return self.mav.command_long_encode(self.sysid, 1, command, confirmation, *p)
 
     async def command(
-        self, command: int, *params: float, timeout: float = 1.0, retries: int = 3
+        self, command: int, *params: float, timeout: float = 1.0, retries: int = RETRIES
     ) -> int:
         """COMMAND_LONG to the vehicle; the MAV_RESULT of its COMMAND_ACK."""
         return int(
@@ -447,7 +471,7 @@ class VehicleLink:
             )
         )
 
-    async def read_param(self, name: str, timeout: float = 1.0, retries: int = 3) -> float:
+    async def read_param(self, name: str, timeout: float = 1.0, retries: int = RETRIES) -> float:
         """PARAM_REQUEST_READ by name; the value of the PARAM_VALUE reply."""
         return float(
             await self._request(

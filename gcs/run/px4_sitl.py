@@ -89,7 +89,13 @@ def parse_param(text: str) -> tuple[str, float]:
 
 
 def check_px4_mission(m: Mission, vehicles: list[VehicleConfig], default_ports: bool) -> None:
-    """Refuse what PX4 SITL cannot do: instances above 9, other ground ports."""
+    """Refuse what PX4 SITL cannot do: instances above 9, other ground ports, signing."""
+    if m.security.signing:
+        raise Px4Error(
+            "--px4: the mission signs its MAVLink ([security]), and PX4 v1.16 has no MAVLink "
+            "signing (no SETUP_SIGNING, no signed messages): fly it without [security] on "
+            "loopback, where gcs run needs no key"
+        )
     for v in vehicles:
         if not 0 <= v.instance <= MAX_PX4_INSTANCE:
             raise Px4Error(

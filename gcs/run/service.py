@@ -181,6 +181,7 @@ class FleetService:
         """From the first heartbeat to the take-off: the plan, the vehicles' frame offsets."""
         steps, opt = self.steps, self.opt
         await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._where_looked)
+        await steps.each(lambda lk: lk.check_signing())
         await steps.each(lambda lk: lk.check_firmware())
         origin = steps.origin_offsets(opt.align_origins or opt.px4_dir is not None)
         rate = self.m.mission.control_rate_hz
@@ -239,13 +240,13 @@ class FleetService:
 
         keeper = self.record.keep_steps()
 
-        def on_step(frame: StepFrame, t: float) -> None:
+        def on_step(k: int, frame: StepFrame) -> None:
             log.write(frame)
             keeper.keep(frame)
             if self.state_out is not None:
-                self.state_out.add(frame)
+                self.state_out.add(k, frame)
             if self.recorder is not None:  # log time: wall time, as mission time has it
-                wall_t = t0_wall + t
+                wall_t = t0_wall + frame.t
                 self.recorder.write(frame, round(wall_t * 1e9), wall_t)
 
         start = self.record.t_start_local = self.watch.start = self.clock()

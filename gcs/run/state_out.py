@@ -45,20 +45,18 @@ class StatePublisher:
         """Every this many control steps is published."""
         self.rate_hz = control_hz / self.every
         self.batch_rows = max(1, round(self.rate_hz * BATCH_S))
-        self._steps = 0
-        self._rows: list[StepFrame] = []
+        self._rows: list[tuple[int, StepFrame]] = []
         self._seq = 0
         self.sent = 0
         """Messages sent (batches of one vehicle)."""
         self.bytes_sent = 0
 
-    def add(self, frame: StepFrame) -> None:
-        """A control step of the vehicles ``names`` (rows as they are)."""
-        k = self._steps
-        self._steps += 1
+    def add(self, k: int, frame: StepFrame) -> None:
+        """Control step k (its tick's index on the grid from the take-off: the same k at the
+        same instant in every agent) of the vehicles ``names``."""
         if k % self.every:
             return
-        self._rows.append(frame)
+        self._rows.append((k, frame))
         if len(self._rows) >= self.batch_rows:
             self.flush()
 
@@ -67,17 +65,19 @@ class StatePublisher:
         if not rows:
             return
         self._seq += 1
-        t = np.array([f.t for f in rows])
+        ticks = np.array([k for k, _ in rows])
+        t = np.array([f.t for _, f in rows])
         for i, name in enumerate(self.names):
             batch = StateBatch(
                 name,
                 self._seq,
+                ticks,
                 t,
-                np.array([f.phase[i] for f in rows]),
-                np.stack([f.table[i] for f in rows]),
-                np.stack([f.R[i] for f in rows]),
-                np.stack([f.links_up[i] for f in rows]),
-                np.stack([f.linked[i] for f in rows]),
+                np.array([f.phase[i] for _, f in rows]),
+                np.stack([f.table[i] for _, f in rows]),
+                np.stack([f.R[i] for _, f in rows]),
+                np.stack([f.links_up[i] for _, f in rows]),
+                np.stack([f.linked[i] for _, f in rows]),
             )
             self._send("state", name, encode_states(batch, self.key))
 

@@ -52,7 +52,6 @@ def test_four_agents_in_four_namespaces_and_a_ground_monitor_fly_square_swap(tmp
                     [[n] for n in names],
                     [c.url(1) for c in cables],
                     tmp_path / "sims",
-                    "--no-realtime",
                 )
             )
             monitor = subprocess.Popen(

@@ -193,6 +193,25 @@ def test_a_vehicle_of_another_autopilot_or_firmware_is_refused_before_take_off(t
 
 
 @REALTIME_B
+def test_a_vehicle_that_does_not_sign_is_refused_with_why_before_take_off(tmp_path):
+    """The mission signs; the vehicle has no key (as PX4 v1.16, which has no MAVLink signing):
+    its heartbeats, allowed unsigned, come, the rest is rejected; gcs run says so in one line
+    and arms nothing, rather than waiting out a parameter read."""
+    plain = tmp_path / "two.toml"
+    plain.write_text(TWO)
+    mission_file = signed(plain, tmp_path)
+    with PtyCable() as radio:
+        entries = [("A", radio.url(0), 1), ("B", radio.url(0), 2)]
+        with vehicle_sims(load_mission(plain), [["A", "B"]], [radio.url(1)], tmp_path / "sims"):
+            fleet = tmp_path / "fleet.toml"
+            fleet.write_text(fleet_toml(entries))
+            r = run_fleet(mission_file, fleet, tmp_path / "run")
+    assert r.returncode == 3, r.stderr
+    assert "its MAVLink comes unsigned (" in r.stderr and "PX4 v1.16 has no MAVLink" in r.stderr
+    assert "arm" not in r.stderr.lower(), r.stderr
+
+
+@REALTIME_B
 def test_a_vehicle_on_another_link_than_the_fleet_file_says_is_named_with_where_it_was_heard(
     tmp_path,
 ):

@@ -3,6 +3,8 @@ grid of steps from each vehicle's batches, and the fleet's status from the proce
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -23,23 +25,30 @@ from gcs.network.state_payload import (
 
 COLS = len(NUMERIC)
 KEY = monitor_key(bytes(range(32)))
+DT, PRE = 0.01, 2.0
 
 
 def batch(sender: str, t: list[float], seq: int = 1, fleet: int = 3, value: float = 0.0):
+    """Rows at mission times t, their ticks the grid's steps nearest to them."""
     rows = len(t)
+    ticks = (
+        np.round((np.array(t) + PRE) / DT).astype(np.int64)
+        if rows and np.isfinite(t).all()
+        else np.zeros(rows, dtype=np.int64)
+    )
     rng = np.random.default_rng(seq)
     table = rng.normal(size=(rows, COLS)) + value
     R = expm_so3(rng.normal(size=(rows, 3)))
     up = rng.random((rows, fleet)) > 0.5
     linked = rng.random((rows, fleet)) > 0.5
     phase = np.full(rows, int(Phase.COORDINATED))
-    return StateBatch(sender, seq, np.array(t), phase, table, R, up, linked)
+    return StateBatch(sender, seq, ticks, np.array(t), phase, table, R, up, linked)
 
 
 def test_a_batch_comes_back_as_it_went_to_f32_precision():
     b = batch("A", [0.0, 0.01, 0.02], fleet=11)
     got = decode_states(encode_states(b, KEY), KEY)
-    assert got.sender == "A" and got.seq == 1
+    assert got.sender == "A" and got.seq == 1 and np.array_equal(got.tick, b.tick)
     assert np.array_equal(got.t, b.t) and np.array_equal(got.phase, b.phase)
     assert np.allclose(got.table, b.table, rtol=1e-6, atol=1e-6)
     assert np.allclose(got.R, b.R, atol=1e-6)
@@ -79,9 +88,6 @@ def test_a_summary_travels_signed_and_a_forged_one_is_refused():
         decode_summary(encode_summary("A", s), KEY)
     with pytest.raises(PayloadError, match="malformed"):
         decode_summary(encode_summary("A", s)[:-1] + b"[", None)
-
-
-DT, PRE = 0.01, 2.0
 
 
 def assembler(**kw):
@@ -170,3 +176,19 @@ def test_counters_add_up_and_percentiles_are_the_worst_process_s():
     assert s["network"]["gamma_rejected_by_kind"] == {"bad MAC": 3, "stale": 1}
     assert s["vehicles_lost"] == {"C": "no heartbeat"}
     assert s["landed_at_exit"] == {"A": True, "C": False}
+
+
+def test_a_tick_late_by_most_of_a_period_is_its_own_step_with_gamma_carried_back():
+    a = assembler()
+    late = 0.7 * DT
+    for name in "ABC":
+        b = batch(name, grid(0, 10), value=1.0)
+        if name == "B":  # B's ticks all came 7 ms late: rounding would put them a step on
+            b = dataclasses.replace(b, t=b.t + late)
+        a.add(b)
+    frames = a.frames()
+    assert len(frames) == 10 and a.figures()["B"] == {"rows": 10, "filled": 0, "late": 0}
+    sent = batch("B", grid(0, 10), value=1.0).table
+    g, gd = NUMERIC.index("gamma"), NUMERIC.index("gamma_dot")
+    for k, f in enumerate(frames):
+        assert f.table[1, g] == pytest.approx(sent[k, g] - sent[k, gd] * late, abs=1e-5)
