@@ -291,23 +291,20 @@ class VehicleLink:
     def _autopilot_version(self, m: Any, now: float) -> None:
         self.firmware = firmware_text(int(m.flight_sw_version))
 
-    async def check_signing(self, wait_s: float = 2.0) -> None:
-        """With a key: a LinkError where the vehicle's messages come unsigned (its heartbeat,
-        allowed unsigned, came; nothing signed follows within ``wait_s``)."""
+    def unsigned_reason(self, evidence: int = 10) -> str | None:
+        """With a key: why the vehicle cannot be flown, once ``evidence`` of its messages came
+        unsigned and none signed (its heartbeat is allowed unsigned, the rest is not); else
+        None."""
         v = self.verifier
-        if v is None:
-            return
-        end = self.clock() + wait_s
-        while v.signed == 0 and self.clock() < end:
-            await asyncio.sleep(0.05)
         unsigned = self.errors.counts.get("unsigned message", 0)
-        if v.signed == 0 and unsigned:
-            raise LinkError(
-                f"{self.name}: its MAVLink comes unsigned ({unsigned} messages rejected) "
-                "though the mission signs it: its autopilot does not have the key (PX4 v1.16 "
-                "has no MAVLink signing at all); load the key on it, or fly unsigned on a link "
-                "you trust (--insecure, no key)"
-            )
+        if v is None or v.signed or unsigned < evidence:
+            return None
+        return (
+            f"{self.name}: its MAVLink comes unsigned ({unsigned} messages rejected) though "
+            "the mission signs it: its autopilot does not have the key (PX4 v1.16 has no "
+            "MAVLink signing at all); load the key on it, or fly unsigned on a link you trust "
+            "(--insecure, no key)"
+        )
 
     async def check_firmware(self) -> None:
         """Ask for AUTOPILOT_VERSION; a LinkError where it is not the one expected."""

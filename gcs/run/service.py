@@ -181,7 +181,6 @@ class FleetService:
         """From the first heartbeat to the take-off: the plan, the vehicles' frame offsets."""
         steps, opt = self.steps, self.opt
         await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._where_looked)
-        await steps.each(lambda lk: lk.check_signing())
         await steps.each(lambda lk: lk.check_firmware())
         origin = steps.origin_offsets(opt.align_origins or opt.px4_dir is not None)
         rate = self.m.mission.control_rate_hz
@@ -198,8 +197,10 @@ class FleetService:
         await steps.each(
             lambda lk: lk.command(MISSION_START_COMMAND, t0 - self.wall_clock(), timeout=0.5)
         )
-        while self.wall_clock() < start_wall:
-            await asyncio.sleep(0.01)
+        # to the common start itself: every process's tick k is then due at the same instant,
+        # as gcs monitor puts them side by side (polling every 10 ms put them up to 10 ms apart)
+        while (ahead := start_wall - self.wall_clock()) > 0:
+            await asyncio.sleep(ahead)
         await steps.idle.stop()
         return plan, origin
 

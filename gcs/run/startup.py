@@ -117,6 +117,9 @@ class FleetSteps:
                 )
             now = self.clock()
             for link in self.links:
+                unsigned = link.unsigned_reason()
+                if unsigned is not None:
+                    raise StartupError(unsigned)
                 link.send_heartbeat()
                 # heard, but no ODOMETRY yet: a link that does not stream it unasked
                 silent = link.heartbeat is not None and link.odometry is None

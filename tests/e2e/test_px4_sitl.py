@@ -23,7 +23,7 @@ from typing import Any
 
 import pytest
 
-from tests.helpers import CONFIGS, gcs_cli
+from tests.helpers import CONFIGS, REALTIME, gcs_cli
 
 PX4 = os.environ.get("TCPF_PX4_SITL", "")
 pytestmark = [
@@ -33,6 +33,7 @@ pytestmark = [
     ),
     pytest.mark.timeout(400),
     pytest.mark.slow,
+    REALTIME,  # PX4's fixed ports (14540+i, 14580+i, 14550): one PX4 test at a time
 ]
 
 
@@ -74,3 +75,57 @@ def test_px4_sih_flies_the_mission_without_crawling_and_lands(tmp_path, name):
     assert all(s["landed_at_exit"].values())
     # EKF2's floor (module docstring): 0.07-0.43 s measured
     assert s["arrival_spread_s"] is not None and s["arrival_spread_s"] < 1.0
+
+
+def test_fleet_discover_finds_px4_sitl_and_gcs_run_flies_the_fleet_file_it_wrote(tmp_path):
+    """Two PX4 SITL SIH instances, as gcs run --px4 starts them, whose GCS links send to the
+    ground's 14550 (PX4's own default, as on WiFi): gcs fleet discover lists them as PX4
+    v1.16.0, and gcs run --fleet flies the two-vehicle mission over that one udpin port,
+    asking the GCS links for ODOMETRY at the control rate (they do not stream it by
+    themselves)."""
+    import asyncio
+
+    from gcs.mission import load_mission
+    from gcs.run.launcher import Px4Launcher
+    from tests.helpers import TWO
+
+    mission_file = tmp_path / "two.toml"
+    mission_file.write_text(TWO)
+    m = load_mission(mission_file)
+    fleet = tmp_path / "fleet.toml"
+    url = "udpin://127.0.0.1:14550"
+
+    async def discover_and_fly() -> tuple[Any, dict[str, Any]]:
+        launcher = Px4Launcher(Path(PX4), m, list(m.vehicles), tmp_path / "sitl", (), False)
+        await launcher.start(print)
+        try:
+            args = ("--listen", url, "--seconds", "8", "--mission", mission_file, "--out", fleet)
+            found = await asyncio.to_thread(gcs_cli, "fleet", "discover", *args)
+            s = await asyncio.to_thread(fly_px4_fleet, mission_file, fleet, tmp_path / "run")
+        finally:
+            await launcher.stop()
+        return found, s
+
+    found, s = asyncio.run(discover_and_fly())
+    assert found.returncode == 0, found.stderr
+    rows = [ln for ln in found.stdout.splitlines() if ln.startswith(("| 1 ", "| 2 "))]
+    assert len(rows) == 2 and all("| px4 | 1.16.0 |" in ln for ln in rows), found.stdout
+    assert f"wrote {fleet}: A, B" in found.stdout
+    print(
+        f"\ndiscovered:\n{found.stdout}\nflown: {s['status']}, arrival spread "
+        f"{s['arrival_spread_s']}, max |e_x| {s['max_position_error_settled_m']}"
+    )
+    assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
+    assert s["arrival_spread_s"] < 1.0 and s["min_separation_m"] > 2.0
+    (link,) = s["mavlink_links"]
+    assert link["endpoint"] == url and link["vehicles"] == ["A", "B"]
+
+
+def fly_px4_fleet(mission: Path, fleet: Path, out: Path) -> dict[str, Any]:
+    r = gcs_cli(
+        "run", mission, "--fleet", fleet, "--align-origins", "--out", out, "--quiet", timeout=300
+    )
+    assert (out / "summary.json").exists(), r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    s["_rc"], s["_stderr"] = r.returncode, r.stderr
+    return s
