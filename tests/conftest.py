@@ -1,5 +1,8 @@
 """pytest configuration: keep hypothesis quick and deterministic on shared CI machines."""
 
+import fcntl
+
+import pytest
 from hypothesis import settings
 
 pytest_plugins = ["tests.netns"]  # the two_hosts fixture (network namespaces)
@@ -20,3 +23,31 @@ def pytest_xdist_auto_num_workers(config):
 
     cores = usable_cores()
     return 1 if cores < 1.5 else int(cores * 1.5)
+
+
+HEAVY = "heavy_fleet"
+"""Marks a real-time test that takes the machine alone (four agents and four simulators, about
+a core at SCHED_FIFO): the light real-time tests (tests.helpers.REALTIME_B), which otherwise
+run beside a REALTIME fleet, wait for it, and it for them."""
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", f"{HEAVY}: a real-time test that takes the machine alone")
+
+
+@pytest.fixture(autouse=True)
+def _heavy_fleet_alone(request, tmp_path_factory):
+    """An exclusive lock for a heavy_fleet test, a shared one for a realtime-b test, on a file
+    of this pytest run (every xdist worker's base folder has the run's folder as its parent)."""
+    groups = [m.args[0] for m in request.node.iter_markers("xdist_group") if m.args]
+    heavy = request.node.get_closest_marker(HEAVY) is not None
+    if not heavy and "realtime-b" not in groups:
+        yield
+        return
+    lock = tmp_path_factory.getbasetemp().parent / "realtime.lock"
+    with open(lock, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX if heavy else fcntl.LOCK_SH)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

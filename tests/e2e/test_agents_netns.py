@@ -22,7 +22,7 @@ from tests.helpers import CONFIGS, REALTIME, check_figures, signed
 from tests.netns import make_hosts
 from tests.serial_link import PtyCable
 
-pytestmark = [pytest.mark.timeout(300), pytest.mark.slow, REALTIME]
+pytestmark = [pytest.mark.timeout(400), pytest.mark.slow, REALTIME, pytest.mark.heavy_fleet]
 
 
 def test_four_agents_in_four_namespaces_and_a_ground_monitor_fly_square_swap(tmp_path):
