@@ -223,7 +223,8 @@ def build_summary(
     # progress and separation over the coordinated phase
     if coord_rows.any():
         spread = _spread(progress_along(paths, pos[coord_rows])[:, flown])
-        progress_spread_max = float(np.nanmax(spread))
+        # none stayed in the graph (an agent whose one vehicle was lost): no spread
+        progress_spread_max = float(np.nanmax(spread)) if flown.any() else math.nan
         iu = np.triu_indices(len(names), 1)
         min_sep, k, j = _closest_pair(pos[coord_rows], iu)
         if iu[0].size and min_sep < section.min_separation_m:

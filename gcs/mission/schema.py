@@ -273,7 +273,9 @@ class RealtimeConfig:
     """In flight: one control period this late holds the fleet, ms; 0: never."""
     hold_odometry_age_ms: float = 500.0
     """In flight: the median over the live vehicles of their ODOMETRY age past this holds the
-    fleet (one vehicle whose telemetry stops is lost, not held: the median), ms; 0: never."""
+    fleet (one vehicle whose telemetry stops is lost, not held: the median; over two vehicles
+    at least, so that an agent of one loses its vehicle rather than blame the machine), ms;
+    0: never."""
     hold_gamma_silence_s: float = 3.0
     """In flight: a process whose vehicles have neighbours flown elsewhere (an agent, a shard)
     that has heard no gamma from any vehicle flown elsewhere for this long, outside its

@@ -180,7 +180,9 @@ class RealtimeGate:
                 f"a control period started {lateness_s * 1e3:.0f} ms late (hard limit "
                 f"{c.hold_tick_lateness_ms:g} ms); {CURE}"
             )
-        if c.hold_odometry_age_ms > 0 and live_ages_s:
+        # over two vehicles or more: one vehicle's telemetry that stops is that vehicle lost
+        # (gcs.run.vehicle_watch), not this machine starved, also for an agent of one
+        if c.hold_odometry_age_ms > 0 and len(live_ages_s) >= 2:
             median = statistics.median(live_ages_s) * 1e3  # every period: no numpy for a few
             if median > c.hold_odometry_age_ms:
                 return (

@@ -264,6 +264,15 @@ class FleetService:
         land any other. Why it ended early ('' if it did not)."""
         loop = self.record.loop
         reason = loop.reason() if loop is not None else ""
+        if status == "completed" and self._all_gone():
+            # nothing flown here reached the end (an agent whose autopilot went silent)
+            watch = self.watch
+            return "; ".join(
+                f"vehicle {n} lost: {watch.lost[n]}"
+                if n in watch.lost
+                else f"vehicle {n} held: {watch.held[n]}"
+                for n in self.local_names
+            )
         if status == "completed":
             await self.steps.disarm()
             self.record.landed_at_exit = self.steps.landed()
@@ -272,6 +281,10 @@ class FleetService:
             await self.steps.hold(self.m.mission.hold_s)
         self.record.landed_at_exit = await self.steps.land()
         return reason
+
+    def _all_gone(self) -> bool:
+        """Every vehicle flown here lost or held."""
+        return set(self.local_names) <= self.watch.gone()
 
     async def run(self) -> dict[str, Any]:
         wall0 = self.clock()
@@ -286,6 +299,8 @@ class FleetService:
                 status, t_end = await self._fly(plan, origin)
                 t_end += plan.pre_s  # simulated time counts from the take-off
                 reason = await self._end(status)
+                if status == "completed" and self._all_gone():
+                    status = "aborted"
             except asyncio.CancelledError:
                 reason = "interrupted"
                 self.record.landed_at_exit = await self.steps.land()

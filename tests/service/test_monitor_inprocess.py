@@ -135,3 +135,40 @@ def test_shards_that_lose_the_zenoh_network_hold_then_land_and_say_so(tmp_path):
     assert mon["status"] == "aborted"
     assert mon["monitor"]["summaries_from"] == ["C"]
     assert mon["reason"].startswith("no summary from A, B"), mon["reason"]
+
+
+def test_an_agent_that_loses_its_autopilot_says_so_and_the_others_fly_on(tmp_path):
+    """Four shards of one vehicle each (as four agents): A's autopilot goes silent at t = 3 s.
+    A's agent says its vehicle is lost (its autopilot's offboard failsafe has it now; the
+    machine's ODOMETRY hold, a median over two vehicles or more, does not blame the machine),
+    and ends its flight, aborted, rather than running to the time limit; the three others hear A's gamma
+    stop, fly on with each other and arrive together; the monitor names A as lost."""
+    m = mission("square_swap")
+
+    async def silence_a(run: InProcessRun) -> None:
+        await run.at(3.0)
+        await run.launcher.end("A", code=None)
+
+    shards = [("A",), ("B",), ("C",), ("D",)]
+    runs, _ = fly_shards_with_monitor(
+        m,
+        tmp_path,
+        shards,
+        MonitorOptions(tmp_path / "monitor"),
+        silence_a,
+        publish_state_hz=20.0,
+        vehicle_timeout_s=1.0,
+    )
+    a = runs[0].summary
+    assert list(a["vehicles_lost"]) == ["A"], a["vehicles_lost"]
+    assert any(x.startswith("vehicle A lost: ") for x in runs[0].said), runs[0].said
+    assert a["status"] == "aborted" and a["reason"].startswith("vehicle A lost: no heartbeat")
+    assert a["sim_time_s"] < 10.0, a["sim_time_s"]  # ended soon after the loss
+    rest = [r.summary for r in runs[1:]]
+    assert all(s["status"] in ("completed", "degraded") for s in rest), [
+        s.get("reason") for s in rest
+    ]
+    arrivals = [v["arrival_time_s"] for s in rest for v in s["vehicles"].values()]
+    assert max(arrivals) - min(arrivals) < 0.1, arrivals
+    mon = json.loads((tmp_path / "monitor" / "summary.json").read_text())
+    assert list(mon["vehicles_lost"]) == ["A"]

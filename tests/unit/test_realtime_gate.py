@@ -95,5 +95,7 @@ def test_hard_limits_in_flight_hold_on_one_late_period_or_the_fleets_median_age(
     # one vehicle gone quiet is the vehicle watch's (lost), not the fleet's
     assert g.in_flight(0.01, [0.9, 0.01, 0.01]) is None
     assert "ODOMETRY was 900 ms old (median" in str(g.in_flight(0.01, [0.9, 0.9, 0.01]))
+    # one vehicle (an agent's): its silence is that vehicle lost, not the machine starved
+    assert g.in_flight(0.01, [0.9]) is None
     off = gate(hold_tick_lateness_ms=0.0, hold_odometry_age_ms=0.0)
     assert off.in_flight(5.0, [5.0, 5.0]) is None
