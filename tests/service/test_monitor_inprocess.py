@@ -141,8 +141,9 @@ def test_an_agent_that_loses_its_autopilot_says_so_and_the_others_fly_on(tmp_pat
     """Four shards of one vehicle each (as four agents): A's autopilot goes silent at t = 3 s.
     A's agent says its vehicle is lost (its autopilot's offboard failsafe has it now; the
     machine's ODOMETRY hold, a median over two vehicles or more, does not blame the machine),
-    and ends its flight, aborted, rather than running to the time limit; the three others hear A's gamma
-    stop, fly on with each other and arrive together; the monitor names A as lost."""
+    and ends its flight, aborted, rather than running to the time limit; the three others
+    hear A's gamma stop, fly on with each other and arrive together; the monitor names A as
+    lost."""
     m = mission("square_swap")
 
     async def silence_a(run: InProcessRun) -> None:
