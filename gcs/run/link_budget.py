@@ -104,7 +104,10 @@ def _cure(r: dict[str, Any]) -> str:
             f"control_rate_hz = {one:g} and odometry_hz = {one:g} in the fleet file), or a "
             "faster link"
         )
-    return "does not fit even at 10 Hz: fewer vehicles on this link, or a faster one"
+    return (
+        "does not fit even at 10 Hz: fly the law onboard (gcs agent beside each autopilot: "
+        "only gamma crosses the radio), fewer vehicles on this link, or a faster one"
+    )
 
 
 def refuse_overloaded(m: Mission, fleet: FleetFile, flown: tuple[str, ...] | None) -> None:

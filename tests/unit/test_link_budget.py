@@ -101,3 +101,28 @@ def test_vehicle_sim_slows_its_streams_to_px4s_data_rate_on_a_slow_link():
     assert slowed <= 960 * 1.05 < free
     assert sent[mavlink2.MAVLINK_MSG_ID_HEARTBEAT] == pytest.approx(10, abs=1)
     assert 0 < sent[mavlink2.MAVLINK_MSG_ID_ODOMETRY] < 60
+
+
+def test_gcs_run_refuses_four_vehicles_on_a_57600_radio_in_one_line_naming_the_agent(
+    tmp_path: Path, capsys
+):
+    """Nothing of 10 Hz or more fits a 57,600-baud radio from the ground, even for one vehicle:
+    refused before anything opens (the port named is never opened), exit 2, and the cure is
+    the law onboard."""
+    from gcs.cli import main
+
+    m_file = signed(CONFIGS / "square_swap.toml", tmp_path)
+    fleet = tmp_path / "fleet.toml"
+    radio = "serial:///dev/ttyUSB9?baud=57600"
+    fleet.write_text(
+        "".join(
+            f'[[vehicles]]\nname = "{n}"\nendpoint = "{radio}"\nsysid = {i + 1}\n\n'
+            for i, n in enumerate("ABCD")
+        )
+    )
+    code = main(["run", str(m_file), "--fleet", str(fleet), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert "vehicles[0].endpoint" in err[0] and "carries 5,760 B/s" in err[0]
+    assert "does not fit even at 10 Hz: fly the law onboard (gcs agent" in err[0]
+    assert not (tmp_path / "run").exists()
