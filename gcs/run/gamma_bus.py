@@ -133,19 +133,16 @@ class GammaBus:
         self._tasks: dict[str, asyncio.Task[None]] = {}
         self.received = 0
         self.rejected: dict[str, int] = {}
-        hosted = set(self.local_names)
-        self.remote = sorted(
-            {
-                n
-                for n in names
-                if n not in hosted
-                and any(self.schedule.base[self.gidx[r], self.gidx[n]] for r in hosted)
-            }
-        )
+        self.remote = self._flown_elsewhere(names)
         """The hosted vehicles' neighbours that are flown elsewhere (an agent's: all)."""
         self.heard_remote_t = 0.0
         """Mission time at which gamma from a vehicle flown elsewhere last came, or a scripted
         outage of a hosted session ended (0 until then: silence counts from t = 0)."""
+
+    def _flown_elsewhere(self, names: list[str]) -> list[str]:
+        hosted = set(self.local_names)
+        base, g = self.schedule.base, self.gidx
+        return [n for n in names if n not in hosted and any(base[g[r], g[n]] for r in hosted)]
 
     # ------------------------------------------------------------ sessions
     def busy(self) -> list[str]:
