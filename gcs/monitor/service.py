@@ -30,7 +30,7 @@ from gcs.monitor.options import MonitorOptions
 from gcs.network.payload import PayloadError
 from gcs.network.state_payload import decode_states, decode_summary, monitor_key
 from gcs.run.errors import StartupError
-from gcs.run.gamma_bus import GammaTransport, TapSession
+from gcs.run.gamma_bus import GammaTransport
 from gcs.run.gamma_zenoh import ZenohTransport
 from gcs.run.progress import progress_line, say_on_stderr, show_progress
 from gcs.run.record import process_figures
@@ -77,7 +77,6 @@ class Monitor:
         self._last_progress = -1e9
         self._log: FlightLogWriter | None = None
         self.keeper = StepKeeper(self.names, LOG_COLUMNS)
-        self._last_t: float | None = None
 
     # ------------------------------------------------------------------ in
     def _reject(self, kind: str) -> None:
@@ -156,7 +155,6 @@ class Monitor:
             if self.recorder is not None:
                 wall = self._t0_wall_of(frame) + frame.t
                 self.recorder.write(frame, round(wall * 1e9), wall)
-            self._last_t = frame.t
             now = self.clock()
             if self.opt.progress is not None and now - self._last_progress >= 0.5:
                 show_progress(self.opt.progress, progress_line(frame, self.names))
@@ -166,7 +164,7 @@ class Monitor:
         covered = {n for s in self.reports.values() for n in s.get("shard", [])}
         return all(n in covered for n in self.names)
 
-    async def _watch(self, tap: TapSession) -> None:
+    async def _watch(self) -> None:
         start = self.clock()
         said_ready: set[str] = set()
         while True:
@@ -194,7 +192,7 @@ class Monitor:
         tap = self.transport.tap(self.on_sample)
         try:
             await tap.open()
-            await self._watch(tap)
+            await self._watch()
             self._drain(final=True)
         finally:
             with contextlib.suppress(Exception):
