@@ -3,7 +3,12 @@
 ``CpuQuota(cores)`` makes a cgroup whose processes share ``cores`` of CPU time (cgroup v2's
 ``cpu.max``, or v1's ``cpu.cfs_quota_us`` where the machine mounts the v1 cpu controller);
 ``popen`` starts a command inside it, so that the command and every process it starts are
-throttled together; ``throttled_s`` says how long the kernel held them back. Where no such
+throttled together; ``throttled_s`` says how long the kernel held them back. The group's
+weight is raised well above a process's (v2 ``cpu.weight``, v1 ``cpu.shares``): without it
+the group counts as one process against every busy process of the machine (a CI run's other
+test workers) and gets a fraction of its quota, a busy machine rather than a slower one
+(measured: 90 deadline misses in 1,868 steps with 0 s throttled, the group starved, not
+capped). With it the group has ``cores`` of its own, and no more. Where no such
 group can be made (no cgroup file system, no permission), ``unavailable()`` gives the reason,
 for a test to skip with. The group is removed on exit.
 """
@@ -21,6 +26,8 @@ from typing import Any
 __all__ = ["CpuQuota", "unavailable"]
 
 PERIOD_US = 100_000
+WEIGHT_V2, SHARES_V1 = 10_000, 262_144
+"""The largest weights the kernel takes (a process's are 100 and 1,024)."""
 _V2 = Path("/sys/fs/cgroup")
 _V1 = Path("/sys/fs/cgroup/cpu")
 
@@ -61,9 +68,11 @@ class CpuQuota:
         quota = int(self.cores * PERIOD_US)
         if self.version == 2:
             (self.dir / "cpu.max").write_text(f"{quota} {PERIOD_US}")
+            (self.dir / "cpu.weight").write_text(str(WEIGHT_V2))
         else:
             (self.dir / "cpu.cfs_period_us").write_text(str(PERIOD_US))
             (self.dir / "cpu.cfs_quota_us").write_text(str(quota))
+            (self.dir / "cpu.shares").write_text(str(SHARES_V1))
         return self
 
     def popen(self, argv: list[str], **kw: Any) -> subprocess.Popen[str]:
