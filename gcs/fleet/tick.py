@@ -19,11 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.control.predict import predict_state
 from gcs.control.so3 import Array, BoolArray
 from gcs.fleet.controller import ControlStep, FleetController, Phase
 from gcs.fleet.plan import FlightPlan
 from gcs.fleet.separation import SeparationWatch
-from gcs.frames import command_enu_to_mavlink, enu_to_ned, state_ned_to_enu
+from gcs.frames import command_enu_to_mavlink, enu_to_ned, frd_to_flu, state_ned_to_enu
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import Estimates, NeighbourTable
 from gcs.network.payload import GammaMessage
@@ -41,6 +42,9 @@ class TickIn:
     armed: BoolArray
     gamma: list[tuple[int, GammaMessage]]
     """Messages delivered now: (row of the hosted receiver, message)."""
+    odometry_age_s: Array | None = None
+    """(N,) how long ago each ODOMETRY arrived, s: the state is carried forward by it to t
+    (gcs.control.predict); None: the samples are of this instant (gcs sim, tests)."""
 
 
 @dataclass(frozen=True)
@@ -122,6 +126,8 @@ class FleetTick:
                 replayed += 1
         odo = inp.odometry_ned
         x, v, R = state_ned_to_enu(odo[:, 0:3] + self.origin_ned, odo[:, 3:6], odo[:, 6:10])
+        if inp.odometry_age_s is not None:
+            x, R = predict_state(x, v, R, frd_to_flu(odo[:, 10:13]), inp.odometry_age_s)
         est = self.table.estimates(t)
         ctrl = self.ctrl
         step = ctrl.step(t, x, v, R, inp.landed, est)

@@ -152,7 +152,8 @@ class ControlLoop:
         """One period at mission time t: the status if the flight ends with it."""
         tick, bus = self.tick, self.bus
         now = self.clock()
-        if self._gate(t, late, now):
+        ages = [now - lk.odometry_at for lk in self.links]
+        if self._gate(t, late, ages):
             return "refused"
         bus.script(t)
         due = bus.due(t, self._row_of_global)
@@ -166,6 +167,7 @@ class ControlLoop:
                 np.array([lk.landed for lk in links]),
                 np.array([lk.armed for lk in links]),
                 due,
+                np.array(ages),
             ),
         )
         bus.received += out.received
@@ -202,10 +204,10 @@ class ControlLoop:
                 lk.send_rates(np.zeros(3), 0.0)
                 self._disarm_once(i)
 
-    def _gate(self, t: float, lateness_s: float, now: float) -> bool:
+    def _gate(self, t: float, lateness_s: float, ages: list[float]) -> bool:
         """Sample the pre-flight window, judge it at t = 0 (True: refused), then watch the hard
-        limits in flight (past one, the fleet is held: the loop ends after this tick)."""
-        ages = [now - lk.odometry_at for lk in self.links]
+        limits in flight (past one, the fleet is held: the loop ends after this tick); ages:
+        each vehicle's newest ODOMETRY's, s."""
         if t < 0.0:
             self.gate.sample(t, lateness_s, ages, [lk.odometry_count for lk in self.links])
             if t >= -self.gate.cfg.window_s:

@@ -49,3 +49,47 @@ def test_commands_gamma_and_received_messages_of_each_tick():
     after = tick(k0 + 32, TickIn(t + 2 * dt, odo, flags, ~flags, []))
     assert not after.command[1] and after.command[[0, 2, 3]].all()
     assert not after.estimates.linked[0, 1]
+
+
+def test_a_sample_some_milliseconds_old_is_carried_forward_to_the_tick():
+    """gcs.control.predict: at constant velocity and body rates the state an age a ago,
+    carried forward by a, is the state now; an age past MAX_PREDICTION_S goes no further."""
+    from gcs.control.predict import MAX_PREDICTION_S, predict_state
+    from gcs.control.so3 import expm_so3
+
+    x0, v = np.array([[1.0, 2.0, 3.0], [0.0, 0.0, 1.0]]), np.array([[1.5, -0.5, 0.2], [0, 0, 0]])
+    R0 = expm_so3(np.array([[0.1, -0.2, 0.3], [0.0, 0.0, 1.0]]))
+    omega = np.array([[0.4, 0.1, -0.8], [0.0, 0.0, 0.0]])
+    age = np.array([0.012, 1.0])
+    x, R = predict_state(x0, v, R0, omega, age)
+    assert np.allclose(x[0], x0[0] + 0.012 * v[0]) and np.allclose(
+        R[0], R0[0] @ expm_so3(0.012 * omega[0])
+    )
+    assert np.allclose(x[1], x0[1]) and np.allclose(R[1], R0[1])  # standing still
+    x, _ = predict_state(x0, v, R0, omega, np.array([1.0, 0.0]))
+    assert np.allclose(x[0], x0[0] + MAX_PREDICTION_S * v[0])  # a lost link is not flown on
+
+
+def test_the_tick_flies_on_the_state_at_its_instant_not_at_the_samples():
+    """Two ticks on samples of one vehicle moving at 1 m/s north: one taken now, one 8 ms ago
+    with its age given. The controller sees the same position and so commands the same."""
+    m = load_mission(CONFIGS / "square_swap.toml")
+    names = [v.name for v in m.vehicles]
+    plan = build_plan(m)
+    flags = np.zeros(4, dtype=bool)
+    now = standing_odometry(m)
+    now[:, 3] = 1.0  # vel north, m/s
+    old = now.copy()
+    old[:, 0] -= 0.008  # 8 ms ago
+    outs = []
+    for odo, age in ((now, None), (old, np.full(4, 0.008))):
+        tick = FleetTick(m, plan, names, np.zeros((4, 3)))
+        outs.append(tick(0, TickIn(-plan.pre_s, odo, flags, ~flags, [], age)))
+    assert np.allclose(outs[0].x, outs[1].x, atol=1e-12)
+    assert np.allclose(outs[0].thrust, outs[1].thrust) and np.allclose(
+        outs[0].rates_frd, outs[1].rates_frd
+    )
+    stale = FleetTick(m, plan, names, np.zeros((4, 3)))(
+        0, TickIn(-plan.pre_s, old, flags, ~flags, [])
+    )
+    assert not np.allclose(stale.x, outs[0].x, atol=1e-3)  # unaccounted, the age is an error
