@@ -1,6 +1,6 @@
 """``python -m vehicle_sim.bench``: how many instances one vehicle-sim process sustains.
 
-For K = 1, 2, 4, ... instances hosted in one process (batched physics at 500 Hz, default
+For K = 1, 2, 4, ... instances hosted in one process (batched physics at 250 Hz, default
 telemetry: ODOMETRY and ATTITUDE_QUATERNION 100 Hz, LOCAL_POSITION_NED 50 Hz, four 1 Hz
 streams), run for a few seconds of wall time and print the physics clock against the wall
 clock, late and skipped steps, and the telemetry a separate sink process actually received.
@@ -22,7 +22,7 @@ import sys
 import time
 
 from gcs.netutil import free_port_block
-from vehicle_sim.host import InstanceConfig, VehicleHost
+from vehicle_sim.host import PHYSICS_HZ, InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.model import QuadParams
 
@@ -154,7 +154,9 @@ def main(argv: list[str] | None = None) -> int:
         if not ok and k > 1:
             break
         k *= 2
-    print(f"one process sustains {best} instances at 500 Hz physics and default telemetry")
+    print(
+        f"one process sustains {best} instances at {PHYSICS_HZ:g} Hz physics and default telemetry"
+    )
     return 0
 
 

@@ -29,7 +29,7 @@ from gcs.realtime import raise_priority
 from gcs.vehicle_file import VehicleFile
 from gcs.vehicle_spec import FACTS, model_params
 from vehicle_sim.config import ConfigError
-from vehicle_sim.host import InstanceConfig, VehicleHost
+from vehicle_sim.host import PHYSICS_HZ, InstanceConfig, VehicleHost
 from vehicle_sim.impairment import LinkImpairment
 from vehicle_sim.instance import Ports
 from vehicle_sim.model import DisturbanceWindow, QuadParams
@@ -199,7 +199,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="initial position, local NED metres",
     )
     p.add_argument("--yaw-deg", type=float, default=0.0, help="initial heading from north")
-    p.add_argument("--physics-hz", type=float, default=500.0)
+    p.add_argument(
+        "--physics-hz",
+        type=float,
+        default=PHYSICS_HZ,
+        help=f"physics steps a second (default {PHYSICS_HZ:g}, PX4 SITL's SIH loop; 200..5000)",
+    )
     p.add_argument(
         "--integrator",
         choices=INTEGRATORS,
@@ -231,8 +236,8 @@ def _validate(args: argparse.Namespace) -> None:
         raise ConfigError(f"--count: must be 1..254 (got {args.count})")
     if args.instance < 0:
         raise ConfigError(f"--instance: must be >= 0 (got {args.instance})")
-    if args.physics_hz < 500.0 or args.physics_hz > 5000.0:
-        raise ConfigError(f"--physics-hz: must be 500..5000 (got {args.physics_hz:g})")
+    if args.physics_hz < 200.0 or args.physics_hz > 5000.0:
+        raise ConfigError(f"--physics-hz: must be 200..5000 (got {args.physics_hz:g})")
     for f in FACTS:
         why = f.problem(getattr(args, f.key))
         if why is not None:

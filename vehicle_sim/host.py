@@ -2,10 +2,10 @@
 endpoint per vehicle, telemetry streams, and the commander's 100 Hz tick.
 
 Everything runs on one asyncio loop and nothing blocks it. One task wakes at each commander
-tick, steps the batched model up to the wall clock (500 Hz steps by default) and sends the
-streams that are due; a datagram first steps the model up to its arrival, so a command acts
-from the instant it came. A fleet at rest (disarmed on the ground) is not integrated and
-wakes only when a stream falls due.
+tick, steps the batched model up to the wall clock (250 Hz steps by default, as PX4's SIH)
+and sends the streams that are due; a datagram first steps the model up to its arrival, so a
+command acts from the instant it came. A fleet at rest (disarmed on the ground) is not
+integrated and wakes only when a stream falls due.
 """
 
 from __future__ import annotations
@@ -38,12 +38,17 @@ __all__ = ["InstanceConfig", "VehicleHost", "HostStats"]
 
 log = logging.getLogger("vehicle_sim")
 
+PHYSICS_HZ = 250.0
+"""The physics rate: PX4 SITL's SIH loop, min(IMU_GYRO_RATEMAX = 400, IMU_INTEG_RATE = 250 as
+px4-rc.simulator sets it), forward Euler ("Simulation loop with 250 Hz" in its log), Hz."""
 COMMANDER_HZ = 100.0
+"""The commander's tick (EKF2's output rate, the position controller, the streams), Hz: on
+the physics' step grid, the first step at or after each 10 ms (at 250 Hz: 12 and 8 ms apart)."""
 DESCENT_MPS = 1.1 * LandDetectorParams().z_vel_max_mps
 """A commanded descent the land detector counts as one (PX4: 1.1 LNDMC_Z_VEL_MAX), m/s."""
 LAND_UNWIND_S = 1.0
 """Land mode on the ground: the thrust goes to zero over this time (see _land_unwind), s."""
-MAX_CATCH_UP_STEPS = 250  # 0.5 s at 500 Hz: VM scheduling stalls of ~0.1 s are absorbed
+MAX_CATCH_UP_S = 0.5  # VM scheduling stalls of ~0.1 s are absorbed
 
 
 @dataclass(frozen=True)
@@ -75,7 +80,7 @@ class HostStats:
     late_steps: int = 0
     """Steps that ran more than one commander tick behind the wall clock."""
     skipped_steps: int = 0
-    """Steps dropped because the host fell more than MAX_CATCH_UP_STEPS behind."""
+    """Steps dropped because the host fell more than MAX_CATCH_UP_S behind."""
     rest_steps: int = 0
     """Steps not integrated because the whole fleet was at rest (disarmed on the ground)."""
     max_lag_s: float = 0.0
@@ -100,14 +105,18 @@ class VehicleHost:
     def __init__(
         self,
         configs: list[InstanceConfig],
-        physics_hz: float = 500.0,
+        physics_hz: float = PHYSICS_HZ,
         clock: Callable[[], float] = time.monotonic,
         integrator: Integrator = "euler",
     ) -> None:
         self.configs = configs
         self.clock = clock
         self.dt = 1.0 / physics_hz
-        self.tick_every = max(1, round(physics_hz / COMMANDER_HZ))
+        self.tick_period = 1.0 / COMMANDER_HZ
+        self.steps_per_tick = math.ceil(physics_hz / COMMANDER_HZ - 1e-9)
+        """The most physics steps between two ticks (a catch-up of more is late)."""
+        self._max_catch_up = round(MAX_CATCH_UP_S * physics_hz)
+        self._last_tick_step = 0
         windows = [replace(w, vehicle=row) for row, c in enumerate(configs) for w in c.disturbances]
         self.fleet = QuadrotorFleet(
             [c.params for c in configs],
@@ -211,7 +220,9 @@ class VehicleHost:
         f = self.fleet
         n = f.n
         if self._estimates:
-            self._estimate_dt += self.dt * self.tick_every  # EKF2 publishes at 100 Hz
+            # EKF2 publishes at 100 Hz
+            self._estimate_dt += (self.stats.steps - self._last_tick_step) * self.dt
+        self._last_tick_step = self.stats.steps
         if not f.armed.any() and not any(inst.commander.armed for inst in self.instances):
             # all disarmed: landed by definition, nothing to control, only the timers run
             for inst in self.instances:
@@ -299,10 +310,14 @@ class VehicleHost:
         )
 
     def step_physics(self) -> None:
-        """One physics step (and, every tick_every steps, the commander tick). A fleet at rest
-        (every vehicle disarmed on the ground, see QuadrotorFleet.at_rest) is not integrated:
-        its state would not change, and the estimate moves on at the tick."""
-        if self.stats.steps % self.tick_every == 0:
+        """One physics step (and, at the first step at or after each tick time, the commander
+        tick). A fleet at rest (every vehicle disarmed on the ground, see
+        QuadrotorFleet.at_rest) is not integrated: its state would not change, and the
+        estimate moves on at the tick."""
+        steps = self.stats.steps
+        if steps == 0 or self._tick_index(steps * self.dt) > self._tick_index(
+            self._last_tick_step * self.dt
+        ):
             self._commander_tick()
         if self._resting:
             self.stats.rest_steps += 1
@@ -313,18 +328,18 @@ class VehicleHost:
         self._view = None  # its time has moved on, if nothing else
 
     def _catch_up(self) -> None:
-        """Step the physics up to the wall clock (at most MAX_CATCH_UP_STEPS at once)."""
+        """Step the physics up to the wall clock (at most MAX_CATCH_UP_S of steps at once)."""
         assert self._t0 is not None
         behind = (self.clock() - self._t0) - self.t
         self.stats.max_lag_s = max(self.stats.max_lag_s, behind)
         n_due = int(behind / self.dt + 1e-6)  # a step due now is due, float rounding or not
-        if n_due > MAX_CATCH_UP_STEPS:
-            self.stats.skipped_steps += n_due - MAX_CATCH_UP_STEPS
+        if n_due > self._max_catch_up:
+            self.stats.skipped_steps += n_due - self._max_catch_up
             # give up on the lost wall time: keep the physics clock but shift the origin
-            self._t0 += (n_due - MAX_CATCH_UP_STEPS) * self.dt
-            n_due = MAX_CATCH_UP_STEPS
-        if n_due > self.tick_every:
-            self.stats.late_steps += n_due - self.tick_every
+            self._t0 += (n_due - self._max_catch_up) * self.dt
+            n_due = self._max_catch_up
+        if n_due > self.steps_per_tick:
+            self.stats.late_steps += n_due - self.steps_per_tick
         for _ in range(n_due):
             self.step_physics()
 
@@ -336,15 +351,23 @@ class VehicleHost:
         ODOMETRY and LOCAL_POSITION_NED carry, publishes at that rate). A fleet at rest wakes
         only when a stream falls due: its ticks have nothing to do (the catch-up runs them)."""
         self._t0 = self.clock()
-        period = self.dt * self.tick_every
         while True:
             self._catch_up()
             self._send_telemetry()
-            wake = (self.stats.steps // self.tick_every + 1) * period
+            tick = self._tick_index(self.t) + 1
             if self._resting:
                 due = min(self._next_due(i) for i in self.instances)
-                wake = max(wake, math.ceil(due / period - 1e-9) * period)
+                tick = max(tick, math.ceil(due / self.tick_period - 1e-9))
+            wake = self._on_step_grid(tick * self.tick_period)
             await asyncio.sleep(max(0.0, wake - (self.clock() - self._t0)))
+
+    def _tick_index(self, t: float) -> int:
+        """The last commander tick time at or before t, counted in ticks from 0."""
+        return math.floor(t / self.tick_period + 1e-9)
+
+    def _on_step_grid(self, t: float) -> float:
+        """The first physics step time at or after t, s."""
+        return math.ceil(t / self.dt - 1e-9) * self.dt
 
     def _next_due(self, inst: VehicleInstance) -> float:
         """When the instance's next message falls due on the links it has open, s."""

@@ -273,7 +273,7 @@ def test_bad_flags_and_files_exit_2_with_one_line(tmp_path):
     bad.write_text('[vehicle]\nautopilot = "px5"\n')
     for args, expected in [
         (["--count", "0"], "vehicle-sim: --count: must be 1..254 (got 0)"),
-        (["--physics-hz", "100"], "vehicle-sim: --physics-hz: must be 500..5000 (got 100)"),
+        (["--physics-hz", "100"], "vehicle-sim: --physics-hz: must be 200..5000 (got 100)"),
         (["--config", str(bad)], f"vehicle-sim: {bad}: vehicle.autopilot: must be one of"),
         (["--config", str(tmp_path / "none.toml")], "no such file"),
     ]:

@@ -207,24 +207,37 @@ def test_command_row_is_command_with_one_row_masked():
     assert np.array_equal(a._s, b._s)
 
 
-def test_euler_as_px4_sih_steps_follows_rk4_within_a_millimetre_over_a_manoeuvre():
-    """vehicle-sim integrates as PX4's SIH does (one forward-Euler step at 500 Hz, half the
-    cost of RK4); over 3 s of climbing, rolling and yawing on PX4's rate loop it stays within
-    a millimetre and a milliradian per second of gcs sim's RK4."""
-    fleets = {
-        k: QuadrotorFleet([QuadParams()], np.array([[0.0, 0.0, -2.0]]), np.zeros(1), integrator=k)
-        for k in ("rk4", "euler")
-    }
-    for k in range(1500):
-        t = k * 0.002
-        rates = np.array([[0.8 * np.sin(3 * t), -0.5 * np.cos(2 * t), 0.6]])
-        for fl in fleets.values():
-            fl.set_armed(True)
+def _manoeuvre(integrator: str, dt: float, seconds: float = 3.0) -> QuadrotorFleet:
+    """Climbing, rolling and yawing on PX4's rate loop, body rates and thrust commanded at
+    100 Hz; a command acts from the step it arrives in (as a datagram steps vehicle-sim)."""
+    fl = QuadrotorFleet(
+        [QuadParams()], np.array([[0.0, 0.0, -2.0]]), np.zeros(1), integrator=integrator
+    )
+    fl.set_armed(True)
+    sent = 0
+    for k in range(round(seconds / dt)):
+        t = k * dt
+        while sent * 0.01 < t + dt - 1e-9:
+            tc = sent * 0.01
+            rates = np.array([[0.8 * np.sin(3 * tc), -0.5 * np.cos(2 * tc), 0.6]])
             fl.command(t, rates, np.array([0.55]))
-            fl.step(t, 0.002)
-    a, b = fleets["rk4"], fleets["euler"]
-    assert np.abs(a.pos_ned - b.pos_ned).max() < 1e-3
-    assert np.abs(a.rates_frd - b.rates_frd).max() < 1e-3
-    assert np.abs(a.pos_ned[0, 2] + 2.0) > 0.5  # it did move
+            sent += 1
+        fl.step(t, dt)
+    return fl
+
+
+def test_euler_at_px4_sihs_rate_follows_rk4_over_a_manoeuvre():
+    """vehicle-sim steps as PX4's SIH does, one forward-Euler step at 250 Hz (PX4's rate loop
+    runs at that rate on SIH's gyro); gcs sim takes RK4 steps at 500 Hz. Over 3 s of climbing,
+    rolling and yawing the integrators alone differ by under a millimetre (Euler at 500 Hz:
+    measured 0.4 mm), and the 250 Hz rate loop by about a centimetre (measured 9.8 mm and
+    0.003 rad/s, over 5 m of flight)."""
+    rk4 = _manoeuvre("rk4", 0.002)
+    euler_500, euler_250 = _manoeuvre("euler", 0.002), _manoeuvre("euler", 0.004)
+    assert np.abs(rk4.pos_ned - euler_500.pos_ned).max() < 1e-3
+    assert np.abs(rk4.rates_frd - euler_500.rates_frd).max() < 1e-3
+    assert np.abs(rk4.pos_ned - euler_250.pos_ned).max() < 0.02
+    assert np.abs(rk4.rates_frd - euler_250.rates_frd).max() < 0.01
+    assert np.linalg.norm(rk4.pos_ned[0] - [0.0, 0.0, -2.0]) > 3.0  # it did move
     with pytest.raises(ValueError, match="integrator"):
         QuadrotorFleet([QuadParams()], np.zeros((1, 3)), np.zeros(1), integrator="rk2")  # type: ignore[arg-type]

@@ -162,7 +162,7 @@ def test_the_host_skips_integrating_a_fleet_at_rest_and_flies_once_armed():
     cm.on_setpoint(Setpoint(h.t, np.zeros(3), 0.62))
     assert cm.set_mode(OFFBOARD, h.t, h.fleet.pos_ned[0], 0.0) == Result.ACCEPTED
     fly_offboard(h, [0.0, 0.0, 0.0], 0.62, 1.0)
-    assert h.stats.rest_steps - resting <= h.tick_every  # at most until the next tick
+    assert h.stats.rest_steps - resting <= h.steps_per_tick  # at most until the next tick
     assert h.fleet.pos_ned[0, 2] < -0.1  # climbing (NED)
 
 

@@ -173,6 +173,7 @@ class QuadrotorFleet:
         self._s[6] = np.cos(half)
         self._s[9] = np.sin(half)
         self.landed = self._s[2] >= -1e-6
+        self._any_landed = bool(self.landed.any())
         self._s[2, self.landed] = 0.0
         self.armed = np.zeros(n, dtype=bool)
         # commands as last received (before the delay) and as applied by the inner loop
@@ -435,6 +436,8 @@ class QuadrotorFleet:
 
     def _ground_contact(self, s0: Array, s: Array) -> None:
         """z = 0 is solid: touch down at rest, stay landed until thrust exceeds the weight."""
+        if not self._any_landed and s[2].max() < 0.0:
+            return  # all in the air (NED: z < 0), as they were: nothing touches down
         act = s[ACT]
         f = np.where(self._is_rate, act.sum(axis=0), act[0])
         q = s[QUAT]
@@ -456,6 +459,7 @@ class QuadrotorFleet:
             s[0:2, rest] = s0[0:2, rest]
             self._rate_int[:, rest] = 0.0
         self.landed = rest
+        self._any_landed = bool(rest.any())
 
     def _pin(self, s: Array, pinned: NDArray[np.bool_]) -> None:
         """Hold disturbance: pinned vehicles keep the position they had when the hold began."""
@@ -474,6 +478,12 @@ class QuadrotorFleet:
         err = np.empty((4, self.n))
         err[:3] = np.abs(self._cmd_rates - self._s[OMEGA])
         err[3] = np.abs(self._cmd_thrust * self.f_max - self.thrust_n())
+        if flying.all():  # the usual case, in fewer operations
+            np.maximum(self._dmax, err, out=self._dmax)
+            err *= err
+            self._dsq += err
+            self._dcount += 1
+            return
         self._dmax = np.where(flying, np.maximum(self._dmax, err), self._dmax)
         self._dsq += err**2 * flying
         self._dcount += flying
