@@ -80,8 +80,9 @@ class LandDetector:
         climb_rate_control: BoolArray,
         descending: BoolArray,
     ) -> BoolArray:
-        """One update (PX4 runs it at 50 Hz) from the thrust setpoint (0..1), the estimated
-        velocity (N, 3) and body rates (N, 3); returns the landed state."""
+        """One update from the thrust setpoint (0..1), the estimated velocity (N, 3) and body
+        rates (N, 3); returns the landed state. PX4 v1.16 runs it at each vehicle_local_position
+        (EKF2's rate, with a 50 ms backup schedule), as the commander tick does here."""
         p = self.p
         landed = self._landed.state
         widen = np.where(landed, 2.5, 1.0)
