@@ -26,6 +26,7 @@ from gcs.mavlink.px4_modes import TAKEOFF
 from vehicle_sim.impairment import LinkImpairment
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.links import HostLinks
+from vehicle_sim.mavlink.outbox import LINKS
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
 from vehicle_sim.model.quadrotor import Integrator, quat_to_rot, quat_yaw
@@ -375,12 +376,13 @@ class VehicleHost:
         return min(inst.next_due(), gcs)
 
     def _send_telemetry(self) -> None:
+        both = LINKS
         for inst in self.instances:
-            for data in inst.due_telemetry(self.t):
+            frames = inst.due_telemetry(self.t, both if self.links.has_gcs(inst.row) else both[:1])
+            for data in frames["api"]:
                 self.links.send(inst, data)
-            if self.links.has_gcs(inst.row):
-                for data in inst.due_telemetry(self.t, "gcs"):
-                    self.links.send_gcs(inst, data)
+            for data in frames.get("gcs", ()):
+                self.links.send_gcs(inst, data)
 
     async def run(self, stop: asyncio.Event) -> None:
         await self.links.open()

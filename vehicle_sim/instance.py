@@ -22,6 +22,7 @@ from gcs.mavlink.hot import HotDecoder
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from vehicle_sim.mavlink import telemetry
+from vehicle_sim.mavlink.outbox import Outbox
 from vehicle_sim.px4.commander import FORCE_DISARM, Commander, Result, Setpoint
 from vehicle_sim.px4.params import INT32, ParamTable
 
@@ -88,6 +89,8 @@ class VehicleInstance:
         if self.signing_key is not None:
             sign_outgoing(self.mav, self.signing_key, link_id=self.instance)
             verifier = Verifier(self.signing_key)
+        self.out = Outbox(self.mav)
+        """Every frame this vehicle sends, numbered per link."""
         self.parser = DatagramParser(new_mav(self.sysid, self.compid), self.errors, verifier)
         self.hot = HotDecoder([mavlink2.MAVLink_set_attitude_target_message], verifier)
         """SET_ATTITUDE_TARGET, 100 times a second a vehicle, without pymavlink's objects."""
@@ -172,7 +175,7 @@ class VehicleInstance:
         ack = self.mav.command_ack_encode(
             command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
         )
-        return [ack.pack(self.mav)]
+        return [self.out.pack(ack, self._link)]
 
     def _command_long(self, msg: Any, t: float) -> list[bytes]:
         if not self._for_me(msg.target_system, msg.target_component):
@@ -194,7 +197,7 @@ class VehicleInstance:
             return v if math.isfinite(v) else 0.0
 
         cm = self.commander
-        extra: list[Any] = []  # messages sent after the ACK, packed after it (signed in order)
+        extra: list[telemetry.Built] = []  # sent after the ACK, packed after it (signed in order)
         if c == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
             landed = self.snapshot().landed
             result = cm.arm(msg.param1 >= 0.5, finite(msg.param2) == FORCE_DISARM, landed, t)
@@ -210,15 +213,15 @@ class VehicleInstance:
         elif c == mavlink2.MAV_CMD_REQUEST_MESSAGE:
             msg_id = int(msg.param1)
             if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-                extra = [telemetry.autopilot_version(self.mav, self.sysid)]
+                extra = [telemetry.autopilot_version(self.sysid)]
                 result = Result.ACCEPTED
             elif msg_id in telemetry.BUILDERS:
-                extra = [telemetry.BUILDERS[msg_id](self.mav, self.snapshot())]
+                extra = [telemetry.BUILDERS[msg_id](self.snapshot())]
                 result = Result.ACCEPTED
             else:
                 result = Result.UNSUPPORTED
         elif c == mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            extra = [telemetry.autopilot_version(self.mav, self.sysid)]
+            extra = [telemetry.autopilot_version(self.sysid)]
             result = Result.ACCEPTED
         elif c == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._set_interval(int(msg.param1), msg.param2, t)
@@ -230,7 +233,7 @@ class VehicleInstance:
         else:
             result = Result.UNSUPPORTED
         acks = self._ack(msg, c, result)
-        return acks + [m.pack(self.mav) for m in extra]
+        return acks + [self.out.pack(telemetry.message(b), self._link) for b in extra]
 
     def _set_mode(self, mode: FlightMode, t: float) -> int:
         s = self.snapshot()
@@ -347,7 +350,7 @@ class VehicleInstance:
         m = self.mav.param_value_encode(
             name.encode(), value, spec.type, len(self.params.names), self.params.index(name)
         )
-        return bytes(m.pack(self.mav))
+        return self.out.pack(m, self._link)
 
     def _param_request_list(self, msg: Any, t: float) -> list[bytes]:
         if not self._for_me(msg.target_system, msg.target_component):
@@ -390,7 +393,7 @@ class VehicleInstance:
         if msg.tc1 != 0:
             return []  # a reply to someone else's request
         now_ns = self.boot_us * 1000
-        return [self.mav.timesync_encode(now_ns, msg.ts1).pack(self.mav)]
+        return [self.out.pack(self.mav.timesync_encode(now_ns, msg.ts1), self._link)]
 
     # --------------------------------------------------------------- outbound
     def snapshot(self) -> telemetry.Snapshot:
@@ -399,9 +402,17 @@ class VehicleInstance:
             raise RuntimeError(f"vehicle-sim[{self.instance}]: no host gives this vehicle a view")
         return self.view()
 
-    def due_telemetry(self, t: float, link: str = "api") -> list[bytes]:
-        """What is due on a link now: the API link's streams, or the GCS link's."""
-        out: list[bytes] = []
+    def due_telemetry(self, t: float, links: tuple[str, ...] = ("api",)) -> dict[str, list[bytes]]:
+        """What is due now on each of ``links``: the API link's streams, the GCS link's."""
+        due = {link: self._due(t, link) for link in links}
+        if not any(due.values()):
+            return {link: [] for link in links}
+        keep_up_with_wall_clock(self.mav)
+        return self.out.streams(self.snapshot(), due)
+
+    def _due(self, t: float, link: str) -> list[int]:
+        """The messages of a link's streams due at t (each stream moved on to its next)."""
+        out: list[int] = []
         streams = self.gcs_streams if link == "gcs" else self.streams
         # a change of mode or arming state is announced at once, not at the next 1 Hz beat
         state = (self.commander.armed, self.commander.mode)
@@ -410,17 +421,11 @@ class VehicleInstance:
             if hb is not None:
                 hb.next_due = t
             self._announced[link] = state
-        if not any(t + 1e-9 >= st.next_due for st in streams.values()):
-            return out
-        keep_up_with_wall_clock(self.mav)
-        snap = None
         mult = 1.0 if link == "gcs" else self._rate_mult
         hb = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
         for msg_id, st in streams.items():
             if t + 1e-9 >= st.next_due:
-                if snap is None:
-                    snap = self.snapshot()
-                out.append(bytes(telemetry.BUILDERS[msg_id](self.mav, snap).pack(self.mav)))
+                out.append(msg_id)
                 interval = st.interval_s if msg_id == hb else st.interval_s / mult
                 st.next_due = max(st.next_due + interval, t - interval)
         return out

@@ -1,4 +1,4 @@
-"""The hot messages of a MAVLink 2 datagram, decoded without building pymavlink objects.
+"""The hot messages of a MAVLink 2 datagram, decoded and encoded without pymavlink's objects.
 
 At 64 vehicles the ground receives thousands of ODOMETRY a second. pymavlink's parser builds a
 message object for each: about 15 us here, a quarter of a core at 16,000 a second. This
@@ -10,18 +10,33 @@ struct layout, zero-padded because MAVLink 2 drops trailing zero bytes. Anything
 None and goes through pymavlink, which classifies and counts it: other messages, several frames
 in one datagram, a bad CRC or a rejected signature. So the two paths cannot disagree about what
 is accepted.
+
+The encoder is the other way: a simulator's telemetry, about 200 frames a second a vehicle.
+pymavlink builds a message object for each and frames it in about 11 us; :class:`HotEncoder`
+packs the payload with the dialect's own struct from the ``*_encode`` arguments and frames it,
+byte for byte as pymavlink does (tests/unit/test_mavlink_hot.py compares them), unsigned only.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import inspect
+from collections.abc import Iterable, Sequence
+from operator import itemgetter
 from typing import Any, NamedTuple
 
 from pymavlink.generator import mavcrc
 
 from gcs.mavlink.codec import mavlink2
 
-__all__ = ["HotDecoder", "HotFrame", "crc16", "single_frame_msgid"]
+__all__ = [
+    "HotDecoder",
+    "HotEncoder",
+    "HotFrame",
+    "complete",
+    "crc16",
+    "encode_defaults",
+    "single_frame_msgid",
+]
 
 HEADER = 10
 """MAVLink 2 header: STX, len, incompat, compat, seq, sysid, compid, msgid (3 bytes)."""
@@ -82,3 +97,64 @@ class HotDecoder:
         if n < size:
             payload += bytes(size - n)
         return HotFrame(msgid, data[5], data[6], unpacker.unpack(payload))
+
+
+def encode_defaults(cls: Any) -> tuple[Any, ...]:
+    """The arguments of the dialect's ``<name>_encode`` for message class ``cls``, each its
+    default (``inspect.Parameter.empty`` where it has none): MAVLink 2 extensions and
+    HEARTBEAT's mavlink_version may be left out of a call."""
+    fn = getattr(mavlink2.MAVLink, f"{str(cls.msgname).lower()}_encode")
+    return tuple(q.default for q in list(inspect.signature(fn).parameters.values())[1:])
+
+
+def complete(cls: Any, args: Sequence[Any]) -> tuple[Any, ...]:
+    """``args`` of ``<name>_encode`` with the left-out trailing ones at their defaults."""
+    return (*args, *encode_defaults(cls)[len(args) :])
+
+
+class HotEncoder:
+    def __init__(self, classes: Iterable[Any]) -> None:
+        self._spec: dict[int, tuple[Any, bytes, bytes, tuple[tuple[int, int], ...]]] = {}
+        self._defaults: dict[int, tuple[Any, ...]] = {}
+        self._scalars: dict[int, Any] = {}
+        """For a message without arrays: its arguments in wire order, in one C call."""
+        for c in classes:
+            # argument j of *_encode goes to the wire at orders[j]; wire field k is an array of
+            # array_lengths[k] (0: a scalar)
+            wire_arg = {int(k): j for j, k in enumerate(c.orders)}
+            plan = tuple((wire_arg[k], int(n)) for k, n in enumerate(c.array_lengths))
+            self._spec[int(c.id)] = (
+                c.unpacker.pack,
+                bytes((c.crc_extra,)),
+                int(c.id).to_bytes(3, "little"),
+                plan,
+            )
+            self._defaults[int(c.id)] = encode_defaults(c)
+            if not any(n for _, n in plan) and len(plan) > 1:
+                self._scalars[int(c.id)] = itemgetter(*(i for i, _ in plan))
+
+    def payload(self, msgid: int, args: Sequence[Any]) -> bytes:
+        """The payload of message ``msgid`` whose fields are ``args``, in the order of the
+        dialect's ``<name>_encode`` (arrays as sequences); not yet trimmed."""
+        pack, _, _, plan = self._spec[msgid]
+        if len(args) < len(plan):
+            args = (*args, *self._defaults[msgid][len(args) :])
+        scalars = self._scalars.get(msgid)
+        if scalars is not None:
+            return bytes(pack(*scalars(args)))
+        wire: list[Any] = []
+        for i, n in plan:
+            if n:
+                wire.extend(args[i])
+            else:
+                wire.append(args[i])
+        return bytes(pack(*wire))
+
+    def frame(self, msgid: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
+        """One unsigned MAVLink 2 frame: the payload's trailing zeros dropped (one byte kept, as
+        pymavlink keeps it), the header, the CRC with the message's CRC_EXTRA."""
+        _, extra, msgid_bytes, _ = self._spec[msgid]
+        body = payload.rstrip(b"\0") or payload[:1]
+        head = bytes((len(body), 0, 0, seq & 0xFF, sysid, compid)) + msgid_bytes
+        crc = crc16(head + body + extra)
+        return bytes((mavlink2.PROTOCOL_MARKER_V2,)) + head + body + crc.to_bytes(2, "little")

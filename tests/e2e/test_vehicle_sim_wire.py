@@ -122,6 +122,42 @@ def test_px4_heartbeat_commands_params_and_streams():
             g.close()
 
 
+def test_pymavlinks_ground_counts_no_loss_on_each_link():
+    """Each link numbers its frames 0..255 and round again, as PX4's channels do: pymavlink's
+    mavutil (what MAVProxy's link statistics read) counts the API link's and the GCS link's
+    telemetry, and no frame as lost; a COMMAND_ACK on the API link takes the next number."""
+    from pymavlink import mavutil
+
+    from gcs.netutil import free_port_block
+
+    gcs_vehicle = free_port_block(2)
+    gcs_ground = gcs_vehicle + 1
+    extra = ("--gcs-bind-port", str(gcs_vehicle), "--gcs-remote-port", str(gcs_ground))
+    with vehicle_sim(*extra) as (proc, vp, gp):
+        api = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gp[0]}", source_system=255)
+        gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_ground}", source_system=254)
+        try:
+            def drain(seconds: float) -> set[str]:
+                """Both links read side by side (a socket left unread overflows in a second)."""
+                seen, end = set(), time.monotonic() + seconds
+                while time.monotonic() < end:
+                    for conn in (api, gcs):
+                        while (m := conn.recv_match(blocking=False)) is not None:
+                            seen.add(m.get_type())
+                    time.sleep(0.002)
+                return seen
+
+            assert "HEARTBEAT" in drain(3.0)
+            api.mav.command_long_send(1, 1, m2.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+            assert "COMMAND_ACK" in drain(1.0)
+            for conn in (api, gcs):
+                assert conn.mav_count > 150, conn.mav_count
+                assert conn.mav_loss == 0, (conn.mav_loss, conn.mav_count)
+        finally:
+            api.close()
+            gcs.close()
+
+
 def test_offboard_climb_then_loss_failsafe_within_timeout():
     with vehicle_sim() as (proc, vp, gp):
         g = GroundLink(gp[0], vp[0])

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as m2
 
 from gcs.mavlink.endpoint import parse_endpoint
-from gcs.mavlink.hot import HotDecoder, crc16
+from gcs.mavlink.hot import HotDecoder, HotEncoder, crc16
 from gcs.mavlink.signing import Verifier, sign_outgoing
 from gcs.run.link import VehicleLink
 
@@ -146,3 +146,82 @@ def test_link_takes_the_same_odometry_either_way(frame):
     other = VehicleLink("B", 4, LOOP)
     other.on_datagram(data, ("127.0.0.1", 1))
     assert other.odometry_row is None and other.errors.counts["message from another system"] == 1
+
+
+def test_the_encoder_frames_each_telemetry_message_as_pymavlink_does():
+    """vehicle-sim's streams through HotEncoder, byte for byte pymavlink's frame of the same
+    message and sequence number: every stream message, a payload with trailing zeros (dropped)
+    and one of zeros only (one byte kept), sequence numbers past 255."""
+    import numpy as np
+
+    from gcs.mavlink.px4_modes import OFFBOARD  # any mode
+    from vehicle_sim.mavlink import telemetry
+    from vehicle_sim.mavlink.outbox import Outbox
+
+    enc = HotEncoder(m2.mavlink_map[i] for i in telemetry.BUILDERS)
+    snaps = [
+        telemetry.Snapshot(
+            boot_us=1_234_567_890,
+            pos_ned=np.array([1.5, -2.25, -3.0]),
+            vel_ned=np.array([0.1, 0.2, -0.3]),
+            q=np.array([0.9, 0.1, -0.3, 0.3]) / np.linalg.norm([0.9, 0.1, -0.3, 0.3]),
+            rates_frd=np.array([0.01, -0.02, 0.5]),
+            armed=True,
+            landed=False,
+            mode=OFFBOARD,
+            home_ned=np.zeros(3),
+        ),
+        telemetry.Snapshot(
+            0,
+            *(np.zeros(3),) * 2,
+            np.array([1.0, 0, 0, 0]),
+            np.zeros(3),
+            False,
+            True,
+            OFFBOARD,
+            np.zeros(3),
+        ),
+    ]
+    mav = m2.MAVLink(None, srcSystem=7, srcComponent=1)
+    for snap in snaps:
+        for seq in (0, 77, 255):
+            mav.seq = seq
+            for msg_id, build in telemetry.BUILDERS.items():
+                b = build(snap)
+                want = bytes(telemetry.message(b).pack(mav))
+                got = enc.frame(msg_id, enc.payload(msg_id, b[1]), seq, 7, 1)
+                assert got == want, (msg_id, seq)
+    zeros = enc.payload(m2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, (0, 0))
+    assert enc.frame(m2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, zeros, 0, 7, 1)[1] == 1
+    # the outbox numbers each link's frames apart, round past 255, as PX4's channels do
+    box = Outbox(m2.MAVLink(None, srcSystem=7, srcComponent=1))
+    hb = m2.MAVLINK_MSG_ID_HEARTBEAT
+    seqs = {"api": [], "gcs": []}
+    for _ in range(300):
+        for link, frames in box.streams(snaps[0], {"api": [hb], "gcs": [hb, hb]}).items():
+            seqs[link] += [f[4] for f in frames]
+    assert seqs["api"][:3] == [0, 1, 2] and seqs["api"][256] == 0
+    assert seqs["gcs"][:4] == [0, 1, 2, 3] and seqs["gcs"][256:258] == [0, 1]
+
+
+def test_the_ground_numbers_its_frames_to_each_vehicle():
+    """gcs run's commands carry 0, 1, 2, ... and round past 255 (an autopilot counts its
+    received loss by the gaps), as pymavlink's mavutil reads them."""
+    import numpy as np
+
+    class Wire:
+        frames: list[bytes] = []
+
+        def send(self, data: bytes, sysid: int) -> bool:
+            self.frames.append(data)
+            return True
+
+    link = VehicleLink("A", 3, LOOP)
+    link.channel = Wire()  # type: ignore[assignment]
+    for _ in range(300):
+        link.send_rates(np.zeros(3), 0.5)
+    seqs = [f[4] for f in Wire.frames]
+    assert seqs[:3] == [0, 1, 2] and seqs[255:258] == [255, 0, 1]
+    parser = m2.MAVLink(None)
+    msgs = [parser.parse_char(f) for f in Wire.frames]
+    assert all(m is not None and m.get_type() == "SET_ATTITUDE_TARGET" for m in msgs)

@@ -25,9 +25,9 @@ def host(**kw) -> VehicleHost:
     return h
 
 
-def decode(msg) -> object:
+def decode(built: telemetry.Built) -> object:
     mav = new_mav(255, 190)
-    return mav.parse_buffer(msg.pack(new_mav(1, 1)))[0]
+    return mav.parse_buffer(telemetry.message(built).pack(new_mav(1, 1)))[0]
 
 
 def fly_offboard(h: VehicleHost, rates, thrust, seconds: float) -> None:
@@ -50,10 +50,9 @@ def test_telemetry_agrees_with_the_model_state():
     assert cm.set_mode(OFFBOARD, h.t, h.fleet.pos_ned[0], 0.0) == Result.ACCEPTED
     fly_offboard(h, [0.3, -0.2, 0.5], 0.6, 0.4)
     s = h.instances[0].snapshot()
-    mav = new_mav(1, 1)
-    odo = decode(telemetry.odometry(mav, s))
-    lpn = decode(telemetry.local_position_ned(mav, s))
-    att = decode(telemetry.attitude_quaternion(mav, s))
+    odo = decode(telemetry.odometry(s))
+    lpn = decode(telemetry.local_position_ned(s))
+    att = decode(telemetry.attitude_quaternion(s))
     f = h.fleet
     # positions and attitude: same instant, same numbers (float32 on the wire)
     assert np.allclose([odo.x, odo.y, odo.z], f.pos_ned[0], atol=1e-5)

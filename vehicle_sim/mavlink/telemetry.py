@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.mavlink.codec import mavlink2
+from gcs.mavlink.hot import complete
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
 from vehicle_sim.model.quadrotor import quat_yaw
 
@@ -23,11 +24,16 @@ __all__ = [
     "DEFAULT_RATES_HZ",
     "MAX_RATES_HZ",
     "GCS_RATES_HZ",
+    "Built",
+    "message",
     "heartbeat",
     "autopilot_version",
 ]
 
 NAN21 = [math.nan] * 21
+Built = tuple[int, tuple[Any, ...]]
+"""A message as its id and the arguments of the dialect's ``<name>_encode``, in their order
+(framed by gcs.mavlink.hot.HotEncoder, or made a pymavlink message by :func:`message`)."""
 MAV_FRAME_LOCAL_NED = 1
 
 
@@ -52,24 +58,35 @@ class Snapshot:
         return quat_yaw(self.q)
 
 
+def message(built: Built) -> Any:
+    """The pymavlink message of a built one (for pymavlink's packing: signed frames)."""
+    msgid, args = built
+    cls = mavlink2.mavlink_map[msgid]
+    return cls(*complete(cls, args))
+
+
 def _ms(s: Snapshot) -> int:
     return (s.boot_us // 1000) & 0xFFFFFFFF
 
 
-def heartbeat(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def heartbeat(s: Snapshot) -> Built:
     base = BASE_CUSTOM_ENABLED | (BASE_SAFETY_ARMED if s.armed else 0)
     status = mavlink2.MAV_STATE_ACTIVE if s.armed else mavlink2.MAV_STATE_STANDBY
-    return mav.heartbeat_encode(
-        mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, base, s.mode.custom_mode, status
+    return mavlink2.MAVLINK_MSG_ID_HEARTBEAT, (
+        mavlink2.MAV_TYPE_QUADROTOR,
+        mavlink2.MAV_AUTOPILOT_PX4,
+        base,
+        s.mode.custom_mode,
+        status,
     )
 
 
-def odometry(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def odometry(s: Snapshot) -> Built:
     """As PX4 v1.16 sends EKF2's odometry: pose in LOCAL_NED and the velocity with
     child_frame_id LOCAL_NED too (PX4 names the velocity's frame there, the estimator's); the
     angular rates are body FRD."""
     p, q, w, v = s.pos_ned, s.q, s.rates_frd, s.vel_ned
-    return mav.odometry_encode(
+    return mavlink2.MAVLINK_MSG_ID_ODOMETRY, (
         s.boot_us,
         MAV_FRAME_LOCAL_NED,
         MAV_FRAME_LOCAL_NED,
@@ -91,9 +108,9 @@ def odometry(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
     )
 
 
-def attitude_quaternion(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def attitude_quaternion(s: Snapshot) -> Built:
     q, w = s.q, s.rates_frd
-    return mav.attitude_quaternion_encode(
+    return mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, (
         _ms(s),
         float(q[0]),
         float(q[1]),
@@ -106,14 +123,22 @@ def attitude_quaternion(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
     )
 
 
-def attitude(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def attitude(s: Snapshot) -> Built:
     """Euler angles (FRD -> NED, ZYX) and body rates, as ground stations draw them."""
     w, x, y, z = (float(c) for c in s.q)
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     r = s.rates_frd
-    return mav.attitude_encode(_ms(s), roll, pitch, yaw, float(r[0]), float(r[1]), float(r[2]))
+    return mavlink2.MAVLINK_MSG_ID_ATTITUDE, (
+        _ms(s),
+        roll,
+        pitch,
+        yaw,
+        float(r[0]),
+        float(r[1]),
+        float(r[2]),
+    )
 
 
 HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 489.4
@@ -121,14 +146,14 @@ HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 489.4
 EARTH_RADIUS_M = 6371000.0
 
 
-def global_position_int(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def global_position_int(s: Snapshot) -> Built:
     """The local position on a flat Earth around SIH's home, for maps (QGroundControl)."""
     n, e, d = (float(c) for c in s.pos_ned)
     lat = HOME_LAT_DEG + math.degrees(n / EARTH_RADIUS_M)
     lon = HOME_LON_DEG + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))))
     v = s.vel_ned
     yaw = math.atan2(2 * (s.q[0] * s.q[3] + s.q[1] * s.q[2]), 1 - 2 * (s.q[2] ** 2 + s.q[3] ** 2))
-    return mav.global_position_int_encode(
+    return mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, (
         _ms(s),
         int(round(lat * 1e7)),
         int(round(lon * 1e7)),
@@ -141,31 +166,51 @@ def global_position_int(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
     )
 
 
-def local_position_ned(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def local_position_ned(s: Snapshot) -> Built:
     p, v = s.pos_ned, s.vel_ned
-    return mav.local_position_ned_encode(
-        _ms(s), float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2])
+    return mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, (
+        _ms(s),
+        float(p[0]),
+        float(p[1]),
+        float(p[2]),
+        float(v[0]),
+        float(v[1]),
+        float(v[2]),
     )
 
 
-def extended_sys_state(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def extended_sys_state(s: Snapshot) -> Built:
     landed = mavlink2.MAV_LANDED_STATE_ON_GROUND if s.landed else mavlink2.MAV_LANDED_STATE_IN_AIR
-    return mav.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_UNDEFINED, landed)
+    return mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, (mavlink2.MAV_VTOL_STATE_UNDEFINED, landed)
 
 
 _SENSORS = 0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000  # gyro, accel, mag, baro, ... rate control
 PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 
 
-def sys_status(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def sys_status(s: Snapshot) -> Built:
     """As PX4 v1.16: the pre-arm bit appears in the health field only, when the checks pass."""
     health = _SENSORS | (PREARM_CHECK if s.ready_to_arm else 0)
-    return mav.sys_status_encode(_SENSORS, _SENSORS, health, 100, 16000, -1, 100, 0, 0, 0, 0, 0, 0)
+    return mavlink2.MAVLINK_MSG_ID_SYS_STATUS, (
+        _SENSORS,
+        _SENSORS,
+        health,
+        100,
+        16000,
+        -1,
+        100,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
 
 
-def home_position(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
+def home_position(s: Snapshot) -> Built:
     h = s.home_ned
-    return mav.home_position_encode(
+    return mavlink2.MAVLINK_MSG_ID_HOME_POSITION, (
         0,
         0,
         0,
@@ -180,7 +225,7 @@ def home_position(mav: mavlink2.MAVLink, s: Snapshot) -> Any:
     )
 
 
-def autopilot_version(mav: mavlink2.MAVLink, sysid: int) -> Any:
+def autopilot_version(sysid: int) -> Built:
     caps = (
         mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
@@ -188,8 +233,19 @@ def autopilot_version(mav: mavlink2.MAVLink, sysid: int) -> Any:
         | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     )
     version = (1 << 24) | (16 << 16) | (0 << 8) | 255  # PX4 v1.16.0 (release), as it stands in for
-    return mav.autopilot_version_encode(
-        caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, sysid, [0] * 18
+    return mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION, (
+        caps,
+        version,
+        0,
+        0,
+        0,
+        [0] * 8,
+        [0] * 8,
+        [0] * 8,
+        0,
+        0,
+        sysid,
+        [0] * 18,
     )
 
 
