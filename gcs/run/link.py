@@ -334,10 +334,13 @@ class VehicleLink:
     # --------------------------------------------------------------- outbound
     def _send(self, msg: Any) -> None:
         """Out on the channel to this vehicle (a frame the channel cannot send yet, or drops,
-        is counted there: gcs.mavlink.channel.ChannelStats)."""
+        is counted there: gcs.mavlink.channel.ChannelStats). Frames are numbered 0..255 and
+        round again, as every MAVLink sender numbers them (the autopilot counts its received
+        loss by the gaps; pymavlink's ``send`` numbers them so, ``pack`` does not)."""
         keep_up_with_wall_clock(self.mav)
         if self.channel is not None:
             self.channel.send(msg.pack(self.mav), self.sysid)
+            self.mav.seq = (self.mav.seq + 1) & 0xFF
 
     def ask_for_odometry(self, hz: float = 30.0) -> None:
         """SET_MESSAGE_INTERVAL for ODOMETRY, not waited for: a link that does not stream it by
