@@ -22,18 +22,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.mavlink.endpoint import Endpoint
-from gcs.mavlink.px4_modes import TAKEOFF
 from vehicle_sim.impairment import LinkImpairment
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.links import HostLinks
 from vehicle_sim.mavlink.outbox import LINKS
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
-from vehicle_sim.model.quadrotor import Integrator, quat_to_rot, quat_yaw
+from vehicle_sim.model.quadrotor import Integrator, quat_yaw
 from vehicle_sim.px4.commander import Commander
-from vehicle_sim.px4.land_detector import LandDetector, LandDetectorParams
+from vehicle_sim.px4.onboard import Onboard
 from vehicle_sim.px4.params import ParamTable
-from vehicle_sim.px4.position_control import attitude_rates, position_control
 
 __all__ = ["InstanceConfig", "VehicleHost", "HostStats"]
 
@@ -45,10 +43,6 @@ px4-rc.simulator sets it), forward Euler ("Simulation loop with 250 Hz" in its l
 COMMANDER_HZ = 100.0
 """The commander's tick (EKF2's output rate, the position controller, the streams), Hz: on
 the physics' step grid, the first step at or after each 10 ms (at 250 Hz: 12 and 8 ms apart)."""
-DESCENT_MPS = 1.1 * LandDetectorParams().z_vel_max_mps
-"""A commanded descent the land detector counts as one (PX4: 1.1 LNDMC_Z_VEL_MAX), m/s."""
-LAND_UNWIND_S = 1.0
-"""Land mode on the ground: the thrust goes to zero over this time (see _land_unwind), s."""
 MAX_CATCH_UP_S = 0.5  # VM scheduling stalls of ~0.1 s are absorbed
 
 
@@ -134,8 +128,8 @@ class VehicleHost:
             self.instances.append(
                 VehicleInstance(row, c.instance, c.sysid, params, cm, signing_key=c.signing_key)
             )
-        self.land_detector = LandDetector(len(configs))
-        self._stall_since = np.full(len(configs), np.nan)
+        self.onboard = Onboard(self.instances)
+        """PX4's onboard controllers: the commanders, the land detector, position control."""
         self.stats = HostStats()
         self.t = 0.0
         """Simulator time since start, s (the physics clock, following the wall clock)."""
@@ -185,7 +179,7 @@ class VehicleHost:
             v.q[r],
             v.rates_frd[r],
             cm.armed,
-            bool(self.land_detector.landed[r]),
+            bool(self.onboard.land_detector.landed[r]),
             cm.mode,
             cm.home_ned,
             cm.ready_to_arm(self.t),
@@ -218,8 +212,9 @@ class VehicleHost:
 
     # --------------------------------------------------------------- physics
     def _commander_tick(self) -> None:
+        """The estimate moved on to now; the onboard controllers' tick, or, with every
+        vehicle disarmed, only the commanders' timers (and the fleet's rest looked for)."""
         f = self.fleet
-        n = f.n
         if self._estimates:
             # EKF2 publishes at 100 Hz
             self._estimate_dt += (self.stats.steps - self._last_tick_step) * self.dt
@@ -236,79 +231,7 @@ class VehicleHost:
                 self._resting = f.at_rest(self.t)
             return
         self._resting = False
-        v = self._fleet_view()
-        pos, vel = v.pos_ned, v.vel_ned  # the onboard controllers fly on the estimate
-        R = quat_to_rot(v.q)
-        armed = np.zeros(n, dtype=bool)
-        pc = np.zeros(n, dtype=bool)
-        idle = np.zeros(n, dtype=bool)
-        att = np.zeros(n, dtype=bool)
-        targets = np.zeros((n, 3))
-        tvel = np.zeros((n, 3))
-        yaw = np.zeros(n)
-        hover = np.zeros(n)
-        R_des = np.tile(np.eye(3), (n, 1, 1))
-        thrust_att = np.zeros(n)
-        landed = self._detect_landing()
-        for inst in self.instances:
-            r, cm = inst.row, inst.commander
-            cm.update(self.t, pos[r], quat_yaw(v.q[r]), bool(landed[r]))
-            armed[r] = cm.armed
-            hover[r] = inst.params["MPC_THR_HOVER"]
-            if cm.position_controlled:
-                if landed[r] and cm.mode != TAKEOFF:
-                    idle[r] = True
-                else:
-                    pc[r] = True
-                    targets[r], tvel[r], yaw[r] = cm.target_ned, cm.target_vel_ned, cm.yaw_target
-            elif cm.offboard and cm.setpoint is not None and cm.setpoint.attitude_q is not None:
-                att[r] = True
-                R_des[r] = quat_to_rot(cm.setpoint.attitude_q[None])[0]
-                thrust_att[r] = cm.setpoint.thrust
-        f.set_armed(armed)
-        rates = np.zeros((n, 3))
-        thrust = np.zeros(n)
-        if pc.any():
-            rr, tt = position_control(
-                pos[pc], vel[pc], R[pc], targets[pc], tvel[pc], yaw[pc], hover[pc]
-            )
-            rates[pc], thrust[pc] = rr, tt
-            thrust *= self._land_unwind(vel, tvel, pc)
-        if att.any():
-            rates[att] = attitude_rates(R[att], R_des[att])
-            thrust[att] = thrust_att[att]
-        mask = pc | idle | att
-        if mask.any():
-            f.command(self.t, rates, thrust, mask)
-
-    def _land_unwind(
-        self, vel: NDArray[np.float64], tvel: NDArray[np.float64], pc: NDArray[np.bool_]
-    ) -> NDArray[np.float64]:
-        """Factor on the thrust of a vehicle that is asked to descend but does not (it is on
-        the ground): PX4's velocity controller integrates its thrust down there, which is
-        what lets its land detector see low thrust; here it ramps to zero over LAND_UNWIND_S."""
-        stalled = pc & (tvel[:, 2] >= DESCENT_MPS) & (np.abs(vel[:, 2]) < 0.1)
-        self._stall_since = np.where(
-            stalled, np.where(np.isnan(self._stall_since), self.t, self._stall_since), np.nan
-        )
-        since = np.nan_to_num(self.t - self._stall_since, nan=0.0)
-        return np.clip(1.0 - since / LAND_UNWIND_S, 0.0, 1.0)
-
-    def _detect_landing(self) -> NDArray[np.bool_]:
-        """PX4's land detector on what the autopilot knows: its thrust setpoint, estimate
-        and gyro (vehicle_sim.px4.land_detector)."""
-        f = self.fleet
-        cms = [inst.commander for inst in self.instances]
-        return self.land_detector.update(
-            self.t,
-            np.array([cm.armed for cm in cms]),
-            f.cmd_thrust,
-            np.array([inst.params["MPC_THR_HOVER"] for inst in self.instances]),
-            f.est_vel_ned,
-            f.rates_frd,
-            np.array([cm.position_controlled for cm in cms]),
-            np.array([cm.target_vel_ned[2] >= DESCENT_MPS for cm in cms]),
-        )
+        self.onboard.tick(self.t, self._fleet_view(), self.fleet)
 
     def step_physics(self) -> None:
         """One physics step (and, at the first step at or after each tick time, the commander

@@ -1,0 +1,126 @@
+"""PX4's onboard controllers for the vehicles of one host, one commander tick at a time.
+
+At each tick (vehicle_sim.host, 100 Hz): every commander's mode logic on its estimate, the land
+detector, and the setpoints of the modes PX4 flies itself: take-off, hold and land by the
+position controller, an offboard attitude setpoint by the attitude loop. Their body rates and
+thrust go to the fleet's inner loops. Offboard body rates do not pass here: the host hands each
+SET_ATTITUDE_TARGET to the fleet the moment it arrives.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.mavlink.px4_modes import TAKEOFF
+from vehicle_sim.instance import VehicleInstance
+from vehicle_sim.model import QuadrotorFleet
+from vehicle_sim.model.quadrotor import quat_to_rot, quat_yaw
+from vehicle_sim.px4.land_detector import LandDetector, LandDetectorParams
+from vehicle_sim.px4.position_control import attitude_rates, position_control
+
+__all__ = ["Onboard", "DESCENT_MPS", "LAND_UNWIND_S"]
+
+Array = NDArray[np.float64]
+
+DESCENT_MPS = 1.1 * LandDetectorParams().z_vel_max_mps
+"""A commanded descent the land detector counts as one (PX4: 1.1 LNDMC_Z_VEL_MAX), m/s."""
+LAND_UNWIND_S = 1.0
+"""Land mode on the ground: the thrust goes to zero over this time (see _land_unwind), s."""
+
+
+class EstimateView(Protocol):
+    """What the autopilots' estimators report (the host's view of its fleet), NED."""
+
+    @property
+    def pos_ned(self) -> Array: ...
+    @property
+    def vel_ned(self) -> Array: ...
+    @property
+    def q(self) -> Array: ...
+
+
+class Onboard:
+    def __init__(self, instances: list[VehicleInstance]) -> None:
+        self.instances = instances
+        n = len(instances)
+        self.land_detector = LandDetector(n)
+        self._stall_since = np.full(n, np.nan)
+
+    def tick(self, t: float, view: EstimateView, fleet: QuadrotorFleet) -> None:
+        """One commander tick at t on the estimate ``view``: arm state and commands to
+        ``fleet``."""
+        n = len(self.instances)
+        pos, vel = view.pos_ned, view.vel_ned  # the onboard controllers fly on the estimate
+        armed = np.zeros(n, dtype=bool)
+        pc = np.zeros(n, dtype=bool)
+        idle = np.zeros(n, dtype=bool)
+        att = np.zeros(n, dtype=bool)
+        targets = np.zeros((n, 3))
+        tvel = np.zeros((n, 3))
+        yaw = np.zeros(n)
+        hover = np.zeros(n)
+        R_des = np.tile(np.eye(3), (n, 1, 1))
+        thrust_att = np.zeros(n)
+        landed = self._detect_landing(t, fleet)
+        for inst in self.instances:
+            r, cm = inst.row, inst.commander
+            cm.update(t, pos[r], quat_yaw(view.q[r]), bool(landed[r]))
+            armed[r] = cm.armed
+            hover[r] = inst.params["MPC_THR_HOVER"]
+            if cm.position_controlled:
+                if landed[r] and cm.mode != TAKEOFF:
+                    idle[r] = True
+                else:
+                    pc[r] = True
+                    targets[r], tvel[r], yaw[r] = cm.target_ned, cm.target_vel_ned, cm.yaw_target
+            elif cm.offboard and cm.setpoint is not None and cm.setpoint.attitude_q is not None:
+                att[r] = True
+                R_des[r] = quat_to_rot(cm.setpoint.attitude_q[None])[0]
+                thrust_att[r] = cm.setpoint.thrust
+        fleet.set_armed(armed)
+        mask = pc | idle | att
+        if not mask.any():
+            return  # offboard body rates only: nothing to command here
+        rates = np.zeros((n, 3))
+        thrust = np.zeros(n)
+        if pc.any() or att.any():
+            R = quat_to_rot(view.q)
+            if pc.any():
+                rr, tt = position_control(
+                    pos[pc], vel[pc], R[pc], targets[pc], tvel[pc], yaw[pc], hover[pc]
+                )
+                rates[pc], thrust[pc] = rr, tt
+                thrust *= self._land_unwind(t, vel, tvel, pc)
+            if att.any():
+                rates[att] = attitude_rates(R[att], R_des[att])
+                thrust[att] = thrust_att[att]
+        fleet.command(t, rates, thrust, mask)
+
+    def _land_unwind(self, t: float, vel: Array, tvel: Array, pc: NDArray[np.bool_]) -> Array:
+        """Factor on the thrust of a vehicle that is asked to descend but does not (it is on
+        the ground): PX4's velocity controller integrates its thrust down there, which is
+        what lets its land detector see low thrust; here it ramps to zero over LAND_UNWIND_S."""
+        stalled = pc & (tvel[:, 2] >= DESCENT_MPS) & (np.abs(vel[:, 2]) < 0.1)
+        self._stall_since = np.where(
+            stalled, np.where(np.isnan(self._stall_since), t, self._stall_since), np.nan
+        )
+        since = np.nan_to_num(t - self._stall_since, nan=0.0)
+        return np.clip(1.0 - since / LAND_UNWIND_S, 0.0, 1.0)
+
+    def _detect_landing(self, t: float, fleet: QuadrotorFleet) -> NDArray[np.bool_]:
+        """PX4's land detector on what the autopilot knows: its thrust setpoint, estimate
+        and gyro (vehicle_sim.px4.land_detector)."""
+        cms = [inst.commander for inst in self.instances]
+        return self.land_detector.update(
+            t,
+            np.array([cm.armed for cm in cms]),
+            fleet.cmd_thrust,
+            np.array([inst.params["MPC_THR_HOVER"] for inst in self.instances]),
+            fleet.est_vel_ned,
+            fleet.rates_frd,
+            np.array([cm.position_controlled for cm in cms]),
+            np.array([cm.target_vel_ned[2] >= DESCENT_MPS for cm in cms]),
+        )
