@@ -192,3 +192,12 @@ def signed(mission: Path, out: Path) -> Path:
     copy = out / f"signed_{mission.name}"
     copy.write_text(mission.read_text() + f'\n[security]\nsigning_key_file = "{key.name}"\n')
     return copy
+
+
+def fleet_toml(entries: list[tuple[str, str, int]], autopilot: str = "px4") -> str:
+    """A fleet file (gcs run --fleet) of (vehicle, endpoint URL, system id) entries."""
+    return "".join(
+        f'[[vehicles]]\nname = "{n}"\nendpoint = "{url}"\nsysid = {sysid}\n'
+        f'autopilot = "{autopilot}"\n\n'
+        for n, url, sysid in entries
+    )

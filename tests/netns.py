@@ -8,12 +8,16 @@ import contextlib
 import os
 import random
 import shutil
+import socket
 import subprocess
+import sys
+import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 import pytest
 
-__all__ = ["two_hosts", "three_hosts", "make_hosts"]
+__all__ = ["two_hosts", "three_hosts", "make_hosts", "zenoh_router", "Router"]
 
 
 def _ip(*args: str) -> None:
@@ -72,3 +76,40 @@ def _remove(made: list[tuple[str, str]]) -> None:
             subprocess.run(["ip", "link", "del", name], capture_output=True)
         else:
             subprocess.run(["ip", "netns", "del", name], capture_output=True)
+
+
+def _listening(host: str, port: int, timeout: float = 20.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        with socket.socket() as s:
+            if s.connect_ex((host, port)) == 0:
+                return
+        time.sleep(0.1)
+    raise AssertionError(f"no router on {host}:{port} after {timeout} s")
+
+
+@dataclass
+class Router:
+    proc: subprocess.Popen[str]
+    out: str = ""
+    err: str = ""
+    """What it printed, once ended."""
+
+
+@contextlib.contextmanager
+def zenoh_router(port: int, reach: str) -> Iterator[Router]:
+    """``gcs router`` listening on TCP ``port`` of every address of this namespace, waited
+    for at ``reach`` (an address the hosts reach it by); ended, and its output kept, on exit."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs", "router", "--listen", f"tcp/0.0.0.0:{port}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    r = Router(proc)
+    try:
+        _listening(reach, port)
+        yield r
+    finally:
+        proc.terminate()
+        r.out, r.err = proc.communicate(timeout=20)

@@ -17,9 +17,8 @@ import pytest
 from gcs.mission import load_mission
 from gcs.netutil import free_port_block
 from tests.e2e.test_fleet_links import vehicle_sims
-from tests.e2e.test_shards_netns import _listening
 from tests.helpers import CONFIGS, REALTIME, check_figures, signed
-from tests.netns import make_hosts
+from tests.netns import make_hosts, zenoh_router
 from tests.serial_link import PtyCable
 
 pytestmark = [pytest.mark.timeout(400), pytest.mark.slow, REALTIME, pytest.mark.heavy_fleet]
@@ -38,62 +37,52 @@ def test_four_agents_in_four_namespaces_and_a_ground_monitor_fly_square_swap(tmp
     port = free_port_block(1, socket.SOCK_STREAM)
     with make_hosts(4) as hosts, ExitStack() as stack:
         cables = [stack.enter_context(PtyCable()) for _ in names]
-        router = subprocess.Popen(
-            [sys.executable, "-m", "gcs", "router", "--listen", f"tcp/0.0.0.0:{port}"],
+        stack.enter_context(zenoh_router(port, hosts[0][2]))
+        stack.enter_context(
+            vehicle_sims(
+                m,
+                [[n] for n in names],
+                [c.url(1) for c in cables],
+                tmp_path / "sims",
+            )
+        )
+        monitor = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "gcs",
+                "monitor",
+                str(mission),
+                "--zenoh-router",
+                f"tcp/127.0.0.1:{port}",
+                "--out",
+                str(tmp_path / "ground"),
+                "--quiet",
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
         )
-        try:
-            _listening(hosts[0][2], port)
-            stack.enter_context(
-                vehicle_sims(
-                    m,
-                    [[n] for n in names],
-                    [c.url(1) for c in cables],
-                    tmp_path / "sims",
-                )
-            )
-            monitor = subprocess.Popen(
+        agents = {
+            name: subprocess.Popen(
                 [
-                    sys.executable,
-                    "-m",
-                    "gcs",
-                    "monitor",
-                    str(mission),
-                    "--zenoh-router",
-                    f"tcp/127.0.0.1:{port}",
-                    "--out",
-                    str(tmp_path / "ground"),
-                    "--quiet",
+                    *("ip", "netns", "exec", ns),
+                    *(sys.executable, "-m", "gcs", "agent", str(mission)),
+                    *("--vehicle", name, "--link", cable.url(0)),
+                    *("--sysid", str(v.instance + 1)),
+                    *("--zenoh-router", f"tcp/{gateway}:{port}"),
+                    *("--out", str(tmp_path / name), "--quiet"),
                 ],
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
                 text=True,
             )
-            agents = {
-                name: subprocess.Popen(
-                    [
-                        *("ip", "netns", "exec", ns),
-                        *(sys.executable, "-m", "gcs", "agent", str(mission)),
-                        *("--vehicle", name, "--link", cable.url(0)),
-                        *("--sysid", str(v.instance + 1)),
-                        *("--zenoh-router", f"tcp/{gateway}:{port}"),
-                        *("--out", str(tmp_path / name), "--quiet"),
-                    ],
-                    stdout=subprocess.PIPE,
-                    stderr=subprocess.PIPE,
-                    text=True,
-                )
-                for (ns, _, gateway), cable, v, name in zip(
-                    hosts, cables, m.vehicles, names, strict=True
-                )
-            }
-            said = {n: p.communicate(timeout=200) for n, p in agents.items()}
-            ground = monitor.communicate(timeout=60)
-        finally:
-            router.terminate()
-            router.communicate(timeout=20)
+            for (ns, _, gateway), cable, v, name in zip(
+                hosts, cables, m.vehicles, names, strict=True
+            )
+        }
+        said = {n: p.communicate(timeout=200) for n, p in agents.items()}
+        ground = monitor.communicate(timeout=60)
     codes = {n: p.returncode for n, p in agents.items()}
     assert codes == dict.fromkeys(names, 0), {n: s[1][-1500:] for n, s in said.items()}
     assert monitor.returncode == 0, ground[1][-2000:]

@@ -28,6 +28,7 @@ from tests.helpers import (
     REALTIME_B,
     TWO,
     check_figures,
+    fleet_toml,
     gcs_cli,
     gcs_run,
     port_args,
@@ -78,14 +79,6 @@ def run_fleet(
     """``gcs run MISSION --fleet FLEET`` as a process (quiet), on free ports."""
     return gcs_cli(
         "run", mission, "--fleet", fleet, "--out", out, "--quiet", *extra, *port_args(), timeout=120
-    )
-
-
-def fleet_toml(entries: list[tuple[str, str, int]], autopilot: str = "px4") -> str:
-    return "".join(
-        f'[[vehicles]]\nname = "{n}"\nendpoint = "{url}"\nsysid = {sysid}\n'
-        f'autopilot = "{autopilot}"\n\n'
-        for n, url, sysid in entries
     )
 
 

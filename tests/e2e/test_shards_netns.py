@@ -8,26 +8,16 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 
 from gcs.netutil import free_port_block
 from gcs.run.ports import free_port_args
 from tests.helpers import CONFIGS, REALTIME, signed
+from tests.netns import zenoh_router
 from tests.shards import assert_they_waited_for_b, fly_shards
 
 pytestmark = [pytest.mark.timeout(300), pytest.mark.slow, REALTIME]
-
-
-def _listening(host: str, port: int, timeout: float = 20.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        with socket.socket() as s:
-            if s.connect_ex((host, port)) == 0:
-                return
-        time.sleep(0.1)
-    raise AssertionError(f"no router on {host}:{port} after {timeout} s")
 
 
 OUTSIDER = """
@@ -64,14 +54,7 @@ def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, thre
     each shard counts what it rejected."""
     (ns_a, addr_a, router_a), (ns_b, addr_b, router_b), (ns_x, _, router_x) = three_hosts
     port = free_port_block(1, socket.SOCK_STREAM)
-    router = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "router", "--listen", f"tcp/0.0.0.0:{port}"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        _listening(router_a, port)
+    with zenoh_router(port, router_a) as router:
         # the hosts cannot reach each other: only the router, each on its own link
         code = (
             "import socket; s = socket.socket(); s.settimeout(1); "
@@ -121,11 +104,8 @@ def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, thre
         finally:
             outsider.terminate()
             attack_out, attack_err = outsider.communicate(timeout=20)
-    finally:
-        router.terminate()
-        out, err = router.communicate(timeout=20)
-    assert router.returncode == 0, err
-    assert f"zenoh router listening on tcp/0.0.0.0:{port}" in out
+    assert router.proc.returncode == 0, router.err
+    assert f"zenoh router listening on tcp/0.0.0.0:{port}" in router.out
     assert_they_waited_for_b(sa, sb)
     assert "Traceback" not in attack_err, attack_err[-1500:]
     for s in (sa, sb):  # each shard heard the outsider and let none of it through

@@ -137,6 +137,7 @@ def test_pymavlinks_ground_counts_no_loss_on_each_link():
         api = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gp[0]}", source_system=255)
         gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_ground}", source_system=254)
         try:
+
             def drain(seconds: float) -> set[str]:
                 """Both links read side by side (a socket left unread overflows in a second)."""
                 seen, end = set(), time.monotonic() + seconds

@@ -17,7 +17,7 @@ from gcs.mavlink.budget import (
 from gcs.mavlink.codec import mavlink2
 from gcs.mission.fleet_file import load_fleet
 from gcs.run.link_budget import budget_rows, fleet_loads
-from tests.helpers import CONFIGS, mission, signed
+from tests.helpers import CONFIGS, fleet_toml, mission, signed
 from tests.unit.test_vehicle_sim_telemetry import host
 
 
@@ -53,12 +53,9 @@ def test_the_fleet_files_links_are_budgeted_by_endpoint(tmp_path: Path):
     m_file = signed(CONFIGS / "square_swap.toml", tmp_path)
     fleet = tmp_path / "fleet.toml"
     radio = "serial:///dev/ttyUSB0?baud=57600"
+    udp = "udpin://0.0.0.0:14550"
     fleet.write_text(
-        "".join(
-            f'[[vehicles]]\nname = "{n}"\nendpoint = "{radio if n in "AB" else "udpin://0.0.0.0:14550"}"'
-            f"\nsysid = {i + 1}\n\n"
-            for i, n in enumerate("ABCD")
-        )
+        fleet_toml([(n, radio if n in "AB" else udp, i + 1) for i, n in enumerate("ABCD")])
     )
     from gcs.mission import load_mission
 
@@ -114,12 +111,7 @@ def test_gcs_run_refuses_four_vehicles_on_a_57600_radio_in_one_line_naming_the_a
     m_file = signed(CONFIGS / "square_swap.toml", tmp_path)
     fleet = tmp_path / "fleet.toml"
     radio = "serial:///dev/ttyUSB9?baud=57600"
-    fleet.write_text(
-        "".join(
-            f'[[vehicles]]\nname = "{n}"\nendpoint = "{radio}"\nsysid = {i + 1}\n\n'
-            for i, n in enumerate("ABCD")
-        )
-    )
+    fleet.write_text(fleet_toml([(n, radio, i + 1) for i, n in enumerate("ABCD")]))
     code = main(["run", str(m_file), "--fleet", str(fleet), "--out", str(tmp_path / "run")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
