@@ -30,11 +30,10 @@ from gcs.monitor.options import MonitorOptions
 from gcs.network.payload import PayloadError
 from gcs.network.state_payload import decode_states, decode_summary, monitor_key
 from gcs.run.errors import StartupError
-from gcs.run.gamma_bus import GammaTransport
+from gcs.run.gamma_bus import GammaTransport, common_start
 from gcs.run.gamma_zenoh import ZenohTransport
 from gcs.run.progress import progress_line, say_on_stderr, show_progress
 from gcs.run.record import process_figures
-from gcs.run.service import START_MARGIN_S
 from gcs.summary import LOG_COLUMNS, build_summary, write_summary
 from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 
@@ -141,7 +140,7 @@ class Monitor:
         (the latest ready time + the margin + T_pre), or, not having heard it, now."""
         if self._t0_wall is None:
             if len(self.ready) == len(self.names):
-                start = max(self.ready.values()) + START_MARGIN_S
+                start = common_start(self.ready)
                 self._t0_wall = start + self.plan.pre_s
             else:
                 self._t0_wall = self.wall_clock() - frame.t

@@ -34,7 +34,19 @@ __all__ = [
     "TapSession",
     "Tap",
     "GAMMA_FUTURE_TOLERANCE_S",
+    "START_MARGIN_S",
+    "common_start",
 ]
+
+START_MARGIN_S = 0.5
+"""The common start: this long after the latest vehicle said it was ready."""
+
+
+def common_start(ready: dict[str, float]) -> float:
+    """The wall time of the fleet's common start, from the wall time at which each vehicle
+    said it was ready (the start barrier's announcements), s."""
+    return max(ready.values()) + START_MARGIN_S
+
 
 GAMMA_FUTURE_TOLERANCE_S = 1.0  # clocks of shards on other hosts may differ a little
 

@@ -37,7 +37,7 @@ from gcs.network.state_payload import monitor_key
 from gcs.realtime import raise_priority
 from gcs.run.control_loop import ControlLoop
 from gcs.run.errors import StartupError
-from gcs.run.gamma_bus import GammaBus, GammaTransport
+from gcs.run.gamma_bus import GammaBus, GammaTransport, common_start
 from gcs.run.gamma_zenoh import ZenohTransport
 from gcs.run.launcher import External, Launcher, Px4Launcher, VehicleSimLauncher
 from gcs.run.link import VehicleLink
@@ -52,9 +52,6 @@ from gcs.run.vehicle_watch import VehicleWatch
 from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 
 __all__ = ["RunOptions", "run_mission", "StartupError", "FleetService", "launcher_for"]
-
-START_MARGIN_S = 0.5
-"""The common start: this long after the latest vehicle said it was ready."""
 
 
 def launcher_for(
@@ -218,7 +215,7 @@ class FleetService:
                 for _ in range(3):
                     await self.steps.idle.wait(0.1)
                     bus.announce_ready()
-                return max(bus.ready.values()) + START_MARGIN_S
+                return common_start(bus.ready)
             if self.clock() > end:
                 missing = ", ".join(bus.not_ready())
                 raise StartupError(f"no start: vehicles not ready over zenoh: {missing}")
