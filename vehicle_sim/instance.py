@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.mavlink.budget import frame_bytes
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.conventions import MISSION_START_COMMAND
 from gcs.mavlink.hot import HotDecoder
@@ -23,6 +22,7 @@ from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from vehicle_sim.mavlink import telemetry
 from vehicle_sim.mavlink.outbox import Outbox
+from vehicle_sim.mavlink.streams import LinkStreams
 from vehicle_sim.px4.commander import FORCE_DISARM, Commander, Result, Setpoint
 from vehicle_sim.px4.params import INT32, ParamTable
 
@@ -51,12 +51,6 @@ class Ports:
 
 
 @dataclass
-class Stream:
-    interval_s: float
-    next_due: float = 0.0
-
-
-@dataclass
 class VehicleInstance:
     row: int
     """Row of this vehicle in the host's batched model."""
@@ -65,19 +59,12 @@ class VehicleInstance:
     params: ParamTable
     commander: Commander
     compid: int = 1
-    streams: dict[int, Stream] = field(default_factory=dict)
     peer: tuple[str, int] | None = None
     """The ground program's address, learned from its first valid packet."""
     signing_key: bytes | None = field(default=None, repr=False)
     """MAVLink 2 signing key: sign everything, accept unsigned HEARTBEAT/RADIO_STATUS only."""
-    gcs_streams: dict[int, Stream] = field(default_factory=dict)
-    """The streams of the GCS link (PX4 SITL: udp 18570+i -> 14550), for QGroundControl."""
     shared_link: bool = False
     """The API link carries other systems too (a radio): what is for them is not an error."""
-    datarate: float | None = None
-    """What the API link may carry, bytes a second (PX4: a serial port's baud / 20, half the
-    link, unless MAV_x_RATE says otherwise; None: no limit, as on SITL's UDP). Beyond it the
-    streams are slowed down together, as PX4's rate multiplier does."""
     on_heard: Callable[[Any], None] | None = None
     """Told the sender's address of each message that passed the checks (the host's shared
     link learns where its ground is)."""
@@ -95,11 +82,13 @@ class VehicleInstance:
         self.hot = HotDecoder([mavlink2.MAVLink_set_attitude_target_message], verifier)
         """SET_ATTITUDE_TARGET, 100 times a second a vehicle, without pymavlink's objects."""
         self.received = 0
-        self._rate_mult = self._bandwidth_mult()
-        for msg_id, hz in telemetry.DEFAULT_RATES_HZ.items():
-            self.streams[msg_id] = Stream(1.0 / hz)
-        for msg_id, hz in telemetry.GCS_RATES_HZ.items():
-            self.gcs_streams[msg_id] = Stream(1.0 / hz)
+        signed, first = self.signing_key is not None, (False, self.commander.mode)
+        self.link_streams = {
+            "api": LinkStreams(telemetry.DEFAULT_RATES_HZ, signed, True, first),
+            "gcs": LinkStreams(telemetry.GCS_RATES_HZ, signed, False, first),
+        }
+        """The streams of the API link and of the GCS link (PX4 SITL: udp 18570+i -> 14550,
+        for QGroundControl)."""
         self._link = "api"
         """The link the datagram being handled came in by ("api" or "gcs")."""
         self._handlers: dict[str, Callable[[Any, float], list[bytes]]] = {
@@ -115,9 +104,6 @@ class VehicleInstance:
             "PING": self._ignore,
         }
         self._unhandled_logged: set[str] = set()
-        self._announced: dict[str, tuple[bool, FlightMode]] = {
-            link: (False, self.commander.mode) for link in ("api", "gcs")
-        }
         # set by the host before each datagram: its clock
         self.now = 0.0
         self.mission_t0: float | None = None
@@ -224,7 +210,7 @@ class VehicleInstance:
             extra = [telemetry.autopilot_version(self.sysid)]
             result = Result.ACCEPTED
         elif c == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(int(msg.param1), msg.param2, t)
+            result = self.link_streams[self._link].set_interval(int(msg.param1), msg.param2, t)
         elif c == MISSION_START_COMMAND:
             # this simulator's extension: mission time t = 0 falls param1 seconds from now;
             # the disturbance windows are in mission time
@@ -239,49 +225,11 @@ class VehicleInstance:
         s = self.snapshot()
         return self.commander.set_mode(mode, t, s.pos_ned, s.yaw_rad)
 
-    def _set_interval(self, msg_id: int, interval_us: float, t: float) -> int:
-        """SET_MESSAGE_INTERVAL for the link the command came in by."""
-        if msg_id not in telemetry.BUILDERS:
-            return Result.UNSUPPORTED
-        gcs = self._link == "gcs"
-        streams = self.gcs_streams if gcs else self.streams
-        defaults = telemetry.GCS_RATES_HZ if gcs else telemetry.DEFAULT_RATES_HZ
-        if interval_us == 0:
-            if msg_id in defaults:
-                streams[msg_id] = Stream(1.0 / defaults[msg_id], t)
-            else:
-                streams.pop(msg_id, None)
-        elif interval_us < 0:
-            streams.pop(msg_id, None)
-        elif interval_us < 1000:  # faster than 1 kHz: refused as PX4 limits stream rates
-            return Result.DENIED
-        else:
-            # accepted as asked, sent no faster than its source updates (PX4 does the same)
-            cap = telemetry.MAX_RATES_HZ.get(msg_id)
-            interval = interval_us * 1e-6 if cap is None else max(interval_us * 1e-6, 1.0 / cap)
-            streams[msg_id] = Stream(interval, t)
-        if not gcs:
-            self._rate_mult = self._bandwidth_mult()
-        return Result.ACCEPTED
-
     def limit_datarate(self, bytes_per_s: float | None) -> None:
-        """The API link's data rate (see ``datarate``)."""
-        self.datarate = bytes_per_s
-        self._rate_mult = self._bandwidth_mult()
-
-    def _bandwidth_mult(self) -> float:
-        """PX4's rate multiplier (Mavlink::update_rate_mult): the streams other than HEARTBEAT
-        (its constant-rate one) slowed down by one factor so that their bytes fit in what the
-        data rate leaves beside HEARTBEAT; never sped up."""
-        if self.datarate is None:
-            return 1.0
-        signed = self.signing_key is not None
-        hb = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
-        const = rate = 0.0
-        for msg_id, st in self.streams.items():
-            load = frame_bytes(msg_id, signed) / st.interval_s
-            const, rate = (const + load, rate) if msg_id == hb else (const, rate + load)
-        return 1.0 if rate <= 0.0 else max(min(1.0, (self.datarate - const) / rate), 1e-3)
+        """The API link's data rate, bytes a second (PX4: a serial port's baud / 20; None: no
+        limit, as on SITL's UDP): beyond it the streams are slowed down together, as PX4's rate
+        multiplier does."""
+        self.link_streams["api"].limit_datarate(bytes_per_s)
 
     def _set_attitude_target(self, msg: Any, t: float) -> list[bytes]:
         self._setpoint(
@@ -404,33 +352,13 @@ class VehicleInstance:
 
     def due_telemetry(self, t: float, links: tuple[str, ...] = ("api",)) -> dict[str, list[bytes]]:
         """What is due now on each of ``links``: the API link's streams, the GCS link's."""
-        due = {link: self._due(t, link) for link in links}
+        state = (self.commander.armed, self.commander.mode)
+        due = {link: self.link_streams[link].due(t, state) for link in links}
         if not any(due.values()):
             return {link: [] for link in links}
         keep_up_with_wall_clock(self.mav)
         return self.out.streams(self.snapshot(), due)
 
-    def _due(self, t: float, link: str) -> list[int]:
-        """The messages of a link's streams due at t (each stream moved on to its next)."""
-        out: list[int] = []
-        streams = self.gcs_streams if link == "gcs" else self.streams
-        # a change of mode or arming state is announced at once, not at the next 1 Hz beat
-        state = (self.commander.armed, self.commander.mode)
-        if state != self._announced[link]:
-            hb = streams.get(mavlink2.MAVLINK_MSG_ID_HEARTBEAT)
-            if hb is not None:
-                hb.next_due = t
-            self._announced[link] = state
-        mult = 1.0 if link == "gcs" else self._rate_mult
-        hb = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
-        for msg_id, st in streams.items():
-            if t + 1e-9 >= st.next_due:
-                out.append(msg_id)
-                interval = st.interval_s if msg_id == hb else st.interval_s / mult
-                st.next_due = max(st.next_due + interval, t - interval)
-        return out
-
     def next_due(self, link: str = "api") -> float:
         """When the next message of a link's streams falls due, s."""
-        streams = self.gcs_streams if link == "gcs" else self.streams
-        return min((st.next_due for st in streams.values()), default=math.inf)
+        return self.link_streams[link].next_due()
