@@ -55,6 +55,12 @@ path = { kind = "line", from_m = [0, 3, 1.0], to_m = [3, 3, 1.0] }
 """
 """Two vehicles 3 m apart on parallel 3 m lines: the shortest mission that flies a fleet."""
 
+TWO_TRUE_STATE = TWO + '\n[vehicle]\nestimator = "truth"\n'
+"""TWO with the autopilots reporting their true state, for the tests of links: its arrival
+spread then measures the coordination over the link (0.00 s in gcs run, measured twice)
+rather than the EKF2-like estimate's few centimetres at the slow end of a 3 m path, which
+moves each arrival by a tenth of a second or two (0.02-0.31 s of spread measured with it)."""
+
 
 def mission(name: str) -> Mission:
     return load_mission(CONFIGS / f"{name}.toml")

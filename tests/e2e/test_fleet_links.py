@@ -26,7 +26,7 @@ from tests.helpers import (
     CONFIGS,
     REALTIME,
     REALTIME_B,
-    TWO,
+    TWO_TRUE_STATE,
     check_figures,
     fleet_toml,
     gcs_cli,
@@ -164,7 +164,7 @@ def test_a_vehicle_of_another_autopilot_or_firmware_is_refused_before_take_off(t
     AUTOPILOT_VERSION 1.16.0: refused at start-up with one line each time, nothing armed;
     with "1.16" it is not refused there."""
     mission_file = tmp_path / "two.toml"
-    mission_file.write_text(TWO)
+    mission_file.write_text(TWO_TRUE_STATE)
     mission_file = signed(mission_file, tmp_path)
     m = load_mission(mission_file)
     cases = [
@@ -191,7 +191,7 @@ def test_a_vehicle_that_does_not_sign_is_refused_with_why_before_take_off(tmp_pa
     its heartbeats, allowed unsigned, come, the rest is rejected; gcs run says so in one line
     and arms nothing, rather than waiting out a parameter read."""
     plain = tmp_path / "two.toml"
-    plain.write_text(TWO)
+    plain.write_text(TWO_TRUE_STATE)
     mission_file = signed(plain, tmp_path)
     with PtyCable() as radio:
         entries = [("A", radio.url(0), 1), ("B", radio.url(0), 2)]
@@ -211,7 +211,7 @@ def test_a_vehicle_on_another_link_than_the_fleet_file_says_is_named_with_where_
     """B's vehicle-sim is on the first radio, the fleet file puts B on the second: the start
     fails in one line that says where B's system id was heard instead."""
     mission_file = tmp_path / "two.toml"
-    mission_file.write_text(TWO)
+    mission_file.write_text(TWO_TRUE_STATE)
     mission_file = signed(mission_file, tmp_path)
     m = load_mission(mission_file)
     with PtyCable() as radio1, PtyCable() as radio2:
@@ -228,7 +228,9 @@ def test_a_vehicle_on_another_link_than_the_fleet_file_says_is_named_with_where_
 def _two_at(rate_hz: float, tmp_path: Path) -> Path:
     """The two-vehicle mission at a control rate, signed."""
     f = tmp_path / f"two_{rate_hz:g}.toml"
-    f.write_text(TWO.replace("[mission]\n", f"[mission]\ncontrol_rate_hz = {rate_hz:g}\n", 1))
+    f.write_text(
+        TWO_TRUE_STATE.replace("[mission]\n", f"[mission]\ncontrol_rate_hz = {rate_hz:g}\n", 1)
+    )
     return signed(f, tmp_path)
 
 
@@ -275,7 +277,7 @@ def test_fleet_discover_finds_the_simulators_and_gcs_run_flies_the_fleet_file_it
     gcs fleet discover lists them (PX4, v1.16.0, their mode, position and battery) and writes
     a fleet file named after the mission's vehicles; gcs run --fleet flies it over udpin."""
     mission_file = tmp_path / "two.toml"
-    mission_file.write_text(TWO)
+    mission_file.write_text(TWO_TRUE_STATE)
     m = load_mission(mission_file)
     ground = free_port_block(1)
     ports = Ports(free_port_block(2), free_port_block(2), sim_gcs_base=free_port_block(2))
@@ -308,7 +310,7 @@ def test_fleet_discover_finds_the_simulators_and_gcs_run_flies_the_fleet_file_it
     finally:
         end_processes([sim])
     assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
-    # the short two-vehicle mission: gcs sim gives it 0.09 s (0.14 s measured here)
+    # the true state (TWO_TRUE_STATE): 0.00 s on loopback
     assert s["arrival_spread_s"] < 0.3 and s["min_separation_m"] > 2.0
     (link,) = s["mavlink_links"]
     assert link["endpoint"] == url and link["vehicles"] == ["A", "B"]
@@ -324,7 +326,7 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
     measures the round trip (TIMESYNC) in the hover and refuses the coordinated phase, and the
     fleet lands instead of flying on 4 m off its paths."""
     two = tmp_path / "two.toml"
-    two.write_text(TWO)
+    two.write_text(TWO_TRUE_STATE)
     mission_file = signed(two, tmp_path)
     m = load_mission(mission_file)
     results = {}
@@ -363,7 +365,7 @@ def test_two_agents_onboard_fly_their_vehicles_and_meet_only_through_gamma(tmp_p
     vehicle, they start together (the shards' barrier) and coordinate through zenoh only; a
     mistake in an agent's command line is one line."""
     two = tmp_path / "two.toml"
-    two.write_text(TWO)
+    two.write_text(TWO_TRUE_STATE)
     mission_file = signed(two, tmp_path)
     m = load_mission(mission_file)
     zenoh = str(free_port_block(2, socket.SOCK_STREAM))
@@ -416,7 +418,7 @@ def test_vehicles_at_their_own_addresses_send_first_to_one_ground_port(tmp_path,
     own address. Signed: off loopback gcs run refuses to fly without a key."""
     (ns_a, addr_a, gw_a), (ns_b, addr_b, gw_b) = two_hosts
     two = tmp_path / "two.toml"
-    two.write_text(TWO)
+    two.write_text(TWO_TRUE_STATE)
     mission_file = signed(two, tmp_path)
     m = load_mission(mission_file)
     port = free_port_block(1)
@@ -455,7 +457,7 @@ def test_vehicles_at_their_own_addresses_send_first_to_one_ground_port(tmp_path,
     finally:
         end_processes(sims)
     assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
-    assert s["arrival_spread_s"] < 0.3 and s["min_separation_m"] > 2.0  # gcs sim: 0.09 s
+    assert s["arrival_spread_s"] < 0.3 and s["min_separation_m"] > 2.0  # truth: 0.00 s
     (link,) = s["mavlink_links"]
     # dropped: what the ground sent before a vehicle had spoken (nowhere to send it yet)
     assert link["endpoint"] == url and link["dropped_out"] < 50 and link["frames_in"] > 1000
