@@ -83,6 +83,9 @@ def run_fleet(
 
 
 @REALTIME
+@pytest.mark.heavy_fleet  # four vehicles, their radios' pump and the service at SCHED_FIFO:
+# with a two-vehicle flight beside it on a slow day, a CPU's real-time budget ran out (the
+# kernel's RT throttling) and the gate measured D's round trip past 90 ms (5.5 ms alone)
 def test_square_swap_over_two_serial_radios_of_two_vehicles_each(tmp_path):
     """Two pty cables at 921,600 baud, each carrying two system ids (A, B on one; C, D on the
     other), one vehicle-sim process at the far end of each: the paper's figures, as over UDP;
@@ -359,6 +362,7 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
 
 
 @REALTIME
+@pytest.mark.heavy_fleet  # two agents at the control rate, two simulators, their radios
 def test_two_agents_onboard_fly_their_vehicles_and_meet_only_through_gamma(tmp_path):
     """gcs agent, one per vehicle, each with a serial link of its own to its autopilot (a
     vehicle-sim at the far end of a pty cable), as on two companion computers: each flies its
