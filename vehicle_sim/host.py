@@ -112,6 +112,8 @@ class VehicleHost:
         """The most physics steps between two ticks (a catch-up of more is late)."""
         self._max_catch_up = round(MAX_CATCH_UP_S * physics_hz)
         self._last_tick_step = 0
+        self._next_tick_step = 0
+        """The first physics step at or after the next tick time."""
         windows = [replace(w, vehicle=row) for row, c in enumerate(configs) for w in c.disturbances]
         self.fleet = QuadrotorFleet(
             [c.params for c in configs],
@@ -219,6 +221,8 @@ class VehicleHost:
             # EKF2 publishes at 100 Hz
             self._estimate_dt += (self.stats.steps - self._last_tick_step) * self.dt
         self._last_tick_step = self.stats.steps
+        after = (self._tick_index(self.stats.steps * self.dt) + 1) * self.tick_period
+        self._next_tick_step = round(self._on_step_grid(after) / self.dt)
         if not f.armed.any() and not any(inst.commander.armed for inst in self.instances):
             # all disarmed: landed by definition, nothing to control, only the timers run
             for inst in self.instances:
@@ -238,10 +242,7 @@ class VehicleHost:
         tick). A fleet at rest (every vehicle disarmed on the ground, see
         QuadrotorFleet.at_rest) is not integrated: its state would not change, and the
         estimate moves on at the tick."""
-        steps = self.stats.steps
-        if steps == 0 or self._tick_index(steps * self.dt) > self._tick_index(
-            self._last_tick_step * self.dt
-        ):
+        if self.stats.steps >= self._next_tick_step:
             self._commander_tick()
         if self._resting:
             self.stats.rest_steps += 1
@@ -299,9 +300,10 @@ class VehicleHost:
         return min(inst.next_due(), gcs)
 
     def _send_telemetry(self) -> None:
-        both = LINKS
         for inst in self.instances:
-            frames = inst.due_telemetry(self.t, both if self.links.has_gcs(inst.row) else both[:1])
+            frames = inst.due_telemetry(
+                self.t, LINKS if self.links.has_gcs(inst.row) else LINKS[:1]
+            )
             for data in frames["api"]:
                 self.links.send(inst, data)
             for data in frames.get("gcs", ()):

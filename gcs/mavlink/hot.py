@@ -19,6 +19,7 @@ byte for byte as pymavlink does (tests/unit/test_mavlink_hot.py compares them), 
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Iterable, Sequence
 from operator import itemgetter
@@ -99,10 +100,11 @@ class HotDecoder:
         return HotFrame(msgid, data[5], data[6], unpacker.unpack(payload))
 
 
+@functools.cache
 def encode_defaults(cls: Any) -> tuple[Any, ...]:
     """The arguments of the dialect's ``<name>_encode`` for message class ``cls``, each its
     default (``inspect.Parameter.empty`` where it has none): MAVLink 2 extensions and
-    HEARTBEAT's mavlink_version may be left out of a call."""
+    HEARTBEAT's mavlink_version may be left out of a call. Read once per class."""
     fn = getattr(mavlink2.MAVLink, f"{str(cls.msgname).lower()}_encode")
     return tuple(q.default for q in list(inspect.signature(fn).parameters.values())[1:])
 
@@ -115,7 +117,6 @@ def complete(cls: Any, args: Sequence[Any]) -> tuple[Any, ...]:
 class HotEncoder:
     def __init__(self, classes: Iterable[Any]) -> None:
         self._spec: dict[int, tuple[Any, bytes, bytes, tuple[tuple[int, int], ...]]] = {}
-        self._defaults: dict[int, tuple[Any, ...]] = {}
         self._scalars: dict[int, Any] = {}
         """For a message without arrays: its arguments in wire order, in one C call."""
         for c in classes:
@@ -129,7 +130,6 @@ class HotEncoder:
                 int(c.id).to_bytes(3, "little"),
                 plan,
             )
-            self._defaults[int(c.id)] = encode_defaults(c)
             if not any(n for _, n in plan) and len(plan) > 1:
                 self._scalars[int(c.id)] = itemgetter(*(i for i, _ in plan))
 
@@ -138,7 +138,7 @@ class HotEncoder:
         dialect's ``<name>_encode`` (arrays as sequences); not yet trimmed."""
         pack, _, _, plan = self._spec[msgid]
         if len(args) < len(plan):
-            args = (*args, *self._defaults[msgid][len(args) :])
+            args = complete(mavlink2.mavlink_map[msgid], args)
         scalars = self._scalars.get(msgid)
         if scalars is not None:
             return bytes(pack(*scalars(args)))

@@ -173,7 +173,6 @@ class QuadrotorFleet:
         self._s[6] = np.cos(half)
         self._s[9] = np.sin(half)
         self.landed = self._s[2] >= -1e-6
-        self._any_landed = bool(self.landed.any())
         self._s[2, self.landed] = 0.0
         self.armed = np.zeros(n, dtype=bool)
         # commands as last received (before the delay) and as applied by the inner loop
@@ -436,7 +435,7 @@ class QuadrotorFleet:
 
     def _ground_contact(self, s0: Array, s: Array) -> None:
         """z = 0 is solid: touch down at rest, stay landed until thrust exceeds the weight."""
-        if not self._any_landed and s[2].max() < 0.0:
+        if s[2].max() < 0.0 and not self.landed.any():
             return  # all in the air (NED: z < 0), as they were: nothing touches down
         act = s[ACT]
         f = np.where(self._is_rate, act.sum(axis=0), act[0])
@@ -459,7 +458,6 @@ class QuadrotorFleet:
             s[0:2, rest] = s0[0:2, rest]
             self._rate_int[:, rest] = 0.0
         self.landed = rest
-        self._any_landed = bool(rest.any())
 
     def _pin(self, s: Array, pinned: NDArray[np.bool_]) -> None:
         """Hold disturbance: pinned vehicles keep the position they had when the hold began."""
