@@ -223,6 +223,8 @@ def _soft_clip(g: Array, g_max: float) -> tuple[Array, Array]:
         return g, np.ones_like(g)
     g0 = 0.5 * g_max
     over = np.maximum(np.abs(g) - g0, 0.0) / g0
+    if not np.count_nonzero(over):  # the usual case: every g within g_max / 2
+        return g, np.ones_like(g)
     th = np.tanh(over)
     bent = np.sign(g) * (g0 + g0 * th)
     slope = np.where(over > 0.0, 1.0 - th**2, 1.0)
@@ -231,7 +233,7 @@ def _soft_clip(g: Array, g_max: float) -> tuple[Array, Array]:
 
 def _fade(u: Array) -> tuple[Array, Array]:
     """h(u) = 1 - (1 - u)^2 on [0, 1], 0 below, 1 above; and h'(u). C1 at u = 1."""
-    c = np.clip(u, 0.0, 1.0)
+    c = np.minimum(np.maximum(u, 0.0), 1.0)
     return 1.0 - (1.0 - c) ** 2, np.where((u > 0.0) & (u < 1.0), 2.0 * (1.0 - c), 0.0)
 
 

@@ -99,14 +99,19 @@ def thrust_vector(
 
 
 def _heading(psi_d: Array) -> tuple[Array, Array]:
-    h = np.stack([np.cos(psi_d), np.sin(psi_d), np.zeros_like(psi_d)], axis=-1)
-    dh = np.stack([-np.sin(psi_d), np.cos(psi_d), np.zeros_like(psi_d)], axis=-1)
+    """h = [cos psi_d, sin psi_d, 0] and dh/dpsi_d = [-sin psi_d, cos psi_d, 0]."""
+    c, s = np.cos(psi_d), np.sin(psi_d)
+    h = np.zeros(psi_d.shape + (3,))
+    dh = np.zeros(psi_d.shape + (3,))
+    h[..., 0] = dh[..., 1] = c
+    h[..., 1] = s
+    dh[..., 0] = -s
     return h, dh
 
 
 def _unit_and_rate(n: Array, n_dot: Array) -> tuple[Array, Array, Array]:
     """n/|n| and its time derivative (n_dot - u (u . n_dot)) / |n|; also |n|."""
-    norm = np.linalg.norm(n, axis=-1)
+    norm = np.sqrt(dot(n, n))
     safe = np.maximum(norm, A_MIN)[:, None]
     u = n / safe
     u_dot = (n_dot - u * dot(u, n_dot)[:, None]) / safe
@@ -131,7 +136,7 @@ def _frame_and_rate(
 ) -> tuple[Array, Array, BoolArray]:
     b3, b3_dot, normA = _unit_and_rate(A, A_dot)
     guarded = normA < A_MIN
-    if np.any(guarded):
+    if np.count_nonzero(guarded):
         b3 = np.where(guarded[:, None], E3, b3)
         b3_dot = np.where(guarded[:, None], 0.0, b3_dot)
     h, dh = _heading(psi_d)
@@ -140,9 +145,11 @@ def _frame_and_rate(
     b2, b2_dot, _ = _unit_and_rate(n, n_dot)
     b1 = cross(b2, b3)
     b1_dot = cross(b2_dot, b3) + cross(b2, b3_dot)
-    R_c = np.stack([b1, b2, b3], axis=-1)
+    R_c = np.empty(b3.shape + (3,))
+    R_c[..., 0], R_c[..., 1], R_c[..., 2] = b1, b2, b3
     # (R_c^T R_c_dot)_ij = b_i . b_j_dot ; vee reads entries (3,2), (1,3), (2,1)
-    omega_D = np.stack([dot(b3, b2_dot), dot(b1, b3_dot), dot(b2, b1_dot)], axis=-1)
+    omega_D = np.empty_like(b3)
+    omega_D[:, 0], omega_D[:, 1], omega_D[:, 2] = dot(b3, b2_dot), dot(b1, b3_dot), dot(b2, b1_dot)
     return R_c, omega_D, guarded
 
 

@@ -208,8 +208,11 @@ class PathSet:
         self._laws = np.zeros((4, len(tl)))
         for j, law in enumerate(laws):
             self._laws[j, : len(law)] = law
-        self._scale = 1.0 / self.duration_s ** np.arange(4.0)[:, None]
-        """1, 1/T, 1/T^2, 1/T^3: d^k u / d gamma^k from d^k s / d tau^k."""
+        scale = 1.0 / self.duration_s ** np.arange(4.0)[:, None]
+        self._laws_per_gamma = self._laws * scale
+        """Row k: the coefficients in tau of d^k u / d gamma^k (d^k s / d tau^k over T^k)."""
+        self._law_powers = np.arange(float(len(tl)))[:, None]
+        self._piece_powers = np.arange(DEGREE + 1.0)[:, None]
 
     def __len__(self) -> int:
         return len(self.curves)
@@ -222,23 +225,17 @@ class PathSet:
         """Evaluate path ``rows[k]`` at ``gamma[k]`` for every k."""
         tau = gamma / self.duration_s
         inside = (tau > 0.0) & (tau < 1.0)
-        # u = s(tau) and its gamma-derivatives, by Horner's rule for the four laws at once
-        tau_c = np.clip(tau, 0.0, 1.0)
-        laws = self._laws
-        s = np.broadcast_to(laws[:, -1:], (4, tau_c.shape[0]))
-        for j in range(laws.shape[1] - 2, -1, -1):
-            s = s * tau_c + laws[:, j : j + 1]
-        s = s * self._scale
-        s[1:] = np.where(inside, s[1:], 0.0)  # the derivatives vanish outside [0, t_f]
+        # u = s(tau) and its gamma-derivatives: the four laws at once, on tau's powers
+        tau_c = np.minimum(np.maximum(tau, 0.0), 1.0)
+        s = self._laws_per_gamma @ (tau_c**self._law_powers)
+        s[1:] *= inside  # the derivatives vanish outside [0, t_f]
         u = s[0]
         u1, u2, u3 = s[1][:, None], s[2][:, None], s[3][:, None]
-        k = (self._interior[rows] <= u[:, None]).sum(axis=1)
-        w = (u - self._starts[rows, k])[None, :, None]
-        # the piece's polynomial and its three u-derivatives, by Horner's rule
+        k = np.count_nonzero(self._interior[rows] <= u[:, None], axis=1)
+        w = u - self._starts[rows, k]
+        # the piece's polynomial and its three u-derivatives, on w's powers
         c = self._coeffs[:, :, rows, k]  # (DEGREE+1, 4, K, 3), one power a contiguous block
-        p = c[DEGREE]
-        for j in range(DEGREE - 1, -1, -1):
-            p = p * w + c[j]
+        p = np.einsum("jdkx,jk->dkx", c, w**self._piece_powers)
         p0, p1, p2, p3 = p[0], p[1], p[2], p[3]
         return PathDerivatives(
             x_d=p0,
