@@ -213,6 +213,8 @@ class PathSet:
         """Row k: the coefficients in tau of d^k u / d gamma^k (d^k s / d tau^k over T^k)."""
         self._law_powers = np.arange(float(len(tl)))[:, None]
         self._piece_powers = np.arange(DEGREE + 1.0)[:, None]
+        """The powers of tau (0..7 for the septic law) and of w (0..DEGREE), for the sums of
+        :func:`_sum_in_order`."""
 
     def __len__(self) -> int:
         return len(self.curves)
@@ -227,7 +229,7 @@ class PathSet:
         inside = (tau > 0.0) & (tau < 1.0)
         # u = s(tau) and its gamma-derivatives: the four laws at once, on tau's powers
         tau_c = np.minimum(np.maximum(tau, 0.0), 1.0)
-        s = self._laws_per_gamma @ (tau_c**self._law_powers)
+        s = _sum_in_order(self._laws_per_gamma[:, :, None] * (tau_c**self._law_powers), 1)
         s[1:] *= inside  # the derivatives vanish outside [0, t_f]
         u = s[0]
         u1, u2, u3 = s[1][:, None], s[2][:, None], s[3][:, None]
@@ -235,7 +237,7 @@ class PathSet:
         w = u - self._starts[rows, k]
         # the piece's polynomial and its three u-derivatives, on w's powers
         c = self._coeffs[:, :, rows, k]  # (DEGREE+1, 4, K, 3), one power a contiguous block
-        p = np.einsum("jdkx,jk->dkx", c, w**self._piece_powers)
+        p = _sum_in_order(c * (w**self._piece_powers)[:, None, :, None], 0)
         p0, p1, p2, p3 = p[0], p[1], p[2], p[3]
         return PathDerivatives(
             x_d=p0,
@@ -265,6 +267,15 @@ class PathSet:
 
     def end_points(self) -> Array:
         return self.evaluate(np.full(len(self), self.duration_s)).x_d
+
+
+def _sum_in_order(terms: Array, axis: int) -> Array:
+    """The sum of up to 14 terms along ``axis`` as two sums of at most seven, each added in
+    order: the same bits for a vehicle whatever the batch (numpy adds eight or more terms in
+    an order that depends on the array's layout, and a matrix product goes through BLAS)."""
+    lo, hi = np.split(terms, [terms.shape[axis] // 2], axis=axis)
+    out: Array = lo.sum(axis=axis) + hi.sum(axis=axis)
+    return out
 
 
 def _differentiate(c: Array) -> Array:

@@ -114,80 +114,80 @@ def rotation_z(yaw: Array | float) -> Array:
     return out
 
 
-def _rotation_of_quat_map() -> Array:
-    """The linear map from q q^T (flattened, 16) to |q|^2 R (row-major, 9) of the rotation of
-    quaternion q = (w, x, y, z): R00 = w^2 + x^2 - y^2 - z^2, R01 = 2 (x y - w z), ..."""
-    lin = np.zeros((16, 9))
+def _rotation_of_quat_terms() -> tuple[NDArray[np.intp], Array]:
+    """|q|^2 R of the rotation of quaternion q = (w, x, y, z), row-major, as four signed
+    entries of q q^T (flattened) per entry of R: R00 = w^2 + x^2 - y^2 - z^2,
+    R01 = 2 (x y - w z) = xy + yx - wz - zw, ..."""
     w, x, y, z = range(4)
-    terms = {
-        (0, 0): ((w, w, 1), (x, x, 1), (y, y, -1), (z, z, -1)),
-        (0, 1): ((x, y, 2), (w, z, -2)),
-        (0, 2): ((x, z, 2), (w, y, 2)),
-        (1, 0): ((x, y, 2), (w, z, 2)),
-        (1, 1): ((w, w, 1), (x, x, -1), (y, y, 1), (z, z, -1)),
-        (1, 2): ((y, z, 2), (w, x, -2)),
-        (2, 0): ((x, z, 2), (w, y, -2)),
-        (2, 1): ((y, z, 2), (w, x, 2)),
-        (2, 2): ((w, w, 1), (x, x, -1), (y, y, -1), (z, z, 1)),
-    }
-    for (i, j), ts in terms.items():
-        for a, b, c in ts:
-            lin[4 * a + b, 3 * i + j] += c
-    return lin
+    terms = (
+        ((w, w, 1), (x, x, 1), (y, y, -1), (z, z, -1)),
+        ((x, y, 1), (y, x, 1), (w, z, -1), (z, w, -1)),
+        ((x, z, 1), (z, x, 1), (w, y, 1), (y, w, 1)),
+        ((x, y, 1), (y, x, 1), (w, z, 1), (z, w, 1)),
+        ((w, w, 1), (x, x, -1), (y, y, 1), (z, z, -1)),
+        ((y, z, 1), (z, y, 1), (w, x, -1), (x, w, -1)),
+        ((x, z, 1), (z, x, 1), (w, y, -1), (y, w, -1)),
+        ((y, z, 1), (z, y, 1), (w, x, 1), (x, w, 1)),
+        ((w, w, 1), (x, x, -1), (y, y, -1), (z, z, 1)),
+    )
+    index = np.array([[4 * i + j for i, j, _ in row] for row in terms], dtype=np.intp)
+    sign = np.array([[float(c) for _, _, c in row] for row in terms])
+    return index, sign
 
 
-_R_OF_QQ = _rotation_of_quat_map()
+_QQ_INDEX, _QQ_SIGN = _rotation_of_quat_terms()
 
 
 def quat_to_rot(q: Array) -> Array:
     """Unit quaternion (w, x, y, z) to the rotation matrix it represents (body to world); a
-    quaternion off unit length is normalized (|q|^2 R is quadratic in q: one outer product
-    and one linear map, :func:`_rotation_of_quat_map`)."""
+    quaternion off unit length is normalized. |q|^2 R is quadratic in q: four signed entries
+    of q q^T for each entry (:func:`_rotation_of_quat_terms`), summed in order, so that a
+    vehicle's R is the same bit for bit whatever the batch (a matrix product through BLAS is
+    not: gcs sweep reproduces a run alone exactly)."""
     q = np.asarray(q, dtype=float)
     flat = q.reshape(-1, 4)
     qq = (flat[:, :, None] * flat[:, None, :]).reshape(-1, 16)
-    R = (qq @ _R_OF_QQ) / np.einsum("ij,ij->i", flat, flat)[:, None]
+    R = (qq[:, _QQ_INDEX] * _QQ_SIGN).sum(axis=2) / (flat * flat).sum(axis=1)[:, None]
     return R.reshape(q.shape[:-1] + (3, 3))
 
 
-def _shepperd_map() -> tuple[Array, Array]:
-    """The linear map from R's nine entries (row-major) to the symmetric matrix Q = 4 q q^T
-    (flattened, 16): its diagonal is 1 + tr R and 1 + 2 R_ii - tr R, its off-diagonal the
-    sums and differences of R's off-diagonal pairs."""
-    lin, const = np.zeros((9, 16)), np.zeros(16)
-    r = {(i, j): 3 * i + j for i in range(3) for j in range(3)}
-    signs = ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))
-    for k, sg in enumerate(signs):  # Q_kk
-        const[5 * k] = 1.0
-        for i in range(3):
-            lin[r[i, i], 5 * k] = sg[i]
-    pairs = {  # Q_ab = Q_ba: (entry, sign) terms
-        (0, 1): (((2, 1), 1), ((1, 2), -1)),
-        (0, 2): (((0, 2), 1), ((2, 0), -1)),
-        (0, 3): (((1, 0), 1), ((0, 1), -1)),
-        (1, 2): (((0, 1), 1), ((1, 0), 1)),
-        (1, 3): (((0, 2), 1), ((2, 0), 1)),
-        (2, 3): (((1, 2), 1), ((2, 1), 1)),
+def _shepperd_terms() -> tuple[NDArray[np.intp], Array, Array]:
+    """The symmetric matrix Q = 4 q q^T (flattened, 16) of a rotation R as three signed
+    entries of R (row-major) and a constant per entry: its diagonal is 1 + tr R and
+    1 + 2 R_kk - tr R, its off-diagonal the sums and differences of R's off-diagonal pairs
+    (a third term of sign 0 pads those)."""
+    index = np.zeros((16, 3), dtype=np.intp)
+    sign, const = np.zeros((16, 3)), np.zeros(16)
+    diag = ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))
+    for k, sg in enumerate(diag):
+        index[5 * k], sign[5 * k], const[5 * k] = (0, 4, 8), sg, 1.0
+    pairs = {  # Q_ab = Q_ba: (entry of R, sign) twice
+        (0, 1): ((7, 1), (5, -1)),
+        (0, 2): ((2, 1), (6, -1)),
+        (0, 3): ((3, 1), (1, -1)),
+        (1, 2): ((1, 1), (3, 1)),
+        (1, 3): ((2, 1), (6, 1)),
+        (2, 3): ((5, 1), (7, 1)),
     }
-    for (a, b), terms in pairs.items():
-        for e, sg_ in terms:
-            lin[r[e], 4 * a + b] = lin[r[e], 4 * b + a] = sg_
-    return lin, const
+    for (a, b), ((e1, s1), (e2, s2)) in pairs.items():
+        for k in (4 * a + b, 4 * b + a):
+            index[k, :2], sign[k, :2] = (e1, e2), (s1, s2)
+    return index, sign, const
 
 
-_Q_OF_R, _Q_CONST = _shepperd_map()
+_Q_INDEX, _Q_SIGN, _Q_CONST = _shepperd_terms()
 _Q_DIAG = np.array([0, 5, 10, 15])
 
 
 def rot_to_quat(R: Array) -> Array:
     """Rotation matrix to unit quaternion (w, x, y, z) with w >= 0 (Shepperd's method: the
     column of Q = 4 q q^T whose diagonal entry, 4 q_k^2, is largest, batched over any leading
-    axes; Q is one linear map of R, :func:`_shepperd_map`)."""
+    axes; Q's entries are sums of a few of R's, :func:`_shepperd_terms`, in order)."""
     R = np.asarray(R, dtype=float)
     M = R.reshape(-1, 9)
-    Q = M @ _Q_OF_R + _Q_CONST
+    Q = (M[:, _Q_INDEX] * _Q_SIGN).sum(axis=2) + _Q_CONST
     k = np.argmax(Q[:, _Q_DIAG], axis=1)
     col = Q.reshape(-1, 4, 4)[np.arange(len(M)), k]  # 4 q_k q, q_k of the largest magnitude
     col *= np.where(col[:, :1] < 0.0, -1.0, 1.0)
-    col /= np.sqrt(np.einsum("ij,ij->i", col, col))[:, None]
+    col /= np.sqrt((col * col).sum(axis=1))[:, None]
     return col.reshape(R.shape[:-2] + (4,))

@@ -77,3 +77,17 @@ def test_sample_agrees_with_evaluate(paths):
     S = paths.sample(grid)
     for k, g in enumerate(grid):
         assert np.allclose(S[:, k], paths.evaluate(np.full(3, g)).x_d)
+
+
+@pytest.mark.parametrize("timing", ["septic", "quintic"])
+def test_a_paths_point_is_the_same_bits_alone_and_in_any_batch(timing):
+    """As the SO(3) kernels (test_so3): path i at gamma is the same in any batch."""
+    ps = PathSet(list(CURVES.values()) * 40, T_F, timing)
+    rng = np.random.default_rng(5)
+    gamma = rng.uniform(-1.0, T_F + 1.0, size=len(ps))
+    whole = ps.evaluate(gamma)
+    for n in (1, 2, 3, 7, 9, 64):
+        rows = rng.choice(len(ps), size=n, replace=False)
+        alone = ps._evaluate(rows.astype(np.intp), gamma[rows])
+        for k in ("x_d", "x_d1", "x_d2", "x_d3"):
+            assert np.array_equal(getattr(alone, k), getattr(whole, k)[rows]), (n, k)

@@ -69,3 +69,22 @@ def test_psi_derivative_identity():
         h = 1e-6
         d = (psi(R @ expm_so3(w * h)) - psi(R @ expm_so3(-w * h))) / (2 * h)
         assert np.isclose(d, attitude_error(R) @ w, atol=1e-6)
+
+
+def test_a_vehicles_numbers_are_the_same_bits_alone_and_in_any_batch():
+    """gcs sweep flies runs side by side and reproduces each run alone bit for bit: the
+    batched kernels must not round a row differently with the batch's size (BLAS's matrix
+    products do, by an ulp, for some sizes)."""
+    from gcs.control.so3 import dot
+
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(1024, 4))
+    a, b = rng.normal(size=(1024, 3)), rng.normal(size=(1024, 3))
+    R = quat_to_rot(q)
+    whole = [quat_to_rot(q), rot_to_quat(R), cross(a, b), dot(a, b)]
+    for n in (1, 2, 3, 5, 7, 9, 17, 100):
+        rows = rng.choice(1024, size=n, replace=False)
+        alone = [quat_to_rot(q[rows]), rot_to_quat(R[rows]), cross(a[rows], b[rows])]
+        alone.append(dot(a[rows], b[rows]))
+        for got, want in zip(alone, whole, strict=True):
+            assert np.array_equal(got, want[rows]), n

@@ -435,7 +435,7 @@ class QuadrotorFleet:
 
     def _ground_contact(self, s0: Array, s: Array) -> None:
         """z = 0 is solid: touch down at rest, stay landed until thrust exceeds the weight."""
-        if s[2].max() < 0.0 and not self.landed.any():
+        if not np.count_nonzero(self.landed) and s[2].max() < 0.0:
             return  # all in the air (NED: z < 0), as they were: nothing touches down
         act = s[ACT]
         f = np.where(self._is_rate, act.sum(axis=0), act[0])
@@ -471,12 +471,14 @@ class QuadrotorFleet:
 
     def _record_tracking(self) -> None:
         flying = self.armed & ~self.landed
-        if not flying.any():
+        n_flying = np.count_nonzero(flying)  # (ndarray.any and .all cost 3-4 us each here)
+        if not n_flying:
             return
         err = np.empty((4, self.n))
         err[:3] = np.abs(self._cmd_rates - self._s[OMEGA])
-        err[3] = np.abs(self._cmd_thrust * self.f_max - self.thrust_n())
-        if flying.all():  # the usual case, in fewer operations
+        f = self._s[ACT].sum(axis=0) if self._all_rate else self.thrust_n()
+        err[3] = np.abs(self._cmd_thrust * self.f_max - f)
+        if n_flying == self.n:  # the usual case, in fewer operations
             np.maximum(self._dmax, err, out=self._dmax)
             err *= err
             self._dsq += err

@@ -51,6 +51,10 @@ class _Hysteresis:
         self._since = np.full(n, np.nan)
         """When the input turned true while the state was false (NaN: not pending)."""
 
+    def clear(self) -> None:
+        """An update with every input false while no state is true: nothing pending."""
+        self._since.fill(np.nan)
+
     def update(self, value: BoolArray, t: float) -> BoolArray:
         start = value & ~self.state & np.isnan(self._since)
         since = np.where(start, t, self._since)
@@ -85,10 +89,21 @@ class LandDetector:
         (EKF2's rate, with a 50 ms backup schedule), as the commander tick does here."""
         p = self.p
         landed = self._landed.state
+        low = thrust_sp <= p.thr_min + (hover - p.thr_min) * 0.3
+        if (
+            np.count_nonzero(armed) == len(armed)
+            and not np.count_nonzero(low)
+            and not (np.count_nonzero(self._contact.state) or np.count_nonzero(self._maybe.state))
+            and not np.count_nonzero(landed)
+        ):
+            # the usual case in flight: armed, no thrust low enough for ground contact, none
+            # of the three states true; every input below is then false
+            for h in (self._contact, self._maybe, self._landed):
+                h.clear()
+            return self.landed
         widen = np.where(landed, 2.5, 1.0)
         vz_ok = np.abs(vel_ned[:, 2]) < p.z_vel_max_mps * widen
         vxy_ok = np.hypot(vel_ned[:, 0], vel_ned[:, 1]) <= p.xy_vel_max_mps
-        low = thrust_sp <= p.thr_min + (hover - p.thr_min) * 0.3
         contact_now = low & np.where(climb_rate_control, descending | landed, True)
         contact = self._contact.update(~armed | (contact_now & vxy_ok & vz_ok), t)
         min_thr = np.where(
