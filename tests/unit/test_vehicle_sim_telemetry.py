@@ -8,7 +8,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from gcs.control.so3 import quat_to_rot
 from gcs.frames import ned_to_enu, rot_ned_frd_to_enu_flu, state_ned_to_enu
 from gcs.mavlink.codec import new_mav
-from gcs.mavlink.px4_modes import HOLD, LAND, OFFBOARD
+from gcs.mavlink.px4_modes import HOLD, LAND, OFFBOARD, TAKEOFF
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 from vehicle_sim.mavlink import telemetry
@@ -198,3 +198,64 @@ def test_set_attitude_target_decoded_hot_or_by_pymavlink_gives_the_same_setpoint
         assert inst.received == 1 + with_heartbeat
     assert got[0][:3] == got[1][:3]
     assert got[0][1][1] == -20.0 and got[0][3] == {"body rate clamped": 1}  # MAX_RATE
+
+
+def _onboard_fleet(modes: list[str]) -> VehicleHost:
+    """Armed vehicles in the given modes: "takeoff" (PX4's position controller flies it),
+    "attitude" (an offboard attitude setpoint: PX4's attitude loop) or "rates" (offboard
+    body rates, straight to the rate loop)."""
+    cfgs = [
+        InstanceConfig(
+            i, i + 1, Ports.for_instance(i), QuadParams(estimator="truth"), (float(i), 0.0, 0.0)
+        )
+        for i in range(len(modes))
+    ]
+    h = VehicleHost(cfgs)
+    h.t = 3.0  # past SIM_PREARM_T
+    q_tilted = np.array([np.cos(0.1), np.sin(0.1), 0.0, 0.0])
+    for inst, mode in zip(h.instances, modes, strict=True):
+        cm = inst.commander
+        assert cm.arm(True, False, True, h.t) == Result.ACCEPTED
+        pos = h.fleet.pos_ned[inst.row]
+        if mode == "takeoff":
+            assert cm.set_mode(TAKEOFF, h.t, pos, 0.0) == Result.ACCEPTED
+            continue
+        q = q_tilted if mode == "attitude" else None
+        cm.on_setpoint(Setpoint(h.t, np.array([0.0, 0.0, 0.2]), 0.6, q))
+        assert cm.set_mode(OFFBOARD, h.t, pos, 0.0) == Result.ACCEPTED
+    return h
+
+
+def _fly_onboard(h: VehicleHost, seconds: float) -> None:
+    for _ in range(int(seconds / h.dt)):
+        for inst in h.instances:
+            sp = inst.commander.setpoint
+            if sp is not None:  # keep the offboard stream alive
+                inst.commander.on_setpoint(Setpoint(h.t, sp.rates_frd, sp.thrust, sp.attitude_q))
+                if sp.attitude_q is None:
+                    h.fleet.command_row(h.t, inst.row, sp.rates_frd, sp.thrust)
+        h.step_physics()
+
+
+def test_px4s_onboard_loops_fly_a_vehicle_alike_alone_and_beside_others_in_other_modes():
+    """The commander tick batches the position controller and the attitude loop over the rows
+    that use them: each vehicle flies as it does alone in its process."""
+    modes = ["takeoff", "attitude", "rates"]
+    together = _onboard_fleet(modes)
+    _fly_onboard(together, 2.0)
+    climbed = 0
+    for row, mode in enumerate(modes):
+        alone = _onboard_fleet([mode])
+        _fly_onboard(alone, 2.0)
+        assert together.instances[row].commander.mode == alone.instances[0].commander.mode
+        np.testing.assert_allclose(
+            together.fleet.pos_ned[row] - [row, 0.0, 0.0], alone.fleet.pos_ned[0], atol=1e-12
+        )
+        np.testing.assert_allclose(
+            together.fleet.quat_ned_frd[row], alone.fleet.quat_ned_frd[0], atol=1e-12
+        )
+        climbed += alone.fleet.pos_ned[0, 2] < -0.3
+    assert climbed == 3  # each mode flew: up from the ground (NED)
+    # the attitude loop held the commanded roll of 0.2 rad
+    w, x = together.fleet.quat_ned_frd[1, :2]
+    assert abs(2 * np.arctan2(x, w) - 0.2) < 0.05

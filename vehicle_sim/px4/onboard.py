@@ -53,50 +53,50 @@ class Onboard:
         """One commander tick at t on the estimate ``view``: arm state and commands to
         ``fleet``."""
         n = len(self.instances)
-        pos, vel = view.pos_ned, view.vel_ned  # the onboard controllers fly on the estimate
+        pos = view.pos_ned  # the onboard controllers fly on the estimate
         armed = np.zeros(n, dtype=bool)
-        pc = np.zeros(n, dtype=bool)
-        idle = np.zeros(n, dtype=bool)
-        att = np.zeros(n, dtype=bool)
-        targets = np.zeros((n, 3))
-        tvel = np.zeros((n, 3))
-        yaw = np.zeros(n)
-        hover = np.zeros(n)
-        R_des = np.tile(np.eye(3), (n, 1, 1))
-        thrust_att = np.zeros(n)
         landed = self._detect_landing(t, fleet)
+        pc: list[int] = []  # rows the position controller flies
+        idle: list[int] = []  # rows idling on the ground in a position-controlled mode
+        att: list[int] = []  # rows on an offboard attitude setpoint
         for inst in self.instances:
             r, cm = inst.row, inst.commander
             cm.update(t, pos[r], quat_yaw(view.q[r]), bool(landed[r]))
             armed[r] = cm.armed
-            hover[r] = inst.params["MPC_THR_HOVER"]
             if cm.position_controlled:
-                if landed[r] and cm.mode != TAKEOFF:
-                    idle[r] = True
-                else:
-                    pc[r] = True
-                    targets[r], tvel[r], yaw[r] = cm.target_ned, cm.target_vel_ned, cm.yaw_target
+                (idle if landed[r] and cm.mode != TAKEOFF else pc).append(r)
             elif cm.offboard and cm.setpoint is not None and cm.setpoint.attitude_q is not None:
-                att[r] = True
-                R_des[r] = quat_to_rot(cm.setpoint.attitude_q[None])[0]
-                thrust_att[r] = cm.setpoint.thrust
+                att.append(r)
         fleet.set_armed(armed)
-        mask = pc | idle | att
-        if not mask.any():
-            return  # offboard body rates only: nothing to command here
+        if not (pc or idle or att):
+            return  # offboard body rates only (the usual case in flight): nothing to command
+        mask = np.zeros(n, dtype=bool)
+        mask[pc + idle + att] = True
         rates = np.zeros((n, 3))
         thrust = np.zeros(n)
-        if pc.any() or att.any():
+        if pc or att:
             R = quat_to_rot(view.q)
-            if pc.any():
-                rr, tt = position_control(
-                    pos[pc], vel[pc], R[pc], targets[pc], tvel[pc], yaw[pc], hover[pc]
-                )
-                rates[pc], thrust[pc] = rr, tt
-                thrust *= self._land_unwind(t, vel, tvel, pc)
-            if att.any():
-                rates[att] = attitude_rates(R[att], R_des[att])
-                thrust[att] = thrust_att[att]
+        if pc:
+            cms = [self.instances[r].commander for r in pc]
+            tvel = np.zeros((n, 3))
+            tvel[pc] = [cm.target_vel_ned for cm in cms]
+            rates[pc], thrust[pc] = position_control(
+                pos[pc],
+                view.vel_ned[pc],
+                R[pc],
+                np.array([cm.target_ned for cm in cms]),
+                tvel[pc],
+                np.array([cm.yaw_target for cm in cms]),
+                np.array([self.instances[r].params["MPC_THR_HOVER"] for r in pc]),
+            )
+            is_pc = np.zeros(n, dtype=bool)
+            is_pc[pc] = True
+            thrust *= self._land_unwind(t, view.vel_ned, tvel, is_pc)
+        if att:
+            sps = [self.instances[r].commander.setpoint for r in att]
+            R_des = quat_to_rot(np.array([sp.attitude_q for sp in sps]))  # type: ignore[union-attr]
+            rates[att] = attitude_rates(R[att], R_des)
+            thrust[att] = [sp.thrust for sp in sps]  # type: ignore[union-attr]
         fleet.command(t, rates, thrust, mask)
 
     def _land_unwind(self, t: float, vel: Array, tvel: Array, pc: NDArray[np.bool_]) -> Array:
