@@ -36,6 +36,7 @@ __all__ = [
     "complete",
     "crc16",
     "encode_defaults",
+    "hot_message",
     "single_frame_msgid",
 ]
 
@@ -112,6 +113,14 @@ def encode_defaults(cls: Any) -> tuple[Any, ...]:
 def complete(cls: Any, args: Sequence[Any]) -> tuple[Any, ...]:
     """``args`` of ``<name>_encode`` with the left-out trailing ones at their defaults."""
     return (*args, *encode_defaults(cls)[len(args) :])
+
+
+def hot_message(msgid: int, args: Sequence[Any]) -> Any:
+    """The pymavlink message of id ``msgid`` whose fields are ``args`` (as for
+    :meth:`HotEncoder.payload`): for pymavlink's packing where the encoder does not serve
+    (signed frames)."""
+    cls = mavlink2.mavlink_map[msgid]
+    return cls(*complete(cls, args))
 
 
 class HotEncoder:

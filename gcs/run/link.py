@@ -24,7 +24,7 @@ from gcs.mavlink.channel import Channel
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.conventions import firmware_text
 from gcs.mavlink.endpoint import Endpoint
-from gcs.mavlink.hot import HotDecoder, single_frame_msgid
+from gcs.mavlink.hot import HotDecoder, HotEncoder, hot_message, single_frame_msgid
 from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS, UNUSED_STREAMS
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from gcs.run.bootwatch import BootWatch
@@ -35,6 +35,11 @@ GCS_SYSID = 255
 GCS_COMPID = 190
 MAV_FRAME_BODY_FRD = 12
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+SET_ATTITUDE_TARGET = mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
+IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
+"""SET_ATTITUDE_TARGET's q where type_mask ignores the attitude (body rates only)."""
+HOT_OUT = HotEncoder([mavlink2.MAVLink_set_attitude_target_message])
+"""What the ground sends hundreds of times a second, framed without pymavlink's objects."""
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 
 
@@ -342,6 +347,20 @@ class VehicleLink:
             self.channel.send(msg.pack(self.mav), self.sysid)
             self.mav.seq = (self.mav.seq + 1) & 0xFF
 
+    def _send_hot(self, msg_id: int, args: tuple[Any, ...]) -> None:
+        """A message of HOT_OUT by its ``<name>_encode`` arguments, framed without pymavlink's
+        objects where the link does not sign (byte for byte pymavlink's frame: the command
+        stream, hundreds a second a fleet), else as :meth:`_send`."""
+        if self.mav.signing.sign_outgoing or self.channel is None:
+            self._send(hot_message(msg_id, args))
+            return
+        mav = self.mav
+        frame = HOT_OUT.frame(
+            msg_id, HOT_OUT.payload(msg_id, args), mav.seq, mav.srcSystem, mav.srcComponent
+        )
+        self.channel.send(frame, self.sysid)
+        mav.seq = (mav.seq + 1) & 0xFF
+
     def ask_for_odometry(self, hz: float = 30.0) -> None:
         """SET_MESSAGE_INTERVAL for ODOMETRY, not waited for: a link that does not stream it by
         itself (PX4's GCS or "normal" telemetry link, where the onboard link does), before
@@ -386,18 +405,10 @@ class VehicleLink:
     def send_rates(self, rates_frd: NDArray[np.float64], thrust: float) -> None:
         """SET_ATTITUDE_TARGET, type_mask ATTITUDE_IGNORE: body rates (FRD) and thrust 0..1."""
         ms = int(self.clock() * 1000) & 0xFFFFFFFF
-        self._send(
-            self.mav.set_attitude_target_encode(
-                ms,
-                self.sysid,
-                1,
-                128,
-                [1.0, 0.0, 0.0, 0.0],
-                float(rates_frd[0]),
-                float(rates_frd[1]),
-                float(rates_frd[2]),
-                float(thrust),
-            )
+        r = rates_frd.tolist()
+        self._send_hot(
+            SET_ATTITUDE_TARGET,
+            (ms, self.sysid, 1, 128, IDENTITY_Q, r[0], r[1], r[2], float(thrust)),
         )
         self.commands_sent += 1
 

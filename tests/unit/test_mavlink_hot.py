@@ -225,3 +225,43 @@ def test_the_ground_numbers_its_frames_to_each_vehicle():
     parser = m2.MAVLink(None)
     msgs = [parser.parse_char(f) for f in Wire.frames]
     assert all(m is not None and m.get_type() == "SET_ATTITUDE_TARGET" for m in msgs)
+
+
+def test_the_ground_frames_its_commands_as_pymavlink_does_signed_or_not():
+    """SET_ATTITUDE_TARGET, hundreds a second a fleet, is framed by the hot encoder on an
+    unsigned link: the same bytes as pymavlink's ``pack``; a signing link goes through
+    pymavlink, whose frames the vehicle's verifier accepts."""
+    import numpy as np
+
+    from gcs.mavlink.signing import Verifier
+
+    class Wire:
+        def __init__(self) -> None:
+            self.frames: list[bytes] = []
+
+        def send(self, data: bytes, sysid: int) -> bool:
+            self.frames.append(data)
+            return True
+
+    rng = np.random.default_rng(5)
+    key = bytes(range(32))
+    for signing_key in (None, key):
+        link = VehicleLink("A", 3, LOOP, clock=lambda: 12.3456, signing_key=signing_key)
+        wire = link.channel = Wire()  # type: ignore[assignment]
+        ref = m2.MAVLink(None, srcSystem=link.mav.srcSystem, srcComponent=link.mav.srcComponent)
+        for k in range(50):
+            rates, thrust = rng.normal(size=3) * 3, float(rng.uniform())
+            link.send_rates(rates, thrust)
+            if signing_key is None:
+                ref.seq = k
+                want = ref.set_attitude_target_encode(
+                    12345, 3, 1, 128, [1.0, 0.0, 0.0, 0.0], *map(float, rates), thrust
+                )
+                assert wire.frames[-1] == bytes(want.pack(ref))
+        if signing_key is not None:
+            v, parser = Verifier(key), m2.MAVLink(None)
+            for f in wire.frames:
+                m = parser.parse_char(f)
+                assert m is not None and m.get_type() == "SET_ATTITUDE_TARGET"
+                assert f[2] & 0x01  # signed
+                assert v.check_frame(f, "SET_ATTITUDE_TARGET", f[5], f[6]) is None

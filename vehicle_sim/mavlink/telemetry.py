@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.mavlink.codec import mavlink2
-from gcs.mavlink.hot import complete
+from gcs.mavlink.hot import hot_message
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
 from vehicle_sim.model.quadrotor import quat_yaw
 
@@ -60,9 +60,7 @@ class Snapshot:
 
 def message(built: Built) -> Any:
     """The pymavlink message of a built one (for pymavlink's packing: signed frames)."""
-    msgid, args = built
-    cls = mavlink2.mavlink_map[msgid]
-    return cls(*complete(cls, args))
+    return hot_message(*built)
 
 
 def _ms(s: Snapshot) -> int:
