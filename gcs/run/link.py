@@ -35,12 +35,12 @@ GCS_SYSID = 255
 GCS_COMPID = 190
 MAV_FRAME_BODY_FRD = 12
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+"""SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 SET_ATTITUDE_TARGET = mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
 IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
 """SET_ATTITUDE_TARGET's q where type_mask ignores the attitude (body rates only)."""
 HOT_OUT = HotEncoder([mavlink2.MAVLink_set_attitude_target_message])
 """What the ground sends hundreds of times a second, framed without pymavlink's objects."""
-"""SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 
 
 RETRIES = 5
