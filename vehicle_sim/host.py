@@ -28,7 +28,8 @@ from vehicle_sim.links import HostLinks
 from vehicle_sim.mavlink.outbox import LINKS
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
-from vehicle_sim.model.quadrotor import Integrator, quat_yaw
+from vehicle_sim.model.quadrotor import Integrator
+from vehicle_sim.model.rotation import quat_yaw
 from vehicle_sim.px4.commander import Commander
 from vehicle_sim.px4.onboard import Onboard
 from vehicle_sim.px4.params import ParamTable

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.hot import hot_message
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
-from vehicle_sim.model.quadrotor import quat_yaw
+from vehicle_sim.model.rotation import quat_yaw
 
 __all__ = [
     "Snapshot",

@@ -6,7 +6,8 @@ N rigid bodies with their autopilot inner loops, motors, ground contact and dist
 
 from vehicle_sim.model.disturbances import DisturbanceWindow
 from vehicle_sim.model.params import AUTOPILOTS, BOOT_YAW_NED_RAD, ESTIMATORS, QuadParams
-from vehicle_sim.model.quadrotor import QuadrotorFleet, TrackingBounds
+from vehicle_sim.model.quadrotor import QuadrotorFleet
+from vehicle_sim.model.tracking import TrackingBounds
 
 __all__ = [
     "AUTOPILOTS",

@@ -14,12 +14,9 @@ Inner loops (the paper's autopilot, Section II-B), chosen per vehicle:
 
 * ``ideal``: omega = omega_c and f = f_c at once (``act[0]`` holds f).
 * ``first_order``: domega/dt = (omega_c - omega)/tau and df/dt = (f_c - f)/tau (``act[0]`` is f).
-* ``rate_loop``: PX4 v1.16 flying its SIH quadrotor. The rate controller (MC_*RATE_P/I/D on
-  gyro rates low-passed at IMU_GYRO_CUTOFF, D on the angular acceleration low-passed at
-  IMU_DGYRO_CUTOFF, PX4's integral anti-windup and limit, the yaw torque low-passed at
-  MC_YAW_TQ_CUTOFF) gives normalized torques; the control allocator's normalized quad-X matrix
-  turns them and the collective thrust into motor commands u_i in [0, 1] (torque scaled down
-  when the motors saturate, collective giving way first); each motor lags u_i by SIH_T_TAU, and
+* ``rate_loop``: PX4 v1.16 flying its SIH quadrotor. PX4's rate controller and control
+  allocator (vehicle_sim.model.rate_loop) turn the commanded rates and the collective thrust
+  into motor commands u_i in [0, 1]; each motor lags u_i by SIH_T_TAU, and
   SIH's model makes moments of them: roll L_ROLL T_MAX (-u1 + u2 + u3 - u4), pitch L_PITCH
   T_MAX (u1 - u2 + u3 - u4), yaw Q_MAX (u1 + u2 - u3 - u4), with the damping -SIH_KDW omega
   (``act`` holds the four rotor thrusts T_MAX u_i, N). With PX4's gains this makes yaw the
@@ -33,9 +30,7 @@ thrust exceeds its weight. The measured tracking bounds delta_p, delta_q, delta_
 
 from __future__ import annotations
 
-import math
 from collections import deque
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -44,10 +39,13 @@ from numpy.typing import NDArray
 from vehicle_sim.model.disturbances import DisturbanceWindow, external_forces, held
 from vehicle_sim.model.estimator import EstimatorModel
 from vehicle_sim.model.params import AUTOPILOTS, GRAVITY, QuadParams
+from vehicle_sim.model.rate_loop import RateLoop
+from vehicle_sim.model.rotation import body_z, cross_rows, quat_rate
+from vehicle_sim.model.tracking import TrackingBounds, TrackingRecord
 
 Array = NDArray[np.float64]
 
-__all__ = ["QuadrotorFleet", "TrackingBounds", "quat_to_rot", "quat_yaw", "STATE_SIZE"]
+__all__ = ["QuadrotorFleet", "STATE_SIZE"]
 
 STATE_SIZE = 17
 POS, VEL, QUAT, OMEGA, ACT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
@@ -56,61 +54,6 @@ Integrator = Literal["rk4", "euler"]
 INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
 REST_EPS = 1e-9
 """Below this (m/s, rad/s, N, normalized torque) a grounded, disarmed vehicle is at rest."""
-# Every product of a small matrix and a (k, N) array below is written as elementwise products
-# summed over fewer than 8 terms, which numpy adds in order whatever N is: a vehicle's numbers
-# are then the same whether it is stepped alone or with hundreds of others (gcs sweep batches
-# runs side by side and reproduces each of them exactly; BLAS's matrix products do not, by 1 ulp).
-# dq/dt = 1/2 Xi(q) omega with Xi[k, j] = sign * q[index] (rows w, x, y, z; columns p, q, r)
-_QI = np.array([[1, 2, 3], [0, 3, 2], [3, 0, 1], [2, 1, 0]])
-_QS = 0.5 * np.array([[-1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]])
-_QS3 = _QS[:, :, None]
-# third column of R(q) = (2(xz + wy), 2(yz - wx), w^2 - x^2 - y^2 + z^2): row k is
-# sum_m _ZC[k, m] q[_ZA[k, m]] q[_ZB[k, m]] (q = w, x, y, z)
-_ZA = np.array([[1, 0, 3, 2], [2, 0, 3, 1], [0, 1, 2, 3]])
-_ZB = np.array([[3, 2, 1, 0], [3, 1, 2, 0], [0, 1, 2, 3]])
-_ZC = np.array([[1.0, 1.0, 1.0, 1.0], [1.0, -1.0, 1.0, -1.0], [1.0, -1.0, -1.0, 1.0]])[:, :, None]
-
-
-def _mat_rows(M: Array, X: Array) -> Array:
-    """M @ X for a (k, j) matrix with j < 8 and a (j, N) array, summed in order (see above)."""
-    return (M[:, :, None] * X[None, :, :]).sum(axis=1)
-
-
-def quat_to_rot(q: Array) -> Array:
-    """(N, 4) quaternions (w, x, y, z) to (N, 3, 3) rotation matrices."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    R = np.empty((q.shape[0], 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - w * z)
-    R[:, 0, 2] = 2 * (x * z + w * y)
-    R[:, 1, 0] = 2 * (x * y + w * z)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - w * x)
-    R[:, 2, 0] = 2 * (x * z - w * y)
-    R[:, 2, 1] = 2 * (y * z + w * x)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
-def quat_yaw(q: Array) -> float:
-    """Heading from north of one (w, x, y, z) body FRD -> NED quaternion, rad."""
-    w, x, y, z = (float(c) for c in q)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-@dataclass(frozen=True)
-class TrackingBounds:
-    """Measured inner-loop tracking (eqs 15-18): max and RMS of |command - actual|."""
-
-    delta_p: float
-    delta_q: float
-    delta_r: float
-    delta_f: float
-    rms_p: float
-    rms_q: float
-    rms_r: float
-    rms_f: float
-    samples: int
 
 
 class QuadrotorFleet:
@@ -143,17 +86,9 @@ class QuadrotorFleet:
         self._inv_mass = 1.0 / self.mass
         self._drag_over_m = np.array([p.drag_n_s_per_m for p in params]) * self._inv_mass
         self._Jt = np.array([p.inertia_kg_m2 for p in params]).T  # (3, N)
-        self._t_rotor_max = np.array([p.motor_max_thrust_n for p in params])
         self._inv_tau_motor = 1.0 / np.array([p.motor_tau_s for p in params])
         self._inv_tau_ap = 1.0 / np.array([p.autopilot_tau_s for p in params])
-        self._kp = np.array([p.rate_p for p in params]).T
-        self._ki = np.array([p.rate_i for p in params]).T
-        self._kd = np.array([p.rate_d for p in params]).T
-        self._i_lim = np.array([p.rate_i_limit for p in params]).T
         self._k_w = np.array([p.angular_damping_n_m_s for p in params])
-        self._f_yaw_tq = np.array([p.yaw_torque_cutoff_hz for p in params])
-        self._f_gyro = np.array([p.gyro_cutoff_hz for p in params])
-        self._f_dgyro = np.array([p.dgyro_cutoff_hz for p in params])
         alloc = np.stack([_allocation(p) for p in params])  # (N, 4, 4)
         self._alloc_t = np.ascontiguousarray(alloc[:, 1:, :].transpose(1, 2, 0))  # (3, 4, N)
         self._mix_t = np.ascontiguousarray(np.linalg.inv(alloc)[:, :, 1:].transpose(1, 2, 0))
@@ -181,21 +116,13 @@ class QuadrotorFleet:
         self._applied_rates = np.zeros((3, n))
         self._applied_thrust = np.zeros(n)
         self._pending: deque[tuple[float, NDArray[np.bool_], Array, Array]] = deque()
-        self._rate_int = np.zeros((3, n))
         self._omega_prev = np.zeros((3, n))
-        self._gyro_f = np.zeros((3, n))
-        """Gyro rates low-passed as PX4's IMU_GYRO_CUTOFF, rad/s (rate_loop)."""
-        self._dgyro_f = np.zeros((3, n))
-        """Angular acceleration low-passed as IMU_DGYRO_CUTOFF, rad/s^2 (rate_loop)."""
-        self._yaw_tq = np.zeros(n)
-        """Yaw torque setpoint after MC_YAW_TQ_CUTOFF's low-pass, normalized (rate_loop)."""
-        self._lp_cache: dict[float, tuple[Array, Array, Array]] = {}
+        self.rate_loop = RateLoop(self.params)
+        """PX4's rate controllers and allocator (the rate_loop vehicles' inner loop)."""
         self._hold_pos: dict[int, Array] = {}
         self._ext_acc = np.zeros((3, n))
         self._ext_up_n = np.zeros(n)
-        self._dmax = np.zeros((4, n))
-        self._dsq = np.zeros((4, n))
-        self._dcount = np.zeros(n, dtype=int)
+        self._tracking = TrackingRecord(n)
         self.estimator = EstimatorModel(self.params, list(range(n)) if seeds is None else seeds)
         """What each autopilot's estimator reports (``est_pos_ned``, ``est_vel_ned``)."""
 
@@ -300,25 +227,7 @@ class QuadrotorFleet:
     def tracking_bounds(self, rows: range | None = None) -> list[TrackingBounds]:
         """Measured delta_p, delta_q, delta_r (rad/s) and delta_f (N) of eqs 15-18, per vehicle
         (of ``rows``: all by default)."""
-        out = []
-        for i in range(self.n) if rows is None else rows:
-            c = max(int(self._dcount[i]), 1)
-            rms = np.sqrt(self._dsq[:, i] / c)
-            dm = self._dmax[:, i]
-            out.append(
-                TrackingBounds(
-                    delta_p=float(dm[0]),
-                    delta_q=float(dm[1]),
-                    delta_r=float(dm[2]),
-                    delta_f=float(dm[3]),
-                    rms_p=float(rms[0]),
-                    rms_q=float(rms[1]),
-                    rms_r=float(rms[2]),
-                    rms_f=float(rms[3]),
-                    samples=int(self._dcount[i]),
-                )
-            )
-        return out
+        return self._tracking.bounds(range(self.n) if rows is None else rows)
 
     # ----------------------------------------------------------------- stepping
     def _targets(self) -> tuple[Array, Array]:
@@ -341,15 +250,15 @@ class QuadrotorFleet:
             f = act[0]
         d[0:3] = s[3:6]
         # m dv/dt = m g e3 - f R e3_frd + F_ext; R e3 is quadratic in q
-        zb = (_ZC * q[_ZA] * q[_ZB]).sum(axis=1)
+        zb = body_z(q)
         d[3:6] = self._ext_acc - (f * self._inv_mass) * zb - self._drag_over_m * s[3:6]
         d[5] += GRAVITY
         # dq/dt = 1/2 q * (0, omega), bilinear in q and omega
-        d[6:10] = (_QS3 * q[_QI] * omega[None, :, :]).sum(axis=1)
+        d[6:10] = quat_rate(q, omega)
         # inner loops
         if self._any_rate:
             tau = (self._alloc_t * act[None]).sum(axis=1) - self._k_w * omega
-            gyro = _cross_rows(omega, self._Jt * omega)
+            gyro = cross_rows(omega, self._Jt * omega)
             omega_dot = (tau - gyro) / self._Jt
             act_dot = (rotors_c - act) * self._inv_tau_motor
             if self._all_rate:
@@ -380,10 +289,7 @@ class QuadrotorFleet:
         residual = max(
             float(np.abs(s[VEL]).max()),
             float(np.abs(s[OMEGA.start :]).max()),  # body rates and motor thrusts
-            float(np.abs(self._gyro_f).max()),
-            float(np.abs(self._dgyro_f).max()),
-            float(np.abs(self._yaw_tq).max()),
-            float(np.abs(self._rate_int).max()),
+            self.rate_loop.residual(),
         )
         return residual < REST_EPS
 
@@ -407,7 +313,7 @@ class QuadrotorFleet:
             pinned = held(self.disturbances, self.n, td)
         rates_c, f_c = self._targets()
         s0 = self._s
-        rotors_c = _mix(self, rates_c, f_c, s0[OMEGA], dt) if self._any_rate else s0[ACT]
+        rotors_c = self._rotor_targets(rates_c, f_c, s0[OMEGA], dt) if self._any_rate else s0[ACT]
         if self._any_ideal:
             ideal = self._is_ideal
             s0[OMEGA] = np.where(ideal, rates_c, s0[OMEGA])
@@ -433,6 +339,12 @@ class QuadrotorFleet:
             self.estimator.step(dt)
         self._record_tracking()
 
+    def _rotor_targets(self, rates_c: Array, f_c: Array, omega: Array, dt: float) -> Array:
+        """The rate_loop vehicles' rotor thrust targets (4, N) from PX4's rate controller and
+        allocator (vehicle_sim.model.rate_loop), zero for the others, N."""
+        rotors = self.rate_loop.rotor_thrusts(rates_c, f_c / self.f_max, omega, ~self.landed, dt)
+        return np.where(self._is_rate, rotors, 0.0)
+
     def _ground_contact(self, s0: Array, s: Array) -> None:
         """z = 0 is solid: touch down at rest, stay landed until thrust exceeds the weight."""
         if not np.count_nonzero(self.landed) and s[2].max() < 0.0:
@@ -456,7 +368,7 @@ class QuadrotorFleet:
             s[8, rest] = 0.0
             s[9, rest] = np.sin(0.5 * yaw)
             s[0:2, rest] = s0[0:2, rest]
-            self._rate_int[:, rest] = 0.0
+            self.rate_loop.integral[:, rest] = 0.0
         self.landed = rest
 
     def _pin(self, s: Array, pinned: NDArray[np.bool_]) -> None:
@@ -471,31 +383,14 @@ class QuadrotorFleet:
 
     def _record_tracking(self) -> None:
         flying = self.armed & ~self.landed
-        n_flying = np.count_nonzero(flying)  # (ndarray.any and .all cost 3-4 us each here)
+        n_flying = int(np.count_nonzero(flying))  # (ndarray.any and .all cost 3-4 us each here)
         if not n_flying:
             return
         err = np.empty((4, self.n))
         err[:3] = np.abs(self._cmd_rates - self._s[OMEGA])
         f = self._s[ACT].sum(axis=0) if self._all_rate else self.thrust_n()
         err[3] = np.abs(self._cmd_thrust * self.f_max - f)
-        if n_flying == self.n:  # the usual case, in fewer operations
-            np.maximum(self._dmax, err, out=self._dmax)
-            err *= err
-            self._dsq += err
-            self._dcount += 1
-            return
-        self._dmax = np.where(flying, np.maximum(self._dmax, err), self._dmax)
-        self._dsq += err**2 * flying
-        self._dcount += flying
-
-
-def _cross_rows(a: Array, b: Array) -> Array:
-    """a x b for (3, N) arrays (np.cross with axis=0 is several times slower)."""
-    out = np.empty_like(a)
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-    return out
+        self._tracking.add(flying, n_flying, err)
 
 
 def _allocation(p: QuadParams) -> Array:
@@ -509,76 +404,3 @@ def _allocation(p: QuadParams) -> Array:
     pitch = p.pitch_arm_m * np.array([1.0, -1.0, 1.0, -1.0])
     yaw = p.yaw_moment_coeff_m * np.array([1.0, 1.0, -1.0, -1.0])
     return np.stack([np.ones(4), roll, pitch, yaw])
-
-
-# PX4's control allocator for its quad-X airframe (CA_ROTOR* of airframe 10040), normalized as
-# ControlAllocationPseudoInverse does (roll and pitch by the same scale, yaw by its largest
-# entry, thrust by the mean): u_i = T + sum_k _PX4_MIX[i, k] tau_k for normalized torques.
-_PX4_MIX = np.array(
-    [
-        [-np.sqrt(0.5), np.sqrt(0.5), 1.0],
-        [np.sqrt(0.5), -np.sqrt(0.5), 1.0],
-        [np.sqrt(0.5), np.sqrt(0.5), -1.0],
-        [-np.sqrt(0.5), -np.sqrt(0.5), -1.0],
-    ]
-)
-
-
-_INV_400_DEG = 1.0 / np.deg2rad(400.0)
-"""PX4's integral anti-windup scale: the rate error at which the integral stops, 1/(rad/s)."""
-
-
-def _lowpass_gain(cutoff_hz: Array, dt: float) -> Array:
-    """The gain k of one step y += k (x - y) of a first-order low-pass at cutoff_hz (PX4's are
-    second order at these cutoffs; the phase lag at the loop's frequencies is what matters)."""
-    return np.asarray(1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt))
-
-
-def _lowpass_gains(fleet: QuadrotorFleet, dt: float) -> tuple[Array, Array, Array]:
-    """Gyro, angular-acceleration and yaw-torque low-pass gains for a step dt (computed once
-    per step size: the physics steps at a fixed dt)."""
-    cached = fleet._lp_cache.get(dt)
-    if cached is None:
-        cached = (
-            _lowpass_gain(fleet._f_gyro, dt),
-            _lowpass_gain(fleet._f_dgyro, dt),
-            _lowpass_gain(fleet._f_yaw_tq, dt),
-        )
-        fleet._lp_cache[dt] = cached
-    return cached
-
-
-def _mix(fleet: QuadrotorFleet, rates_c: Array, f_c: Array, omega: Array, dt: float) -> Array:
-    """PX4 v1.16's rate controller and control allocator: rotor thrust targets (4, N), N.
-
-    tau = P e + I - D domega_f/dt on the filtered gyro (normalized torque), the integral with
-    PX4's anti-windup factor max(0, 1 - (e / 400 deg/s)^2) and limit, frozen on the ground;
-    the yaw torque low-passed; u = T + MIX tau with T = f_c / f_max; when u leaves [0, 1] the
-    torque is scaled down to fit and the collective gives way first; rotor thrust T_MAX u.
-    """
-    k_gyro, k_dgyro, k_yaw = _lowpass_gains(fleet, dt)
-    gyro_prev = fleet._gyro_f
-    fleet._gyro_f = gyro_prev + k_gyro * (omega - gyro_prev)
-    accel = (fleet._gyro_f - gyro_prev) / dt
-    fleet._dgyro_f = fleet._dgyro_f + k_dgyro * (accel - fleet._dgyro_f)
-    err = rates_c - fleet._gyro_f
-    flying = ~fleet.landed
-    i_factor = np.maximum(0.0, 1.0 - (err * _INV_400_DEG) ** 2)
-    integral = fleet._rate_int + i_factor * fleet._ki * err * dt
-    integral = np.minimum(np.maximum(integral, -fleet._i_lim), fleet._i_lim)
-    fleet._rate_int = np.where(flying, integral, 0.0)
-    tau = fleet._kp * err + fleet._rate_int - fleet._kd * fleet._dgyro_f
-    fleet._yaw_tq = fleet._yaw_tq + k_yaw * (tau[2] - fleet._yaw_tq)
-    tau[2] = fleet._yaw_tq
-    diff = _mat_rows(_PX4_MIX, tau)  # (4, N): the torque part of the motor commands
-    lo, hi = diff.min(axis=0), diff.max(axis=0)
-    span = hi - lo
-    scale = np.where(span > 1.0, 1.0 / np.maximum(span, 1e-9), 1.0)
-    diff *= scale
-    lo, hi = lo * scale, hi * scale
-    thrust = f_c / fleet.f_max
-    base = np.minimum(np.maximum(thrust, -lo), 1.0 - hi)
-    base = np.where(thrust <= 0.0, 0.0, base)
-    u = np.minimum(np.maximum(base + diff, 0.0), 1.0)
-    rotors = u * fleet._t_rotor_max
-    return np.where(fleet._is_rate, rotors, 0.0)

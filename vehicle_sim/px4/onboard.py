@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from gcs.mavlink.px4_modes import TAKEOFF
 from vehicle_sim.instance import VehicleInstance
 from vehicle_sim.model import QuadrotorFleet
-from vehicle_sim.model.quadrotor import quat_to_rot, quat_yaw
+from vehicle_sim.model.rotation import quat_to_rot, quat_yaw
 from vehicle_sim.px4.land_detector import LandDetector, LandDetectorParams
 from vehicle_sim.px4.position_control import attitude_rates, position_control
 
