@@ -28,6 +28,7 @@ from gcs.mavlink.hot import HotDecoder, HotEncoder, hot_message, single_frame_ms
 from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS, UNUSED_STREAMS
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from gcs.run.bootwatch import BootWatch
+from gcs.run.link_requests import LinkError, RequestLink
 
 __all__ = ["VehicleLink", "Odometry", "LinkError"]
 
@@ -41,16 +42,6 @@ IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
 """SET_ATTITUDE_TARGET's q where type_mask ignores the attitude (body rates only)."""
 HOT_OUT = HotEncoder([mavlink2.MAVLink_set_attitude_target_message])
 """What the ground sends hundreds of times a second, framed without pymavlink's objects."""
-
-
-RETRIES = 5
-"""Tries of a command or a parameter read, a second each: over a radio that loses 10 % each
-way a round trip fails one time in five, and three tries failed a start in CI (0.2^3 = 1 %;
-0.2^5 = 0.03 %); a vehicle that is not there is known 5 s later."""
-
-
-class LinkError(RuntimeError):
-    pass
 
 
 @dataclass(frozen=True)
@@ -74,7 +65,7 @@ def _rotate(q: tuple[float, ...], v: tuple[float, ...]) -> tuple[float, ...]:
     return tuple(float(c) for c in quat_to_rot(np.array(q)) @ np.array(v))
 
 
-class VehicleLink:
+class VehicleLink(RequestLink):
     def __init__(
         self,
         name: str,
@@ -86,6 +77,7 @@ class VehicleLink:
         expected_firmware: str | None = None,
         odometry_hz: float | None = None,
     ) -> None:
+        super().__init__()
         self.name = name
         self.sysid = sysid
         self.endpoint = endpoint
@@ -137,8 +129,6 @@ class VehicleLink:
         self._timesync_sent: dict[int, float] = {}
         self.commands_sent = 0
         self.datagrams_in = 0
-        self._acks: dict[int, asyncio.Future[int]] = {}
-        self._params: dict[str, asyncio.Future[float]] = {}
         self._handlers, self._known_ignored, self._ignored_ids = self._message_tables()
         self.ignored = 0
         """Datagrams of one message that the service does not use, dropped unparsed."""
@@ -176,10 +166,7 @@ class VehicleLink:
     def close(self) -> None:
         """Cancel what waits for a reply (the hub closes the channel)."""
         self.channel = None
-        futures: list[asyncio.Future[Any]] = [*self._acks.values(), *self._params.values()]
-        for f in futures:
-            if not f.done():
-                f.cancel()
+        self.cancel_requests()
 
     # ---------------------------------------------------------------- inbound
     def on_datagram(self, data: bytes, addr: Any) -> None:
@@ -274,11 +261,6 @@ class VehicleLink:
         if declared or px4 or m.onboard_control_sensors_health & bit:
             self.ready_to_arm = bool(m.onboard_control_sensors_health & bit)
 
-    def _command_ack(self, m: Any, now: float) -> None:
-        f = self._acks.get(m.command)
-        if f is not None and not f.done():
-            f.set_result(int(m.result))
-
     def request_timesync(self) -> None:
         """A TIMESYNC request (tc1 = 0, ts1 = our clock in ns); its reply echoes ts1, so the
         round trip is what passed since: the link's latency both ways, and the vehicle's."""
@@ -329,12 +311,6 @@ class VehicleLink:
                 f"{self.name}: its AUTOPILOT_VERSION says firmware {got or 'nothing'}, the "
                 f"fleet file says {want}"
             )
-
-    def _param_value(self, m: Any, now: float) -> None:
-        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
-        f = self._params.get(name.rstrip("\x00"))
-        if f is not None and not f.done():
-            f.set_result(float(m.param_value))
 
     # --------------------------------------------------------------- outbound
     def _send(self, msg: Any) -> None:
@@ -439,58 +415,3 @@ class VehicleLink:
             )
         )
         self.commands_sent += 1
-
-    async def _request(
-        self,
-        pending: dict[Any, asyncio.Future[Any]],
-        key: Any,
-        send: Callable[[int], Any],
-        timeout: float,
-        retries: int,
-        what: str,
-    ) -> Any:
-        """Send ``send(attempt)`` until the reply registered under ``key`` arrives."""
-        for attempt in range(retries):
-            fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
-            pending[key] = fut
-            self._send(send(attempt))
-            try:
-                return await asyncio.wait_for(fut, timeout)
-            except TimeoutError:
-                continue
-            finally:
-                pending.pop(key, None)
-        raise LinkError(f"{self.name}: {what} not answered")
-
-    def _command_long(self, command: int, confirmation: int, *params: float) -> Any:
-        """COMMAND_LONG to the vehicle, its unused parameters 0."""
-        p = [*params] + [0.0] * (7 - len(params))
-        return self.mav.command_long_encode(self.sysid, 1, command, confirmation, *p)
-
-    async def command(
-        self, command: int, *params: float, timeout: float = 1.0, retries: int = RETRIES
-    ) -> int:
-        """COMMAND_LONG to the vehicle; the MAV_RESULT of its COMMAND_ACK."""
-        return int(
-            await self._request(
-                self._acks,
-                command,
-                lambda attempt: self._command_long(command, attempt, *params),
-                timeout,
-                retries,
-                f"command {command}",
-            )
-        )
-
-    async def read_param(self, name: str, timeout: float = 1.0, retries: int = RETRIES) -> float:
-        """PARAM_REQUEST_READ by name; the value of the PARAM_VALUE reply."""
-        return float(
-            await self._request(
-                self._params,
-                name,
-                lambda _: self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1),
-                timeout,
-                retries,
-                f"parameter {name}",
-            )
-        )

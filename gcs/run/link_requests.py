@@ -1,0 +1,110 @@
+"""The awaited requests of a vehicle's MAVLink link: a COMMAND_LONG until its COMMAND_ACK, a
+PARAM_REQUEST_READ until its PARAM_VALUE, each sent again a second later while no reply comes,
+RETRIES tries in all. The base of gcs.run.link.VehicleLink, which sends and dispatches."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["RequestLink", "LinkError", "RETRIES"]
+
+RETRIES = 5
+"""Tries of a command or a parameter read, a second each: over a radio that loses 10 % each
+way a round trip fails one time in five, and three tries failed a start in CI (0.2^3 = 1 %;
+0.2^5 = 0.03 %); a vehicle that is not there is known 5 s later."""
+
+
+class LinkError(RuntimeError):
+    pass
+
+
+class RequestLink:
+    """Requests to the vehicle ``sysid`` and the replies that resolve them; the subclass says
+    how a message goes out (``_send``) and hands the replies to ``_command_ack`` and
+    ``_param_value``."""
+
+    name: str
+    sysid: int
+    mav: Any
+
+    def __init__(self) -> None:
+        self._acks: dict[int, asyncio.Future[int]] = {}
+        self._params: dict[str, asyncio.Future[float]] = {}
+
+    def _send(self, msg: Any) -> None:
+        raise NotImplementedError
+
+    def cancel_requests(self) -> None:
+        """Cancel what waits for a reply (the link is closing)."""
+        futures: list[asyncio.Future[Any]] = [*self._acks.values(), *self._params.values()]
+        for f in futures:
+            if not f.done():
+                f.cancel()
+
+    def _command_ack(self, m: Any, now: float) -> None:
+        f = self._acks.get(m.command)
+        if f is not None and not f.done():
+            f.set_result(int(m.result))
+
+    def _param_value(self, m: Any, now: float) -> None:
+        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
+        f = self._params.get(name.rstrip("\x00"))
+        if f is not None and not f.done():
+            f.set_result(float(m.param_value))
+
+    async def _request(
+        self,
+        pending: dict[Any, asyncio.Future[Any]],
+        key: Any,
+        send: Callable[[int], Any],
+        timeout: float,
+        retries: int,
+        what: str,
+    ) -> Any:
+        """Send ``send(attempt)`` until the reply registered under ``key`` arrives."""
+        for attempt in range(retries):
+            fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+            pending[key] = fut
+            self._send(send(attempt))
+            try:
+                return await asyncio.wait_for(fut, timeout)
+            except TimeoutError:
+                continue
+            finally:
+                pending.pop(key, None)
+        raise LinkError(f"{self.name}: {what} not answered")
+
+    def _command_long(self, command: int, confirmation: int, *params: float) -> Any:
+        """COMMAND_LONG to the vehicle, its unused parameters 0."""
+        p = [*params] + [0.0] * (7 - len(params))
+        return self.mav.command_long_encode(self.sysid, 1, command, confirmation, *p)
+
+    async def command(
+        self, command: int, *params: float, timeout: float = 1.0, retries: int = RETRIES
+    ) -> int:
+        """COMMAND_LONG to the vehicle; the MAV_RESULT of its COMMAND_ACK."""
+        return int(
+            await self._request(
+                self._acks,
+                command,
+                lambda attempt: self._command_long(command, attempt, *params),
+                timeout,
+                retries,
+                f"command {command}",
+            )
+        )
+
+    async def read_param(self, name: str, timeout: float = 1.0, retries: int = RETRIES) -> float:
+        """PARAM_REQUEST_READ by name; the value of the PARAM_VALUE reply."""
+        return float(
+            await self._request(
+                self._params,
+                name,
+                lambda _: self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1),
+                timeout,
+                retries,
+                f"parameter {name}",
+            )
+        )
