@@ -188,6 +188,98 @@ def _closest_pair(
     return (best if at >= 0 else math.nan), at, pair
 
 
+def _coordinated_figures(
+    log: FlightLog,
+    paths: PathSet,
+    pos: Array,
+    ex_all: Array,
+    coord_rows: NDArray[np.bool_],
+    flown: NDArray[np.bool_],
+    section: MissionSection,
+    warnings: list[str],
+) -> tuple[float, float, Array]:
+    """Over the coordinated phase: the largest progress spread, the closest approach (warned
+    of below mission.min_separation_m) and each vehicle's RMS |e_x|."""
+    names = log.names
+    if not coord_rows.any():
+        return math.nan, math.nan, np.full(len(names), np.nan)
+    spread = _spread(progress_along(paths, pos[coord_rows])[:, flown])
+    # none stayed in the graph (an agent whose one vehicle was lost): no spread
+    progress_spread_max = float(np.nanmax(spread)) if flown.any() else math.nan
+    iu = np.triu_indices(len(names), 1)
+    min_sep, k, j = _closest_pair(pos[coord_rows], iu)
+    if iu[0].size and min_sep < section.min_separation_m:
+        warnings.append(
+            f"vehicles {names[iu[0][j]]} and {names[iu[1][j]]} came within {min_sep:.2f} m "
+            f"of each other at t = {float(log.t[coord_rows][k]):.2f} s "
+            f"(mission.min_separation_m = {section.min_separation_m:g})"
+            + (
+                f"; below mission.hold_separation_m = {section.hold_separation_m:g}, "
+                "where gcs run holds the fleet"
+                if min_sep < section.hold_separation_m
+                else ""
+            )
+        )
+    rms_ex = np.sqrt(np.nanmean(ex_all[coord_rows] ** 2, axis=0))
+    return progress_spread_max, min_sep, rms_ex
+
+
+def _kept_apart_s(log: FlightLog) -> Array:
+    """How long the keep-apart barrier braked each vehicle, s."""
+    kept = log.num.get("kept_apart")
+    t = log.t
+    if kept is None:
+        return np.zeros(len(log.names))
+    step_s = np.diff(t, append=t[-1]) if len(t) else t
+    return np.asarray((np.nan_to_num(kept) * step_s[:, None]).sum(axis=0))
+
+
+def _path_warnings(
+    names: list[str],
+    flown: NDArray[np.bool_],
+    max_ex_settled: Array,
+    kept_s: Array,
+    section: MissionSection,
+) -> list[str]:
+    """A vehicle off its path past mission.max_path_error_m after SETTLED_FROM_S (one lost or
+    held is reported as such: its path is not its own any more)."""
+    return [
+        f"vehicle {n} was {max_ex_settled[i]:.2f} m off its path after "
+        f"t = {SETTLED_FROM_S:g} s (mission.max_path_error_m = "
+        f"{section.max_path_error_m:g})"
+        + (f"; the keep-apart barrier braked it for {kept_s[i]:.2f} s" if kept_s[i] > 0.0 else "")
+        for i, n in enumerate(names)
+        if flown[i] and max_ex_settled[i] > section.max_path_error_m
+    ]
+
+
+def _landed_after(log: FlightLog) -> Array:
+    """Each vehicle's time from the start of the landing to done, s (NaN: never)."""
+    t = log.t
+    land_rows = np.any(np.isin(log.phase, ("land", "touchdown")), axis=1)
+    land_t0 = float(t[land_rows][0]) if land_rows.any() else math.nan
+    landed_after = np.full(len(log.names), np.nan)
+    for i in range(len(log.names)):
+        done = np.flatnonzero((log.phase[:, i] == "done") & (t >= land_t0))
+        if done.size:
+            landed_after[i] = float(t[done[0]]) - land_t0
+    return landed_after
+
+
+def _final_figures(
+    log: FlightLog, dist_end: Array, hold_rows: NDArray[np.bool_], flown: NDArray[np.bool_]
+) -> tuple[float, Array]:
+    """The gamma spread when the fleet first holds at the end (or at the last step) and each
+    vehicle's distance from its path's end at the last step of the hold."""
+    gamma = log.num["gamma"]
+    if hold_rows.any():
+        k_first_hold = int(np.flatnonzero(hold_rows)[0])
+        k_last_hold = int(np.flatnonzero(hold_rows)[-1])
+        return float(_spread(gamma[k_first_hold][flown])), dist_end[k_last_hold]
+    spread = float(_spread(gamma[-1][flown])) if len(gamma) else math.nan
+    return spread, np.full(len(log.names), np.nan)
+
+
 def build_summary(
     log: FlightLog,
     paths: PathSet,
@@ -203,86 +295,33 @@ def build_summary(
 ) -> dict[str, Any]:
     names = log.names
     pos = log.vec("pos")
-    ends = paths.end_points()
     t = log.t
     coord_rows = np.any(log.phase == "coordinated", axis=1)
     out_of_graph = np.isin(log.phase, ("lost", "held"))
     hold_rows = np.all((log.phase == "hold") | out_of_graph, axis=1) & ~coord_rows
     flown = ~np.any(out_of_graph, axis=0)  # stayed in the graph: the spreads are theirs
     after0 = t >= 0.0
-    dist_end = np.linalg.norm(pos - ends[None], axis=2)
+    dist_end = np.linalg.norm(pos - paths.end_points()[None], axis=2)
     ex_all = np.linalg.norm(log.vec("ex"), axis=2)  # |e_x| of every (step, vehicle)
-    arrival_radius_m = section.arrival_radius_m
+    radius = section.arrival_radius_m
     arrivals = _first_within(
-        t, _once_away(np.where(after0[:, None], dist_end, 0.0), arrival_radius_m), arrival_radius_m
+        t, _once_away(np.where(after0[:, None], dist_end, 0.0), radius), radius
     )
-    nominal = nominal_arrivals(paths, arrival_radius_m)
+    nominal = nominal_arrivals(paths, radius)
     arr = arrivals[flown]
     arrival_spread = float(_spread(arr)) if np.all(np.isfinite(arr)) else math.nan
     warnings: list[str] = []
-    # progress and separation over the coordinated phase
-    if coord_rows.any():
-        spread = _spread(progress_along(paths, pos[coord_rows])[:, flown])
-        # none stayed in the graph (an agent whose one vehicle was lost): no spread
-        progress_spread_max = float(np.nanmax(spread)) if flown.any() else math.nan
-        iu = np.triu_indices(len(names), 1)
-        min_sep, k, j = _closest_pair(pos[coord_rows], iu)
-        if iu[0].size and min_sep < section.min_separation_m:
-            warnings.append(
-                f"vehicles {names[iu[0][j]]} and {names[iu[1][j]]} came within {min_sep:.2f} m "
-                f"of each other at t = {float(t[coord_rows][k]):.2f} s "
-                f"(mission.min_separation_m = {section.min_separation_m:g})"
-                + (
-                    f"; below mission.hold_separation_m = {section.hold_separation_m:g}, "
-                    "where gcs run holds the fleet"
-                    if min_sep < section.hold_separation_m
-                    else ""
-                )
-            )
-        rms_ex = np.sqrt(np.nanmean(ex_all[coord_rows] ** 2, axis=0))
-    else:
-        progress_spread_max = min_sep = math.nan
-        rms_ex = np.full(len(names), np.nan)
+    progress_spread_max, min_sep, rms_ex = _coordinated_figures(
+        log, paths, pos, ex_all, coord_rows, flown, section, warnings
+    )
     settled = (log.phase == "coordinated") & (t >= SETTLED_FROM_S)[:, None]
     max_ex_settled = np.where(settled, ex_all, -np.inf).max(axis=0, initial=-np.inf)
     gd_min_settled = np.where(settled, log.num["gamma_dot"], np.inf).min(axis=0, initial=np.inf)
-    kept = log.num.get("kept_apart")
-    step_s = np.diff(t, append=t[-1]) if len(t) else t
-    kept_s = (
-        (np.nan_to_num(kept) * step_s[:, None]).sum(axis=0)
-        if kept is not None
-        else np.zeros(len(names))
-    )
-    for i, n in enumerate(names):
-        # a vehicle lost or held is reported as such; its path is not its own any more
-        if flown[i] and max_ex_settled[i] > section.max_path_error_m:
-            warnings.append(
-                f"vehicle {n} was {max_ex_settled[i]:.2f} m off its path after "
-                f"t = {SETTLED_FROM_S:g} s (mission.max_path_error_m = "
-                f"{section.max_path_error_m:g})"
-                + (
-                    f"; the keep-apart barrier braked it for {kept_s[i]:.2f} s"
-                    if kept_s[i] > 0.0
-                    else ""
-                )
-            )
+    kept_s = _kept_apart_s(log)
+    warnings += _path_warnings(names, flown, max_ex_settled, kept_s, section)
     coord_t = t[coord_rows & after0]
-    land_rows = np.any(np.isin(log.phase, ("land", "touchdown")), axis=1)
-    land_t0 = float(t[land_rows][0]) if land_rows.any() else math.nan
-    landed_after = np.full(len(names), np.nan)
-    for i in range(len(names)):
-        done = np.flatnonzero((log.phase[:, i] == "done") & (t >= land_t0))
-        if done.size:
-            landed_after[i] = float(t[done[0]]) - land_t0
-    gamma = log.num["gamma"]
-    if hold_rows.any():
-        k_first_hold = int(np.flatnonzero(hold_rows)[0])
-        k_last_hold = int(np.flatnonzero(hold_rows)[-1])
-        gamma_spread_final = float(_spread(gamma[k_first_hold][flown]))
-        final_err = dist_end[k_last_hold]
-    else:
-        gamma_spread_final = float(_spread(gamma[-1][flown])) if len(gamma) else math.nan
-        final_err = np.full(len(names), np.nan)
+    landed_after = _landed_after(log)
+    gamma_spread_final, final_err = _final_figures(log, dist_end, hold_rows, flown)
     vehicles: dict[str, Any] = {}
     for i, n in enumerate(names):
         vehicles[n] = {
