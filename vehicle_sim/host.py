@@ -3,7 +3,8 @@ endpoint per vehicle, telemetry streams, and the commander's 100 Hz tick.
 
 Everything runs on one asyncio loop and nothing blocks it. One task wakes at each commander
 tick, steps the batched model up to the wall clock (250 Hz steps by default, as PX4's SIH)
-and sends the streams that are due; a datagram first steps the model up to its arrival, so a
+and sends the streams that are due (the payloads of the state's messages made for every
+vehicle in one pass); a datagram first steps the model up to its arrival, so a
 command acts from the instant it came. A fleet at rest (disarmed on the ground) is not
 integrated and wakes only when a stream falls due.
 """
@@ -25,6 +26,7 @@ from gcs.mavlink.endpoint import Endpoint
 from vehicle_sim.impairment import LinkImpairment
 from vehicle_sim.instance import Ports, VehicleInstance
 from vehicle_sim.links import HostLinks
+from vehicle_sim.mavlink import telemetry
 from vehicle_sim.mavlink.outbox import LINKS
 from vehicle_sim.mavlink.telemetry import Snapshot
 from vehicle_sim.model import DisturbanceWindow, QuadParams, QuadrotorFleet
@@ -301,14 +303,55 @@ class VehicleHost:
         return min(inst.next_due(), gcs)
 
     def _send_telemetry(self) -> None:
+        """The streams due now on every instance's links: the payloads of the messages made of
+        the state alone (telemetry.BATCHED) for all instances that need one in one pass per
+        message, then each instance's frames."""
+        dues = []
+        rows_of: dict[int, set[int]] = {}
         for inst in self.instances:
-            frames = inst.due_telemetry(
-                self.t, LINKS if self.links.has_gcs(inst.row) else LINKS[:1]
-            )
+            due = inst.due_streams(self.t, LINKS if self.links.has_gcs(inst.row) else LINKS[:1])
+            if due is None:
+                continue
+            dues.append((inst, due))
+            if not inst.out.signs:  # a signing vehicle's frames go through pymavlink
+                for msg_ids in due.values():
+                    for msg_id in msg_ids:
+                        if msg_id in telemetry.BATCHED:
+                            rows_of.setdefault(msg_id, set()).add(inst.row)
+        if not dues:
+            return
+        ready = self._batched_payloads(rows_of)
+        for inst, due in dues:
+            frames = inst.stream_frames(due, ready.get(inst.row, {}))
             for data in frames["api"]:
                 self.links.send(inst, data)
             for data in frames.get("gcs", ()):
                 self.links.send_gcs(inst, data)
+
+    def _batched_payloads(self, rows_of: dict[int, set[int]]) -> dict[int, dict[int, bytes]]:
+        """row -> message id -> payload, for the messages of telemetry.BATCHED due on rows."""
+        ready: dict[int, dict[int, bytes]] = {}
+        if not rows_of:
+            return ready
+        v = self._fleet_view()
+        every = telemetry.StateRows(v.boot_us, v.pos_ned, v.vel_ned, v.q, v.rates_frd)
+        n = len(self.instances)
+        for msg_id, row_set in rows_of.items():
+            rows = sorted(row_set)
+            if len(rows) == n:
+                state = every  # the usual case: every vehicle's streams in one phase
+            else:
+                state = telemetry.StateRows(
+                    v.boot_us, v.pos_ned[rows], v.vel_ned[rows], v.q[rows], v.rates_frd[rows]
+                )
+            raw = telemetry.BATCHED[msg_id](state).tobytes()
+            size = len(raw) // len(rows)
+            for j, r in enumerate(rows):
+                payloads = ready.get(r)
+                if payloads is None:
+                    payloads = ready[r] = {}
+                payloads[msg_id] = raw[j * size : (j + 1) * size]
+        return ready
 
     async def run(self, stop: asyncio.Event) -> None:
         await self.links.open()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -350,14 +350,21 @@ class VehicleInstance:
             raise RuntimeError(f"vehicle-sim[{self.instance}]: no host gives this vehicle a view")
         return self.view()
 
-    def due_telemetry(self, t: float, links: tuple[str, ...] = ("api",)) -> dict[str, list[bytes]]:
-        """What is due now on each of ``links``: the API link's streams, the GCS link's."""
+    def due_streams(
+        self, t: float, links: tuple[str, ...] = ("api",)
+    ) -> dict[str, list[int]] | None:
+        """The stream messages due now on each of ``links`` (each stream moved on), or None."""
         state = (self.commander.armed, self.commander.mode)
         due = {link: self.link_streams[link].due(t, state) for link in links}
-        if not any(due.values()):
-            return {link: [] for link in links}
+        return due if any(due.values()) else None
+
+    def stream_frames(
+        self, due: dict[str, list[int]], ready: Mapping[int, bytes] | None = None
+    ) -> dict[str, list[bytes]]:
+        """The frames of ``due`` (:meth:`due_streams`), with the payloads ``ready`` made for
+        many vehicles at once (telemetry.BATCHED)."""
         keep_up_with_wall_clock(self.mav)
-        return self.out.streams(self.snapshot(), due)
+        return self.out.streams(due, self.snapshot, ready or {})
 
     def next_due(self, link: str = "api") -> float:
         """When the next message of a link's streams falls due, s."""

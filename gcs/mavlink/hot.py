@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import functools
 import inspect
+import re
 from collections.abc import Iterable, Sequence
 from operator import itemgetter
 from typing import Any, NamedTuple
 
+import numpy as np
 from pymavlink.generator import mavcrc
 
 from gcs.mavlink.codec import mavlink2
@@ -37,6 +39,8 @@ __all__ = [
     "crc16",
     "encode_defaults",
     "hot_message",
+    "record_args",
+    "record_dtype",
     "single_frame_msgid",
 ]
 
@@ -121,6 +125,48 @@ def hot_message(msgid: int, args: Sequence[Any]) -> Any:
     (signed frames)."""
     cls = mavlink2.mavlink_map[msgid]
     return cls(*complete(cls, args))
+
+
+_NUMPY_TYPES = {
+    "Q": "<u8",
+    "q": "<i8",
+    "I": "<u4",
+    "i": "<i4",
+    "H": "<u2",
+    "h": "<i2",
+    "B": "u1",
+    "b": "i1",
+    "f": "<f4",
+    "d": "<f8",
+}
+
+
+@functools.cache
+def record_dtype(cls: Any) -> np.dtype[np.void]:
+    """The payload of message class ``cls`` as a numpy record, field by field in wire order
+    as the dialect's struct lays it out (named as pymavlink names them, arrays as
+    subarrays): a record's bytes are the packed payload, so the payloads of many vehicles are
+    made in one pass (vehicle_sim's streams)."""
+    tokens = re.findall(r"(\d*)([a-zA-Z])", str(cls.unpacker.format).lstrip("<"))
+    fields: list[Any] = []
+    for name, (count, code) in zip(cls.ordered_fieldnames, tokens, strict=True):
+        n = int(count) if count else 1
+        if code in ("s", "c"):
+            fields.append((name, f"S{n}"))
+        else:
+            fields.append((name, _NUMPY_TYPES[code], (n,)) if n > 1 else (name, _NUMPY_TYPES[code]))
+    dt = np.dtype(fields)
+    if dt.itemsize != cls.unpacker.size:
+        raise ValueError(
+            f"{cls.msgname}: the record is {dt.itemsize} bytes, the struct {cls.unpacker.size}"
+        )
+    return dt
+
+
+def record_args(cls: Any, rec: Any) -> tuple[Any, ...]:
+    """The ``<name>_encode`` arguments of one record of :func:`record_dtype` (arrays as lists),
+    for pymavlink's packing or :meth:`HotEncoder.payload`."""
+    return tuple(rec[name].tolist() for name in cls.fieldnames)
 
 
 class HotEncoder:

@@ -84,7 +84,8 @@ def test_vehicle_sim_slows_its_streams_to_px4s_data_rate_on_a_slow_link():
         total = 0
         t0 = h.t
         for k in range(int(seconds * 100)):
-            for data in inst.due_telemetry(t0 + k * 0.01)["api"]:
+            due = inst.due_streams(t0 + k * 0.01)
+            for data in inst.stream_frames(due)["api"] if due else []:
                 msg_id = data[7] | data[8] << 8 | data[9] << 16
                 sent[msg_id] = sent.get(msg_id, 0) + 1
                 total += len(data)

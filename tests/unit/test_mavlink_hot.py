@@ -198,7 +198,8 @@ def test_the_encoder_frames_each_telemetry_message_as_pymavlink_does():
     hb = m2.MAVLINK_MSG_ID_HEARTBEAT
     seqs = {"api": [], "gcs": []}
     for _ in range(300):
-        for link, frames in box.streams(snaps[0], {"api": [hb], "gcs": [hb, hb]}).items():
+        due = {"api": [hb], "gcs": [hb, hb]}
+        for link, frames in box.streams(due, lambda: snaps[0], {}).items():
             seqs[link] += [f[4] for f in frames]
     assert seqs["api"][:3] == [0, 1, 2] and seqs["api"][256] == 0
     assert seqs["gcs"][:4] == [0, 1, 2, 3] and seqs["gcs"][256:258] == [0, 1]

@@ -50,9 +50,10 @@ def test_telemetry_agrees_with_the_model_state():
     assert cm.set_mode(OFFBOARD, h.t, h.fleet.pos_ned[0], 0.0) == Result.ACCEPTED
     fly_offboard(h, [0.3, -0.2, 0.5], 0.6, 0.4)
     s = h.instances[0].snapshot()
-    odo = decode(telemetry.odometry(s))
-    lpn = decode(telemetry.local_position_ned(s))
-    att = decode(telemetry.attitude_quaternion(s))
+    odo, lpn, att = (
+        decode(telemetry.BUILDERS[getattr(mavlink2, f"MAVLINK_MSG_ID_{name}")](s))
+        for name in ("ODOMETRY", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION")
+    )
     f = h.fleet
     # positions and attitude: same instant, same numbers (float32 on the wire)
     assert np.allclose([odo.x, odo.y, odo.z], f.pos_ned[0], atol=1e-5)
@@ -259,3 +260,112 @@ def test_px4s_onboard_loops_fly_a_vehicle_alike_alone_and_beside_others_in_other
     # the attitude loop held the commanded roll of 0.2 rad
     w, x = together.fleet.quat_ned_frd[1, :2]
     assert abs(2 * np.arctan2(x, w) - 0.2) < 0.05
+
+
+def test_stream_payloads_made_for_a_fleet_in_one_pass_are_each_vehicles_own():
+    """The host makes the payloads of the state's stream messages for all its vehicles in one
+    pass per message (telemetry.BATCHED): each vehicle's bytes are those it gets alone, and
+    those of its one-vehicle builder through the hot encoder; decoded, they say what the state
+    says (Euler angles ZYX, a flat Earth around SIH's home, heading in centidegrees)."""
+    import math
+
+    from gcs.mavlink.hot import HotEncoder
+
+    rng = np.random.default_rng(11)
+    k = 9
+    q = rng.normal(size=(k, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    pos, vel, rates = (
+        rng.normal(size=(k, 3)) * 50,
+        rng.normal(size=(k, 3)) * 4,
+        rng.normal(size=(k, 3)),
+    )
+    boot_us = 4_321_987_654
+    fleet = telemetry.StateRows(boot_us, pos, vel, q, rates)
+    enc = HotEncoder(mavlink2.mavlink_map[i] for i in telemetry.BUILDERS)
+    for msg_id, records in telemetry.BATCHED.items():
+        raw = records(fleet).tobytes()
+        size = len(raw) // k
+        assert size == mavlink2.mavlink_map[msg_id].unpacker.size
+        for i in range(k):
+            own = raw[i * size : (i + 1) * size]
+            one = telemetry.StateRows(
+                boot_us, pos[i : i + 1], vel[i : i + 1], q[i : i + 1], rates[i : i + 1]
+            )
+            assert own == records(one).tobytes()
+            snap = telemetry.Snapshot(
+                boot_us, pos[i], vel[i], q[i], rates[i], True, False, HOLD, np.zeros(3)
+            )
+            assert own == enc.payload(msg_id, telemetry.BUILDERS[msg_id](snap)[1])
+    for i in range(k):
+        snap = telemetry.Snapshot(
+            boot_us, pos[i], vel[i], q[i], rates[i], True, False, HOLD, np.zeros(3)
+        )
+        w, x, y, z = q[i]
+        att = decode(telemetry.BUILDERS[mavlink2.MAVLINK_MSG_ID_ATTITUDE](snap))
+        R = quat_to_rot(q[i][None])[0]  # body FRD -> NED
+        assert att.time_boot_ms == boot_us // 1000 % 2**32
+        assert att.yaw == pytest.approx(math.atan2(R[1, 0], R[0, 0]), abs=1e-6)
+        assert att.pitch == pytest.approx(-math.asin(R[2, 0]), abs=1e-5)
+        assert att.roll == pytest.approx(math.atan2(R[2, 1], R[2, 2]), abs=1e-6)
+        gpi = decode(telemetry.BUILDERS[mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT](snap))
+        n, e, d = pos[i]
+        lat0 = math.radians(telemetry.HOME_LAT_DEG)
+        assert gpi.lat / 1e7 == pytest.approx(
+            telemetry.HOME_LAT_DEG + math.degrees(n / 6371000.0), abs=2e-7
+        )
+        assert gpi.lon / 1e7 == pytest.approx(
+            telemetry.HOME_LON_DEG + math.degrees(e / (6371000.0 * math.cos(lat0))), abs=2e-7
+        )
+        assert gpi.relative_alt == round(-d * 1000) and gpi.vz == round(vel[i, 2] * 100)
+        assert (
+            gpi.hdg == round(math.degrees(math.atan2(R[1, 0], R[0, 0])) % 360 * 100) % 36000
+            or gpi.hdg == 36000
+        )
+
+
+def test_a_host_sends_each_vehicle_the_frames_it_would_build_alone():
+    """The host's streams with the state's payloads made for every vehicle in one pass: byte
+    for byte the frames each instance builds by itself, over two seconds of ticks in which
+    one vehicle flies and its streams run at other rates than the others'."""
+
+    def make() -> VehicleHost:
+        cfgs = [
+            InstanceConfig(
+                i, i + 1, Ports.for_instance(i), QuadParams(estimator="ekf2"), (float(i), 0.0, 0.0)
+            )
+            for i in range(3)
+        ]
+        h = VehicleHost(cfgs)
+        h.t = 3.0
+        cm = h.instances[1].commander
+        assert cm.arm(True, False, True, h.t) == Result.ACCEPTED
+        assert cm.set_mode(TAKEOFF, h.t, h.fleet.pos_ned[1], 0.0) == Result.ACCEPTED
+        streams = h.instances[1].link_streams["api"]
+        streams.set_interval(mavlink2.MAVLINK_MSG_ID_ODOMETRY, 1e4, 0.0)  # 100 Hz
+        return h
+
+    batched, alone = make(), make()
+    sent: list[tuple[int, bytes]] = []
+
+    class Capture:
+        def send(self, inst: object, data: bytes) -> None:
+            sent.append((inst.row, data))  # type: ignore[attr-defined]
+
+        def has_gcs(self, row: int) -> bool:
+            return False
+
+    batched.links = Capture()  # type: ignore[assignment]
+    own: list[tuple[int, bytes]] = []
+    for _ in range(200):  # commander ticks of 10 ms
+        for h in (batched, alone):
+            for _ in range(h.steps_per_tick):
+                h.step_physics()
+        batched._send_telemetry()
+        for inst in alone.instances:
+            due = inst.due_streams(alone.t)
+            if due is not None:
+                own += [(inst.row, f) for f in inst.stream_frames(due)["api"]]
+    assert len(sent) > 500 and sent == own
+    odometry_of = [row for row, f in sent if f[7] | f[8] << 8 == mavlink2.MAVLINK_MSG_ID_ODOMETRY]
+    assert odometry_of.count(1) > 2 * odometry_of.count(0)  # 100 Hz against the default 30

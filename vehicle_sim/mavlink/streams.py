@@ -51,6 +51,8 @@ class LinkStreams:
         link, unless MAV_x_RATE says otherwise; None: no limit, as on SITL's UDP)."""
         self._mult = 1.0
         self._announced = announced
+        self._next: float | None = None
+        """The earliest next_due of the streams (None: to be found again)."""
 
     def set_interval(self, msg_id: int, interval_us: float, t: float) -> int:
         """SET_MESSAGE_INTERVAL at t: its MAV_RESULT."""
@@ -72,6 +74,7 @@ class LinkStreams:
             interval = interval_us * 1e-6 if cap is None else max(interval_us * 1e-6, 1.0 / cap)
             streams[msg_id] = Stream(interval, t)
         self._mult = self._rate_mult()
+        self._next = None
         return Result.ACCEPTED
 
     def limit_datarate(self, bytes_per_s: float | None) -> None:
@@ -98,6 +101,7 @@ class LinkStreams:
             if hb is not None:
                 hb.next_due = t
             self._announced = state
+        self._next = None
         out: list[int] = []
         mult = self._mult
         for msg_id, st in self.streams.items():
@@ -108,5 +112,7 @@ class LinkStreams:
         return out
 
     def next_due(self) -> float:
-        """When the next message falls due, s."""
-        return min((st.next_due for st in self.streams.values()), default=math.inf)
+        """When the next message falls due, s (found once after the schedule moved)."""
+        if self._next is None:
+            self._next = min((st.next_due for st in self.streams.values()), default=math.inf)
+        return self._next

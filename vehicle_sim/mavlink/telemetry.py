@@ -7,6 +7,7 @@ so every message of one snapshot carries the same instant.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -14,12 +15,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.mavlink.codec import mavlink2
-from gcs.mavlink.hot import hot_message
+from gcs.mavlink.hot import hot_message, record_args, record_dtype
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
 from vehicle_sim.model.rotation import quat_yaw
 
 __all__ = [
     "Snapshot",
+    "StateRows",
+    "BATCHED",
     "BUILDERS",
     "DEFAULT_RATES_HZ",
     "MAX_RATES_HZ",
@@ -30,7 +33,6 @@ __all__ = [
     "autopilot_version",
 ]
 
-NAN21 = [math.nan] * 21
 Built = tuple[int, tuple[Any, ...]]
 """A message as its id and the arguments of the dialect's ``<name>_encode``, in their order
 (framed by gcs.mavlink.hot.HotEncoder, or made a pymavlink message by :func:`message`)."""
@@ -63,8 +65,8 @@ def message(built: Built) -> Any:
     return hot_message(*built)
 
 
-def _ms(s: Snapshot) -> int:
-    return (s.boot_us // 1000) & 0xFFFFFFFF
+def _ms(boot_us: int) -> int:
+    return (boot_us // 1000) & 0xFFFFFFFF
 
 
 def heartbeat(s: Snapshot) -> Built:
@@ -79,64 +81,78 @@ def heartbeat(s: Snapshot) -> Built:
     )
 
 
-def odometry(s: Snapshot) -> Built:
+@dataclass(frozen=True)
+class StateRows:
+    """The reported state of k vehicles at one instant (rows of a host's fleet view, or one
+    Snapshot): what the stream messages of :data:`BATCHED` are made of."""
+
+    boot_us: int
+    pos_ned: NDArray[np.float64]
+    """(k, 3)"""
+    vel_ned: NDArray[np.float64]
+    q: NDArray[np.float64]
+    """(k, 4): (w, x, y, z), body FRD to NED."""
+    rates_frd: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, s: Snapshot) -> StateRows:
+        return cls(s.boot_us, s.pos_ned[None], s.vel_ned[None], s.q[None], s.rates_frd[None])
+
+
+Records = NDArray[np.void]
+
+
+def _records(msg_id: int, s: StateRows) -> Records:
+    return np.zeros(len(s.pos_ned), record_dtype(mavlink2.mavlink_map[msg_id]))
+
+
+def _xyz(r: Records, names: tuple[str, str, str], v: NDArray[np.float64]) -> None:
+    for k, name in enumerate(names):
+        r[name] = v[:, k]
+
+
+def _yaw(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Heading of the body's x axis from north, rad, of (k, 4) quaternions."""
+    w, x, y, z = q.T
+    return np.asarray(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def odometry_records(s: StateRows) -> Records:
     """As PX4 v1.16 sends EKF2's odometry: pose in LOCAL_NED and the velocity with
     child_frame_id LOCAL_NED too (PX4 names the velocity's frame there, the estimator's); the
     angular rates are body FRD."""
-    p, q, w, v = s.pos_ned, s.q, s.rates_frd, s.vel_ned
-    return mavlink2.MAVLINK_MSG_ID_ODOMETRY, (
-        s.boot_us,
-        MAV_FRAME_LOCAL_NED,
-        MAV_FRAME_LOCAL_NED,
-        float(p[0]),
-        float(p[1]),
-        float(p[2]),
-        [float(c) for c in q],
-        float(v[0]),
-        float(v[1]),
-        float(v[2]),
-        float(w[0]),
-        float(w[1]),
-        float(w[2]),
-        NAN21,
-        NAN21,
-        0,
-        mavlink2.MAV_ESTIMATOR_TYPE_NAIVE,
-        100,
-    )
+    r = _records(mavlink2.MAVLINK_MSG_ID_ODOMETRY, s)
+    r["time_usec"] = s.boot_us
+    r["frame_id"] = r["child_frame_id"] = MAV_FRAME_LOCAL_NED
+    _xyz(r, ("x", "y", "z"), s.pos_ned)
+    r["q"] = s.q
+    _xyz(r, ("vx", "vy", "vz"), s.vel_ned)
+    _xyz(r, ("rollspeed", "pitchspeed", "yawspeed"), s.rates_frd)
+    r["pose_covariance"] = r["velocity_covariance"] = np.nan
+    r["estimator_type"] = mavlink2.MAV_ESTIMATOR_TYPE_NAIVE
+    r["quality"] = 100
+    return r
 
 
-def attitude_quaternion(s: Snapshot) -> Built:
-    q, w = s.q, s.rates_frd
-    return mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, (
-        _ms(s),
-        float(q[0]),
-        float(q[1]),
-        float(q[2]),
-        float(q[3]),
-        float(w[0]),
-        float(w[1]),
-        float(w[2]),
-        [0.0, 0.0, 0.0, 0.0],
-    )
+def attitude_quaternion_records(s: StateRows) -> Records:
+    r = _records(mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, s)
+    r["time_boot_ms"] = _ms(s.boot_us)
+    for k, name in enumerate(("q1", "q2", "q3", "q4")):
+        r[name] = s.q[:, k]
+    _xyz(r, ("rollspeed", "pitchspeed", "yawspeed"), s.rates_frd)
+    return r
 
 
-def attitude(s: Snapshot) -> Built:
+def attitude_records(s: StateRows) -> Records:
     """Euler angles (FRD -> NED, ZYX) and body rates, as ground stations draw them."""
-    w, x, y, z = (float(c) for c in s.q)
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    r = s.rates_frd
-    return mavlink2.MAVLINK_MSG_ID_ATTITUDE, (
-        _ms(s),
-        roll,
-        pitch,
-        yaw,
-        float(r[0]),
-        float(r[1]),
-        float(r[2]),
-    )
+    r = _records(mavlink2.MAVLINK_MSG_ID_ATTITUDE, s)
+    w, x, y, z = s.q.T
+    r["time_boot_ms"] = _ms(s.boot_us)
+    r["roll"] = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    r["pitch"] = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    r["yaw"] = _yaw(s.q)
+    _xyz(r, ("rollspeed", "pitchspeed", "yawspeed"), s.rates_frd)
+    return r
 
 
 HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 489.4
@@ -144,37 +160,50 @@ HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 489.4
 EARTH_RADIUS_M = 6371000.0
 
 
-def global_position_int(s: Snapshot) -> Built:
+def global_position_int_records(s: StateRows) -> Records:
     """The local position on a flat Earth around SIH's home, for maps (QGroundControl)."""
-    n, e, d = (float(c) for c in s.pos_ned)
-    lat = HOME_LAT_DEG + math.degrees(n / EARTH_RADIUS_M)
-    lon = HOME_LON_DEG + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))))
-    v = s.vel_ned
-    yaw = math.atan2(2 * (s.q[0] * s.q[3] + s.q[1] * s.q[2]), 1 - 2 * (s.q[2] ** 2 + s.q[3] ** 2))
-    return mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, (
-        _ms(s),
-        int(round(lat * 1e7)),
-        int(round(lon * 1e7)),
-        int(round((HOME_ALT_M - d) * 1000)),
-        int(round(-d * 1000)),
-        int(round(float(v[0]) * 100)),
-        int(round(float(v[1]) * 100)),
-        int(round(float(v[2]) * 100)),
-        int(round(math.degrees(yaw) % 360 * 100)),
-    )
+    r = _records(mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, s)
+    n, e, d = s.pos_ned.T
+    r["time_boot_ms"] = _ms(s.boot_us)
+    lon_scale = EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))
+    r["lat"] = np.rint((HOME_LAT_DEG + np.degrees(n / EARTH_RADIUS_M)) * 1e7)
+    r["lon"] = np.rint((HOME_LON_DEG + np.degrees(e / lon_scale)) * 1e7)
+    r["alt"] = np.rint((HOME_ALT_M - d) * 1000)
+    r["relative_alt"] = np.rint(-d * 1000)
+    for k, name in enumerate(("vx", "vy", "vz")):
+        r[name] = np.rint(s.vel_ned[:, k] * 100)
+    r["hdg"] = np.rint(np.degrees(_yaw(s.q)) % 360 * 100)
+    return r
 
 
-def local_position_ned(s: Snapshot) -> Built:
-    p, v = s.pos_ned, s.vel_ned
-    return mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, (
-        _ms(s),
-        float(p[0]),
-        float(p[1]),
-        float(p[2]),
-        float(v[0]),
-        float(v[1]),
-        float(v[2]),
-    )
+def local_position_ned_records(s: StateRows) -> Records:
+    r = _records(mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED, s)
+    r["time_boot_ms"] = _ms(s.boot_us)
+    _xyz(r, ("x", "y", "z"), s.pos_ned)
+    _xyz(r, ("vx", "vy", "vz"), s.vel_ned)
+    return r
+
+
+BATCHED = {
+    mavlink2.MAVLINK_MSG_ID_ODOMETRY: odometry_records,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion_records,
+    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned_records,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: attitude_records,
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int_records,
+}
+"""The stream messages made of the state alone, for many vehicles in one pass: message id ->
+its records of k vehicles (gcs.mavlink.hot.record_dtype; a record's bytes are its payload)."""
+
+
+def _one(msg_id: int) -> Callable[[Snapshot], Built]:
+    """The builder of one vehicle's message of :data:`BATCHED` (a batch of one)."""
+    cls = mavlink2.mavlink_map[msg_id]
+    records = BATCHED[msg_id]
+
+    def build(s: Snapshot) -> Built:
+        return msg_id, record_args(cls, records(StateRows.of(s))[0])
+
+    return build
 
 
 def extended_sys_state(s: Snapshot) -> Built:
@@ -250,14 +279,10 @@ def autopilot_version(sysid: int) -> Built:
 # message id -> builder, for streams and REQUEST_MESSAGE
 BUILDERS = {
     mavlink2.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
-    mavlink2.MAVLINK_MSG_ID_ODOMETRY: odometry,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion,
-    mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    **{msg_id: _one(msg_id) for msg_id in BATCHED},
     mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
     mavlink2.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: home_position,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE: attitude,
-    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
 }
 
 DEFAULT_RATES_HZ = {
