@@ -101,18 +101,22 @@ class LinkStreams:
             if hb is not None:
                 hb.next_due = t
             self._announced = state
-        self._next = None
         out: list[int] = []
         mult = self._mult
+        earliest = math.inf
         for msg_id, st in self.streams.items():
             if t + 1e-9 >= st.next_due:
                 out.append(msg_id)
                 interval = st.interval_s if msg_id == HEARTBEAT else st.interval_s / mult
                 st.next_due = max(st.next_due + interval, t - interval)
+            if st.next_due < earliest:
+                earliest = st.next_due
+        self._next = earliest
         return out
 
     def next_due(self) -> float:
-        """When the next message falls due, s (found once after the schedule moved)."""
+        """When the next message falls due, s (kept by :meth:`due`, found again after a
+        change of interval)."""
         if self._next is None:
             self._next = min((st.next_due for st in self.streams.values()), default=math.inf)
         return self._next
