@@ -119,6 +119,114 @@ def _schedules(missions: Sequence[Mission], names: list[str]) -> list[LinkSchedu
     return out
 
 
+class _Batch:
+    """The runs flown side by side: their plans, one vehicle model and one control tick over
+    all their vehicles, each run's gamma network; one control period at a time."""
+
+    def __init__(
+        self, missions: Sequence[Mission], physics_hz: float, columns: Sequence[str] | None
+    ) -> None:
+        self.runs = runs = len(missions)
+        models = [quad_params(m) for m in missions]
+        # the thrust is converted with the hover throttle the vehicles report (MPC_THR_HOVER),
+        # as gcs run does, not with the true one
+        self.plans = [
+            build_plan(m, np.array([q.mpc_thr_hover for q in qs]))
+            for m, qs in zip(missions, models, strict=True)
+        ]
+        self.plan = plan = stack_plans(self.plans)
+        self.n = n = len(self.plans[0].names)
+        total = runs * n
+        windows: list[DisturbanceWindow] = []
+        for r, m in enumerate(missions):
+            windows += [replace(w, vehicle=w.vehicle + r * n) for w in disturbance_windows(m)]
+        self.fleet = QuadrotorFleet(
+            [q for qs in models for q in qs],
+            enu_to_ned(plan.initial_enu),
+            np.full(total, BOOT_YAW_NED_RAD),
+            windows,
+            seeds=[estimator_seed(m, v.instance) for m in missions for v in m.vehicles],
+        )
+        names = self.plans[0].names
+        # gcs run's control period, for every run's vehicles at once (its separation watch
+        # says where gcs run would have held a fleet; gcs sim has no autopilot to hold it with)
+        self.tick = FleetTick(plan.mission, plan, names, np.zeros((total, 3)), runs=runs)
+        self.detector = LandDetector(total)
+        self.no_climb_control = np.zeros(total, dtype=bool)  # offboard rates throughout
+        self.schedules = _schedules(missions, names)
+        self.distinct = list({id(sc): sc for sc in self.schedules}.values())  # once a step
+        self.nets = [_Network(m, self.schedules[r], r * n) for r, m in enumerate(missions)]
+        self.dt = 1.0 / plan.mission.mission.control_rate_hz
+        self.substeps = max(1, math.ceil(self.dt * physics_hz - 1e-9))
+        self.keeper = StepKeeper(names, columns)
+
+    def period(self, k: int, t: float, flying: list[int]) -> StepFrame:
+        """Control period k at mission time t for the runs still ``flying``: gamma in, the
+        tick on what the vehicles report, commands to the model, gamma out; its frame kept."""
+        fleet, n = self.fleet, self.n
+        due = [d for r in flying for d in self.nets[r].due(t)]
+        # what the vehicles' autopilots say of landing, as gcs run hears it
+        landed = self.detector.update(
+            t,
+            fleet.armed,
+            fleet.cmd_thrust,
+            self.plan.hover_throttle,
+            fleet.est_vel_ned,
+            fleet.rates_frd,
+            self.no_climb_control,
+            self.no_climb_control,
+        ).copy()
+        odometry = np.hstack(
+            [fleet.est_pos_ned, fleet.est_vel_ned, fleet.quat_ned_frd, fleet.rates_frd]
+        )
+        o = self.tick(k, TickIn(t, odometry, landed, fleet.armed.copy(), due))
+        step = o.step
+        fleet.set_armed(step.armed)
+        fleet.command(t, o.rates_frd, o.thrust)
+        for r in flying:
+            net = self.nets[r]
+            net.received += sum(o.received_by_row[r * n : (r + 1) * n])
+            net.publish(
+                t, [m for m, row in zip(o.gamma_out, o.gamma_rows, strict=True) if row // n == r]
+            )
+        now = {id(sc): sc.adjacency(t) for sc in self.distinct}
+        links = (
+            now[id(self.schedules[0])]
+            if self.runs == 1
+            else np.concatenate([now[id(sc)] for sc in self.schedules])
+        )
+        frame = step_frame(StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links))
+        self.keeper.keep(frame)
+        return frame
+
+    def physics(self, t: float) -> None:
+        """The vehicle model from t to the next control period."""
+        dt_phys = self.dt / self.substeps
+        for s in range(self.substeps):
+            self.fleet.step(t + s * dt_phys, dt_phys)
+
+    def tracking(self, r: int) -> list[TrackingBounds]:
+        return self.fleet.tracking_bounds(range(r * self.n, (r + 1) * self.n))
+
+    def flown(
+        self, r: int, completed: bool, steps: int, last_t: float, tracking: list[TrackingBounds]
+    ) -> Flown:
+        """Run r as flown: completed after ``steps`` control steps, or aborted by the time
+        limit (its log then as far as the batch flew); ``last_t``: its last step's time."""
+        n = self.n
+        return Flown(
+            plan=self.plans[r],
+            status="completed" if completed else "aborted",
+            steps=steps,
+            sim_time_s=last_t + self.plan.pre_s,
+            log=self.keeper.log(r, steps if completed else None),
+            network=self.nets[r].figures(),
+            tracking=tracking,
+            hover_throttle_estimate=self.tick.ctrl.hover_throttle_estimate[r * n : (r + 1) * n],
+            physics_hz=self.substeps / self.dt,
+        )
+
+
 def fly(
     missions: Sequence[Mission],
     *,
@@ -134,41 +242,8 @@ def fly(
     runs = len(missions)
     if on_step is not None and runs != 1:
         raise ValueError("on_step follows a single run")
-    models = [quad_params(m) for m in missions]
-    # the thrust is converted with the hover throttle the vehicles report (MPC_THR_HOVER), as
-    # gcs run does, not with the true one
-    plans = [
-        build_plan(m, np.array([q.mpc_thr_hover for q in qs]))
-        for m, qs in zip(missions, models, strict=True)
-    ]
-    plan = stack_plans(plans)
-    n = len(plans[0].names)
-    total = runs * n
-    sec = plan.mission.mission
-    windows: list[DisturbanceWindow] = []
-    for r, m in enumerate(missions):
-        windows += [replace(w, vehicle=w.vehicle + r * n) for w in disturbance_windows(m)]
-    fleet = QuadrotorFleet(
-        [q for qs in models for q in qs],
-        enu_to_ned(plan.initial_enu),
-        np.full(total, BOOT_YAW_NED_RAD),
-        windows,
-        seeds=[estimator_seed(m, v.instance) for m in missions for v in m.vehicles],
-    )
-    names = plans[0].names
-    # gcs run's control period, for every run's vehicles at once (its separation watch says
-    # where gcs run would have held a fleet; gcs sim has no autopilot to hold it with)
-    tick = FleetTick(plan.mission, plan, names, np.zeros((total, 3)), runs=runs)
-    ctrl = tick.ctrl
-    detector = LandDetector(total)
-    no_climb_control = np.zeros(total, dtype=bool)  # offboard rates throughout
-    schedules = _schedules(missions, names)
-    distinct = list({id(sc): sc for sc in schedules}.values())  # adjacency once a step each
-    nets = [_Network(m, schedules[r], r * n) for r, m in enumerate(missions)]
-    dt = 1.0 / sec.control_rate_hz
-    substeps = max(1, math.ceil(dt * physics_hz - 1e-9))
-    dt_phys = dt / substeps
-    keeper = StepKeeper(names, columns)
+    b = _Batch(missions, physics_hz, columns)
+    plan, sec = b.plan, b.plan.mission.mission
     steps = np.zeros(runs, dtype=np.int64)  # control steps flown by each run, 0: still flying
     done_t = np.zeros(runs)
     tracking: dict[int, list[TrackingBounds]] = {}
@@ -176,72 +251,28 @@ def fly(
     k = 0
     limit = time_limit(plan)
     nominal = plan.pre_s + sec.duration_s + sec.hold_s + (plan.land_s if sec.end == "land" else 0)
-    fleet.set_armed(True)
+    b.fleet.set_armed(True)
     while t <= limit:
-        t = -plan.pre_s + k * dt
+        t = -plan.pre_s + k * b.dt
         flying = [r for r in range(runs) if steps[r] == 0]
-        due = [d for r in flying for d in nets[r].due(t)]
-        # what the vehicles' autopilots say of landing, as gcs run hears it
-        landed = detector.update(
-            t,
-            fleet.armed,
-            fleet.cmd_thrust,
-            plan.hover_throttle,
-            fleet.est_vel_ned,
-            fleet.rates_frd,
-            no_climb_control,
-            no_climb_control,
-        ).copy()
-        odometry = np.hstack(
-            [fleet.est_pos_ned, fleet.est_vel_ned, fleet.quat_ned_frd, fleet.rates_frd]
-        )
-        o = tick(k, TickIn(t, odometry, landed, fleet.armed.copy(), due))
-        step = o.step
-        fleet.set_armed(step.armed)
-        fleet.command(t, o.rates_frd, o.thrust)
-        for r in flying:
-            nets[r].received += sum(o.received_by_row[r * n : (r + 1) * n])
-            msgs = [m for m, row in zip(o.gamma_out, o.gamma_rows, strict=True) if row // n == r]
-            nets[r].publish(t, msgs)
-        now = {id(sc): sc.adjacency(t) for sc in distinct}
-        links = (
-            now[id(schedules[0])]
-            if runs == 1
-            else np.concatenate([now[id(sc)] for sc in schedules])
-        )
-        frame = step_frame(StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links))
-        keeper.keep(frame)
+        frame = b.period(k, t, flying)
         if on_step is not None:
             on_step(k, frame)
-        finished = ctrl.finished_runs
+        finished = b.tick.ctrl.finished_runs
         for r in flying:
             if finished[r]:  # its tracking bounds as they stand (a hover's vehicles fly on)
                 steps[r], done_t[r] = k + 1, t
-                tracking[r] = fleet.tracking_bounds(range(r * n, (r + 1) * n))
+                tracking[r] = b.tracking(r)
         if steps.all():
             break
         if on_progress is not None and k % PROGRESS_EVERY == 0:
             on_progress(min(0.99, (t + plan.pre_s) / nominal))  # 1: when it is done
-        for s in range(substeps):
-            fleet.step(t + s * dt_phys, dt_phys)
+        b.physics(t)
         k += 1
-    out = []
-    for r in range(runs):
-        if r not in tracking:  # aborted: the bounds as the time limit found them
-            tracking[r] = fleet.tracking_bounds(range(r * n, (r + 1) * n))
-        completed = steps[r] > 0
-        last_t = done_t[r] if completed else t
-        out.append(
-            Flown(
-                plan=plans[r],
-                status="completed" if completed else "aborted",
-                steps=int(steps[r]) if completed else k + 1,
-                sim_time_s=last_t + plan.pre_s,
-                log=keeper.log(r, int(steps[r]) if completed else None),
-                network=nets[r].figures(),
-                tracking=tracking[r],
-                hover_throttle_estimate=ctrl.hover_throttle_estimate[r * n : (r + 1) * n],
-                physics_hz=substeps / dt,
-            )
-        )
-    return out
+    return [
+        b.flown(r, True, int(steps[r]), float(done_t[r]), tracking[r])
+        if steps[r] > 0
+        # aborted: its steps and tracking bounds as the time limit found them
+        else b.flown(r, False, k + 1, t, b.tracking(r))
+        for r in range(runs)
+    ]
