@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.control.so3 import Array
-from gcs.fleet.controller import ControlStep, Phase
+from gcs.fleet.phase import ControlStep, Phase
 
 __all__ = [
     "COLUMNS",
@@ -149,7 +149,7 @@ class StepFrame:
     t: float
     """Mission time, s."""
     phase: NDArray[np.int64]
-    """(N,) :class:`gcs.fleet.controller.Phase` values."""
+    """(N,) :class:`gcs.fleet.phase.Phase` values."""
     table: Array
     """(N, len(NUMERIC)) the numeric columns (:func:`step_table`)."""
     R: Array

@@ -8,8 +8,6 @@ from :func:`gcs.frames.state_ned_to_enu`) and the neighbour estimates, and gets 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,45 +26,11 @@ from gcs.control.path_following import GRAVITY
 from gcs.control.paths import PathDerivatives, PathSet, timing_law
 from gcs.control.so3 import Array
 from gcs.control.tcpf import TCPFOutput, tcpf_step
+from gcs.fleet.phase import ControlStep, Phase
 from gcs.fleet.plan import FlightPlan
 from gcs.network.neighbours import Estimates
 
-__all__ = ["Phase", "FleetController", "ControlStep"]
-
-
-class Phase(IntEnum):
-    TAKEOFF = 0
-    COORDINATED = 1
-    HOLD = 2
-    LAND = 3
-    DONE = 4
-    LOST = 5
-    """Stopped answering: out of the graph, no commands."""
-    HELD = 6
-    """Came back (restarted, or answering again after a loss): reported, kept out of the graph
-    and given no commands; never taken back into the coordinated phase silently."""
-    TOUCHDOWN = 7
-    """On the ground at the end of the landing: thrust ramped down to zero, rates zero, until
-    the autopilot's land detector says landed (then DONE and disarm)."""
-
-
-@dataclass(frozen=True)
-class ControlStep:
-    t: float
-    phase: NDArray[np.int64]
-    gamma: Array
-    gamma_dot: Array
-    x_d: Array
-    out: TCPFOutput
-    linked: NDArray[np.bool_]
-    """(N, N) neighbours used in eq 29 at this step."""
-    L_gamma: Array
-    armed: NDArray[np.bool_]
-    """False once a vehicle has landed and is to be disarmed."""
-    d_hat: Array
-    """The steady force estimate subtracted from A, ENU N, (N, 3)."""
-    psi_d: Array
-    """The desired heading, ENU rad, (N,)."""
+__all__ = ["FleetController"]
 
 
 _TAKEOFF, _COORDINATED, _HOLD, _LAND, _DONE, _LOST, _HELD, _TOUCHDOWN = (int(p) for p in Phase)
@@ -322,6 +286,33 @@ class FleetController:
         """Every fleet of the plan is finished (:attr:`finished_runs`)."""
         return bool(self.finished_runs.all())
 
+    def _advance_gamma(self, t: float, t_prev: float | None, dt_step: float) -> None:
+        """Virtual time: a clock before t = 0 and for the clock baseline; eq 29 integrated
+        over the elapsed interval with the gamma_ddot of the previous step otherwise."""
+        n, tc = self.n, self.plan.params.tc
+        if self._clock or t < 0.0 or t_prev is None or t_prev < 0.0:
+            self.gamma = np.full(n, max(t, 0.0))
+            self.gamma_dot = np.ones(n)
+            return
+        moving = self.phase <= _HOLD
+        g, gd = integrate_gamma(self.gamma, self.gamma_dot, self._g_ddot, dt_step, tc)
+        self.gamma = np.where(moving, g, self.gamma)
+        self.gamma_dot = np.where(moving, gd, self.gamma_dot)
+        self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt_step, tc.alpha_filter_s)
+
+    def _references(self, t: float) -> PathDerivatives:
+        """Each vehicle's reference of its phase: its path at gamma (coordinated, hold), the
+        take-off line on the clock, the landing line from where it began."""
+        plan, ph, n = self.plan, self.phase, self.n
+        refs = [(ph <= _HOLD, plan.paths.evaluate(self.gamma))]
+        if np.any(ph == _TAKEOFF):
+            tau = np.full(n, t + plan.pre_s)
+            refs.append((ph == _TAKEOFF, plan.takeoff.evaluate(tau)))
+        landing = (ph >= _LAND) & self._of_run(~np.isnan(self.land_start_s))
+        if landing.any():
+            refs.append((landing, self._land.evaluate(self._land_time(t))))
+        return _select(refs, n)
+
     def step(
         self,
         t: float,
@@ -333,7 +324,6 @@ class FleetController:
     ) -> ControlStep:
         """One control step at mission time t for every vehicle (states in ENU / FLU)."""
         plan = self.plan
-        n = self.n
         t_prev = self._t_prev
         self._t_prev = t
         dt_step = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), MAX_STEP_S)
@@ -341,33 +331,12 @@ class FleetController:
         v, self._blend = blend_velocity(
             self._blend, x, v, dt_step, plan.mission.gains.velocity_blend_s
         )
-        # virtual time: a clock before t = 0 and for the clock baseline; eq 29 integrated
-        # over the elapsed interval with the gamma_ddot of the previous step otherwise
-        if self._clock or t < 0.0 or t_prev is None or t_prev < 0.0:
-            self.gamma = np.full(n, max(t, 0.0))
-            self.gamma_dot = np.ones(n)
-        else:
-            moving = self.phase <= _HOLD
-            g, gd = integrate_gamma(
-                self.gamma, self.gamma_dot, self._g_ddot, dt_step, plan.params.tc
-            )
-            self.gamma = np.where(moving, g, self.gamma)
-            self.gamma_dot = np.where(moving, gd, self.gamma_dot)
-            tau_f = plan.params.tc.alpha_filter_s
-            self._alpha_f = filter_alpha(self._alpha_f, self._alpha_bar, dt_step, tau_f)
+        self._advance_gamma(t, t_prev, dt_step)
         self._advance_phases(t)
         self._advance_touchdown(t, x, v, landed)
         ph = self.phase
         coordinated = (ph == _COORDINATED) & self.active & (not self._clock)
-        # references per phase
-        refs = [(ph <= _HOLD, plan.paths.evaluate(self.gamma))]
-        if np.any(ph == _TAKEOFF):
-            tau = np.full(n, t + plan.pre_s)
-            refs.append((ph == _TAKEOFF, plan.takeoff.evaluate(tau)))
-        landing = (ph >= _LAND) & self._of_run(~np.isnan(self.land_start_s))
-        if landing.any():
-            refs.append((landing, self._land.evaluate(self._land_time(t))))
-        ref = _select(refs, n)
+        ref = self._references(t)
         # what each agent knows of the others, restricted to live vehicles
         linked = est.linked & (self.active & coordinated)[:, None]
         L_gamma = laplacian_term(self.gamma, est.gamma_hat, linked)

@@ -21,7 +21,8 @@ import numpy as np
 
 from gcs.control.predict import predict_state
 from gcs.control.so3 import Array, BoolArray
-from gcs.fleet.controller import ControlStep, FleetController, Phase
+from gcs.fleet.controller import FleetController
+from gcs.fleet.phase import ControlStep, Phase
 from gcs.fleet.plan import FlightPlan
 from gcs.fleet.separation import SeparationWatch
 from gcs.frames import command_enu_to_mavlink, enu_to_ned, frd_to_flu, state_ned_to_enu

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.fleet.controller import Phase
+from gcs.fleet.phase import Phase
 from gcs.flightlog import NUMERIC, StepFrame
 from gcs.network.state_payload import StateBatch
 

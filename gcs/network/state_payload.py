@@ -91,7 +91,7 @@ class StateBatch:
     t: Array
     """(rows,) mission times at the ticks (their lateness included), s."""
     phase: NDArray[np.int64]
-    """(rows,) phase values (gcs.fleet.controller.Phase)."""
+    """(rows,) phase values (gcs.fleet.phase.Phase)."""
     table: Array
     """(rows, columns) numbers in :data:`gcs.flightlog.NUMERIC` order."""
     R: Array

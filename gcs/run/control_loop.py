@@ -17,7 +17,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from gcs.fleet.controller import Phase
+from gcs.fleet.phase import Phase
 from gcs.fleet.separation import Breach
 from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import StepFrame, StepRecord, step_frame

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.fleet.controller import Phase
+from gcs.fleet.phase import Phase
 from gcs.flightlog import StepFrame
 
 __all__ = ["SCHEMA_NAME", "SCHEMA_TEXT", "SCALARS", "VECTORS", "SeriesEncoder", "vehicle_topic"]

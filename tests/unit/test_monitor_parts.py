@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.control.so3 import expm_so3
-from gcs.fleet.controller import Phase
+from gcs.fleet.phase import Phase
 from gcs.flightlog import NUMERIC
 from gcs.monitor.assemble import FrameAssembler
 from gcs.monitor.merge import merged_sections, merged_status
