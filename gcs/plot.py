@@ -33,102 +33,112 @@ def _shade(ax: plt.Axes, span: tuple[float, float]) -> None:
     ax.axvspan(span[0], span[1], color="0.93", zorder=0, label="_coordinated")
 
 
-def plot_run(run_dir: Path) -> list[Path]:
-    """Write the figures next to the log; returns their paths."""
-    log = read_log(run_dir / "log.csv")
-    names = log.names
-    t = log.t
-    span = _coordinated_span(log)
-    out: list[Path] = []
-    pos, xd = log.vec("pos"), log.vec("xd")
-    colors = [f"C{k % 10}" for k in range(len(names))]
+class _Run:
+    """What every figure of one run draws from."""
 
-    def save(fig: plt.Figure, name: str) -> None:
-        p = run_dir / name
-        fig.tight_layout()
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        out.append(p)
+    def __init__(self, log: FlightLog) -> None:
+        self.log = log
+        self.names = log.names
+        self.t = log.t
+        self.span = _coordinated_span(log)
+        self.pos, self.xd = log.vec("pos"), log.vec("xd")
+        self.colors = [f"C{k % 10}" for k in range(len(self.names))]
+        self.pairs = list(combinations(range(len(self.names)), 2))
 
-    # Fig. 3: paths flown vs desired
+
+def _paths_3d(r: _Run) -> plt.Figure:
+    """Fig. 3: paths flown vs desired."""
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
-    coord = (t >= span[0]) & (t <= span[1])
-    for i, n in enumerate(names):
-        ax.plot(*xd[coord, i].T, "--", color=colors[i], lw=1, label=f"{n} desired")
-        ax.plot(*pos[:, i].T, "-", color=colors[i], lw=1.5, label=f"{n} flown")
-        ax.scatter(*pos[0, i], color=colors[i], marker="o", s=15)
+    coord = (r.t >= r.span[0]) & (r.t <= r.span[1])
+    for i, n in enumerate(r.names):
+        ax.plot(*r.xd[coord, i].T, "--", color=r.colors[i], lw=1, label=f"{n} desired")
+        ax.plot(*r.pos[:, i].T, "-", color=r.colors[i], lw=1.5, label=f"{n} flown")
+        ax.scatter(*r.pos[0, i], color=r.colors[i], marker="o", s=15)
     ax.set_xlabel("x east [m]")
     ax.set_ylabel("y north [m]")
     ax.set_zlabel("z up [m]")
     ax.set_title("Paths flown (solid) and desired x_d(gamma) (dashed)")
     ax.legend(fontsize=7, ncol=2, loc="upper left")
-    save(fig, "fig3_paths_3d.png")
+    return fig
 
-    # Fig. 4: gamma_dot
+
+def _gamma_dot(r: _Run) -> plt.Figure:
+    """Fig. 4: gamma_dot."""
     fig, ax = plt.subplots(figsize=(8, 4))
-    _shade(ax, span)
-    for i, n in enumerate(names):
-        ax.plot(t, log.num["gamma_dot"][:, i], color=colors[i], label=n)
+    _shade(ax, r.span)
+    for i, n in enumerate(r.names):
+        ax.plot(r.t, r.log.num["gamma_dot"][:, i], color=r.colors[i], label=n)
     ax.axhline(1.0, color="k", lw=0.6, ls=":")
     ax.set_xlabel("mission time t [s]")
     ax.set_ylabel("gamma_dot [-]")
     ax.set_title("Rate of the virtual time (eq 29); shaded: coordinated phase")
     ax.legend()
-    save(fig, "fig4_gamma_dot.png")
+    return fig
 
-    # Fig. 5: gamma and its spread
+
+def _gamma(r: _Run) -> plt.Figure:
+    """Fig. 5: gamma and its spread."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    g = log.num["gamma"]
-    for i, n in enumerate(names):
-        a1.plot(t, g[:, i], color=colors[i], label=n)
+    g = r.log.num["gamma"]
+    for i, n in enumerate(r.names):
+        a1.plot(r.t, g[:, i], color=r.colors[i], label=n)
     a1.set_ylabel("gamma [s]")
     a1.set_title("Virtual times gamma_i and their spread max - min")
     a1.legend()
-    _shade(a1, span)
+    _shade(a1, r.span)
     spread = np.nanmax(g, axis=1) - np.nanmin(g, axis=1)
-    a2.semilogy(t, np.maximum(spread, 1e-9), color="k")
+    a2.semilogy(r.t, np.maximum(spread, 1e-9), color="k")
     a2.set_ylabel("gamma spread [s]")
     a2.set_xlabel("mission time t [s]")
-    _shade(a2, span)
-    save(fig, "fig5_gamma.png")
+    _shade(a2, r.span)
+    return fig
 
-    # Fig. 6: PF errors
+
+def _pf_errors(r: _Run) -> plt.Figure:
+    """Fig. 6: the path-following errors."""
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for ax, key, label in zip(
         axes, ("ex", "ev", "eR"), ("|e_x| [m]", "|e_v| [m/s]", "|e_R| [-]"), strict=True
     ):
-        norm = np.linalg.norm(log.vec(key), axis=2)
-        for i, n in enumerate(names):
-            ax.semilogy(t, np.maximum(norm[:, i], 1e-9), color=colors[i], label=n)
+        norm = np.linalg.norm(r.log.vec(key), axis=2)
+        for i, n in enumerate(r.names):
+            ax.semilogy(r.t, np.maximum(norm[:, i], 1e-9), color=r.colors[i], label=n)
         ax.set_ylabel(label)
-        _shade(ax, span)
+        _shade(ax, r.span)
     axes[0].set_title("Path-following errors (eqs 2, 3, 12)")
-    axes[0].legend(ncol=len(names))
+    axes[0].legend(ncol=len(r.names))
     axes[-1].set_xlabel("mission time t [s]")
-    save(fig, "fig6_pf_errors.png")
+    return fig
 
-    # link schedule
-    pairs = list(combinations(range(len(names)), 2))
-    fig, ax = plt.subplots(figsize=(8, 1 + 0.35 * max(len(pairs), 1)))
-    for r, (i, j) in enumerate(pairs):
+
+def _links(r: _Run) -> plt.Figure:
+    """The link schedule, and the gamma heard and used."""
+    log, names, t = r.log, r.names, r.t
+    fig, ax = plt.subplots(figsize=(8, 1 + 0.35 * max(len(r.pairs), 1)))
+    for row, (i, j) in enumerate(r.pairs):
         up = np.array([names[j] in log.links_up[k][i].split("+") for k in range(len(t))])
         used = np.array([names[j] in log.neighbours[k][i].split("+") for k in range(len(t))])
-        ax.fill_between(t, r - 0.35, r + 0.35, where=up, color="C2", alpha=0.35, step="post", lw=0)
-        ax.fill_between(t, r - 0.12, r + 0.12, where=used, color="C0", step="post", lw=0)
-    ax.set_yticks(range(len(pairs)))
-    ax.set_yticklabels([f"{names[i]}-{names[j]}" for i, j in pairs])
+        ax.fill_between(
+            t, row - 0.35, row + 0.35, where=up, color="C2", alpha=0.35, step="post", lw=0
+        )
+        ax.fill_between(t, row - 0.12, row + 0.12, where=used, color="C0", step="post", lw=0)
+    ax.set_yticks(range(len(r.pairs)))
+    ax.set_yticklabels([f"{names[i]}-{names[j]}" for i, j in r.pairs])
     ax.set_xlabel("mission time t [s]")
     ax.set_title("Links: scheduled up (green band), gamma heard and used by the first (blue)")
-    save(fig, "links.png")
+    return fig
 
-    # pairwise separation
+
+def _separation(r: _Run) -> plt.Figure:
+    """The distance between every pair of vehicles, and where the barrier braked."""
+    t, names = r.t, r.names
     fig, ax = plt.subplots(figsize=(8, 4))
-    _shade(ax, span)
-    for i, j in pairs:
-        d = np.linalg.norm(pos[:, i] - pos[:, j], axis=1)
+    _shade(ax, r.span)
+    for i, j in r.pairs:
+        d = np.linalg.norm(r.pos[:, i] - r.pos[:, j], axis=1)
         ax.plot(t, d, label=f"{names[i]}-{names[j]}")
-    kept = log.num.get("kept_apart")
+    kept = r.log.num.get("kept_apart")
     braking = np.zeros(len(t), dtype=bool) if kept is None else np.nan_to_num(kept).max(axis=1) > 0
     if braking.any():
         ax.fill_between(
@@ -139,5 +149,29 @@ def plot_run(run_dir: Path) -> list[Path]:
     ax.set_ylabel("separation [m]")
     ax.set_title("Distance between every pair of vehicles")
     ax.legend(fontsize=7, ncol=3)
-    save(fig, "separation.png")
+    return fig
+
+
+FIGURES = (
+    ("fig3_paths_3d.png", _paths_3d),
+    ("fig4_gamma_dot.png", _gamma_dot),
+    ("fig5_gamma.png", _gamma),
+    ("fig6_pf_errors.png", _pf_errors),
+    ("links.png", _links),
+    ("separation.png", _separation),
+)
+"""Each file and the figure drawn into it."""
+
+
+def plot_run(run_dir: Path) -> list[Path]:
+    """Write the figures next to the log; returns their paths."""
+    run = _Run(read_log(run_dir / "log.csv"))
+    out: list[Path] = []
+    for name, draw in FIGURES:
+        fig = draw(run)
+        p = run_dir / name
+        fig.tight_layout()
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        out.append(p)
     return out
