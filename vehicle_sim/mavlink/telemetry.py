@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.hot import hot_message, record_args, record_dtype
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
-from vehicle_sim.model.rotation import quat_yaw
+from vehicle_sim.model.rotation import quat_yaw, quat_yaws
 
 __all__ = [
     "Snapshot",
@@ -111,12 +111,6 @@ def _xyz(r: Records, names: tuple[str, str, str], v: NDArray[np.float64]) -> Non
         r[name] = v[:, k]
 
 
-def _yaw(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Heading of the body's x axis from north, rad, of (k, 4) quaternions."""
-    w, x, y, z = q.T
-    return np.asarray(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-
-
 def odometry_records(s: StateRows) -> Records:
     """As PX4 v1.16 sends EKF2's odometry: pose in LOCAL_NED and the velocity with
     child_frame_id LOCAL_NED too (PX4 names the velocity's frame there, the estimator's); the
@@ -150,7 +144,7 @@ def attitude_records(s: StateRows) -> Records:
     r["time_boot_ms"] = _ms(s.boot_us)
     r["roll"] = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     r["pitch"] = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    r["yaw"] = _yaw(s.q)
+    r["yaw"] = quat_yaws(s.q)
     _xyz(r, ("rollspeed", "pitchspeed", "yawspeed"), s.rates_frd)
     return r
 
@@ -172,7 +166,7 @@ def global_position_int_records(s: StateRows) -> Records:
     r["relative_alt"] = np.rint(-d * 1000)
     for k, name in enumerate(("vx", "vy", "vz")):
         r[name] = np.rint(s.vel_ned[:, k] * 100)
-    r["hdg"] = np.rint(np.degrees(_yaw(s.q)) % 360 * 100)
+    r["hdg"] = np.rint(np.degrees(quat_yaws(s.q)) % 360 * 100)
     return r
 
 

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["mat_rows", "cross_rows", "quat_rate", "body_z", "quat_to_rot", "quat_yaw"]
+__all__ = ["mat_rows", "cross_rows", "quat_rate", "body_z", "quat_to_rot", "quat_yaw", "quat_yaws"]
 
 # dq/dt = 1/2 Xi(q) omega with Xi[k, j] = sign * q[index] (rows w, x, y, z; columns p, q, r)
 _QI = np.array([[1, 2, 3], [0, 3, 2], [3, 0, 1], [2, 1, 0]])
@@ -73,6 +73,13 @@ def quat_to_rot(q: Array) -> Array:
 
 
 def quat_yaw(q: Array) -> float:
-    """Heading from north of one (w, x, y, z) body FRD -> NED quaternion, rad."""
+    """Heading from north of one (w, x, y, z) body FRD -> NED quaternion, rad (plain floats:
+    the commanders ask for it at every tick; :func:`quat_yaws` for many)."""
     w, x, y, z = (float(c) for c in q)
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quat_yaws(q: Array) -> Array:
+    """:func:`quat_yaw` of (k, 4) quaternions, rad (k,)."""
+    w, x, y, z = q.T
+    return np.asarray(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
