@@ -216,8 +216,17 @@ class QuadrotorFleet:
 
     def thrust_n(self) -> Array:
         """Total thrust produced now, N; (N,)."""
-        act = self._s[ACT]
-        return np.where(self._is_rate, act.sum(axis=0), act[0])
+        return self._thrust_of(self._s[ACT])
+
+    def _thrust_of(self, act: Array) -> Array:
+        """The total thrust (N,) held by the ``act`` rows of a state, N: the four rotors' sum
+        for a rate_loop vehicle, act[0] for the others (with no np.where where all are alike:
+        this runs at every derivative)."""
+        if self._all_rate:
+            return act.sum(axis=0)
+        if self._any_rate:
+            return np.where(self._is_rate, act.sum(axis=0), act[0])
+        return act[0]
 
     def accel_ned(self) -> Array:
         """dv/dt now, m/s^2, NED; (N, 3)."""
@@ -242,12 +251,7 @@ class QuadrotorFleet:
         q = s[6:10]
         omega = s[10:13]
         act = s[13:17]
-        if self._all_rate:
-            f = act.sum(axis=0)
-        elif self._any_rate:
-            f = np.where(self._is_rate, act.sum(axis=0), act[0])
-        else:
-            f = act[0]
+        f = self._thrust_of(act)
         d[0:3] = s[3:6]
         # m dv/dt = m g e3 - f R e3_frd + F_ext; R e3 is quadratic in q
         zb = body_z(q)
@@ -349,8 +353,7 @@ class QuadrotorFleet:
         """z = 0 is solid: touch down at rest, stay landed until thrust exceeds the weight."""
         if not np.count_nonzero(self.landed) and s[2].max() < 0.0:
             return  # all in the air (NED: z < 0), as they were: nothing touches down
-        act = s[ACT]
-        f = np.where(self._is_rate, act.sum(axis=0), act[0])
+        f = self._thrust_of(s[ACT])
         q = s[QUAT]
         up = f * (1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2)) + self._ext_up_n  # upward force, N
         lifts = up > self.mass * GRAVITY
@@ -388,8 +391,7 @@ class QuadrotorFleet:
             return
         err = np.empty((4, self.n))
         err[:3] = np.abs(self._cmd_rates - self._s[OMEGA])
-        f = self._s[ACT].sum(axis=0) if self._all_rate else self.thrust_n()
-        err[3] = np.abs(self._cmd_thrust * self.f_max - f)
+        err[3] = np.abs(self._cmd_thrust * self.f_max - self.thrust_n())
         self._tracking.add(flying, n_flying, err)
 
 
