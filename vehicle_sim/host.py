@@ -188,6 +188,8 @@ class VehicleHost:
             cm.mode,
             cm.home_ned,
             cm.ready_to_arm(self.t),
+            self.fleet.pos_ned[r].copy(),
+            self.fleet.vel_ned[r].copy(),
         )
 
     # --------------------------------------------------------------- inbound

@@ -8,6 +8,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from gcs.control.so3 import quat_to_rot
 from gcs.frames import ned_to_enu, rot_ned_frd_to_enu_flu, state_ned_to_enu
 from gcs.mavlink.codec import new_mav
+from gcs.mavlink.geodesy import SIH_ORIGIN, geodetic_to_ned
 from gcs.mavlink.px4_modes import HOLD, LAND, OFFBOARD, TAKEOFF
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
@@ -309,19 +310,48 @@ def test_stream_payloads_made_for_a_fleet_in_one_pass_are_each_vehicles_own():
         assert att.pitch == pytest.approx(-math.asin(R[2, 0]), abs=1e-5)
         assert att.roll == pytest.approx(math.atan2(R[2, 1], R[2, 2]), abs=1e-6)
         gpi = decode(telemetry.BUILDERS[mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT](snap))
-        n, e, d = pos[i]
-        lat0 = math.radians(telemetry.HOME_LAT_DEG)
-        assert gpi.lat / 1e7 == pytest.approx(
-            telemetry.HOME_LAT_DEG + math.degrees(n / 6371000.0), abs=2e-7
-        )
-        assert gpi.lon / 1e7 == pytest.approx(
-            telemetry.HOME_LON_DEG + math.degrees(e / (6371000.0 * math.cos(lat0))), abs=2e-7
-        )
+        d = pos[i, 2]
+        # PX4's map about SIH's home, read back (1e-7 degrees: about 1 cm)
+        back = geodetic_to_ned(gpi.lat / 1e7, gpi.lon / 1e7, gpi.alt / 1e3, SIH_ORIGIN)
+        np.testing.assert_allclose(back, pos[i], atol=0.012)
         assert gpi.relative_alt == round(-d * 1000) and gpi.vz == round(vel[i, 2] * 100)
         assert (
             gpi.hdg == round(math.degrees(math.atan2(R[1, 0], R[0, 0])) % 360 * 100) % 36000
             or gpi.hdg == 36000
         )
+
+
+def test_the_truth_is_sent_as_px4_sih_sends_it_hil_state_quaternion():
+    """HIL_STATE_QUATERNION carries the simulated truth, not the estimate the other streams
+    report: read back through PX4's map about the origin that GPS_GLOBAL_ORIGIN names, it is
+    the true position to the message's 1e-7 degrees and the true velocity to its cm/s."""
+    true_pos, est_pos = np.array([12.3, -45.6, -7.8]), np.array([12.35, -45.62, -7.75])
+    true_vel = np.array([1.234, -0.567, 0.089])
+    q = np.array([0.9, 0.1, -0.2, 0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3])
+    snap = telemetry.Snapshot(
+        7_000_000,
+        est_pos,
+        true_vel + 0.05,
+        q,
+        np.array([0.1, -0.2, 0.3]),
+        True,
+        False,
+        HOLD,
+        np.zeros(3),
+        True,
+        true_pos,
+        true_vel,
+    )
+    hil = decode(telemetry.BUILDERS[mavlink2.MAVLINK_MSG_ID_HIL_STATE_QUATERNION](snap))
+    origin = decode(telemetry.BUILDERS[mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN](snap))
+    o = type(SIH_ORIGIN)(origin.latitude / 1e7, origin.longitude / 1e7, origin.altitude / 1e3)
+    assert o == SIH_ORIGIN
+    back = geodetic_to_ned(hil.lat / 1e7, hil.lon / 1e7, hil.alt / 1e3, o)
+    np.testing.assert_allclose(back, true_pos, atol=0.012)
+    assert np.linalg.norm(back - est_pos) > 0.04
+    np.testing.assert_allclose(np.array([hil.vx, hil.vy, hil.vz]) / 100, true_vel, atol=0.005)
+    np.testing.assert_allclose(hil.attitude_quaternion, q, atol=1e-7)
+    assert hil.time_usec == 0  # as PX4 v1.16 sends it
 
 
 def test_a_host_sends_each_vehicle_the_frames_it_would_build_alone():

@@ -6,7 +6,6 @@ so every message of one snapshot carries the same instant.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -15,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.mavlink.codec import mavlink2
+from gcs.mavlink.geodesy import SIH_ORIGIN, ned_to_geodetic
 from gcs.mavlink.hot import hot_message, record_args, record_dtype
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, BASE_SAFETY_ARMED, FlightMode
 from vehicle_sim.model.rotation import quat_yaw, quat_yaws
@@ -53,6 +53,9 @@ class Snapshot:
     home_ned: NDArray[np.float64]
     ready_to_arm: bool = True
     """The pre-arm checks pass (SYS_STATUS's MAV_SYS_STATUS_PREARM_CHECK health bit)."""
+    true_pos_ned: NDArray[np.float64] | None = None
+    """The simulated truth, where the reported state is an estimate's (None: the same)."""
+    true_vel_ned: NDArray[np.float64] | None = None
 
     @property
     def yaw_rad(self) -> float:
@@ -149,21 +152,13 @@ def attitude_records(s: StateRows) -> Records:
     return r
 
 
-HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 489.4
-"""Where the local frame's origin lies on Earth: PX4 SIH's defaults (SIH_LOC_LAT0/LON0/H0)."""
-EARTH_RADIUS_M = 6371000.0
-
-
 def global_position_int_records(s: StateRows) -> Records:
-    """The local position on a flat Earth around SIH's home, for maps (QGroundControl)."""
+    """The local position on the Earth around SIH's home, for maps (QGroundControl)."""
     r = _records(mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, s)
-    n, e, d = s.pos_ned.T
     r["time_boot_ms"] = _ms(s.boot_us)
-    lon_scale = EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))
-    r["lat"] = np.rint((HOME_LAT_DEG + np.degrees(n / EARTH_RADIUS_M)) * 1e7)
-    r["lon"] = np.rint((HOME_LON_DEG + np.degrees(e / lon_scale)) * 1e7)
-    r["alt"] = np.rint((HOME_ALT_M - d) * 1000)
-    r["relative_alt"] = np.rint(-d * 1000)
+    lat, lon, alt = ned_to_geodetic(s.pos_ned, SIH_ORIGIN)
+    r["lat"], r["lon"], r["alt"] = np.rint(lat * 1e7), np.rint(lon * 1e7), np.rint(alt * 1e3)
+    r["relative_alt"] = np.rint(-s.pos_ned[:, 2] * 1000)
     for k, name in enumerate(("vx", "vy", "vz")):
         r[name] = np.rint(s.vel_ned[:, k] * 100)
     r["hdg"] = np.rint(np.degrees(quat_yaws(s.q)) % 360 * 100)
@@ -229,12 +224,15 @@ def sys_status(s: Snapshot) -> Built:
     )
 
 
+def _degE7_mm(pos_ned: NDArray[np.float64]) -> tuple[int, int, int]:
+    lat, lon, alt = ned_to_geodetic(pos_ned, SIH_ORIGIN)
+    return round(float(lat) * 1e7), round(float(lon) * 1e7), round(float(alt) * 1e3)
+
+
 def home_position(s: Snapshot) -> Built:
     h = s.home_ned
     return mavlink2.MAVLINK_MSG_ID_HOME_POSITION, (
-        0,
-        0,
-        0,
+        *_degE7_mm(h),
         float(h[0]),
         float(h[1]),
         float(h[2]),
@@ -243,6 +241,34 @@ def home_position(s: Snapshot) -> Built:
         0.0,
         0.0,
         s.boot_us,
+    )
+
+
+def gps_global_origin(s: Snapshot) -> Built:
+    """The local frame's origin on the Earth (PX4: EKF2's; here SIH's home)."""
+    lat, lon, alt = _degE7_mm(np.zeros(3))
+    return mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, (lat, lon, alt, s.boot_us)
+
+
+def hil_state_quaternion(s: Snapshot) -> Built:
+    """The simulated truth, as PX4 SIH streams it when asked (its ground-truth topics): the
+    position on the Earth (1e-7 degrees, mm), the velocity (cm/s, NED), the attitude and the
+    body rates. PX4 v1.16 leaves time_usec and the accelerations at 0; so does this."""
+    pos = s.pos_ned if s.true_pos_ned is None else s.true_pos_ned
+    vel = s.vel_ned if s.true_vel_ned is None else s.true_vel_ned
+    w = s.rates_frd.tolist()
+    v_cm = [max(-32768, min(32767, round(x * 100.0))) for x in vel.tolist()]
+    return mavlink2.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, (
+        0,
+        s.q.tolist(),
+        *w,
+        *_degE7_mm(pos),
+        *v_cm,
+        0,
+        0,
+        0,
+        0,
+        0,
     )
 
 
@@ -277,6 +303,8 @@ BUILDERS = {
     mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
     mavlink2.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     mavlink2.MAVLINK_MSG_ID_HOME_POSITION: home_position,
+    mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
+    mavlink2.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: hil_state_quaternion,
 }
 
 DEFAULT_RATES_HZ = {
