@@ -19,6 +19,8 @@ wx, wy, wz         body-rate command of eq 28, rad/s, body FLU
 thrust_norm        normalized thrust sent (0..1); rate_x, rate_y, rate_z the rates sent, FRD
 dhat_x, _y, _z     steady force estimate d_hat subtracted from A (gcs.control.disturbance), ENU N
 psi_d              desired heading, ENU rad (turns from the initial heading before t = 0)
+true_x, _y, _z     the simulated truth's position, ENU m, where the vehicle tells it (gcs sim,
+                   vehicle-sim and PX4 SIH's HIL_STATE_QUATERNION), else empty (nan)
 clipped            1 if eq 27 was clipped to [0, f_max]
 kept_apart         1 if the keep-apart barrier changed A (gcs.control.keep_apart)
 links_up           neighbours whose link the schedule has up now, '+'-separated
@@ -65,6 +67,7 @@ _VEC = {
     "w": ("wx", "wy", "wz"),
     "rate": ("rate_x", "rate_y", "rate_z"),
     "dhat": ("dhat_x", "dhat_y", "dhat_z"),
+    "true": ("true_x", "true_y", "true_z"),
 }
 COLUMNS = (
     ["t", "vehicle", "phase", "gamma", "gamma_dot", "gamma_ddot", "alpha_bar", "L_gamma"]
@@ -75,6 +78,7 @@ COLUMNS = (
     + list(_VEC["rate"])
     + list(_VEC["dhat"])
     + ["psi_d"]
+    + list(_VEC["true"])
     + ["clipped", "kept_apart", "links_up", "neighbours"]
 )
 
@@ -103,6 +107,8 @@ class StepRecord:
     """(N,) normalized thrust sent."""
     links_up: NDArray[np.bool_]
     """(N, fleet) links the schedule has up now, row i hearing column j."""
+    x_true: Array | None = None
+    """(N, 3) the true positions, ENU m, where known (None: none)."""
 
 
 def _fmt(v: float) -> str:
@@ -133,6 +139,7 @@ def step_table(rec: StepRecord) -> Array:
             rec.rates_frd,
             step.d_hat,
             step.psi_d,
+            np.full((len(rec.x), 3), np.nan) if rec.x_true is None else rec.x_true,
             pf.thrust_clipped,
             step.out.kept_apart,
         ]

@@ -109,6 +109,8 @@ class _Group:
 class InProcessLauncher:
     """vehicle-sim hosts on this process's loop, one per group of gcs run's processes."""
 
+    simulated = True
+
     def __init__(
         self,
         m: Mission,

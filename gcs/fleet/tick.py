@@ -25,7 +25,13 @@ from gcs.fleet.controller import FleetController
 from gcs.fleet.phase import ControlStep, Phase
 from gcs.fleet.plan import FlightPlan
 from gcs.fleet.separation import SeparationWatch
-from gcs.frames import command_enu_to_mavlink, enu_to_ned, frd_to_flu, state_ned_to_enu
+from gcs.frames import (
+    command_enu_to_mavlink,
+    enu_to_ned,
+    frd_to_flu,
+    ned_to_enu,
+    state_ned_to_enu,
+)
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import Estimates, NeighbourTable
 from gcs.network.payload import GammaMessage
@@ -46,6 +52,11 @@ class TickIn:
     odometry_age_s: Array | None = None
     """(N,) how long ago each ODOMETRY arrived, s: the state is carried forward by it to t
     (gcs.control.predict); None: the samples are of this instant (gcs sim, tests)."""
+    truth_ned: Array | None = None
+    """(N, 6): the vehicles' simulated truth, position and velocity NED in their local frames
+    (NaN rows: none heard), for the figures against the truth; None: no truth."""
+    truth_age_s: Array | None = None
+    """(N,) how old each truth is: carried forward by its velocity, as ODOMETRY is."""
 
 
 @dataclass(frozen=True)
@@ -74,6 +85,8 @@ class TickOut:
     """The row of each message of ``gamma_out`` (its sender's)."""
     received_by_row: list[int]
     """``received`` by the row of the receiver."""
+    x_true: Array | None = None
+    """(N, 3) the true positions, ENU m, at the instant x is of (None: no truth)."""
 
 
 class FleetTick:
@@ -84,6 +97,7 @@ class FleetTick:
         local: list[str],
         origin_ned: Array,
         runs: int = 1,
+        truth_origin_ned: Array | None = None,
     ) -> None:
         """The vehicles ``local`` of the mission ``m``, flown by ``plan``; with ``runs`` > 1,
         that many runs of them laid end to end (``plan`` stacked: gcs.fleet.plan.stack_plans),
@@ -102,6 +116,8 @@ class FleetTick:
             groups=runs,
         )
         self.origin_ned = origin_ned
+        self.truth_origin_ned = origin_ned if truth_origin_ned is None else truth_origin_ned
+        """The truths' frame offsets (TickIn.truth_ned): the estimates' unless told."""
         self.gamma_every = max(1, round(m.mission.control_rate_hz / c.gamma_rate_hz))
         self._seq = 0
         self._slot = -1
@@ -129,6 +145,7 @@ class FleetTick:
         x, v, R = state_ned_to_enu(odo[:, 0:3] + self.origin_ned, odo[:, 3:6], odo[:, 6:10])
         if inp.odometry_age_s is not None:
             x, R = predict_state(x, v, R, frd_to_flu(odo[:, 10:13]), inp.odometry_age_s)
+        x_true = None if inp.truth_ned is None else self._truth(inp.truth_ned, inp.truth_age_s)
         est = self.table.estimates(t)
         ctrl = self.ctrl
         step = ctrl.step(t, x, v, R, inp.landed, est)
@@ -166,7 +183,14 @@ class FleetTick:
             replayed,
             rows,
             by_row,
+            x_true,
         )
+
+    def _truth(self, truth_ned: Array, age_s: Array | None) -> Array:
+        x_true = ned_to_enu(truth_ned[:, 0:3] + self.truth_origin_ned)
+        if age_s is not None:
+            x_true = x_true + ned_to_enu(truth_ned[:, 3:6]) * age_s[:, None]
+        return x_true
 
 
 def standing_odometry(m: Mission) -> Array:

@@ -26,6 +26,7 @@ from gcs.run.gamma_bus import GammaBus
 from gcs.run.link import LinkError, VehicleLink
 from gcs.run.progress import progress_line, show_progress
 from gcs.run.realtime_gate import Preflight, RealtimeGate
+from gcs.run.truth import truth_rows
 from gcs.run.vehicle_watch import VehicleWatch
 
 __all__ = ["ControlLoop", "LoopStats", "periodic"]
@@ -159,6 +160,7 @@ class ControlLoop:
         due = bus.due(t, self._row_of_global)
         self.watch.update(now, t)
         links = self.links
+        truth = truth_rows([lk.truth for lk in links], now)
         out = tick(
             k,
             TickIn(
@@ -168,6 +170,7 @@ class ControlLoop:
                 np.array([lk.armed for lk in links]),
                 due,
                 np.array(ages),
+                *((None, None) if truth is None else truth),
             ),
         )
         bus.received += out.received
@@ -182,7 +185,7 @@ class ControlLoop:
         bus.publish(out.gamma_out)
         adj = bus.schedule.adjacency(t)[self._cols]
         frame = step_frame(
-            StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj)
+            StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj, out.x_true)
         )
         on_step(k, frame)
         self.stats.steps += 1

@@ -25,6 +25,9 @@ Exit = tuple[list[VehicleConfig], int]
 
 
 class Launcher(Protocol):
+    simulated: bool
+    """The vehicles are simulations (vehicle-sim, PX4 SIH): their truth is asked for."""
+
     def busy(self) -> list[str]:
         """What would keep the vehicles from starting now (ports held), one line each."""
         ...
@@ -50,6 +53,8 @@ class Launcher(Protocol):
 
 class External:
     """Vehicles started by someone else: nothing to start, to watch or to stop."""
+
+    simulated = False
 
     def busy(self) -> list[str]:
         return []
@@ -118,6 +123,7 @@ class _Processes:
 
 class VehicleSimLauncher(_Processes):
     what = "vehicle-sim"
+    simulated = True
 
     def __init__(
         self,
@@ -151,6 +157,7 @@ class VehicleSimLauncher(_Processes):
 
 class Px4Launcher(_Processes):
     what = "PX4"
+    simulated = True
 
     def __init__(
         self,

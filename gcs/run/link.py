@@ -9,7 +9,6 @@ resolves COMMAND_ACK and PARAM_VALUE replies for the service's awaited requests.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -25,10 +24,11 @@ from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.conventions import firmware_text
 from gcs.mavlink.endpoint import Endpoint
 from gcs.mavlink.hot import HotDecoder, HotEncoder, hot_message, single_frame_msgid
-from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS, UNUSED_STREAMS
+from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from gcs.run.bootwatch import BootWatch
 from gcs.run.link_requests import LinkError, RequestLink
+from gcs.run.truth import TruthFeed
 
 __all__ = ["VehicleLink", "Odometry", "LinkError"]
 
@@ -115,6 +115,8 @@ class VehicleLink(RequestLink):
         self.odometry_count = 0
         """ODOMETRY samples received (the real-time gate's rate)."""
         self._odometry_arrays: Odometry | None = None
+        self.truth = TruthFeed()
+        """The vehicle's simulated truth, where it sends one (ask_for_truth)."""
         self.heartbeat: Any = None
         self.heartbeat_at = -math.inf
         self.first_heartbeat_at: float | None = None
@@ -147,6 +149,8 @@ class VehicleLink(RequestLink):
             "PARAM_VALUE": self._param_value,
             "TIMESYNC": self._timesync,
             "AUTOPILOT_VERSION": self._autopilot_version,
+            "HIL_STATE_QUATERNION": self.truth.on_state,
+            "GPS_GLOBAL_ORIGIN": self.truth.on_origin,
         }
         ignored = {
             "ATTITUDE_QUATERNION",
@@ -155,7 +159,7 @@ class VehicleLink(RequestLink):
             "ATTITUDE",
             "STATUSTEXT",
             *PX4_ONBOARD_EXTRAS,
-        }
+        } - handlers.keys()
         ids = frozenset(
             getattr(mavlink2, f"MAVLINK_MSG_ID_{n}")
             for n in ignored
@@ -336,24 +340,6 @@ class VehicleLink(RequestLink):
         )
         self.channel.send(frame, self.sysid)
         mav.seq = (mav.seq + 1) & 0xFF
-
-    def ask_for_odometry(self, hz: float = 30.0) -> None:
-        """SET_MESSAGE_INTERVAL for ODOMETRY, not waited for: a link that does not stream it by
-        itself (PX4's GCS or "normal" telemetry link, where the onboard link does), before
-        configure_streams sets the rate the loop needs."""
-        odometry = float(mavlink2.MAVLINK_MSG_ID_ODOMETRY)
-        self._send(self._command_long(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, odometry, 1e6 / hz))
-
-    async def configure_streams(self, odometry_hz: float) -> None:
-        """ODOMETRY at ``odometry_hz``, and the streams of UNUSED_STREAMS off (on PX4 and
-        vehicle-sim alike, SET_MESSAGE_INTERVAL -1 on this link only; a refusal is no error:
-        such messages are dropped unparsed anyway)."""
-        await self.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 1e6 / odometry_hz)
-        for msg_id in UNUSED_STREAMS:
-            with contextlib.suppress(LinkError):
-                await self.command(
-                    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0, timeout=0.5
-                )
 
     @property
     def armed(self) -> bool:

@@ -1,12 +1,18 @@
 """The awaited requests of a vehicle's MAVLink link: a COMMAND_LONG until its COMMAND_ACK, a
 PARAM_REQUEST_READ until its PARAM_VALUE, each sent again a second later while no reply comes,
-RETRIES tries in all. The base of gcs.run.link.VehicleLink, which sends and dispatches."""
+RETRIES tries in all; and the streams the service asks for with them. The base of
+gcs.run.link.VehicleLink, which sends and dispatches."""
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from collections.abc import Callable
 from typing import Any
+
+from gcs.mavlink.codec import mavlink2
+from gcs.mavlink.px4_streams import UNUSED_STREAMS
+from gcs.run.truth import ORIGIN_ID, TRUTH_ID, TRUTH_RATE_HZ
 
 __all__ = ["RequestLink", "LinkError", "RETRIES"]
 
@@ -108,3 +114,31 @@ class RequestLink:
                 f"parameter {name}",
             )
         )
+
+    def ask_for_odometry(self, hz: float = 30.0) -> None:
+        """SET_MESSAGE_INTERVAL for ODOMETRY, not waited for: a link that does not stream it by
+        itself (PX4's GCS or "normal" telemetry link, where the onboard link does), before
+        configure_streams sets the rate the loop needs."""
+        odometry = float(mavlink2.MAVLINK_MSG_ID_ODOMETRY)
+        self._send(self._command_long(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, odometry, 1e6 / hz))
+
+    async def configure_streams(self, odometry_hz: float) -> None:
+        """ODOMETRY at ``odometry_hz``, and the streams of UNUSED_STREAMS off (on PX4 and
+        vehicle-sim alike, SET_MESSAGE_INTERVAL -1 on this link only; a refusal is no error:
+        such messages are dropped unparsed anyway)."""
+        await self.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 1e6 / odometry_hz)
+        for msg_id in UNUSED_STREAMS:
+            with contextlib.suppress(LinkError):
+                await self.command(
+                    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0, timeout=0.5
+                )
+
+    async def ask_for_truth(self) -> None:
+        """The simulated truth (HIL_STATE_QUATERNION) at TRUTH_RATE_HZ and the frame's origin
+        it is placed by; a vehicle without either (a real one) refuses, which is no error."""
+        for cmd, p1, p2 in (
+            (mavlink2.MAV_CMD_REQUEST_MESSAGE, ORIGIN_ID, 0.0),
+            (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, TRUTH_ID, 1e6 / TRUTH_RATE_HZ),
+        ):
+            with contextlib.suppress(LinkError):
+                await self.command(cmd, float(p1), p2, timeout=0.5)

@@ -174,17 +174,22 @@ class FleetService:
         also = f", but heard on {', '.join(elsewhere)}" if elsewhere else ""
         return f"sysid {link.sysid} on {link.endpoint}{also}"
 
-    async def _to_the_start(self) -> tuple[FlightPlan, Any]:
-        """From the first heartbeat to the take-off: the plan, the vehicles' frame offsets."""
+    async def _to_the_start(self) -> tuple[FlightPlan, Any, Any]:
+        """From the first heartbeat to the take-off: the plan, the vehicles' frame offsets (of
+        their estimates, and of their truths where they send one)."""
         steps, opt = self.steps, self.opt
         await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._where_looked)
         await steps.each(lambda lk: lk.check_firmware())
-        origin = steps.origin_offsets(opt.align_origins or opt.px4_dir is not None)
+        align = opt.align_origins or opt.px4_dir is not None
+        origin = steps.origin_offsets(align)
         rate = self.m.mission.control_rate_hz
         await steps.each(lambda lk: lk.configure_streams(odometry_rate_hz(rate, lk.odometry_hz)))
+        if self.launcher.simulated:
+            await steps.each(lambda lk: lk.ask_for_truth())
         self.record.hover = await steps.read_param("MPC_THR_HOVER")
         self.record.loss_t = await steps.read_param("COM_OF_LOSS_T")
         await steps.arm_and_offboard(opt.ready_timeout_s)
+        truth_origin = steps.truth_offsets(align, origin)
         start_wall = await self._start_barrier()
         plan = self.record.plan = build_plan(self.record.sub_mission, self.record.hover)
         if self.recorder is not None:
@@ -199,7 +204,7 @@ class FleetService:
         while (ahead := start_wall - self.wall_clock()) > 0:
             await asyncio.sleep(ahead)
         await steps.idle.stop()
-        return plan, origin
+        return plan, origin, truth_origin
 
     async def _start_barrier(self) -> float:
         """Every vehicle of the mission ready (said on the gamma bus): the common start."""
@@ -222,9 +227,9 @@ class FleetService:
             await self.steps.idle.wait(0.1)
 
     # ----------------------------------------------------------- the flight
-    async def _fly(self, plan: FlightPlan, origin: Any) -> tuple[str, float]:
+    async def _fly(self, plan: FlightPlan, origin: Any, truth_origin: Any) -> tuple[str, float]:
         m = self.m
-        tick = FleetTick(m, plan, self.local_names, origin)
+        tick = FleetTick(m, plan, self.local_names, origin, truth_origin_ned=truth_origin)
         self.watch.tick = tick
         gate = RealtimeGate(m.realtime, self.local_names, m.mission.control_rate_hz)
         loop = self.record.loop = ControlLoop(
@@ -292,8 +297,8 @@ class FleetService:
         try:
             try:
                 await self._open()
-                plan, origin = await self._to_the_start()
-                status, t_end = await self._fly(plan, origin)
+                plan, origin, truth_origin = await self._to_the_start()
+                status, t_end = await self._fly(plan, origin, truth_origin)
                 t_end += plan.pre_s  # simulated time counts from the take-off
                 reason = await self._end(status)
                 if status == "completed" and self._all_gone():

@@ -174,6 +174,22 @@ class FleetSteps:
             )
         return np.zeros_like(want)
 
+    def truth_offsets(self, align: bool, origin: np.ndarray) -> np.ndarray | None:
+        """Each vehicle's truth's frame offset, NED, on the ground before the take-off (None:
+        no vehicle sends its truth). Where the local frames are aligned (PX4 SITL) the vehicles
+        stand where the mission says, in truth: that is the offset, and the estimate's error
+        at the alignment is the estimate's, not the truth's. vehicle-sim's truth shares its
+        estimate's frame."""
+        if all(lk.truth.row is None for lk in self.links):
+            return None
+        for lk in self.links:
+            lk.truth.freeze()
+        if not align:
+            return origin
+        want = enu_to_ned(np.array([v.initial_position_m for v in self.vehicles], dtype=float))
+        have = np.array([lk.truth.sample(self.clock())[0][:3] for lk in self.links])
+        return want - have
+
     async def read_param(self, name: str) -> np.ndarray:
         """A parameter of every vehicle (PARAM_REQUEST_READ)."""
         return np.array(await self.each(lambda lk: lk.read_param(name)))

@@ -179,7 +179,8 @@ class _Batch:
         odometry = np.hstack(
             [fleet.est_pos_ned, fleet.est_vel_ned, fleet.quat_ned_frd, fleet.rates_frd]
         )
-        o = self.tick(k, TickIn(t, odometry, landed, fleet.armed.copy(), due))
+        truth = np.hstack([fleet.pos_ned, fleet.vel_ned])
+        o = self.tick(k, TickIn(t, odometry, landed, fleet.armed.copy(), due, None, truth))
         step = o.step
         fleet.set_armed(step.armed)
         fleet.command(t, o.rates_frd, o.thrust)
@@ -195,7 +196,7 @@ class _Batch:
             if self.runs == 1
             else np.concatenate([now[id(sc)] for sc in self.schedules])
         )
-        frame = step_frame(StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links))
+        frame = step_frame(StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links, o.x_true))
         self.keeper.keep(frame)
         return frame
 

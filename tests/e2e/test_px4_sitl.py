@@ -55,6 +55,14 @@ def test_px4_sih_flies_the_mission_without_crawling_and_lands(tmp_path, name):
         f"landing {s['landing_s']:.1f} s, final errors "
         + ", ".join(f"{v['final_position_error_m']:.3f}" for v in s["vehicles"].values())
     )
+    t = s["truth"]  # SIH's own truth (HIL_STATE_QUATERNION), beside EKF2's estimate
+    print(
+        f"against SIH's truth: passage spread {t['passage_spread_s']:.2f} s (estimate "
+        f"{s['passage_spread_s']:.2f}), max |x - x_d| from t = 3 s "
+        f"{t['max_position_error_settled_m']:.3f} m, min separation {t['min_separation_m']:.2f} m, "
+        "final errors "
+        + ", ".join(f"{v['final_position_error_m']:.3f}" for v in t["vehicles"].values())
+    )
     assert s["_rc"] == 0, (s["status"], s["warnings"], s["_stderr"][-2000:])
     assert s["status"] == "completed"
     assert s["autopilot"]["kind"] == "px4_sitl_sih"
@@ -75,6 +83,12 @@ def test_px4_sih_flies_the_mission_without_crawling_and_lands(tmp_path, name):
     assert all(s["landed_at_exit"].values())
     # EKF2's floor (module docstring): 0.07-0.43 s measured
     assert s["arrival_spread_s"] is not None and s["arrival_spread_s"] < 1.0
+    # in truth the vehicles fly where the mission puts them, to EKF2's errors: the frames
+    # aligned before EKF2 settled flew B 0.9 m low (measured since: 0.27 m at most, passages
+    # within 0.24 s)
+    assert t["max_position_error_settled_m"] < 0.5
+    assert t["min_separation_m"] > 1.5
+    assert t["passage_spread_s"] < 0.5
 
 
 def test_fleet_discover_finds_px4_sitl_and_gcs_run_flies_the_fleet_file_it_wrote(tmp_path):

@@ -85,6 +85,16 @@ def test_gcs_run_flies_square_swap_as_gcs_sim_does(tmp_path):
     )
     for key in ("arrival_spread_s", "min_separation_m", "gamma_spread_final"):
         assert again[key] == pytest.approx(s[key], rel=1e-9, abs=1e-9), key
+    # the truth, as vehicle-sim sends it (HIL_STATE_QUATERNION, as PX4 SIH): these vehicles
+    # report their true state, so through PX4's map, the frame offsets and the carrying forward
+    # it stands where ODOMETRY does, to the message's 1e-7 degrees (measured: 6.7 mm at most)
+    log = read_log(tmp_path / "run" / "log.csv")
+    coord = np.any(log.phase == "coordinated", axis=1)
+    apart = np.linalg.norm(log.vec("true")[coord] - log.vec("pos")[coord], axis=2)
+    assert np.isfinite(apart).all() and apart.max() < 0.02, apart.max()
+    t = s["truth"]
+    assert abs(t["arrival_spread_s"] - s["arrival_spread_s"]) < 0.05
+    assert abs(t["max_position_error_settled_m"] - s["max_position_error_settled_m"]) < 0.02
     pre = s["realtime"]["preflight"]  # a machine that keeps up passes the real-time gate
     assert pre["refused"] is None and pre["deadline_miss_fraction"] == 0.0
     assert all(f > 0.9 for f in pre["odometry_rate_fraction"].values())

@@ -121,6 +121,32 @@ def test_schedule_slip_is_the_arrival_against_the_nominal_one(square_swap):
         assert abs(v["schedule_slip_s"]) < 0.1  # the paper's fleet keeps the schedule
 
 
+def test_the_figures_against_the_truth_tell_the_estimate_from_the_coordination(square_swap):
+    """summary.json's ``truth``: the position figures of the simulated truth beside those of
+    the estimate the law flew on. With the true state reported (the paper's assumption) they
+    are the estimate's; with PX4 EKF2's errors (4-7 cm, wandering over ~1 s) the vehicles
+    follow their estimates, so the truth strays from the paths by those errors and the arrival
+    instants at the paths' slow ends by tenths of a second, while the passages of the paths'
+    fast middles, the coordination, stay within a fraction of that (measured: arrival spread
+    0.33 s of the estimate, 0.65 s of the truth; passage spread 0.12 s and 0.17 s; 0.002 s with
+    the true state)."""
+    s, _ = square_swap
+    t = s["truth"]
+    for key in ("arrival_spread_s", "passage_spread_s", "max_position_error_settled_m"):
+        assert t[key] == s[key], key
+    assert s["passage_spread_s"] < 0.01
+    m = with_vehicle_params(mission("square_swap"), autopilot="rate_loop", estimator="ekf2")
+    e, _ = fly_log(m)
+    et = e["truth"]
+    assert e["status"] == "completed"
+    assert et["max_position_error_settled_m"] > e["max_position_error_settled_m"] + 0.02
+    assert et["arrival_spread_s"] > 0.3
+    assert et["passage_spread_s"] < 0.5 * et["arrival_spread_s"]
+    assert e["passage_spread_s"] < 0.5 * e["arrival_spread_s"]
+    for name, v in et["vehicles"].items():
+        assert v["final_position_error_m"] < 0.2, name
+
+
 def test_square_swap_with_the_sih_drag_meets_them_too(tmp_path):
     """The shipped mission on the PX4 SIH-like vehicle (linear drag 1 N per m/s): the drag is
     fed forward and what is left is estimated (gains.disturbance), so the fleet neither crawls
