@@ -189,6 +189,12 @@ class FleetService:
         self.record.hover = await steps.read_param("MPC_THR_HOVER")
         self.record.loss_t = await steps.read_param("COM_OF_LOSS_T")
         await steps.arm_and_offboard(opt.ready_timeout_s)
+        if align:
+            # again, on the ground still, now that the pre-arm checks pass: PX4's EKF2 moves
+            # its local position while it settles (measured on SIH: 0.1-0.4 m across, up to
+            # 0.9 m in height, between the first ODOMETRY and the arming), and a frame aligned
+            # before flew every path that far from where the mission put it
+            origin = steps.origin_offsets(align)
         truth_origin = steps.truth_offsets(align, origin)
         start_wall = await self._start_barrier()
         plan = self.record.plan = build_plan(self.record.sub_mission, self.record.hover)
