@@ -103,6 +103,24 @@ def print_wrote(out: Path) -> None:
     print("wrote " + ", ".join(str(f) for f in files), flush=True)
 
 
+def spread_figures(s: dict[str, Any]) -> str:
+    """The final line's coordination figures: the arrival and passage spreads, and the same
+    against the truth where the summary has it (gcs.summary)."""
+    from gcs.summary import format_figure as fig
+
+    text = (
+        f"arrival spread {fig(s.get('arrival_spread_s'), '.2f')} s, passage spread "
+        f"{fig(s.get('passage_spread_s'), '.3f')} s"
+    )
+    t = s.get("truth")
+    if t is not None:
+        text += (
+            f" (truth: {fig(t['arrival_spread_s'], '.2f')} s, "
+            f"{fig(t['passage_spread_s'], '.3f')} s)"
+        )
+    return text
+
+
 def print_warnings(s: dict[str, Any]) -> None:
     for w in s.get("warnings", []):
         print(f"warning: {w}")

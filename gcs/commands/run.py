@@ -13,6 +13,7 @@ from gcs.commands.common import (
     live_view,
     print_warnings,
     print_wrote,
+    spread_figures,
     zenoh_routers,
 )
 from gcs.mavlink.conventions import GCS_LINK_BASE
@@ -342,7 +343,7 @@ def print_run(s: dict, out: Path) -> None:
 
     lat = s["control"]["latency_ms"]
     print(
-        f"{s['status']}: arrival spread {fig(s.get('arrival_spread_s'), '.2f')} s, min "
+        f"{s['status']}: {spread_figures(s)}, min "
         f"separation {fig(s.get('min_separation_m'), '.2f')} m, latency p50 "
         f"{fig(lat['p50'], '.1f')} ms p99 {fig(lat['p99'], '.1f')} ms, "
         f"deadline misses {s['control']['deadline_misses']}, lost {list(s['vehicles_lost'])}, "

@@ -10,6 +10,7 @@ from gcs.commands.common import (
     overrides,
     print_warnings,
     print_wrote,
+    spread_figures,
 )
 from gcs.mission import load_mission
 
@@ -46,7 +47,7 @@ def main(args: argparse.Namespace) -> int:
         return 1
     s = result.summary
     print(
-        f"{s['status']}: arrival spread {fig(s['arrival_spread_s'], '.2f')} s, progress spread "
+        f"{s['status']}: {spread_figures(s)}, progress spread "
         f"max {fig(s['progress_spread_max_s'], '.3f')} s, min separation "
         f"{fig(s['min_separation_m'], '.3f')} m, gamma spread "
         f"{fig(s['gamma_spread_final'], '.2e')} s, {fig(s['real_time_factor'], '.1f')}x real time"
