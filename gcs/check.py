@@ -22,6 +22,7 @@ from gcs.control.analysis import (
 )
 from gcs.control.coordination import delay_scale, laplacian
 from gcs.fleet.plan import FlightPlan, build_plan
+from gcs.link_advice import format_advice, link_advice
 from gcs.mission.errors import MissionError
 from gcs.mission.schema import Mission
 from gcs.network.schedule import LinkSchedule
@@ -158,7 +159,11 @@ def _schedule_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[
 
 
 def _consensus_report(
-    m: Mission, plan: FlightPlan, sched: LinkSchedule, warnings: list[str]
+    m: Mission,
+    plan: FlightPlan,
+    sched: LinkSchedule,
+    warnings: list[str],
+    settle_within_s: float | None = None,
 ) -> dict[str, Any] | None:
     """How fast eq 29's consensus settles on the mission's graph, from the Laplacian averaged
     over the link schedule (dropouts, session outages; message loss is left out: with
@@ -188,11 +193,13 @@ def _consensus_report(
         "slowest_rate_per_s": r.rate,
         "settling_s": r.settling_s,
         "delay_scale": scale,
+        "advice": link_advice(m, plan, sched, np.asarray(L_mean), scale, settle_within_s),
     }
 
 
-def check_report(m: Mission) -> dict[str, Any]:
-    """Everything ``gcs check`` prints, as a dict (also ``gcs check --json``)."""
+def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, Any]:
+    """Everything ``gcs check`` prints, as a dict (also ``gcs check --json``); the topology
+    advice aims at ``settle_within_s`` (gcs.link_advice's default: None)."""
     plan = validate_feasibility(m)
     names = plan.names
     n = len(names)
@@ -221,7 +228,7 @@ def check_report(m: Mission) -> dict[str, Any]:
             "barrier will brake the vehicles off their schedule where they do"
         )
     schedule = _schedule_report(m, plan, warnings)
-    consensus = _consensus_report(m, plan, sched, warnings)
+    consensus = _consensus_report(m, plan, sched, warnings, settle_within_s)
     return {
         "mission": m.mission.name,
         "file": m.file,
@@ -340,6 +347,7 @@ def format_report(r: dict[str, Any]) -> str:
             f"({cs['lambda_2_mean']:.4f} over the dropouts), slowest mode decays at "
             f"{cs['slowest_rate_per_s']:.3f} 1/s: settles in {cs['settling_s']:.1f} s"
         )
+        lines += format_advice(cs["advice"])
     sc = r["schedule"]
     line = f"schedule: {sc['schedule']}, nominal arrival {sc['nominal_arrival_s']:.2f} s"
     if "catch_up_gamma_dot" in sc:
