@@ -9,7 +9,7 @@
   physical progress along their paths, where progress is the gamma of the point of the path
   closest to the vehicle (in seconds of path time).
 * ``passage_spread_s``: the largest, over gamma = 1/2, 5/8 and 3/4 of duration_s, of the
-  spread of the instants at which the vehicles' progress last passed it from t = 3 s on
+  spread of the instants at which the vehicles' progress first passed it from t = 3 s on
   (gcs.track.passage_times; a point that one of them did not pass then is left out). It
   measures the coordination where the paths move fast: a position error dx shifts a passage
   by dx over the path's speed there, 0.9 to 2.2 times its mean speed for the septic timing

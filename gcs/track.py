@@ -142,17 +142,18 @@ def closest_pair(
 
 
 def passage_times(progress: Array, t: Array, at_gamma: Array) -> Array:
-    """(F, N) the instants at which each vehicle's progress (T, N) last passed each of
+    """(F, N) the first instants at which each vehicle's progress (T, N) passes each of
     ``at_gamma`` (F,) from below, linearly interpolated between steps t (T,); NaN if it never
-    did. The last passage, not the first: a vehicle that starts off its path may stand nearer
-    a later point of it (square_swap's A, 2 m off, is nearest its path's 30 % mark at t = 0)
-    and go back along it before it flies on."""
+    does (it was past it from the first row: gcs.summary passes the rows from t = 3 s on, so
+    that a vehicle that started off its path and joined it beyond the point is not counted).
+    The first passage: a vehicle that moves slowly there (a short path) may wander back over
+    the point by its position error and pass it again later."""
     out = np.full((len(at_gamma), progress.shape[1]), np.nan)
     p = np.where(np.isfinite(progress), progress, -np.inf)
     for f, g in enumerate(at_gamma):
         crossed = (p[:-1] < g) & (p[1:] >= g)
         for i in np.flatnonzero(crossed.any(axis=0)):
-            k = int(np.flatnonzero(crossed[:, i])[-1]) + 1
+            k = int(np.argmax(crossed[:, i])) + 1
             w = (g - p[k - 1, i]) / (p[k, i] - p[k - 1, i]) if np.isfinite(p[k - 1, i]) else 1.0
             out[f, i] = t[k - 1] + w * (t[k] - t[k - 1])
     return out

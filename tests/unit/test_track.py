@@ -17,13 +17,16 @@ def test_passages_are_interpolated_between_steps_and_nan_where_never_passed():
     assert got[0, 2] == 5.0 and np.isnan(got[1, 2])
 
 
-def test_a_vehicle_that_joins_its_path_ahead_and_goes_back_passes_when_it_comes_again():
-    """square_swap's A stands 2 m off its path, nearest its 30 % mark: its progress starts
-    high, falls while it joins the path, then rises: the passage counted is the last."""
-    t = np.arange(0.0, 12.0, 0.01)
-    back_then_on = np.where(t < 2.0, 3.6 - 1.5 * t, 0.6 + (t - 2.0) * 1.2)
-    got = passage_times(back_then_on[:, None], t, np.array([3.0]))
-    assert abs(got[0, 0] - (2.0 + 2.4 / 1.2)) < 1e-6
+def test_the_first_passage_counts_and_one_already_past_the_point_has_none():
+    """A vehicle that moves slowly wanders back over the point by its position error and
+    passes it again: the first passage is its passage. One whose progress starts beyond the
+    point (square_swap's A, 2 m off its path, is nearest its 30 % mark at t = 0) never passes
+    it from below."""
+    t = np.arange(0.0, 6.0, 0.01)
+    wander = t + np.where((t > 3.2) & (t < 3.6), -0.5, 0.0)  # past 3.0 at 3.0, back, on again
+    ahead = 3.6 - 0.1 * t
+    got = passage_times(np.stack([wander, ahead], axis=1), t, np.array([3.0]))
+    assert abs(got[0, 0] - 3.0) < 0.011 and np.isnan(got[0, 1])
 
 
 def test_steps_without_a_position_are_skipped_not_taken_for_a_passage():
