@@ -66,8 +66,9 @@ def test_a_grid_into_a_circle_keeps_the_spacing_capt_promises_and_checks_clean(t
 def test_positions_that_lines_cannot_keep_apart_are_refused_with_the_pair_and_the_cure():
     a = np.array([[0.0, 0.0, 2.0], [1.2, 0.0, 2.0]])
     b = np.array([[0.0, 5.0, 2.0], [1.2, 5.0, 2.0]])
-    with pytest.raises(TransitionError, match=r"V00 and V01 would come within 1\.20 m.*2\.12 m apart"):
-        transition_mission(a, b, TransitionSpec(min_separation_m=1.0 * 1.5))
+    too_close = r"V00 and V01 would come within 1\.20 m.*2\.12 m apart"
+    with pytest.raises(TransitionError, match=too_close):
+        transition_mission(a, b, TransitionSpec(min_separation_m=1.5))
     with pytest.raises(TransitionError, match="needs .* m/s at its peak in 2 s"):
         transition_mission(a, b + [0, 20, 0], TransitionSpec(min_separation_m=1.0, duration_s=2.0))
     with pytest.raises(TransitionError, match="in the air"):
