@@ -35,8 +35,10 @@ import numpy as np
 
 from gcs.machine import whole_cores
 from gcs.mission import MissionError, load_mission
-from gcs.mission.overrides import parse_key_path
+from gcs.mission.overrides import apply_overrides, parse_key_path
+from gcs.mission.parse import parse_mission
 from gcs.mission.schema import Mission
+from gcs.mission.table import read_toml
 from gcs.summary import format_figure, largest_over_vehicles
 
 __all__ = [
@@ -95,8 +97,17 @@ def run_overrides(seed: int, varies: Sequence[Vary]) -> dict[str, Any]:
     return out
 
 
-Job = tuple[str, dict[str, Any], str]
-"""One run of a sweep: (mission file, overrides, mode)."""
+@dataclass(frozen=True)
+class MissionSource:
+    """A mission file as read once: its name (for errors) and its TOML, so that a worker on
+    another machine (``--dask``) needs no copy of the file."""
+
+    file: str
+    data: dict[str, Any]
+
+
+Job = tuple["str | MissionSource", dict[str, Any], str]
+"""One run of a sweep: (mission file or its source, overrides, mode)."""
 
 BATCH_MAX = 64
 """The most runs flown side by side in one process: past ~50 runs of 4 vehicles numpy's cost
@@ -121,8 +132,12 @@ def _mission(job: Job, validate: bool = True) -> Mission:
 
     from gcs.check import validate_feasibility
 
-    file, overrides, mode = job
-    m = load_mission(file, overrides)
+    src, overrides, mode = job
+    if isinstance(src, str):
+        m = load_mission(src, overrides)
+    else:
+        data = apply_overrides(src.data, overrides, src.file) if overrides else src.data
+        m = parse_mission(data, src.file)
     if mode != m.coordination.mode:
         coord = dataclasses.replace(m.coordination, mode="clock" if mode == "clock" else "tcpf")
         m = dataclasses.replace(m, coordination=coord)
@@ -232,6 +247,40 @@ def progress_bar(done: int, total: int) -> None:
         sys.stderr.write("\n")
 
 
+def _in_processes(
+    stack: ExitStack,
+    work: list[Job],
+    parts: list[list[int]],
+    n_jobs: int,
+    progress: Callable[[int, int], None] | None,
+) -> list[tuple[int, dict[str, Any]]]:
+    """The batches in this machine's processes: (index in ``work``, figures) of every run,
+    the progress reported as the batches fly."""
+    out: list[tuple[int, dict[str, Any]]] = []
+    far = [0.0] * len(parts)  # how far each batch has flown, 0..1
+    shown = -1
+    pool = stack.enter_context(ProcessPoolExecutor(max_workers=n_jobs))
+    queue = stack.enter_context(multiprocessing.Manager()).Queue() if progress else None
+    futures = {
+        pool.submit(fly_runs, [work[k] for k in part], queue, b): b for b, part in enumerate(parts)
+    }
+    pending = set(futures)
+    while pending:
+        done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+        for d in done:
+            b = futures[d]
+            out += zip(parts[b], d.result(), strict=True)
+            far[b] = 1.0
+        while queue is not None and not queue.empty():
+            b, f = queue.get()
+            far[b] = max(far[b], f)
+        now = round(sum(f * len(p) for f, p in zip(far, parts, strict=True)))
+        if progress and now != shown:
+            progress(now, len(work))
+            shown = now
+    return out
+
+
 def run_sweep(
     file: str,
     runs: int,
@@ -241,43 +290,33 @@ def run_sweep(
     jobs: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     wall_clock: Callable[[], float] = time.perf_counter,
+    dask_scheduler: str | None = None,
 ) -> dict[str, Any]:
     """Fly the runs and return the sweep's report (what ``sweep.json`` holds). The mission is
-    validated with every variation at both ends of its range before anything flies."""
+    validated with every variation at both ends of its range before anything flies. The
+    batches run in this machine's processes, or as tasks of the Dask cluster whose scheduler
+    is at ``dask_scheduler`` (gcs.sweep_dask); the runs' figures are the same either way."""
     base = load_mission(file)
     for v in varies:
         for end in (v.low, v.high):
             load_mission(file, {v.key: end})
     modes = [base.coordination.mode] + (["clock"] if compare_clock else [])
-    work = [(file, run_overrides(seed + i, varies), mode) for i in range(runs) for mode in modes]
+    src = MissionSource(file, read_toml(file))
+    work: list[Job] = [
+        (src, run_overrides(seed + i, varies), mode) for i in range(runs) for mode in modes
+    ]
     t0 = wall_clock()
-    n_jobs = max(1, min(jobs or whole_cores(), len(work)))
-    parts = batches(work, n_jobs)
     slots: list[dict[str, Any] | None] = [None] * len(work)
-    far = [0.0] * len(parts)  # how far each batch has flown, 0..1
-    shown = -1
     with ExitStack() as stack:
-        pool = stack.enter_context(ProcessPoolExecutor(max_workers=n_jobs))
-        queue = stack.enter_context(multiprocessing.Manager()).Queue() if progress else None
-        futures = {
-            pool.submit(fly_runs, [work[k] for k in part], queue, b): b
-            for b, part in enumerate(parts)
-        }
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-            for d in done:
-                b = futures[d]
-                for k, row in zip(parts[b], d.result(), strict=True):
-                    slots[k] = row
-                far[b] = 1.0
-            while queue is not None and not queue.empty():
-                b, f = queue.get()
-                far[b] = max(far[b], f)
-            now = round(sum(f * len(p) for f, p in zip(far, parts, strict=True)))
-            if progress and now != shown:
-                progress(now, len(work))
-                shown = now
+        if dask_scheduler is None:
+            n_jobs = max(1, min(jobs or whole_cores(), len(work)))
+            flown = _in_processes(stack, work, batches(work, n_jobs), n_jobs, progress)
+        else:
+            from gcs.sweep_dask import on_dask
+
+            n_jobs, flown = on_dask(stack, dask_scheduler, work, batches, progress)
+        for k, row in flown:
+            slots[k] = row
     wall = wall_clock() - t0
     rows = [r for r in slots if r is not None]  # every slot is filled, in the order of work
     return {

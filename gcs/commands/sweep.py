@@ -29,6 +29,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "--compare-clock", action="store_true", help="fly every seed with the clock baseline too"
     )
     sw.add_argument("--jobs", type=int, help="processes (default: the machine's cores)")
+    sw.add_argument(
+        "--dask",
+        metavar="SCHEDULER",
+        help="run the batches on the Dask cluster of this scheduler (tcp://HOST:8786) instead "
+        "of this machine's processes (pip install 'tcpf-gcs[dask]')",
+    )
     sw.set_defaults(func=main)
 
 
@@ -48,21 +54,29 @@ def main(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         print(f"gcs sweep: --out {args.out!r} is a file, not a folder", file=sys.stderr)
         return EXIT_INVALID
-    report = run_sweep(
-        args.mission,
-        args.runs,
-        varies,
-        seed=args.seed,
-        compare_clock=args.compare_clock,
-        jobs=args.jobs,
-        progress=progress_bar if sys.stderr.isatty() else None,
-    )
+    from gcs.sweep_dask import DaskError
+
+    try:
+        report = run_sweep(
+            args.mission,
+            args.runs,
+            varies,
+            seed=args.seed,
+            compare_clock=args.compare_clock,
+            jobs=args.jobs,
+            progress=progress_bar if sys.stderr.isatty() else None,
+            dask_scheduler=args.dask,
+        )
+    except DaskError as exc:
+        print(f"gcs sweep: {exc}", file=sys.stderr)
+        return EXIT_INVALID
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(report, indent=2))
     plot_sweep(report, out / "sweep.png")
     print(format_table(report))
+    where = f"worker threads of {args.dask}" if args.dask else "processes"
     print(
         f"{len(report['runs'])} runs in {report['wall_time_s']:.1f} s on {report['jobs']} "
-        f"processes; wrote {out / 'sweep.json'} and {out / 'sweep.png'}"
+        f"{where}; wrote {out / 'sweep.json'} and {out / 'sweep.png'}"
     )
     return 0

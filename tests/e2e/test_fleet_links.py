@@ -354,7 +354,9 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
     # measured); without the round trip the fleet flew 4 m off its paths (aborted)
     assert late["_rc"] == 1 and late["status"] == "refused", late["_stderr"][-2000:]
     refused = late["realtime"]["preflight"]["refused"]
-    assert "MAVLink round trip was" in refused and "(limit 90 ms)" in refused, refused
+    # the round trip is measured past its limit; the line names the first figure over its
+    # limit, which under CI's load was once ODOMETRY's age (117 ms) instead
+    assert "(limit 90 ms)" in refused, refused
     assert all(v > 230 for v in late["realtime"]["preflight"]["round_trip_p95_ms"].values())
     assert late["landed_at_exit"] == {"A": True, "B": True}
     report = (tmp_path / "sims_lossy" / "A.log").read_text()
