@@ -25,6 +25,7 @@ from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.link_advice import format_advice, link_advice
 from gcs.mission.errors import MissionError
 from gcs.mission.schema import Mission
+from gcs.network.radio import RangeRadio, RangeSchedule, range_report
 from gcs.network.schedule import LinkSchedule
 from gcs.summary import nominal_arrivals
 
@@ -207,7 +208,10 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
     d, i, j, g = closest_approach(plan.paths) if n > 1 else (float("nan"), 0, 0, 0.0)
     start = np.column_stack([plan.initial_enu[:, :2], plan.paths.start_points()[:, 2]])
     psi0 = initial_attitude_psi(plan.paths, start, plan.params.k_x, plan.mass, plan.params.psi_d)
-    sched = LinkSchedule(names, m.network)
+    sched: Any = LinkSchedule(names, m.network)
+    radio = m.network.radio
+    if radio is not None:  # model = "range": the links the paths keep at equal gamma
+        sched = RangeSchedule(sched, RangeRadio(plan.paths, radio))
     horizon = m.mission.duration_s
     windows = [T for T in PE_WINDOWS_S if horizon >= T]
     pe = persistency_of_excitation(sched.adjacency, n, horizon, windows)
@@ -284,6 +288,7 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
         },
         "schedule": schedule,
         "consensus": consensus,
+        "radio": range_report(sched, horizon) if radio is not None else None,
         "warnings": warnings,
     }
 
@@ -348,6 +353,15 @@ def format_report(r: dict[str, Any]) -> str:
             f"{cs['slowest_rate_per_s']:.3f} 1/s: settles in {cs['settling_s']:.1f} s"
         )
         lines += format_advice(cs["advice"])
+    rr = r.get("radio")
+    if rr:
+        weak = sorted(rr["link_in_range_share"].items(), key=lambda kv: kv[1])[:6]
+        lines.append(
+            f"radio (range {rr['range_m']:g} m, at equal gamma): the links in range connect "
+            f"the fleet {100 * rr['connected_share']:.0f} % of the flight; least in range: "
+            + ", ".join(f"{k} {100 * v:.0f} %" for k, v in weak)
+            + (f"; never: {', '.join(rr['never_in_range'])}" if rr["never_in_range"] else "")
+        )
     sc = r["schedule"]
     line = f"schedule: {sc['schedule']}, nominal arrival {sc['nominal_arrival_s']:.2f} s"
     if "catch_up_gamma_dot" in sc:

@@ -23,7 +23,8 @@ true_x, _y, _z     the simulated truth's position, ENU m, where the vehicle tell
                    vehicle-sim and PX4 SIH's HIL_STATE_QUATERNION), else empty (nan)
 clipped            1 if eq 27 was clipped to [0, f_max]
 kept_apart         1 if the keep-apart barrier changed A (gcs.control.keep_apart)
-links_up           neighbours whose link the schedule has up now, '+'-separated
+links_up           neighbours whose link is up now (the schedule; with a range radio, also within
+                   range_m at equal gamma), '+'-separated
 neighbours         neighbours used in eq 29 now (heard from recently), '+'-separated
 =================  ===========================================================================
 """

@@ -126,7 +126,11 @@ def _links(r: _Run) -> plt.Figure:
     ax.set_yticks(range(len(r.pairs)))
     ax.set_yticklabels([f"{names[i]}-{names[j]}" for i, j in r.pairs])
     ax.set_xlabel("mission time t [s]")
-    ax.set_title("Links: scheduled up (green band), gamma heard and used by the first (blue)")
+    ax.set_title(
+        "Links: up (green band: scheduled, and in range with a range radio), "
+        "gamma heard and used by the first (blue)",
+        fontsize=9,
+    )
     return fig
 
 

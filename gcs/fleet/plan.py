@@ -84,13 +84,18 @@ class FlightPlan:
         return PathSet(curves, self.land_s, "septic")
 
 
+def mission_paths(m: Mission) -> PathSet:
+    """The mission's paths x_d(gamma), every vehicle's."""
+    sec = m.mission
+    return PathSet([curve_from_config(v.path) for v in m.vehicles], sec.duration_s, sec.timing)
+
+
 def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
     """Build the plan; ``hover_throttle`` overrides the model's m g / f_max (e.g. read from
     each vehicle's MPC_THR_HOVER by ``gcs run``)."""
     sec = m.mission
     names = [v.name for v in m.vehicles]
-    curves = [curve_from_config(v.path) for v in m.vehicles]
-    paths = PathSet(curves, sec.duration_s, sec.timing)
+    paths = mission_paths(m)
     starts = paths.start_points()
     init = np.array([v.initial_position_m for v in m.vehicles], dtype=float)
     top = np.column_stack([init[:, 0], init[:, 1], starts[:, 2]])

@@ -23,6 +23,7 @@ from gcs.mission.schema import (
     MissionSection,
     NetworkConfig,
     PathConfig,
+    RadioConfig,
     RealtimeConfig,
     SecurityConfig,
     SessionOutageConfig,
@@ -227,7 +228,23 @@ def _vehicle(t: _Table, names: list[str] | set[str]) -> str:
 
 
 def _network(t: _Table, names: list[str]) -> NetworkConfig:
-    t.check_keys({"links", "loss_probability", "delay_s", "seed", "dropouts", "session_outages"})
+    radio_keys = {"range_m", "path_loss_exponent", "shadowing_db"}
+    t.check_keys(
+        {"links", "loss_probability", "delay_s", "seed", "dropouts", "session_outages", "model"}
+        | radio_keys
+    )
+    model = t.string("model", "scripted", choices=("scripted", "range"))
+    radio = None
+    if model == "range":
+        radio = RadioConfig(
+            range_m=t.number("range_m", 50.0, minimum=0.0, strict_min=True),
+            path_loss_exponent=t.number("path_loss_exponent", 2.0, minimum=1.0, maximum=6.0),
+            shadowing_db=t.number("shadowing_db", 4.0, minimum=0.0, strict_min=True, maximum=20.0),
+        )
+    else:
+        for k in sorted(radio_keys):
+            if t.has(k):
+                raise t.error(k, 'needs model = "range"', t.data[k])
     known = set(names)
     if t.has("links"):
         raw = t.data["links"]
@@ -257,6 +274,7 @@ def _network(t: _Table, names: list[str]) -> NetworkConfig:
         seed=t.integer("seed", 0),
         dropouts=tuple(dropouts),
         session_outages=tuple(outages),
+        radio=radio,
     )
 
 

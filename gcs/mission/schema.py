@@ -204,6 +204,20 @@ class SessionOutageConfig:
 
 
 @dataclass(frozen=True)
+class RadioConfig:
+    """A range-limited radio: a message over a distance d is received with probability
+    Phi(10 eta log10(range_m / d) / shadowing_db) (gcs.network.radio), on top of the
+    schedule and the loss."""
+
+    range_m: float = 50.0
+    """Where half the messages get through, m."""
+    path_loss_exponent: float = 2.0
+    """eta of the log-distance path loss: 2 in free space (a drone's line of sight)."""
+    shadowing_db: float = 4.0
+    """sigma of the log-normal shadowing, dB: how gradual the edge of the range is."""
+
+
+@dataclass(frozen=True)
 class NetworkConfig:
     links: tuple[tuple[str, str], ...]
     """Undirected base graph (every pair when the file names none)."""
@@ -215,6 +229,9 @@ class NetworkConfig:
     """Seed of the loss draws."""
     dropouts: tuple[DropoutConfig, ...] = ()
     session_outages: tuple[SessionOutageConfig, ...] = ()
+    radio: RadioConfig | None = None
+    """``model = "range"``: links that depend on distance (gcs.network.radio); None: the
+    scripted schedule alone ("scripted")."""
 
 
 @dataclass(frozen=True)

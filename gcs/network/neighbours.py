@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.network.payload import GammaMessage
+from gcs.network.radio import RangeRadio
 from gcs.network.schedule import LinkSchedule
 
 __all__ = ["NeighbourTable", "ReceiveFilter", "Estimates"]
@@ -97,9 +98,16 @@ class ReceiveFilter:
     """Receive-side emulation of the mission's network: schedule, loss and delay."""
 
     def __init__(
-        self, schedule: LinkSchedule, loss_probability: float, delay_s: float, seed: int
+        self,
+        schedule: LinkSchedule,
+        loss_probability: float,
+        delay_s: float,
+        seed: int,
+        radio: RangeRadio | None = None,
     ) -> None:
         self.schedule = schedule
+        self.radio = radio
+        """``model = "range"``: each message also gets through by its distance."""
         self.loss = loss_probability
         self.delay_s = delay_s
         self._rng = np.random.default_rng(seed)
@@ -112,6 +120,8 @@ class ReceiveFilter:
         """Messages over a link that the schedule has down."""
         self.dropped_loss = 0
         """Messages lost to the random loss."""
+        self.dropped_range = 0
+        """Messages lost to the distance (``model = "range"``)."""
 
     def offer(self, receiver: int, msg: GammaMessage, t_now: float) -> None:
         """A message for ``receiver`` has arrived at t_now; keep it (delayed) or drop it."""
@@ -121,6 +131,11 @@ class ReceiveFilter:
             return
         if not self.schedule.up(t_now, receiver, sender):
             self.dropped_link += 1
+            return
+        if self.radio is not None and self._rng.random() >= self.radio.probability(
+            receiver, sender, msg.gamma
+        ):
+            self.dropped_range += 1
             return
         if self.loss > 0.0 and self._rng.random() < self.loss:
             self.dropped_loss += 1
@@ -139,4 +154,4 @@ class ReceiveFilter:
 
     @property
     def dropped(self) -> int:
-        return self.dropped_link + self.dropped_loss
+        return self.dropped_link + self.dropped_loss + self.dropped_range

@@ -184,6 +184,8 @@ class ControlLoop:
         self.stats.step_ms.append((self.clock() - now) * 1e3)
         bus.publish(out.gamma_out)
         adj = bus.schedule.adjacency(t)[self._cols]
+        if bus.radio is not None:  # model = "range": as a message sent now would be judged
+            adj = adj & bus.radio.in_range(self._cols, out.step.gamma)
         frame = step_frame(
             StepRecord(out.step, out.x, out.v, out.R, out.rates_frd, out.thrust, adj, out.x_true)
         )

@@ -21,9 +21,11 @@ import contextlib
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from gcs.fleet.plan import mission_paths
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.neighbours import ReceiveFilter
 from gcs.network.payload import GammaMessage, PayloadError, decode, encode
+from gcs.network.radio import RangeRadio
 from gcs.network.schedule import LinkSchedule
 from gcs.run.errors import StartupError
 
@@ -117,8 +119,10 @@ class GammaBus:
         self.local_names = [v.name for v in local]
         self.schedule = LinkSchedule(names, m.network)
         seed = m.network.seed * 1000 + sum(self.gidx[n] for n in self.local_names)
+        radio = m.network.radio
+        self.radio = None if radio is None else RangeRadio(mission_paths(m), radio)
         self.filter = ReceiveFilter(
-            self.schedule, m.network.loss_probability, m.network.delay_s, seed
+            self.schedule, m.network.loss_probability, m.network.delay_s, seed, self.radio
         )
         self.listeners: dict[str, list[int]] = {
             n: [
@@ -316,6 +320,7 @@ class GammaBus:
             "gamma_dropped": f.dropped,
             "gamma_dropped_by_schedule": f.dropped_link,
             "gamma_dropped_by_loss": f.dropped_loss,
+            **({} if self.radio is None else {"gamma_dropped_by_range": f.dropped_range}),
             "gamma_rejected": sum(self.rejected.values()),
             "gamma_rejected_by_kind": dict(self.rejected),
             "gamma_authenticated": self.key is not None,

@@ -20,14 +20,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
-from gcs.fleet.plan import FlightPlan, build_plan, stack_plans
+from gcs.control.so3 import Array
+from gcs.fleet.plan import FlightPlan, build_plan, mission_paths, stack_plans
 from gcs.fleet.tick import FleetTick, TickIn
 from gcs.flightlog import FlightLog, StepFrame, StepKeeper, StepRecord, step_frame
 from gcs.frames import enu_to_ned
 from gcs.mission.schema import Mission
 from gcs.network.neighbours import ReceiveFilter
 from gcs.network.payload import GammaMessage, decode, encode
+from gcs.network.radio import RangeRadio
 from gcs.network.schedule import LinkSchedule
 from gcs.vehicles import disturbance_windows, estimator_seed, quad_params
 from vehicle_sim.model import BOOT_YAW_NED_RAD, QuadrotorFleet, TrackingBounds
@@ -74,7 +77,8 @@ class _Network:
         self.names = schedule.names
         self.schedule = schedule
         self.row0 = row0
-        self.filt = ReceiveFilter(schedule, net.loss_probability, net.delay_s, net.seed)
+        self.radio = None if net.radio is None else RangeRadio(mission_paths(m), net.radio)
+        self.filt = ReceiveFilter(schedule, net.loss_probability, net.delay_s, net.seed, self.radio)
         # who hears whom in the base graph: a message offered to anyone else is only counted
         # as ignored (no draw of the loss), so it is offered to these alone, in the same order
         n = len(self.names)
@@ -103,6 +107,7 @@ class _Network:
             "gamma_dropped": self.filt.dropped,
             "gamma_dropped_by_schedule": self.filt.dropped_link,
             "gamma_dropped_by_loss": self.filt.dropped_loss,
+            **({} if self.radio is None else {"gamma_dropped_by_range": self.filt.dropped_range}),
         }
 
 
@@ -160,6 +165,18 @@ class _Batch:
         self.substeps = max(1, math.ceil(self.dt * physics_hz - 1e-9))
         self.keeper = StepKeeper(names, columns)
 
+    def _in_range(self, links: NDArray[np.bool_], gamma: Array) -> NDArray[np.bool_]:
+        """The schedule's links less those out of each run's radio range (model = "range")."""
+        if all(net.radio is None for net in self.nets):
+            return links
+        links = links.copy()
+        n = self.n
+        for r, net in enumerate(self.nets):
+            if net.radio is not None:
+                rows = slice(r * n, (r + 1) * n)
+                links[rows] &= net.radio.in_range(list(range(n)), gamma[rows])
+        return links
+
     def period(self, k: int, t: float, flying: list[int]) -> StepFrame:
         """Control period k at mission time t for the runs still ``flying``: gamma in, the
         tick on what the vehicles report, commands to the model, gamma out; its frame kept."""
@@ -196,6 +213,7 @@ class _Batch:
             if self.runs == 1
             else np.concatenate([now[id(sc)] for sc in self.schedules])
         )
+        links = self._in_range(links, step.gamma)
         frame = step_frame(StepRecord(step, o.x, o.v, o.R, o.rates_frd, o.thrust, links, o.x_true))
         self.keeper.keep(frame)
         return frame

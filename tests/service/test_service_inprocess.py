@@ -107,6 +107,31 @@ def test_dropouts_loss_lag_and_a_gust(tmp_path):
     assert s["network"]["gamma_dropped_by_loss"] > 0
 
 
+def test_a_range_radio_in_gcs_run_drops_what_gcs_sim_drops_and_flies_alike(tmp_path):
+    """The range model in gcs run's gamma bus: the same reception rule as gcs sim (each message
+    judged at its sender's gamma), so the share lost to the range and the coordination figures
+    agree with gcs sim's within the draws (measured: 58 % lost in both; passage spread 0.002 s)."""
+    import dataclasses
+
+    from gcs.mission.schema import RadioConfig
+
+    m = mission("square_swap")
+    m = dataclasses.replace(
+        m, network=dataclasses.replace(m.network, radio=RadioConfig(range_m=4.0))
+    )
+    s = fly_in_process(m, tmp_path / "run").summary
+    sim, _ = fly_log(m)
+    check_figures(s)
+    lost = {
+        who: f["network"]["gamma_dropped_by_range"]
+        / (f["network"]["gamma_dropped_by_range"] + f["network"]["gamma_received"])
+        for who, f in (("run", s), ("sim", sim))
+    }
+    assert abs(lost["run"] - lost["sim"]) < 0.05 and lost["run"] > 0.3, lost
+    assert abs(s["passage_spread_s"] - sim["passage_spread_s"]) < 0.02
+    assert s["gamma_spread_final"] < 1e-3
+
+
 def test_half_loss_200_ms_delay_and_a_session_closed_and_reopened(tmp_path):
     """square_swap_faults: 50 % loss, 200 ms delay, the dropouts, C's session closed at t = 4 s
     and reopened at t = 6 s: the fleet still arrives together, and C's neighbours use its

@@ -466,3 +466,34 @@ def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(tm
         assert again["vehicles"][name]["arrival_time_s"] == v["arrival_time_s"]
     # the columns a sweep keeps are all the summary reads
     assert summary(dataclasses.replace(back, num={c: back.num[c] for c in LOG_COLUMNS})) == again
+
+
+def test_a_range_radio_drops_the_links_with_distance_and_the_fleet_keeps_together(tmp_path):
+    """``[network] model = "range"``, range 4 m: square_swap's neighbours start and end 5 m
+    apart (31 % of the messages get through there) and pass within 2.3 m of each other in the
+    middle, so the links come up and go down again; the consensus still holds the fleet as
+    the scripted network does (measured: passage spread 0.002 s both, 1,669 of 2,872 messages
+    lost to the range; with the dropout mission's schedule and loss on top 0.144 s against
+    0.113 s)."""
+    import dataclasses
+
+    from gcs.mission.schema import RadioConfig
+
+    m = mission("square_swap")
+    ranged = dataclasses.replace(
+        m, network=dataclasses.replace(m.network, radio=RadioConfig(range_m=4.0))
+    )
+    s, log = fly_log(ranged)
+    scripted, _ = fly_log(m)
+    assert s["status"] == "completed"
+    net = s["network"]
+    assert 0.3 < net["gamma_dropped_by_range"] / (net["gamma_sent"] * 2) < 0.8
+    assert net["gamma_dropped_by_range"] == net["gamma_dropped"]
+    # the links as they were: A-B out of range at the start and the end, in range mid-flight
+    a = log.names.index("A")
+    up = [("B" in log.links_up[k][a].split("+")) for k in range(len(log.t))]
+    at = {tt: up[int(np.argmin(np.abs(log.t - tt)))] for tt in (0.5, 6.0, 11.5)}
+    assert at == {0.5: False, 6.0: True, 11.5: False}, at
+    for key, tol in (("passage_spread_s", 0.01), ("arrival_spread_s", 0.05)):
+        assert abs(s[key] - scripted[key]) < tol, (key, s[key], scripted[key])
+    assert s["gamma_spread_final"] < 1e-3 and s["min_separation_m"] > 2.0
