@@ -237,7 +237,7 @@ def _network(t: _Table, names: list[str]) -> NetworkConfig:
     radio = None
     if model == "range":
         radio = RadioConfig(
-            range_m=t.number("range_m", 50.0, minimum=0.0, strict_min=True),
+            range_m=t.number("range_m", minimum=0.0, strict_min=True),
             path_loss_exponent=t.number("path_loss_exponent", 2.0, minimum=1.0, maximum=6.0),
             shadowing_db=t.number("shadowing_db", 4.0, minimum=0.0, strict_min=True, maximum=20.0),
         )

@@ -209,12 +209,14 @@ class RadioConfig:
     Phi(10 eta log10(range_m / d) / shadowing_db) (gcs.network.radio), on top of the
     schedule and the loss."""
 
-    range_m: float = 50.0
-    """Where half the messages get through, m."""
+    range_m: float
+    """Where half the messages get through, m: the radio's own (power, antennas), no default."""
     path_loss_exponent: float = 2.0
-    """eta of the log-distance path loss: 2 in free space (a drone's line of sight)."""
+    """eta of the log-distance path loss: 2.01 measured for 802.11 between small UAVs over an
+    open field (gcs.network.radio)."""
     shadowing_db: float = 4.0
-    """sigma of the log-normal shadowing, dB: how gradual the edge of the range is."""
+    """sigma of the log-normal shadowing, dB, how gradual the edge of the range is: 2.8-5.3
+    measured over suburban and open fields (gcs.network.radio)."""
 
 
 @dataclass(frozen=True)

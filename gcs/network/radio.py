@@ -9,9 +9,13 @@ deviation sigma, and a message gets through when it is above the receiver's thre
 
     P(received | d) = Phi(10 eta log10(range_m / d) / sigma),
 
-with range_m the distance at which half get through. The defaults are stated, not measured
-here: eta = 2 (free space: drones in each other's line of sight) and sigma = 4 dB (a gradual
-edge: 90 % at 0.55 range_m, 10 % at 1.8 range_m).
+with range_m the distance at which half get through. The defaults are from measurements of
+UAV links, as tabulated in "Autonomous Airborne Wireless Networks" (Wiley-IEEE, 2021, Table
+2.2, "Measurement campaigns to characterize the path loss and large-scale AG propagation
+fading"): eta = 2.0, as Yanmaz et al. measured for 802.11 between small UAVs over an open
+field (2.01), and sigma = 4 dB, within the 2.8-5.3 dB that Khawaja et al. measured over
+suburban and open fields; the edge is then gradual: 90 % get through at 0.55 range_m, 10 %
+at 1.8 range_m. range_m itself is the radio's (power, antennas, rate): it has no default.
 
 Where the vehicles are: at the sender's gamma, each on its own path (x_d_i(gamma_j) and
 x_d_j(gamma_j)). That is where the paths put them when the fleet keeps together, it is what

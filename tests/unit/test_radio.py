@@ -61,12 +61,14 @@ def test_range_keys_need_the_range_model_and_are_checked(tmp_path):
         ("range_m = 5.0\n", "network.range_m"),
         ('model = "radio"\n', "network.model"),
         ('model = "range"\nrange_m = 0.0\n', "network.range_m"),
-        ('model = "range"\nshadowing_db = 0.0\n', "network.shadowing_db"),
+        ('model = "range"\nrange_m = 9.0\nshadowing_db = 0.0\n', "network.shadowing_db"),
     ):
         p = tmp_path / "m.toml"
         p.write_text(base.replace("[network]\n", "[network]\n" + extra))
         with pytest.raises(MissionError, match=key.replace(".", r"\.")):
             load_mission(p)
     p.write_text(base.replace("[network]\n", '[network]\nmodel = "range"\n'))
-    radio = load_mission(p).network.radio
-    assert radio == RadioConfig()  # 50 m, eta 2, 4 dB
+    with pytest.raises(MissionError, match=r"network\.range_m.*required"):
+        load_mission(p)  # the radio's own: no default
+    p.write_text(base.replace("[network]\n", '[network]\nmodel = "range"\nrange_m = 30.0\n'))
+    assert load_mission(p).network.radio == RadioConfig(30.0, 2.0, 4.0)
