@@ -293,6 +293,41 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
     }
 
 
+def _network_lines(r: dict[str, Any]) -> list[str]:
+    """The report's links: eq 19's excitation and eq 33's bound, the consensus, the topology
+    advice, the range radio."""
+    lines = ["link schedule, persistency of excitation (eq 19) and rate bound (eq 33):"]
+    for pe in r["persistency_of_excitation"]:
+        lines.append(
+            f"  T = {pe['T_s']:5.1f} s  mu = {pe['mu']:8.4f}  "
+            f"lambda_TC < {pe['lambda_tc_bound']:.3e} 1/s"
+            f"  (worst window from t = {pe['worst_window_start_s']:.2f} s)"
+        )
+    b = r["best_lambda_tc_bound"]
+    if b:
+        lines.append(
+            f"  best bound: lambda_TC < {b['lambda_tc_bound']:.3e} 1/s with T = {b['T_s']:g} s"
+        )
+    cs = r["consensus"]
+    if cs:
+        lines.append(
+            f"consensus (eq 29's disagreement modes): lambda_2 {cs['lambda_2_base']:.4f} "
+            f"({cs['lambda_2_mean']:.4f} over the dropouts), slowest mode decays at "
+            f"{cs['slowest_rate_per_s']:.3f} 1/s: settles in {cs['settling_s']:.1f} s"
+        )
+        lines += format_advice(cs["advice"])
+    rr = r.get("radio")
+    if rr:
+        weak = sorted(rr["link_in_range_share"].items(), key=lambda kv: kv[1])[:6]
+        lines.append(
+            f"radio (range {rr['range_m']:g} m, at equal gamma): the links in range connect "
+            f"the fleet {100 * rr['connected_share']:.0f} % of the flight; least in range: "
+            + ", ".join(f"{k} {100 * v:.0f} %" for k, v in weak)
+            + (f"; never: {', '.join(rr['never_in_range'])}" if rr["never_in_range"] else "")
+        )
+    return lines
+
+
 def format_report(r: dict[str, Any]) -> str:
     c = r["coordination"]
     lines = [
@@ -333,35 +368,7 @@ def format_report(r: dict[str, Any]) -> str:
             else "VIOLATED: some Psi(R~(0)) >= 1"
         )
     )
-    lines.append("link schedule, persistency of excitation (eq 19) and rate bound (eq 33):")
-    for pe in r["persistency_of_excitation"]:
-        lines.append(
-            f"  T = {pe['T_s']:5.1f} s  mu = {pe['mu']:8.4f}  "
-            f"lambda_TC < {pe['lambda_tc_bound']:.3e} 1/s"
-            f"  (worst window from t = {pe['worst_window_start_s']:.2f} s)"
-        )
-    b = r["best_lambda_tc_bound"]
-    if b:
-        lines.append(
-            f"  best bound: lambda_TC < {b['lambda_tc_bound']:.3e} 1/s with T = {b['T_s']:g} s"
-        )
-    cs = r["consensus"]
-    if cs:
-        lines.append(
-            f"consensus (eq 29's disagreement modes): lambda_2 {cs['lambda_2_base']:.4f} "
-            f"({cs['lambda_2_mean']:.4f} over the dropouts), slowest mode decays at "
-            f"{cs['slowest_rate_per_s']:.3f} 1/s: settles in {cs['settling_s']:.1f} s"
-        )
-        lines += format_advice(cs["advice"])
-    rr = r.get("radio")
-    if rr:
-        weak = sorted(rr["link_in_range_share"].items(), key=lambda kv: kv[1])[:6]
-        lines.append(
-            f"radio (range {rr['range_m']:g} m, at equal gamma): the links in range connect "
-            f"the fleet {100 * rr['connected_share']:.0f} % of the flight; least in range: "
-            + ", ".join(f"{k} {100 * v:.0f} %" for k, v in weak)
-            + (f"; never: {', '.join(rr['never_in_range'])}" if rr["never_in_range"] else "")
-        )
+    lines += _network_lines(r)
     sc = r["schedule"]
     line = f"schedule: {sc['schedule']}, nominal arrival {sc['nominal_arrival_s']:.2f} s"
     if "catch_up_gamma_dot" in sc:
