@@ -108,6 +108,7 @@ class RunRecord:
             "process": process_figures(),
             "vehicles_lost": dict(watch.lost),
             "vehicles_held": dict(watch.held),
+            "vehicle_events": watch.event_records(),
             "fleet_held": None
             if hold is None
             else {

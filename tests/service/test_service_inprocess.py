@@ -231,6 +231,9 @@ def test_a_simulator_that_ends_mid_flight_is_lost_at_once_and_named(tmp_path):
     assert why.startswith("its vehicle-sim (instance 2) ended with code -9, at mission t = 1.0")
     assert f"vehicle C lost: {why}" in run.said
     assert_completed_but_for(s, "C")
+    (e,) = s["vehicle_events"]  # the typed event behind the line and the summary
+    assert (e["vehicle"], e["kind"], e["held"], e["why"]) == ("C", "process_ended", False, why)
+    assert 1.0 <= e["t"] < 1.2
 
 
 def test_a_silent_vehicle_is_lost_after_its_timeout_and_the_rest_complete(tmp_path):
@@ -265,6 +268,7 @@ def test_a_restarted_vehicle_is_reported_and_held_not_flown_again(tmp_path):
     s = run.summary
     assert_completed_but_for(s, "C")
     assert list(s["vehicles_held"]) == ["C"] and "restarted" in s["vehicles_held"]["C"]
+    assert [e["kind"] for e in s["vehicle_events"]] == ["restarted"]
     assert any(ln.startswith("vehicle C held out of the coordinated phase") for ln in run.said)
     assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
     phases = c_phases(tmp_path / "run")
@@ -285,6 +289,10 @@ def test_a_vehicle_that_answers_again_after_its_loss_is_held(tmp_path):
     assert_completed_but_for(s, "C")
     assert list(s["vehicles_lost"]) == ["C"] and list(s["vehicles_held"]) == ["C"]
     assert "answered again" in s["vehicles_held"]["C"]
+    events = [(e["vehicle"], e["kind"], e["held"]) for e in s["vehicle_events"]]
+    assert events == [("C", "silent", False), ("C", "answered_again", True)], events
+    lost_at, back_at = (e["t"] for e in s["vehicle_events"])
+    assert 4.0 <= lost_at < back_at <= 6.5  # frozen at 3 s for 3 s, its timeout 1 s
     phases = c_phases(tmp_path / "run")
     k = phases.index("held")
     assert "lost" in phases[:k] and set(phases[k:]) == {"held"}
@@ -313,6 +321,7 @@ def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
     assert why.startswith("left OFFBOARD for AUTO at mission t = "), why
     assert f"vehicle C held out of the coordinated phase: {why}" in run.said
     assert list(s["vehicles_held"]) == ["C"] and not s["vehicles_lost"]
+    assert [e["kind"] for e in s["vehicle_events"]] == ["left_offboard"]
     assert_completed_but_for(s, "C")
     assert s["figures_over"] == ["A", "B", "D"] and s["arrival_spread_s"] < 0.1
 
