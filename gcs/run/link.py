@@ -12,13 +12,11 @@ import asyncio
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.so3 import quat_to_rot
 from gcs.mavlink.channel import Channel
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.conventions import firmware_text
@@ -28,13 +26,13 @@ from gcs.mavlink.px4_streams import PX4_ONBOARD_EXTRAS
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from gcs.run.bootwatch import BootWatch
 from gcs.run.link_requests import LinkError, RequestLink
+from gcs.run.odometry import Odometry, odometry_row
 from gcs.run.truth import TruthFeed
 
 __all__ = ["VehicleLink", "Odometry", "LinkError"]
 
 GCS_SYSID = 255
 GCS_COMPID = 190
-MAV_FRAME_BODY_FRD = 12
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 SET_ATTITUDE_TARGET = mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
@@ -42,27 +40,6 @@ IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
 """SET_ATTITUDE_TARGET's q where type_mask ignores the attitude (body rates only)."""
 HOT_OUT = HotEncoder([mavlink2.MAVLink_set_attitude_target_message])
 """What the ground sends hundreds of times a second, framed without pymavlink's objects."""
-
-
-@dataclass(frozen=True)
-class Odometry:
-    pos_ned: NDArray[np.float64]
-    vel_ned: NDArray[np.float64]
-    q_ned_frd: NDArray[np.float64]
-    rates_frd: NDArray[np.float64]
-    time_usec: int
-    arrival: float
-    """Local clock when its datagram arrived, s."""
-
-    @classmethod
-    def from_row(cls, row: tuple[float, ...], time_usec: int, arrival: float) -> Odometry:
-        a = np.array(row, dtype=float)
-        return cls(a[0:3], a[3:6], a[6:10], a[10:13], time_usec, arrival)
-
-
-def _rotate(q: tuple[float, ...], v: tuple[float, ...]) -> tuple[float, ...]:
-    """R(q) v: FRD -> NED for a unit quaternion (w, x, y, z)."""
-    return tuple(float(c) for c in quat_to_rot(np.array(q)) @ np.array(v))
 
 
 class VehicleLink(RequestLink):
@@ -223,15 +200,11 @@ class VehicleLink(RequestLink):
     ) -> None:
         """pose: x y z (NED) and q (NED -> FRD); vel in NED, or in FRD when ``child_frame`` is
         BODY_FRD (PX4); plain floats, checked without numpy (this runs for every sample)."""
-        vals = (*pose, *vel, *rates)
-        qn = math.sqrt(pose[3] ** 2 + pose[4] ** 2 + pose[5] ** 2 + pose[6] ** 2)
-        if not all(math.isfinite(x) for x in vals) or qn < 0.5:
+        row = odometry_row(pose, vel, rates, child_frame)
+        if row is None:
             self.errors("invalid odometry", "non-finite or zero quaternion")
             return
-        q = tuple(c / qn for c in pose[3:])
-        if child_frame == MAV_FRAME_BODY_FRD:
-            vel = _rotate(q, vel)
-        self.odometry_row = (*pose[:3], *vel, *q, *rates)
+        self.odometry_row = row
         self.odometry_usec = time_usec
         self.odometry_at = now
         self.odometry_count += 1

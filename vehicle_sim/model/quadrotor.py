@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 from vehicle_sim.model.disturbances import DisturbanceWindow, external_forces, held
 from vehicle_sim.model.estimator import EstimatorModel
 from vehicle_sim.model.params import AUTOPILOTS, GRAVITY, QuadParams
-from vehicle_sim.model.rate_loop import RateLoop
+from vehicle_sim.model.rate_loop import RateLoop, sih_allocation
 from vehicle_sim.model.rotation import body_z, cross_rows, quat_rate
 from vehicle_sim.model.tracking import TrackingBounds, TrackingRecord
 
@@ -89,7 +89,7 @@ class QuadrotorFleet:
         self._inv_tau_motor = 1.0 / np.array([p.motor_tau_s for p in params])
         self._inv_tau_ap = 1.0 / np.array([p.autopilot_tau_s for p in params])
         self._k_w = np.array([p.angular_damping_n_m_s for p in params])
-        alloc = np.stack([_allocation(p) for p in params])  # (N, 4, 4)
+        alloc = np.stack([sih_allocation(p) for p in params])  # (N, 4, 4)
         self._alloc_t = np.ascontiguousarray(alloc[:, 1:, :].transpose(1, 2, 0))  # (3, 4, N)
         self._mix_t = np.ascontiguousarray(np.linalg.inv(alloc)[:, :, 1:].transpose(1, 2, 0))
         self._is_rate = self.kind == RATE_LOOP
@@ -393,16 +393,3 @@ class QuadrotorFleet:
         err[:3] = np.abs(self._cmd_rates - self._s[OMEGA])
         err[3] = np.abs(self._cmd_thrust * self.f_max - self.thrust_n())
         self._tracking.add(flying, n_flying, err)
-
-
-def _allocation(p: QuadParams) -> Array:
-    """[T, tau_x, tau_y, tau_z] = B [T1..T4] of SIH's quadrotor (FRD body, rotor thrusts in N).
-
-    PX4's quad-X order: rotor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right
-    CW; roll L_ROLL (-T1 + T2 + T3 - T4), pitch L_PITCH (T1 - T2 + T3 - T4), yaw
-    (Q_MAX / T_MAX) (T1 + T2 - T3 - T4).
-    """
-    roll = p.roll_arm_m * np.array([-1.0, 1.0, 1.0, -1.0])
-    pitch = p.pitch_arm_m * np.array([1.0, -1.0, 1.0, -1.0])
-    yaw = p.yaw_moment_coeff_m * np.array([1.0, 1.0, -1.0, -1.0])
-    return np.stack([np.ones(4), roll, pitch, yaw])

@@ -19,7 +19,7 @@ from vehicle_sim.model.rotation import mat_rows
 
 Array = NDArray[np.float64]
 
-__all__ = ["RateLoop"]
+__all__ = ["RateLoop", "sih_allocation"]
 
 # PX4's control allocator for its quad-X airframe (CA_ROTOR* of airframe 10040), normalized as
 # ControlAllocationPseudoInverse does (roll and pitch by the same scale, yaw by its largest
@@ -128,3 +128,16 @@ class RateLoop:
         base = np.where(thrust <= 0.0, 0.0, base)
         u = np.minimum(np.maximum(base + diff, 0.0), 1.0)
         return u * self.t_rotor_max
+
+
+def sih_allocation(p: QuadParams) -> Array:
+    """[T, tau_x, tau_y, tau_z] = B [T1..T4] of SIH's quadrotor (FRD body, rotor thrusts in N).
+
+    PX4's quad-X order: rotor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right
+    CW; roll L_ROLL (-T1 + T2 + T3 - T4), pitch L_PITCH (T1 - T2 + T3 - T4), yaw
+    (Q_MAX / T_MAX) (T1 + T2 - T3 - T4).
+    """
+    roll = p.roll_arm_m * np.array([-1.0, 1.0, 1.0, -1.0])
+    pitch = p.pitch_arm_m * np.array([1.0, -1.0, 1.0, -1.0])
+    yaw = p.yaw_moment_coeff_m * np.array([1.0, 1.0, -1.0, -1.0])
+    return np.stack([np.ones(4), roll, pitch, yaw])
