@@ -14,15 +14,13 @@ import numpy as np
 
 from gcs.control.analysis import (
     closest_approach,
-    consensus_settling,
     initial_attitude_psi,
     path_bounds,
     persistency_of_excitation,
     schedule_prediction,
 )
-from gcs.control.coordination import delay_scale, laplacian
 from gcs.fleet.plan import FlightPlan, build_plan
-from gcs.link_advice import format_advice, link_advice
+from gcs.link_advice import consensus_report, format_advice
 from gcs.mission.errors import MissionError
 from gcs.mission.schema import Mission
 from gcs.network.radio import RangeRadio, RangeSchedule, range_report
@@ -159,42 +157,39 @@ def _schedule_report(m: Mission, plan: FlightPlan, warnings: list[str]) -> dict[
     return report
 
 
-def _consensus_report(
-    m: Mission,
-    plan: FlightPlan,
-    sched: LinkSchedule,
-    warnings: list[str],
-    settle_within_s: float | None = None,
-) -> dict[str, Any] | None:
-    """How fast eq 29's consensus settles on the mission's graph, from the Laplacian averaged
-    over the link schedule (dropouts, session outages; message loss is left out: with
-    extrapolation a lossy link still counts as up) and the delay scaling at the network's delay
-    plus half the gamma period (:func:`consensus_settling`); a warning when it is slower than
-    the mission is long."""
-    n = len(plan.names)
-    if n < 2 or m.coordination.mode != "tcpf":
-        return None
-    c = m.coordination
-    times = np.arange(0.0, m.mission.duration_s, 0.01)
-    L_mean = sum(laplacian(sched.adjacency(float(t))) for t in times) / len(times)
-    tau = m.network.delay_s + 0.5 / c.gamma_rate_hz
-    scale = float(delay_scale(np.array([tau]), plan.params.tc)[0])
-    r = consensus_settling(np.asarray(L_mean), plan.params.tc, scale)
-    base = consensus_settling(laplacian(sched.base), plan.params.tc, scale)
-    if r.settling_s > m.mission.duration_s:
-        warnings.append(
-            f"the consensus settles in {r.settling_s:.0f} s (lambda_2 = {r.lambda_2:.4f} over "
-            f"the dropouts), longer than duration_s = {m.mission.duration_s:g} s: a "
-            "disagreement (a vehicle held back, a dropout) is not made up before the end; "
-            "add links (lambda_2 grows with them) or fly a longer mission"
-        )
+def _closeness_warnings(
+    m: Mission, names: list[str], d: float, i: int, j: int, g: float
+) -> list[str]:
+    """Two paths closer at equal gamma than the mission's separation, or its keep-apart."""
+    near = f"paths {names[i]} and {names[j]} come within {d:.2f} m of each other at equal gamma "
+    near += f"({g:.2f} s), below"
+    keep = m.mission.keep_apart_distance_m
+    if len(names) > 1 and d < m.mission.min_separation_m:
+        return [
+            f"{near} mission.min_separation_m {m.mission.min_separation_m:g} m: the "
+            "fleet flies that close when it keeps together"
+        ]
+    if len(names) > 1 and d < keep:
+        return [
+            f"{near} the keep-apart distance {keep:g} m (mission.keep_apart_m): the "
+            "barrier will brake the vehicles off their schedule where they do"
+        ]
+    return []
+
+
+def _path_rows(m: Mission, plan: FlightPlan, bounds: Any, psi0: Any) -> dict[str, Any]:
+    """Each path's length, bounds (eqs 5, 6), thrust needed (eq 9) and Psi(R~(0)) (eq 34)."""
     return {
-        "lambda_2_base": base.lambda_2,
-        "lambda_2_mean": r.lambda_2,
-        "slowest_rate_per_s": r.rate,
-        "settling_s": r.settling_s,
-        "delay_scale": scale,
-        "advice": link_advice(m, plan, sched, np.asarray(L_mean), scale, settle_within_s),
+        name: {
+            "kind": m.vehicles[k].path.kind,
+            "length_m": float(bounds.length_m[k]),
+            "b1_m_s": float(bounds.b1[k]),
+            "b2_m_s2": float(bounds.b2[k]),
+            "thrust_needed_n": float(bounds.thrust_needed_n[k]),
+            "max_thrust_n": float(plan.params.f_max[k]),
+            "psi_R0": float(psi0[k]),
+        }
+        for k, name in enumerate(plan.names)
     }
 
 
@@ -208,7 +203,7 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
     d, i, j, g = closest_approach(plan.paths) if n > 1 else (float("nan"), 0, 0, 0.0)
     start = np.column_stack([plan.initial_enu[:, :2], plan.paths.start_points()[:, 2]])
     psi0 = initial_attitude_psi(plan.paths, start, plan.params.k_x, plan.mass, plan.params.psi_d)
-    sched: Any = LinkSchedule(names, m.network)
+    sched: LinkSchedule | RangeSchedule = LinkSchedule(names, m.network)
     radio = m.network.radio
     if radio is not None:  # model = "range": the links the paths keep at equal gamma
         sched = RangeSchedule(sched, RangeRadio(plan.paths, radio))
@@ -217,22 +212,10 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
     pe = persistency_of_excitation(sched.adjacency, n, horizon, windows)
     best = max(pe, key=lambda r: r.lambda_tc_bound) if pe else None
     c = m.coordination
-    warnings: list[str] = []
-    near = f"paths {names[i]} and {names[j]} come within {d:.2f} m of each other at equal gamma "
-    near += f"({g:.2f} s), below"
+    warnings = _closeness_warnings(m, names, d, i, j, g)
     keep = m.mission.keep_apart_distance_m
-    if n > 1 and d < m.mission.min_separation_m:
-        warnings.append(
-            f"{near} mission.min_separation_m {m.mission.min_separation_m:g} m: the "
-            "fleet flies that close when it keeps together"
-        )
-    elif n > 1 and d < keep:
-        warnings.append(
-            f"{near} the keep-apart distance {keep:g} m (mission.keep_apart_m): the "
-            "barrier will brake the vehicles off their schedule where they do"
-        )
     schedule = _schedule_report(m, plan, warnings)
-    consensus = _consensus_report(m, plan, sched, warnings, settle_within_s)
+    consensus = consensus_report(m, plan, sched, warnings, settle_within_s)
     return {
         "mission": m.mission.name,
         "file": m.file,
@@ -247,18 +230,7 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
             "alpha_scale": c.alpha_scale,
             "gamma_dot_bounds": [c.gamma_dot_min, c.gamma_dot_max],
         },
-        "paths": {
-            name: {
-                "kind": m.vehicles[k].path.kind,
-                "length_m": float(bounds.length_m[k]),
-                "b1_m_s": float(bounds.b1[k]),
-                "b2_m_s2": float(bounds.b2[k]),
-                "thrust_needed_n": float(bounds.thrust_needed_n[k]),
-                "max_thrust_n": float(plan.params.f_max[k]),
-                "psi_R0": float(psi0[k]),
-            }
-            for k, name in enumerate(names)
-        },
+        "paths": _path_rows(m, plan, bounds, psi0),
         "b1_sum": float(bounds.b1.sum()),
         "b2_sum": float(bounds.b2.sum()),
         "closest_approach": {

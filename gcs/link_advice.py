@@ -1,5 +1,6 @@
-"""``gcs check``'s topology advice: the links to add to a mission's graph so that eq 29's
-consensus settles within a target (gcs.control.topology, the greedy lambda_2 growth of Ghosh
+"""``gcs check``'s consensus: how fast eq 29 settles on the mission's graph
+(:func:`consensus_report`), and its topology advice: the links to add so that it settles within
+a target (gcs.control.topology, the greedy lambda_2 growth of Ghosh
 and Boyd), what a faster gamma rate alone would do, and the mission file with the links added
 (``gcs check --advise-out FILE``).
 
@@ -19,14 +20,22 @@ from typing import Any
 import numpy as np
 
 from gcs.control.analysis import consensus_settling
-from gcs.control.coordination import delay_scale
+from gcs.control.coordination import delay_scale, laplacian
 from gcs.control.so3 import Array
 from gcs.control.topology import advise_links
 from gcs.fleet.plan import FlightPlan
 from gcs.mission.schema import Mission
+from gcs.network.radio import RangeSchedule
 from gcs.network.schedule import LinkSchedule
 
-__all__ = ["link_advice", "default_target_s", "format_advice", "with_links", "write_advised"]
+__all__ = [
+    "consensus_report",
+    "link_advice",
+    "default_target_s",
+    "format_advice",
+    "with_links",
+    "write_advised",
+]
 
 
 def default_target_s(m: Mission) -> float:
@@ -37,7 +46,7 @@ def default_target_s(m: Mission) -> float:
 def link_advice(
     m: Mission,
     plan: FlightPlan,
-    sched: LinkSchedule,
+    sched: LinkSchedule | RangeSchedule,
     L_mean: Array,
     scale: float,
     target_s: float | None,
@@ -103,3 +112,42 @@ def with_links(text: str, links: list[list[str]]) -> str:
 
 def write_advised(mission_path: str, out: str, links: list[list[str]]) -> None:
     Path(out).write_text(with_links(Path(mission_path).read_text(), links))
+
+
+def consensus_report(
+    m: Mission,
+    plan: FlightPlan,
+    sched: LinkSchedule | RangeSchedule,
+    warnings: list[str],
+    settle_within_s: float | None = None,
+) -> dict[str, Any] | None:
+    """How fast eq 29's consensus settles on the mission's graph, from the Laplacian averaged
+    over the link schedule (dropouts, session outages; message loss is left out: with
+    extrapolation a lossy link still counts as up) and the delay scaling at the network's delay
+    plus half the gamma period (:func:`consensus_settling`); a warning when it is slower than
+    the mission is long."""
+    n = len(plan.names)
+    if n < 2 or m.coordination.mode != "tcpf":
+        return None
+    c = m.coordination
+    times = np.arange(0.0, m.mission.duration_s, 0.01)
+    L_mean = sum(laplacian(sched.adjacency(float(t))) for t in times) / len(times)
+    tau = m.network.delay_s + 0.5 / c.gamma_rate_hz
+    scale = float(delay_scale(np.array([tau]), plan.params.tc)[0])
+    r = consensus_settling(np.asarray(L_mean), plan.params.tc, scale)
+    base = consensus_settling(laplacian(sched.base), plan.params.tc, scale)
+    if r.settling_s > m.mission.duration_s:
+        warnings.append(
+            f"the consensus settles in {r.settling_s:.0f} s (lambda_2 = {r.lambda_2:.4f} over "
+            f"the dropouts), longer than duration_s = {m.mission.duration_s:g} s: a "
+            "disagreement (a vehicle held back, a dropout) is not made up before the end; "
+            "add links (lambda_2 grows with them) or fly a longer mission"
+        )
+    return {
+        "lambda_2_base": base.lambda_2,
+        "lambda_2_mean": r.lambda_2,
+        "slowest_rate_per_s": r.rate,
+        "settling_s": r.settling_s,
+        "delay_scale": scale,
+        "advice": link_advice(m, plan, sched, np.asarray(L_mean), scale, settle_within_s),
+    }
