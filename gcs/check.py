@@ -203,10 +203,11 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
     d, i, j, g = closest_approach(plan.paths) if n > 1 else (float("nan"), 0, 0, 0.0)
     start = np.column_stack([plan.initial_enu[:, :2], plan.paths.start_points()[:, 2]])
     psi0 = initial_attitude_psi(plan.paths, start, plan.params.k_x, plan.mass, plan.params.psi_d)
-    sched: LinkSchedule | RangeSchedule = LinkSchedule(names, m.network)
+    scripted = LinkSchedule(names, m.network)
     radio = m.network.radio
-    if radio is not None:  # model = "range": the links the paths keep at equal gamma
-        sched = RangeSchedule(sched, RangeRadio(plan.paths, radio))
+    # model = "range": the links the paths keep at equal gamma
+    ranged = None if radio is None else RangeSchedule(scripted, RangeRadio(plan.paths, radio))
+    sched = scripted if ranged is None else ranged
     horizon = m.mission.duration_s
     windows = [T for T in PE_WINDOWS_S if horizon >= T]
     pe = persistency_of_excitation(sched.adjacency, n, horizon, windows)
@@ -260,7 +261,7 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
         },
         "schedule": schedule,
         "consensus": consensus,
-        "radio": range_report(sched, horizon) if radio is not None else None,
+        "radio": None if ranged is None else range_report(ranged, horizon),
         "warnings": warnings,
     }
 
