@@ -232,15 +232,8 @@ def build_summary(
 ) -> dict[str, Any]:
     names = log.names
     t = log.t
-    coord_rows = np.any(log.phase == "coordinated", axis=1)
-    out_of_graph = np.isin(log.phase, ("lost", "held"))
-    rows = Rows(
-        coord_rows,
-        np.all((log.phase == "hold") | out_of_graph, axis=1) & ~coord_rows,
-        (log.phase == "coordinated") & (t >= SETTLED_FROM_S)[:, None],
-        ~np.any(out_of_graph, axis=0),
-        t >= 0.0,
-    )
+    rows = Rows.of(log)
+    coord_rows = rows.coord
     flown = rows.flown
     radius = section.arrival_radius_m
     tr = track_figures(
@@ -258,20 +251,21 @@ def build_summary(
     landed_after = _landed_after(log)
     gamma_spread_final, final_k = _final_figures(log, rows)
     final_err = tr.dist_end[final_k] if final_k is not None else np.full(len(names), np.nan)
-    vehicles: dict[str, Any] = {}
-    for i, n in enumerate(names):
-        vehicles[n] = {
-            "arrival_time_s": _none_if_nan(float(arrivals[i])),
-            "schedule_slip_s": _none_if_nan(float(arrivals[i] - nominal[i])),
-            "final_position_error_m": _none_if_nan(float(final_err[i])),
-            "rms_position_error_m": _none_if_nan(float(rms_ex[i])),
-            "max_position_error_settled_m": _none_if_nan(float(max_ex_settled[i])),
-            "gamma_dot_min_settled": _none_if_nan(float(gd_min_settled[i])),
-            "landed_after_s": _none_if_nan(float(landed_after[i])),
-            "kept_apart_s": float(kept_s[i]),
-        }
-        if vehicle_extra and n in vehicle_extra:
-            vehicles[n].update(vehicle_extra[n])
+    per_vehicle = {
+        "arrival_time_s": arrivals,
+        "schedule_slip_s": arrivals - nominal,
+        "final_position_error_m": final_err,
+        "rms_position_error_m": rms_ex,
+        "max_position_error_settled_m": max_ex_settled,
+        "gamma_dot_min_settled": gd_min_settled,
+        "landed_after_s": landed_after,
+    }
+    vehicles = {
+        n: {k: _none_if_nan(float(a[i])) for k, a in per_vehicle.items()}
+        | {"kept_apart_s": float(kept_s[i])}
+        | (vehicle_extra or {}).get(n, {})
+        for i, n in enumerate(names)
+    }
     out: dict[str, Any] = {
         "status": "degraded" if status == "completed" and warnings else status,
         "warnings": warnings,

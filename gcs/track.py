@@ -174,6 +174,18 @@ class Rows:
     after0: NDArray[np.bool_]
     """(T,) t >= 0."""
 
+    @classmethod
+    def of(cls, log: FlightLog) -> Rows:
+        coord = np.any(log.phase == "coordinated", axis=1)
+        out_of_graph = np.isin(log.phase, ("lost", "held"))
+        return cls(
+            coord,
+            np.all((log.phase == "hold") | out_of_graph, axis=1) & ~coord,
+            (log.phase == "coordinated") & (log.t >= SETTLED_FROM_S)[:, None],
+            ~np.any(out_of_graph, axis=0),
+            log.t >= 0.0,
+        )
+
 
 @dataclass(frozen=True)
 class Track:
