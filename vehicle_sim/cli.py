@@ -141,6 +141,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bind-port", type=int, help="UDP port of the first instance (14580+instance)")
     p.add_argument("--remote-host", default="127.0.0.1")
     p.add_argument("--remote-port", type=int, help="ground port of the first instance (14540+i)")
+    _add_link_args(p)
+    p.add_argument(
+        "--exit-when-orphaned",
+        type=int,
+        metavar="PID",
+        help="end once the process PID that started this one is gone and every vehicle is "
+        "disarmed (PX4's offboard-loss failsafe lands them; at the latest "
+        f"{ORPHAN_MAX_S:g} s after): gcs run passes its own",
+    )
+    _add_vehicle_args(p)
+    p.add_argument("--signing-key-file", help="MAVLink 2 signing key: a file of 64 hex digits")
+    p.add_argument(
+        "--signing-key-env", help="... or the name of an environment variable holding it"
+    )
+    p.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="stay at normal priority (by default it asks for SCHED_FIFO, or nice -10, where "
+        "the system allows, as PX4 SITL's threads do and as gcs run's loop does)",
+    )
+    p.add_argument("--log-level", default="WARNING")
+    return p
+
+
+def _add_link_args(p: argparse.ArgumentParser) -> None:
+    """The GCS link beside the API link, and the API link's impairment and endpoint."""
     p.add_argument(
         "--gcs-bind-port",
         type=int,
@@ -173,14 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
         "for the ground), udpin://ADDR:PORT (the ground sends first), udp://HOST:PORT; the "
         "instances are told apart by system id, as on a telemetry radio",
     )
-    p.add_argument(
-        "--exit-when-orphaned",
-        type=int,
-        metavar="PID",
-        help="end once the process PID that started this one is gone and every vehicle is "
-        "disarmed (PX4's offboard-loss failsafe lands them; at the latest "
-        f"{ORPHAN_MAX_S:g} s after): gcs run passes its own",
-    )
+
+
+def _add_vehicle_args(p: argparse.ArgumentParser) -> None:
+    """The vehicle: its config file, its facts (gcs.vehicle_spec), where it starts, its physics."""
     p.add_argument("--config", help="TOML file: [vehicle], [[instances]], [[disturbances]]")
     for f in FACTS:  # the mission's [vehicle] keys, as gcs.vehicle_spec defines them
         if f.choices:
@@ -217,18 +239,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="seed of the estimator model's errors for the first instance (default: the "
         "instance number; instance k of the process gets seed + k)",
     )
-    p.add_argument("--signing-key-file", help="MAVLink 2 signing key: a file of 64 hex digits")
-    p.add_argument(
-        "--signing-key-env", help="... or the name of an environment variable holding it"
-    )
-    p.add_argument(
-        "--no-realtime",
-        action="store_true",
-        help="stay at normal priority (by default it asks for SCHED_FIFO, or nice -10, where "
-        "the system allows, as PX4 SITL's threads do and as gcs run's loop does)",
-    )
-    p.add_argument("--log-level", default="WARNING")
-    return p
 
 
 def _validate(args: argparse.Namespace) -> None:

@@ -45,6 +45,44 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "file, --host, --zenoh-host, --zenoh-router): anyone on that network can then command "
         "the vehicles and feed the consensus",
     )
+    _add_process_args(r)
+    add_zenoh_args(r)
+    r.add_argument("--vehicle-timeout-s", type=float, default=RunOptions.vehicle_timeout_s)
+    r.add_argument("--heartbeat-timeout-s", type=float, default=RunOptions.heartbeat_timeout_s)
+    r.add_argument(
+        "--align-origins",
+        action="store_true",
+        help="each vehicle's local frame starts where the mission says it stands "
+        "(PX4 SITL); without it a vehicle elsewhere is refused",
+    )
+    _add_px4_args(r)
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_foxglove_args(r)
+    r.add_argument(
+        "--publish-state",
+        type=float,
+        metavar="HZ",
+        help="publish the vehicles' steps at HZ (at most the control rate) and the summary on "
+        "zenoh, for gcs monitor",
+    )
+    r.add_argument(
+        "--no-realtime",
+        action="store_true",
+        help="leave the control loop at normal priority (by default it asks for SCHED_FIFO, or "
+        "nice -10, where the system allows; what it got is said at start)",
+    )
+    r.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="fly the mission N times in this one process (a soak run: each into OUT/01, "
+        "OUT/02, ...; open files, child processes, threads and memory printed after each)",
+    )
+    r.set_defaults(func=main)
+
+
+def _add_process_args(r: argparse.ArgumentParser) -> None:
+    """How the vehicles started here are grouped into processes, and their MAVLink ports."""
     r.add_argument(
         "--count",
         type=int,
@@ -70,15 +108,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="GCS links of the vehicle-sim processes started here: instance i binds BASE+i "
         "and streams to 14550 for QGroundControl, as PX4 SITL does (0: none)",
     )
-    add_zenoh_args(r)
-    r.add_argument("--vehicle-timeout-s", type=float, default=RunOptions.vehicle_timeout_s)
-    r.add_argument("--heartbeat-timeout-s", type=float, default=RunOptions.heartbeat_timeout_s)
-    r.add_argument(
-        "--align-origins",
-        action="store_true",
-        help="each vehicle's local frame starts where the mission says it stands "
-        "(PX4 SITL); without it a vehicle elsewhere is refused",
-    )
+
+
+def _add_px4_args(r: argparse.ArgumentParser) -> None:
+    """Flying PX4 SITL instead of vehicle-sim."""
     r.add_argument(
         "--px4",
         nargs="?",
@@ -95,29 +128,6 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="with --px4: a PX4 parameter for every instance (repeatable; applied last)",
     )
     r.add_argument("--px4-ulog", action="store_true", help="with --px4: keep PX4's ulog files")
-    r.add_argument("--quiet", action="store_true", help="no progress lines")
-    add_foxglove_args(r)
-    r.add_argument(
-        "--publish-state",
-        type=float,
-        metavar="HZ",
-        help="publish the vehicles' steps at HZ (at most the control rate) and the summary on "
-        "zenoh, for gcs monitor",
-    )
-    r.add_argument(
-        "--no-realtime",
-        action="store_true",
-        help="leave the control loop at normal priority (by default it asks for SCHED_FIFO, or "
-        "nice -10, where the system allows; what it got is said at start)",
-    )
-    r.add_argument(
-        "--repeat",
-        type=int,
-        default=1,
-        help="fly the mission N times in this one process (a soak run: each into OUT/01, "
-        "OUT/02, ...; open files, child processes, threads and memory printed after each)",
-    )
-    r.set_defaults(func=main)
 
 
 class _RefusedError(Exception):
