@@ -91,6 +91,18 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
+def _transition_flags(args: argparse.Namespace) -> str | None:
+    """What is wrong with the transition's numbers, in one line (None: nothing)."""
+    for flag, v in (
+        ("--min-separation-m", args.min_separation_m),
+        ("--max-speed-mps", args.max_speed_mps),
+        ("--duration-s", args.duration_s),
+    ):
+        if v is not None and not v > 0:
+            return f"{flag}: must be > 0, got {v:g}"
+    return None
+
+
 def main_transition(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
@@ -102,18 +114,9 @@ def main_transition(args: argparse.Namespace) -> int:
         transition_mission,
     )
 
-    for flag, v in (
-        ("--min-separation-m", args.min_separation_m),
-        ("--max-speed-mps", args.max_speed_mps),
-    ):
-        if not v > 0:
-            print(f"gcs generate transition: {flag}: must be > 0, got {v:g}", file=sys.stderr)
-            return EXIT_INVALID
-    if args.duration_s is not None and not args.duration_s > 0:
-        print(
-            f"gcs generate transition: --duration-s: must be > 0, got {args.duration_s:g}",
-            file=sys.stderr,
-        )
+    bad = _transition_flags(args)
+    if bad:
+        print(f"gcs generate transition: {bad}", file=sys.stderr)
         return EXIT_INVALID
     spec = TransitionSpec(
         name=args.name,
