@@ -94,6 +94,14 @@ def ring_mission(spec: RingSpec) -> str:
         'estimator = "truth"',
         "",
     ]
+    lines += _ring_vehicles(spec, names, radius, step)
+    lines += _ring_network(spec, names)
+    return "\n".join(lines)
+
+
+def _ring_vehicles(spec: RingSpec, names: list[str], radius: float, step: float) -> list[str]:
+    """Each vehicle's waypoints: ``slots`` spacings forward on the circle, up and back down."""
+    lines: list[str] = []
     points_per_slot = 2
     k_pts = spec.slots * points_per_slot
     for i, name in enumerate(names):
@@ -109,6 +117,13 @@ def ring_mission(spec: RingSpec) -> str:
             'path = { kind = "waypoints", points_m = [' + ", ".join(pts) + "] }",
             "",
         ]
+    return lines
+
+
+def _ring_network(spec: RingSpec, names: list[str]) -> list[str]:
+    """The ring's links (``reach`` neighbours on either side), dropouts, loss, the hold."""
+    n = len(names)
+    lines: list[str] = []
     if not 1 <= spec.reach <= (n - 1) // 2:
         raise ValueError(f"reach must be within 1..{(n - 1) // 2} for {n} vehicles")
     links = ", ".join(
@@ -142,4 +157,4 @@ def ring_mission(spec: RingSpec) -> str:
             f"end_s = {_fmt(spec.hold_start_s + spec.hold_s)}",
             "",
         ]
-    return "\n".join(lines)
+    return lines
