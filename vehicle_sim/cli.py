@@ -42,30 +42,61 @@ ORPHAN_MAX_S = 60.0
 log = logging.getLogger("vehicle_sim")
 
 
-def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
-    base = QuadParams(**model_params({f.key: getattr(args, f.key) for f in FACTS}))
+def _signing_key(args: argparse.Namespace) -> bytes | None:
+    if not (args.signing_key_file or args.signing_key_env):
+        return None
+    from gcs.mavlink.signing import SigningKeyError, load_key
+
+    try:
+        return load_key(args.signing_key_file, args.signing_key_env)
+    except SigningKeyError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def _gcs_ports(args: argparse.Namespace, k: int) -> Ports:
+    """The GCS link of instance ``args.instance + k``, as PX4 SITL's (18570+i -> 14550)."""
+    gbind = args.gcs_bind_port if args.gcs_bind_port is not None else GCS_LINK_BASE + args.instance
+    gcs = Ports(
+        args.bind_host, gbind + k, args.gcs_remote_host or args.remote_host, args.gcs_remote_port
+    )
+    if not (1 <= gcs.bind_port <= 65535 and 1 <= gcs.remote_port <= 65535):
+        raise ConfigError(
+            f"--instance {args.instance + k}: GCS ports {gcs.bind_port}/{gcs.remote_port} invalid"
+        )
+    return gcs
+
+
+def _from_file(
+    config: str | None, base: QuadParams
+) -> tuple[
+    QuadParams,
+    dict[int, tuple[float, float, float]],
+    dict[int, float],
+    dict[int | None, list[DisturbanceWindow]],
+]:
+    """--config's [vehicle] over the flags' parameters, and per instance its position, heading
+    and disturbance windows (instance None: every instance's)."""
     positions: dict[int, tuple[float, float, float]] = {}
     yaws: dict[int, float] = {}
     windows: dict[int | None, list[DisturbanceWindow]] = {}
-    if args.config:
-        file = VehicleFile.read(Path(args.config))
-        base = replace(base, **model_params(file.vehicle))
-        for e in file.instances:
-            if e.initial_ned_m is not None:
-                positions[e.instance] = e.initial_ned_m
-            if e.yaw_deg is not None:
-                yaws[e.instance] = math.radians(e.yaw_deg)
-        for d in file.disturbances:
-            w = DisturbanceWindow(0, d.kind, d.start_s, d.end_s, d.force_ned_n)
-            windows.setdefault(d.instance, []).append(w)
-    key = None
-    if args.signing_key_file or args.signing_key_env:
-        from gcs.mavlink.signing import SigningKeyError, load_key
+    if not config:
+        return base, positions, yaws, windows
+    file = VehicleFile.read(Path(config))
+    for e in file.instances:
+        if e.initial_ned_m is not None:
+            positions[e.instance] = e.initial_ned_m
+        if e.yaw_deg is not None:
+            yaws[e.instance] = math.radians(e.yaw_deg)
+    for d in file.disturbances:
+        w = DisturbanceWindow(0, d.kind, d.start_s, d.end_s, d.force_ned_n)
+        windows.setdefault(d.instance, []).append(w)
+    return replace(base, **model_params(file.vehicle)), positions, yaws, windows
 
-        try:
-            key = load_key(args.signing_key_file, args.signing_key_env)
-        except SigningKeyError as exc:
-            raise ConfigError(str(exc)) from None
+
+def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
+    base = QuadParams(**model_params({f.key: getattr(args, f.key) for f in FACTS}))
+    base, positions, yaws, windows = _from_file(args.config, base)
+    key = _signing_key(args)
     impairment = LinkImpairment(
         args.link_loss,
         args.link_latency_ms * 1e-3,
@@ -93,23 +124,7 @@ def build_configs(args: argparse.Namespace) -> list[InstanceConfig]:
             raise ConfigError(
                 f"--instance {i}: ports {ports.bind_port}/{ports.remote_port} invalid"
             )
-        gcs = None
-        if not args.no_gcs_link:
-            gbind = (
-                args.gcs_bind_port
-                if args.gcs_bind_port is not None
-                else GCS_LINK_BASE + args.instance
-            )
-            gcs = Ports(
-                args.bind_host,
-                gbind + k,
-                args.gcs_remote_host or args.remote_host,
-                args.gcs_remote_port,
-            )
-            if not (1 <= gcs.bind_port <= 65535 and 1 <= gcs.remote_port <= 65535):
-                raise ConfigError(
-                    f"--instance {i}: GCS ports {gcs.bind_port}/{gcs.remote_port} invalid"
-                )
+        gcs = None if args.no_gcs_link else _gcs_ports(args, k)
         init = positions.get(i, tuple(args.initial_ned))
         if init[2] > 0:
             raise ConfigError(f"instance {i}: initial position below the ground (down = {init[2]})")
