@@ -164,16 +164,7 @@ def tcpf_step(
     f_raw = np.einsum("ni,ni->n", A, b3)
     f = np.clip(f_raw, 0.0, p.f_max)
     clipped = (f_raw < 0.0) | (f_raw > p.f_max)
-    if p.v_dot == "commanded":
-        v_dot = A / p.mass[:, None] - GRAVITY * E3
-    else:
-        v_dot = (f / p.mass)[:, None] * b3 - GRAVITY * E3
-    # the forces beside thrust and gravity act on the vehicle too: the drag (-c v, of which
-    # A holds the feedforward c v_r) and the estimate d_hat
-    if p.drag is not None:
-        v_dot = v_dot - (p.drag / p.mass)[:, None] * v
-    if d_hat is not None:
-        v_dot = v_dot + d_hat / p.mass[:, None]
+    v_dot = _acceleration(A, f, b3, v, p, d_hat)
     # 4. error rates and the rate of eq 29
     e_x_dot = ref.x_d1 * gamma_dot[:, None] - v
     if p.reference == "literal":
@@ -194,13 +185,7 @@ def tcpf_step(
     g_ddd = np.where(coord, bounded_gamma_dddot(g_raw_dot, g_dd, dS_dg, dS_dgd), 0.0)
     # 5. eq 28
     a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)
-    A_dot = p.k_x[:, None] * e_x_dot + p.k_v[:, None] * e_v_dot + p.mass[:, None] * a_r_dot
-    if p.drag is not None:
-        # d(c v_r)/dt: a_r for the chain rule (v_r = x_d' gamma_dot), x_d'' gamma_dot for literal
-        v_r_dot = ref.x_d2 * gamma_dot[:, None] if p.reference == "literal" else a_r
-        A_dot = A_dot + p.drag[:, None] * v_r_dot
-    if d_hat_dot is not None:
-        A_dot = A_dot - d_hat_dot
+    A_dot = _thrust_vector_rate(ref, p, gamma_dot, a_r, a_r_dot, e_x_dot, e_v_dot, d_hat_dot)
     psi_d, psi_d_dot = heading if heading is not None else (p.psi_d, np.zeros_like(p.psi_d))
     R_c, omega_D, guarded = desired_frame_rate(A, A_dot, psi_d, psi_d_dot)
     e_R, psi_val, omega_c = attitude_and_rates(R, R_c, omega_D, p.k_R, p.k_R_yaw)
@@ -218,6 +203,45 @@ def tcpf_step(
         a_guarded=guarded,
     )
     return TCPFOutput(pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=a_bar, kept_apart=kept)
+
+
+def _acceleration(
+    A: Array, f: Array, b3: Array, v: Array, p: FleetParams, d_hat: Array | None
+) -> Array:
+    """v_dot for the error rates: the commanded A / m - g e3, or the thrust f b3 actually sent;
+    the forces beside thrust and gravity act on the vehicle too: the drag (-c v, of which A
+    holds the feedforward c v_r) and the estimate d_hat."""
+    if p.v_dot == "commanded":
+        v_dot = A / p.mass[:, None] - GRAVITY * E3
+    else:
+        v_dot = (f / p.mass)[:, None] * b3 - GRAVITY * E3
+    if p.drag is not None:
+        v_dot = v_dot - (p.drag / p.mass)[:, None] * v
+    if d_hat is not None:
+        v_dot = v_dot + d_hat / p.mass[:, None]
+    return v_dot
+
+
+def _thrust_vector_rate(
+    ref: PathDerivatives,
+    p: FleetParams,
+    gamma_dot: Array,
+    a_r: Array,
+    a_r_dot: Array,
+    e_x_dot: Array,
+    e_v_dot: Array,
+    d_hat_dot: Array | None,
+) -> Array:
+    """A_dot of eq 28: k_x e_x' + k_v e_v' + m a_r', the drag feedforward's rate, less the
+    force estimate's rate where it is known."""
+    A_dot = p.k_x[:, None] * e_x_dot + p.k_v[:, None] * e_v_dot + p.mass[:, None] * a_r_dot
+    if p.drag is not None:
+        # d(c v_r)/dt: a_r for the chain rule (v_r = x_d' gamma_dot), x_d'' gamma_dot for literal
+        v_r_dot = ref.x_d2 * gamma_dot[:, None] if p.reference == "literal" else a_r
+        A_dot = A_dot + p.drag[:, None] * v_r_dot
+    if d_hat_dot is not None:
+        A_dot = A_dot - d_hat_dot
+    return A_dot
 
 
 def _keep_apart(
