@@ -111,6 +111,11 @@ def merged_sections(reports: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
         },
         "vehicles_lost": _union(reports, "vehicles_lost") or {},
         "vehicles_held": _union(reports, "vehicles_held") or {},
+        # every process's vehicle events, in the order of mission time
+        "vehicle_events": sorted(
+            (e for s in reports.values() for e in s.get("vehicle_events") or []),
+            key=lambda e: (e["t"], e["vehicle"]),
+        ),
         "fleet_held": _first(reports, "fleet_held"),
         "landed_at_exit": _union(reports, "landed_at_exit"),
         "mavlink_links": [x for s in reports.values() for x in s.get("mavlink_links", [])],

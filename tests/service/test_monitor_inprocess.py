@@ -173,3 +173,6 @@ def test_an_agent_that_loses_its_autopilot_says_so_and_the_others_fly_on(tmp_pat
     assert max(arrivals) - min(arrivals) < 0.1, arrivals
     mon = json.loads((tmp_path / "monitor" / "summary.json").read_text())
     assert list(mon["vehicles_lost"]) == ["A"]
+    # the agent's typed event reaches the ground's summary as the agent recorded it
+    assert [(e["vehicle"], e["kind"]) for e in mon["vehicle_events"]] == [("A", "silent")]
+    assert mon["vehicle_events"] == a["vehicle_events"]
