@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.control.coordination import laplacian
 from gcs.control.paths import PathSet
 from gcs.control.so3 import Array
 from gcs.mission.schema import RadioConfig
@@ -40,11 +41,14 @@ from gcs.network.schedule import LinkSchedule
 __all__ = ["RangeRadio", "RangeSchedule", "delivery_probability", "range_report"]
 
 
+def _probability(d: float, cfg: RadioConfig) -> float:
+    z = 10.0 * cfg.path_loss_exponent * math.log10(cfg.range_m / max(d, 1e-3)) / cfg.shadowing_db
+    return 0.5 * (1.0 + math.erf(z / math.sqrt(2.0)))
+
+
 def delivery_probability(d: Array | float, cfg: RadioConfig) -> Array:
     """P(received) at distances d, m."""
-    d = np.maximum(np.asarray(d, dtype=float), 1e-3)
-    z = 10.0 * cfg.path_loss_exponent * np.log10(cfg.range_m / d) / cfg.shadowing_db
-    return 0.5 * (1.0 + np.vectorize(math.erf)(z / math.sqrt(2.0)))
+    return np.vectorize(lambda x: _probability(x, cfg))(np.asarray(d, dtype=float))
 
 
 class RangeRadio:
@@ -65,20 +69,19 @@ class RangeRadio:
     def probability(self, receiver: int, sender: int, gamma: float) -> float:
         """P(receiver hears sender's message sent at gamma)."""
         x = self.positions(gamma)
-        return float(delivery_probability(float(np.linalg.norm(x[receiver] - x[sender])), self.cfg))
+        return _probability(float(np.linalg.norm(x[receiver] - x[sender])), self.cfg)
 
     def in_range(self, rows: list[int], gammas: Array) -> NDArray[np.bool_]:
         """(len(rows), N) whom each receiver of ``rows`` has within range_m at its own gamma,
         as a message sent at that gamma would be judged: the links as a view shows them
         (half or more of the messages get through)."""
-        out = np.zeros((len(rows), len(self.paths)), dtype=bool)
-        for k, (r, g) in enumerate(
-            zip(rows, np.asarray(gammas, dtype=float).tolist(), strict=True)
-        ):
-            x = self.positions(g)
-            out[k] = np.linalg.norm(x - x[r], axis=1) <= self.cfg.range_m
-            out[k, r] = False
-        return out
+        # the fleet at each distinct gamma in one evaluation: (N, G, 3), then row k's at its own
+        distinct, which = np.unique(np.asarray(gammas, dtype=float), return_inverse=True)
+        x = self.paths.sample(distinct)[:, which].transpose(1, 0, 2)  # (rows, N, 3)
+        r = np.asarray(rows, dtype=np.intp)
+        out = np.linalg.norm(x - x[np.arange(len(r)), r][:, None], axis=2) <= self.cfg.range_m
+        out[np.arange(len(r)), r] = False
+        return np.asarray(out)
 
 
 class RangeSchedule:
@@ -106,10 +109,7 @@ def range_report(sched: RangeSchedule, horizon_s: float, dt: float = 0.05) -> di
     up = np.stack([sched.adjacency(float(t)) for t in times])
     iu = [(i, j) for i in range(n) for j in range(i + 1, n) if base[i, j]]
     share = {f"{names[i]}-{names[j]}": float(up[:, i, j].mean()) for i, j in iu}
-    connected = [
-        n < 2 or bool(np.linalg.eigvalsh(np.diag(a.sum(axis=1)) - a)[1] > 1e-9)
-        for a in up.astype(float)
-    ]
+    connected = [n < 2 or bool(np.linalg.eigvalsh(laplacian(a))[1] > 1e-9) for a in up]
     return {
         "range_m": sched.radio.cfg.range_m,
         "link_in_range_share": share,
