@@ -134,7 +134,7 @@ def _separation_warning(
 
 
 def _truth_figures(
-    log: FlightLog, paths: PathSet, rows: Rows, radius: float, final_k: int | None
+    log: FlightLog, paths: PathSet, rows: Rows, radius: float, final_k: int | None, est: Track
 ) -> dict[str, Any] | None:
     """summary.json's ``truth``: the position figures again, of the simulated truth (gcs sim;
     gcs run where the vehicles send HIL_STATE_QUATERNION), where every vehicle that stayed in
@@ -144,7 +144,11 @@ def _truth_figures(
     pos = log.vec("true")
     if not rows.coord.any() or not np.isfinite(pos[rows.coord][:, rows.flown]).all():
         return None
-    tr = track_figures(log, paths, pos, np.linalg.norm(pos - log.vec("xd"), axis=2), rows, radius)
+    if np.array_equal(pos, log.vec("pos"), equal_nan=True):
+        tr = est  # the true state reported: the estimate's figures are the truth's
+    else:
+        ex = np.linalg.norm(pos - log.vec("xd"), axis=2)
+        tr = track_figures(log, paths, pos, ex, rows, radius)
     final = tr.dist_end[final_k] if final_k is not None else np.full(len(log.names), np.nan)
     return {
         "arrival_spread_s": _none_if_nan(tr.arrival_spread),
@@ -293,7 +297,7 @@ def build_summary(
         "wall_time_s": float(wall_time_s),
         "vehicles": vehicles,
     }
-    truth = _truth_figures(log, paths, rows, radius, final_k)
+    truth = _truth_figures(log, paths, rows, radius, final_k, tr)
     if truth is not None:
         out["truth"] = truth
     if not flown.all():

@@ -35,7 +35,6 @@ class TruthFeed:
         """(north, east, down, vn, ve, vd) of the newest sample, m and m/s."""
         self.at = -math.inf
         """Local clock when it arrived, s."""
-        self.count = 0
         self.frozen = False
         """The origin is kept from now on (freeze)."""
 
@@ -55,7 +54,6 @@ class TruthFeed:
         pos = geodetic_to_ned(m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, self.origin)
         self.row = (*pos.tolist(), m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
         self.at = now
-        self.count += 1
 
     def sample(self, now: float) -> tuple[tuple[float, ...], float]:
         """The newest sample and its age at ``now`` (NaNs and 0 before the first)."""
