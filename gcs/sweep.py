@@ -52,6 +52,7 @@ __all__ = [
     "format_table",
     "plot_sweep",
     "progress_bar",
+    "BatchProgress",
 ]
 
 FIGURES = (
@@ -247,6 +248,27 @@ def progress_bar(done: int, total: int) -> None:
         sys.stderr.write("\n")
 
 
+class BatchProgress:
+    """How far a sweep's batches have flown (each 0..1, from the progress its batch puts on a
+    queue, 1 when its figures are in), said as runs done whenever that count moves."""
+
+    def __init__(
+        self, parts: list[list[int]], total: int, progress: Callable[[int, int], None] | None
+    ) -> None:
+        self.parts, self.total, self.progress = parts, total, progress
+        self.far = [0.0] * len(parts)
+        self._shown = -1
+
+    def moved(self, batch: int, fraction: float) -> None:
+        self.far[batch] = max(self.far[batch], fraction)
+
+    def report(self) -> None:
+        now = round(sum(f * len(p) for f, p in zip(self.far, self.parts, strict=True)))
+        if self.progress and now != self._shown:
+            self.progress(now, self.total)
+            self._shown = now
+
+
 def _in_processes(
     stack: ExitStack,
     work: list[Job],
@@ -257,8 +279,7 @@ def _in_processes(
     """The batches in this machine's processes: (index in ``work``, figures) of every run,
     the progress reported as the batches fly."""
     out: list[tuple[int, dict[str, Any]]] = []
-    far = [0.0] * len(parts)  # how far each batch has flown, 0..1
-    shown = -1
+    shown = BatchProgress(parts, len(work), progress)
     pool = stack.enter_context(ProcessPoolExecutor(max_workers=n_jobs))
     queue = stack.enter_context(multiprocessing.Manager()).Queue() if progress else None
     futures = {
@@ -270,14 +291,10 @@ def _in_processes(
         for d in done:
             b = futures[d]
             out += zip(parts[b], d.result(), strict=True)
-            far[b] = 1.0
+            shown.moved(b, 1.0)
         while queue is not None and not queue.empty():
-            b, f = queue.get()
-            far[b] = max(far[b], f)
-        now = round(sum(f * len(p) for f, p in zip(far, parts, strict=True)))
-        if progress and now != shown:
-            progress(now, len(work))
-            shown = now
+            shown.moved(*queue.get())
+        shown.report()
     return out
 
 

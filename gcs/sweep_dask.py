@@ -45,7 +45,7 @@ def on_dask(
         raise DaskError(
             "--dask needs the distributed package: pip install 'tcpf-gcs[dask]'"
         ) from None
-    from gcs.sweep import fly_runs
+    from gcs.sweep import BatchProgress, fly_runs
 
     try:
         client = stack.enter_context(
@@ -69,20 +69,17 @@ def on_dask(
         for b, part in enumerate(parts)
     ]
     out: list[tuple[int, dict[str, Any]]] = []
-    far = [0.0] * len(parts)
-    pending, shown = set(range(len(parts))), -1
+    shown = BatchProgress(parts, len(work), progress)
+    pending = set(range(len(parts)))
     while pending:
         for b in [b for b in pending if futures[b].done()]:
             out += zip(parts[b], futures[b].result(), strict=True)  # a task's error raises here
-            far[b] = 1.0
+            shown.moved(b, 1.0)
             pending.discard(b)
         if queue is not None:
             for b, f in queue.get(batch=True):
-                far[b] = max(far[b], f)
-        now = round(sum(f * len(p) for f, p in zip(far, parts, strict=True)))
-        if progress and now != shown:
-            progress(now, len(work))
-            shown = now
+                shown.moved(b, f)
+        shown.report()
         if pending:
             time.sleep(0.1)
     return n_jobs, out
