@@ -94,7 +94,7 @@ async def _fly_px4_controller(
                 raise RuntimeError("PX4 instance for the peer run did not become ready")
             link.send_heartbeat()
             await asyncio.sleep(0.1)
-        await link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 1e4, timeout=0.5)
+        await link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 1e4)
         origin = enu_to_ned(np.array(v.initial_position_m)) - link.odometry.pos_ned
         yaw = float(yaw_enu_to_ned(math.radians(m.mission.heading_deg)))
         start = enu_to_ned(plan.paths.start_points()[0]) - origin

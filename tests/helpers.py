@@ -116,10 +116,20 @@ def port_args(n: int = 8) -> list[str]:
     return free_port_args(n)
 
 
-def gcs_run(mission: Path, out: Path, *extra: str, timeout: float = 200) -> dict[str, Any]:
-    """``gcs run`` as a process (quiet): its summary, with its exit code and stderr."""
+def gcs_run(
+    mission: Path, out: Path, *extra: str, timeout: float = 200, logs: Path | None = None
+) -> dict[str, Any]:
+    """``gcs run`` as a process (quiet): its summary, with its exit code and stderr. Where it
+    wrote none, the failure shows its stderr and the ends of the ``*.log`` files in ``logs``
+    (the vehicle simulators' of a test that started them itself)."""
     r = gcs_cli("run", str(mission), "--out", str(out), "--quiet", *extra, timeout=timeout)
-    assert (out / "summary.json").exists(), r.stderr[-3000:]
+    if not (out / "summary.json").exists():
+        tails = (
+            [f"--- {p.name}:\n{p.read_text()[-2000:]}" for p in sorted(logs.glob("*.log"))]
+            if logs
+            else []
+        )
+        raise AssertionError("\n".join([r.stderr[-3000:], *tails]))
     s = json.loads((out / "summary.json").read_text())
     s["_rc"], s["_stderr"] = r.returncode, r.stderr
     return s

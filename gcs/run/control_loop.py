@@ -262,7 +262,7 @@ class ControlLoop:
 
         async def disarm() -> None:
             with contextlib.suppress(LinkError):
-                await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, timeout=0.5)
+                await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
 
         self._disarms[i] = asyncio.create_task(disarm())
 

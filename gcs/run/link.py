@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -108,6 +109,8 @@ class VehicleLink(RequestLink):
         self._timesync_sent: dict[int, float] = {}
         self.commands_sent = 0
         self.datagrams_in = 0
+        self.accepted = 0
+        """Messages from the vehicle that passed the checks (CRC, signature, system id)."""
         self._handlers, self._known_ignored, self._ignored_ids = self._message_tables()
         self.ignored = 0
         """Datagrams of one message that the service does not use, dropped unparsed."""
@@ -149,6 +152,18 @@ class VehicleLink(RequestLink):
         self.channel = None
         self.cancel_requests()
 
+    def traffic_mark(self) -> Any:
+        return self.datagrams_in, self.accepted, self.ignored, Counter(self.errors.counts)
+
+    def traffic_since(self, mark: Any) -> str:
+        frames, accepted, ignored, errors = mark
+        said = (
+            f"{self.datagrams_in - frames} frames from it, {self.accepted - accepted} accepted, "
+            f"{self.ignored - ignored} of unused messages"
+        )
+        rejected = self.errors.counts - errors
+        return said + "".join(f", {n} {kind}" for kind, n in sorted(rejected.items()))
+
     # ---------------------------------------------------------------- inbound
     def on_datagram(self, data: bytes, addr: Any) -> None:
         """One datagram (or one frame of a stream) from ``addr``, the channel's source."""
@@ -179,6 +194,7 @@ class VehicleLink(RequestLink):
 
     def _heard(self, addr: Any) -> None:
         """A checked message of this vehicle came from ``addr``: its replies go there."""
+        self.accepted += 1
         ch = self.channel
         if ch is not None and ch.peers.get(self.sysid) != addr:
             ch.learn(self.sysid, addr)

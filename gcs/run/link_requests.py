@@ -1,5 +1,5 @@
 """The awaited requests of a vehicle's MAVLink link: a COMMAND_LONG until its COMMAND_ACK, a
-PARAM_REQUEST_READ until its PARAM_VALUE, each sent again a second later while no reply comes,
+PARAM_REQUEST_READ until its PARAM_VALUE, each sent again TRY_S later while no reply comes,
 RETRIES tries in all; and the streams the service asks for with them. The base of
 gcs.run.link.VehicleLink, which sends and dispatches."""
 
@@ -7,19 +7,23 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.px4_streams import UNUSED_STREAMS
 from gcs.run.truth import ORIGIN_ID, TRUTH_ID, TRUTH_RATE_HZ
 
-__all__ = ["RequestLink", "LinkError", "RETRIES"]
+__all__ = ["RequestLink", "LinkError", "RETRIES", "TRY_S"]
 
-RETRIES = 5
-"""Tries of a command or a parameter read, a second each: over a radio that loses 10 % each
-way a round trip fails one time in five, and three tries failed a start in CI (0.2^3 = 1 %;
-0.2^5 = 0.03 %); a vehicle that is not there is known 5 s later."""
+TRY_S = 0.5
+"""How long a try waits for its reply (MAVSDK's default). A reply that comes later still
+answers: it resolves the next try, which waits for the same reply."""
+RETRIES = 10
+"""Tries of a command or a parameter read. Over a radio that loses 10 % each way a round trip
+fails one time in five, and a start asks about 30 of them: five tries failed one start in about
+70 (the CI radio test, twice; 30 x 0.2^5 = 1 %), ten fail one in 10^5 (30 x 0.2^10). A vehicle
+that is not there is still known 5 s later."""
 
 
 class LinkError(RuntimeError):
@@ -70,6 +74,7 @@ class RequestLink:
         what: str,
     ) -> Any:
         """Send ``send(attempt)`` until the reply registered under ``key`` arrives."""
+        mark = self.traffic_mark()
         for attempt in range(retries):
             fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
             pending[key] = fut
@@ -80,7 +85,20 @@ class RequestLink:
                 continue
             finally:
                 pending.pop(key, None)
-        raise LinkError(f"{self.name}: {what} not answered")
+        meanwhile = self.traffic_since(mark)
+        raise LinkError(
+            f"{self.name}: {what} not answered ({retries} tries, {timeout:g} s each"
+            + (f"; meanwhile {meanwhile})" if meanwhile else ")")
+        )
+
+    def traffic_mark(self) -> Any:
+        """What has come in from the vehicle so far (for :meth:`traffic_since`)."""
+        return None
+
+    def traffic_since(self, mark: Any) -> str:
+        """What came in from the vehicle since ``mark``, said in a few words: a vehicle that
+        is silent, one whose replies are lost, and one whose frames are rejected differ."""
+        return ""
 
     def _command_long(self, command: int, confirmation: int, *params: float) -> Any:
         """COMMAND_LONG to the vehicle, its unused parameters 0."""
@@ -88,21 +106,31 @@ class RequestLink:
         return self.mav.command_long_encode(self.sysid, 1, command, confirmation, *p)
 
     async def command(
-        self, command: int, *params: float, timeout: float = 1.0, retries: int = RETRIES
+        self, command: int, *params: float, timeout: float = TRY_S, retries: int = RETRIES
     ) -> int:
         """COMMAND_LONG to the vehicle; the MAV_RESULT of its COMMAND_ACK."""
+        return await self.command_with(command, lambda: params, timeout, retries)
+
+    async def command_with(
+        self,
+        command: int,
+        params: Callable[[], Sequence[float]],
+        timeout: float = TRY_S,
+        retries: int = RETRIES,
+    ) -> int:
+        """:meth:`command` with its parameters made anew for each try (a time "from now")."""
         return int(
             await self._request(
                 self._acks,
                 command,
-                lambda attempt: self._command_long(command, attempt, *params),
+                lambda attempt: self._command_long(command, attempt, *params()),
                 timeout,
                 retries,
                 f"command {command}",
             )
         )
 
-    async def read_param(self, name: str, timeout: float = 1.0, retries: int = RETRIES) -> float:
+    async def read_param(self, name: str, timeout: float = TRY_S, retries: int = RETRIES) -> float:
         """PARAM_REQUEST_READ by name; the value of the PARAM_VALUE reply."""
         return float(
             await self._request(
@@ -129,9 +157,7 @@ class RequestLink:
         await self.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 1e6 / odometry_hz)
         for msg_id in UNUSED_STREAMS:
             with contextlib.suppress(LinkError):
-                await self.command(
-                    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0, timeout=0.5
-                )
+                await self.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)
 
     async def ask_for_truth(self) -> None:
         """The simulated truth (HIL_STATE_QUATERNION) at TRUTH_RATE_HZ and the frame's origin
@@ -141,4 +167,4 @@ class RequestLink:
             (mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, TRUTH_ID, 1e6 / TRUTH_RATE_HZ),
         ):
             with contextlib.suppress(LinkError):
-                await self.command(cmd, float(p1), p2, timeout=0.5)
+                await self.command(cmd, float(p1), p2)

@@ -201,9 +201,9 @@ class FleetService:
         if self.recorder is not None:
             self.recorder.paths = plan.paths
         t0 = self.bus.t0_wall = start_wall + plan.pre_s  # mission t = 0, on the shared wall clock
-        # tell the simulators when t = 0 is
+        # tell the simulators when t = 0 is (from now: each try says it anew)
         await steps.each(
-            lambda lk: lk.command(MISSION_START_COMMAND, t0 - self.wall_clock(), timeout=0.5)
+            lambda lk: lk.command_with(MISSION_START_COMMAND, lambda: (t0 - self.wall_clock(),))
         )
         # to the common start itself: every process's tick k is then due at the same instant,
         # as gcs monitor puts them side by side (polling every 10 ms put them up to 10 ms apart)

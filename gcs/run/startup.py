@@ -246,7 +246,6 @@ class FleetSteps:
                     1.0,
                     float(AUTO),
                     float(sub_mode),
-                    timeout=0.5,
                     retries=2,
                 )
 
@@ -283,6 +282,6 @@ class FleetSteps:
         async def disarm(lk: VehicleLink) -> None:
             if lk.armed:
                 with contextlib.suppress(LinkError):
-                    await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, timeout=0.5)
+                    await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
 
         await self.each(disarm)

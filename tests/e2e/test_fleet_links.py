@@ -343,7 +343,9 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
             sims = tmp_path / f"sims_{name}"
             with vehicle_sims(m, [["A", "B"]], [radio.url(1)], sims, *impair):
                 out = tmp_path / name
-                results[name] = gcs_run(mission_file, out, "--fleet", str(fleet), *port_args())
+                results[name] = gcs_run(
+                    mission_file, out, "--fleet", str(fleet), *port_args(), logs=sims
+                )
     lossy, late = results["lossy"], results["late"]
     assert lossy["_rc"] == 0, (lossy["status"], lossy["warnings"], lossy["_stderr"][-2000:])
     # gcs sim gives this short mission 0.09 s on a clean link

@@ -263,3 +263,26 @@ def test_mavlink_v1_frames_are_cut_out_too():
     assert raw[0] == 0xFE
     assert FrameSplitter().feed(b"zz" + raw + raw) == [raw, raw]
     assert frame_sysid(raw) == 8
+
+
+def test_a_command_not_answered_says_what_came_from_the_vehicle_meanwhile():
+    """The one line of an unanswered command tells a silent vehicle from one whose replies are
+    lost or rejected: the frames that came from it while the command waited."""
+    from gcs.run.link import LinkError, VehicleLink
+
+    link = VehicleLink("B", 2, parse_endpoint("udp://127.0.0.1:9"))
+    mav = new_mav(2, 1)
+    heartbeat = mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav)
+    bad_crc = heartbeat[:-1] + bytes([heartbeat[-1] ^ 0xFF])
+
+    async def ask() -> str:
+        loop = asyncio.get_running_loop()
+        for k, frame in enumerate([heartbeat, bad_crc, heartbeat]):
+            loop.call_later(0.01 * (k + 1), link.on_datagram, frame, ("127.0.0.1", 9))
+        with pytest.raises(LinkError) as err:
+            await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, timeout=0.05, retries=2)
+        return str(err.value)
+
+    said = asyncio.run(ask())
+    assert said.startswith("B: command 400 not answered (2 tries, 0.05 s each; meanwhile 3 frames")
+    assert "2 accepted" in said and "1 bad CRC" in said, said
