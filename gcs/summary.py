@@ -221,6 +221,57 @@ def _final_figures(log: FlightLog, rows: Rows) -> tuple[float, int | None]:
     return (float(spread(gamma[-1][flown])) if len(gamma) else math.nan), None
 
 
+def _vehicle_arrays(
+    log: FlightLog, paths: PathSet, rows: Rows, tr: Track, radius: float
+) -> dict[str, Array]:
+    """The per-vehicle figures, one array each (NaN where a vehicle has none)."""
+    _, final_k = _final_figures(log, rows)
+    return {
+        "arrival_time_s": tr.arrivals,
+        "schedule_slip_s": tr.arrivals - nominal_arrivals(paths, radius),
+        "final_position_error_m": (
+            tr.dist_end[final_k] if final_k is not None else np.full(len(log.names), np.nan)
+        ),
+        "rms_position_error_m": tr.rms_ex,
+        "max_position_error_settled_m": tr.max_ex_settled,
+        "gamma_dot_min_settled": np.where(rows.settled, log.num["gamma_dot"], np.inf).min(
+            axis=0, initial=np.inf
+        ),
+        "landed_after_s": _landed_after(log),
+    }
+
+
+def _fleet_figures(
+    log: FlightLog, rows: Rows, tr: Track, per_vehicle: dict[str, Array]
+) -> dict[str, Any]:
+    """The fleet's figures: spreads, separation, the worst vehicle's, the phases' lengths."""
+    t, flown = log.t, rows.flown
+    coord_t = t[rows.coord & rows.after0]
+    landed_after = per_vehicle["landed_after_s"]
+    return {
+        "arrival_spread_s": tr.arrival_spread,
+        "passage_spread_s": tr.passage_spread,
+        "progress_spread_max_s": tr.progress_spread_max,
+        "min_separation_m": tr.closest[0],
+        "gamma_spread_final": _final_figures(log, rows)[0],
+        "settled_from_s": SETTLED_FROM_S,
+        "max_position_error_settled_m": float(
+            np.max(per_vehicle["max_position_error_settled_m"][flown], initial=-np.inf)
+        ),
+        "gamma_dot_min_settled": float(
+            np.min(per_vehicle["gamma_dot_min_settled"][flown], initial=np.inf)
+        ),
+        "coordinated_phase_s": (
+            float(coord_t[-1] - coord_t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
+            if coord_t.size
+            else math.nan
+        ),
+        "landing_s": (
+            float(np.nanmax(landed_after)) if np.isfinite(landed_after).any() else math.nan
+        ),
+    }
+
+
 def build_summary(
     log: FlightLog,
     paths: PathSet,
@@ -235,69 +286,34 @@ def build_summary(
     vehicle_extra: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     names = log.names
-    t = log.t
     rows = Rows.of(log)
-    coord_rows = rows.coord
     flown = rows.flown
     radius = section.arrival_radius_m
     tr = track_figures(
         log, paths, log.vec("pos"), np.linalg.norm(log.vec("ex"), axis=2), rows, radius
     )
-    arrivals, max_ex_settled, rms_ex = tr.arrivals, tr.max_ex_settled, tr.rms_ex
-    nominal = nominal_arrivals(paths, radius)
-    warnings = _separation_warning(log, tr, rows, section)
-    gd_min_settled = np.where(rows.settled, log.num["gamma_dot"], np.inf).min(
-        axis=0, initial=np.inf
-    )
     kept_s = _kept_apart_s(log)
-    warnings += _path_warnings(names, flown, max_ex_settled, kept_s, section)
-    coord_t = t[coord_rows & rows.after0]
-    landed_after = _landed_after(log)
-    gamma_spread_final, final_k = _final_figures(log, rows)
-    final_err = tr.dist_end[final_k] if final_k is not None else np.full(len(names), np.nan)
-    per_vehicle = {
-        "arrival_time_s": arrivals,
-        "schedule_slip_s": arrivals - nominal,
-        "final_position_error_m": final_err,
-        "rms_position_error_m": rms_ex,
-        "max_position_error_settled_m": max_ex_settled,
-        "gamma_dot_min_settled": gd_min_settled,
-        "landed_after_s": landed_after,
-    }
+    warnings = _separation_warning(log, tr, rows, section)
+    warnings += _path_warnings(names, flown, tr.max_ex_settled, kept_s, section)
+    per_vehicle = _vehicle_arrays(log, paths, rows, tr, radius)
     vehicles = {
         n: {k: _none_if_nan(float(a[i])) for k, a in per_vehicle.items()}
         | {"kept_apart_s": float(kept_s[i])}
         | (vehicle_extra or {}).get(n, {})
         for i, n in enumerate(names)
     }
+    fleet = {k: _none_if_nan(v) for k, v in _fleet_figures(log, rows, tr, per_vehicle).items()}
     out: dict[str, Any] = {
         "status": "degraded" if status == "completed" and warnings else status,
         "warnings": warnings,
         "mode": mode,
         "coordination": coordination,
-        "arrival_spread_s": _none_if_nan(tr.arrival_spread),
-        "passage_spread_s": _none_if_nan(tr.passage_spread),
-        "progress_spread_max_s": _none_if_nan(tr.progress_spread_max),
-        "min_separation_m": _none_if_nan(tr.closest[0]),
-        "gamma_spread_final": _none_if_nan(gamma_spread_final),
-        "settled_from_s": SETTLED_FROM_S,
-        "max_position_error_settled_m": _none_if_nan(
-            float(np.max(max_ex_settled[flown], initial=-np.inf))
-        ),
-        "gamma_dot_min_settled": _none_if_nan(float(np.min(gd_min_settled[flown], initial=np.inf))),
-        "coordinated_phase_s": _none_if_nan(
-            float(coord_t[-1] - coord_t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
-            if coord_t.size
-            else math.nan
-        ),
-        "landing_s": _none_if_nan(
-            float(np.nanmax(landed_after)) if np.isfinite(landed_after).any() else math.nan
-        ),
+        **fleet,
         "sim_time_s": float(sim_time_s),
         "wall_time_s": float(wall_time_s),
         "vehicles": vehicles,
     }
-    truth = _truth_figures(log, paths, rows, radius, final_k, tr)
+    truth = _truth_figures(log, paths, rows, radius, _final_figures(log, rows)[1], tr)
     if truth is not None:
         out["truth"] = truth
     if not flown.all():
