@@ -101,6 +101,81 @@ class TCPFOutput:
     """(N,) bool: the keep-apart barrier changed this vehicle's A at this step."""
 
 
+@dataclass(frozen=True)
+class _Eq29:
+    """Eq 29 at one step: alpha_bar_i, the value it uses (low-passed or not), the bounded
+    gamma_ddot with its bound's partials, and the consensus terms, which its rate along the
+    closed loop (gamma_dddot, for the chain-rule feedforward of eq 28) needs again."""
+
+    tc: TCParams
+    a_bar: Array
+    a_used: Array
+    filtered: bool
+    g_dd: Array
+    dS_dg: Array
+    dS_dgd: Array
+    L_gamma_dot: Array
+    coord: NDArray[np.bool_]
+    consensus_scale: Array | float
+    schedule_error: Array | None
+
+    @classmethod
+    def of(
+        cls,
+        ref: PathDerivatives,
+        p: FleetParams,
+        e_x: Array,
+        e_v: Array,
+        gamma_dot: Array,
+        L_gamma: Array,
+        L_gamma_dot: Array,
+        coord: NDArray[np.bool_],
+        alpha_filtered: Array | None,
+        consensus_scale: Array | float,
+        schedule_error: Array | None,
+    ) -> _Eq29:
+        """gamma_ddot, smoothly bounded (0 for vehicles not in the coordinated phase)."""
+        tc = p.tc
+        a_bar = alpha_bar(ref, e_x, e_v, p.k_x, p.mass, tc.c1)
+        filtered = tc.alpha_filter_s > 0.0 and alpha_filtered is not None
+        a_used = alpha_filtered if filtered and alpha_filtered is not None else a_bar
+        g = gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc, consensus_scale, schedule_error)
+        g_dd, dS_dg, dS_dgd = bound_gamma_ddot(gamma_dot, np.where(coord, g, 0.0), tc)
+        return cls(
+            tc, a_bar, a_used, filtered, g_dd, dS_dg, dS_dgd, L_gamma_dot, coord,
+            consensus_scale, schedule_error,
+        )  # fmt: skip
+
+    def gamma_dddot(
+        self,
+        ref: PathDerivatives,
+        p: FleetParams,
+        gamma_dot: Array,
+        e_x: Array,
+        e_v: Array,
+        e_x_dot: Array,
+        e_v_dot: Array,
+    ) -> Array:
+        """d/dt of the bounded gamma_ddot along the closed loop, with the rate of the
+        alpha_bar it used (of the low-passed one, or along the loop). The -d (L gamma_ddot)
+        part is left out: neighbours do not share their gamma_ddot."""
+        tc = self.tc
+        if self.filtered:
+            a_bar_dot = (self.a_bar - self.a_used) / tc.alpha_filter_s
+        else:
+            a_bar_dot = alpha_bar_rate(
+                ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1
+            )
+        _, sigma_rate = schedule_term(self.schedule_error, tc)
+        g_raw_dot = (
+            -tc.b * (self.g_dd + sigma_rate * (gamma_dot - 1.0))
+            - tc.a * self.consensus_scale**2 * self.L_gamma_dot
+            - tc.alpha_scale * a_bar_dot
+        )
+        g_ddd = bounded_gamma_dddot(g_raw_dot, self.g_dd, self.dS_dg, self.dS_dgd)
+        return np.where(self.coord, g_ddd, 0.0)
+
+
 def tcpf_step(
     ref: PathDerivatives,
     p: FleetParams,
@@ -135,7 +210,6 @@ def tcpf_step(
     the fleet controller keeps away from every vehicle but the lost, whose position it no
     longer knows (a held one, out of the graph but answering, is kept away from).
     """
-    tc = p.tc
     coord = np.asarray(coordinated, dtype=bool)
     zeros = np.zeros_like(gamma_dot)
     # 1. tracking errors (the velocity error needs only gamma_dot)
@@ -143,15 +217,11 @@ def tcpf_step(
     e_x = ref.x_d - x
     e_v = v_r - v
     # 2. eq 29
-    a_bar = alpha_bar(ref, e_x, e_v, p.k_x, p.mass, tc.c1)
-    filtered = tc.alpha_filter_s > 0.0 and alpha_filtered is not None
-    a_used = alpha_filtered if filtered and alpha_filtered is not None else a_bar
-    g_raw = np.where(
-        coord,
-        gamma_ddot(gamma_dot, L_gamma, L_gamma_dot, a_used, tc, consensus_scale, schedule_error),
-        0.0,
-    )
-    g_dd, dS_dg, dS_dgd = bound_gamma_ddot(gamma_dot, g_raw, tc)
+    eq29 = _Eq29.of(
+        ref, p, e_x, e_v, gamma_dot, L_gamma, L_gamma_dot, coord, alpha_filtered,
+        consensus_scale, schedule_error,
+    )  # fmt: skip
+    g_dd = eq29.g_dd
     # 3. eq 7 and eq 27
     _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
     A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v, p.drag, v_r)
@@ -171,18 +241,7 @@ def tcpf_step(
         e_v_dot = ref.x_d2 * gamma_dot[:, None] - v_dot
     else:
         e_v_dot = a_r - v_dot
-    if filtered:
-        a_bar_dot = (a_bar - a_used) / tc.alpha_filter_s  # d/dt of the low-passed alpha_bar
-    else:
-        a_bar_dot = alpha_bar_rate(ref, gamma_dot, e_x, e_v, e_x_dot, e_v_dot, p.k_x, p.mass, tc.c1)
-    # the -d (L gamma_ddot) part is left out: neighbours do not share their gamma_ddot
-    _, sigma_rate = schedule_term(schedule_error, tc)
-    g_raw_dot = (
-        -tc.b * (g_dd + sigma_rate * (gamma_dot - 1.0))
-        - tc.a * consensus_scale**2 * L_gamma_dot
-        - tc.alpha_scale * a_bar_dot
-    )
-    g_ddd = np.where(coord, bounded_gamma_dddot(g_raw_dot, g_dd, dS_dg, dS_dgd), 0.0)
+    g_ddd = eq29.gamma_dddot(ref, p, gamma_dot, e_x, e_v, e_x_dot, e_v_dot)
     # 5. eq 28
     a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)
     A_dot = _thrust_vector_rate(ref, p, gamma_dot, a_r, a_r_dot, e_x_dot, e_v_dot, d_hat_dot)
@@ -202,7 +261,9 @@ def tcpf_step(
         thrust_clipped=clipped,
         a_guarded=guarded,
     )
-    return TCPFOutput(pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=a_bar, kept_apart=kept)
+    return TCPFOutput(
+        pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=eq29.a_bar, kept_apart=kept
+    )
 
 
 def _acceleration(
