@@ -74,15 +74,9 @@ def _split(items: Sequence[Tree], direction: str) -> Tree:
     }
 
 
-def build_layout(names: Sequence[str]) -> dict[str, Any]:
-    """The layout for a fleet of these vehicles (their topics are /vehicles/<name>)."""
-    b = _Builder()
-
-    def each(field: str) -> list[tuple[str, str, str]]:
-        return [(f"{vehicle_topic(n)}.{field}", n, colour_hex(k)) for k, n in enumerate(names)]
-
-    first = vehicle_topic(names[0])
-    scene = b.add(
+def _scene(b: _Builder) -> str:
+    """The 3D panel of Fig. 3, following the world frame."""
+    return b.add(
         "3D",
         {
             "foxglovePanelTitle": "Fig. 3: paths, vehicles, x_d(gamma), links",
@@ -113,6 +107,15 @@ def build_layout(names: Sequence[str]) -> dict[str, Any]:
             },
         },
     )
+
+
+def _tabs(b: _Builder, names: Sequence[str]) -> str:
+    """The plots of Figs. 4-6 and of the commands and links, in three tabs."""
+
+    def each(field: str) -> list[tuple[str, str, str]]:
+        return [(f"{vehicle_topic(n)}.{field}", n, colour_hex(k)) for k, n in enumerate(names)]
+
+    first = vehicle_topic(names[0])
     tabs = [
         (
             "coordination",
@@ -143,13 +146,21 @@ def build_layout(names: Sequence[str]) -> dict[str, Any]:
             ],
         ),
     ]
-    tab = b.add(
+    return b.add(
         "Tab",
         {
             "activeTabIdx": 0,
             "tabs": [{"title": t, "layout": _split(ids, "column")} for t, ids in tabs],
         },
     )
+
+
+def build_layout(names: Sequence[str]) -> dict[str, Any]:
+    """The layout for a fleet of these vehicles (their topics are /vehicles/<name>): the 3D
+    scene beside the tabs of plots."""
+    b = _Builder()
+    scene = _scene(b)
+    tab = _tabs(b, names)
     return {
         "configById": b.config,
         "globalVariables": {},
