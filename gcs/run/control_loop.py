@@ -60,6 +60,7 @@ class LoopStats:
             "tick_lateness_ms": {
                 "p50": _pct(self.lateness_ms, 50),
                 "p99": _pct(self.lateness_ms, 99),
+                "max": max(self.lateness_ms, default=None),
             },
             "steps": self.steps,
         }

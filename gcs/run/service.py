@@ -258,7 +258,12 @@ class FleetService:
                 wall_t = t0_wall + frame.t
                 self.recorder.write(frame, round(wall_t * 1e9), wall_t)
 
-        start = self.record.t_start_local = self.watch.start = self.clock()
+        # the loop clock's instant of the common start (tick k due at start + k dt on every
+        # process), not the moment this line runs: setting up the loop took a few ms, 19 once
+        # under CI's load, by which every tick's mission time ran ahead of the grid's
+        start_wall = t0_wall - plan.pre_s
+        start = self.clock() - (self.wall_clock() - start_wall)
+        self.record.t_start_local = self.watch.start = start
         self.say(f"take-off; control loop at {self.record.priority}")
         try:
             return await loop.fly(

@@ -98,8 +98,12 @@ def test_four_agents_in_four_namespaces_and_a_ground_monitor_fly_square_swap(tmp
         fed = s["monitor"]["vehicles"][n]
         assert fed["late"] == 0 and fed["filled"] < 50, fed  # of about 2,000 steps
         v = s["vehicles"][n]
-        # the same tick: the grid's instant, and the agent's own a little later
-        assert abs(v["arrival_time_s"] - v["arrival_time_s_onboard"]) < 0.02 + 1e-6
+        # the same tick: the grid's instant, and the agent's own as late as that tick was (a
+        # loaded CI machine's 20.4 ms once); a step the monitor filled puts its arrival later
+        late_max = own[n]["control"]["tick_lateness_ms"]["max"] / 1e3
+        dt = 1.0 / m.mission.control_rate_hz
+        ahead = v["arrival_time_s_onboard"] - v["arrival_time_s"]
+        assert -fed["filled"] * dt - 1e-6 <= ahead <= late_max + 1e-6, (ahead, late_max, fed)
         assert own[n]["shard"] == [n] and own[n]["network"]["gamma_received"] > 0
         assert own[n]["monitor_feed"]["rate_hz"] == m.mission.control_rate_hz
         assert s["mavlink_links"] and own[n]["mavlink_links"][0]["endpoint"].startswith("serial")
