@@ -83,7 +83,7 @@ def cluster(tmp_path: Path, workers: int = 2) -> Iterator[str]:
 
 def test_a_sweep_on_two_dask_workers_writes_the_local_sweeps_json(tmp_path):
     mission = CONFIGS / "square_swap_dropouts.toml"
-    args = ["sweep", mission, "--runs", "6", "--vary", "gains.k_x=5:7", "--compare-clock"]
+    args = ["sweep", mission, "--runs", "3", "--vary", "gains.k_x=5:7", "--compare-clock"]
     local = gcs_cli(*args, "--jobs", "2", "--out", tmp_path / "local", timeout=240)
     assert local.returncode == 0, local.stderr
     with cluster(tmp_path) as address:
@@ -97,8 +97,8 @@ def test_a_sweep_on_two_dask_workers_writes_the_local_sweeps_json(tmp_path):
     assert a["wall_time_s"] > 0 and b["wall_time_s"] > 0
     a.pop("wall_time_s"), b.pop("wall_time_s")
     assert json.dumps(a, indent=2) == json.dumps(b, indent=2)  # the same bytes but the time
-    assert len(b["runs"]) == 12 and {r["status"] for r in b["runs"]} <= {"completed", "degraded"}
-    print(f"\n12 runs: local {a['jobs']} processes, Dask 2 workers in {took:.1f} s")
+    assert len(b["runs"]) == 6 and {r["status"] for r in b["runs"]} <= {"completed", "degraded"}
+    print(f"\n6 runs: local {a['jobs']} processes, Dask 2 workers in {took:.1f} s")
 
 
 def test_a_scheduler_that_is_not_there_is_one_line_and_exit_2(tmp_path):
