@@ -193,6 +193,28 @@ def _path_rows(m: Mission, plan: FlightPlan, bounds: Any, psi0: Any) -> dict[str
     }
 
 
+def _excitation_report(sched: Any, n: int, horizon: float) -> dict[str, Any]:
+    """Eq 19's persistency of excitation of the links over each window that fits the mission,
+    and the window with the best rate bound of eq 33."""
+    windows = [T for T in PE_WINDOWS_S if horizon >= T]
+    pe = persistency_of_excitation(sched.adjacency, n, horizon, windows)
+    best = max(pe, key=lambda r: r.lambda_tc_bound) if pe else None
+    return {
+        "persistency_of_excitation": [
+            {
+                "T_s": r.T_s,
+                "mu": r.mu,
+                "worst_window_start_s": r.worst_window_start_s,
+                "lambda_tc_bound": r.lambda_tc_bound,
+            }
+            for r in pe
+        ],
+        "best_lambda_tc_bound": None
+        if best is None
+        else {"T_s": best.T_s, "mu": best.mu, "lambda_tc_bound": best.lambda_tc_bound},
+    }
+
+
 def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, Any]:
     """Everything ``gcs check`` prints, as a dict (also ``gcs check --json``); the topology
     advice aims at ``settle_within_s`` (gcs.link_advice's default: None)."""
@@ -209,9 +231,6 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
     ranged = None if radio is None else RangeSchedule(scripted, RangeRadio(plan.paths, radio))
     sched = scripted if ranged is None else ranged
     horizon = m.mission.duration_s
-    windows = [T for T in PE_WINDOWS_S if horizon >= T]
-    pe = persistency_of_excitation(sched.adjacency, n, horizon, windows)
-    best = max(pe, key=lambda r: r.lambda_tc_bound) if pe else None
     c = m.coordination
     warnings = _closeness_warnings(m, names, d, i, j, g)
     keep = m.mission.keep_apart_distance_m
@@ -241,18 +260,7 @@ def check_report(m: Mission, settle_within_s: float | None = None) -> dict[str, 
         },
         "keep_apart": {"distance_m": keep, "rate": m.mission.keep_apart_rate},
         "attitude_domain_ok": bool(np.all(psi0 < 1.0)),
-        "persistency_of_excitation": [
-            {
-                "T_s": r.T_s,
-                "mu": r.mu,
-                "worst_window_start_s": r.worst_window_start_s,
-                "lambda_tc_bound": r.lambda_tc_bound,
-            }
-            for r in pe
-        ],
-        "best_lambda_tc_bound": None
-        if best is None
-        else {"T_s": best.T_s, "mu": best.mu, "lambda_tc_bound": best.lambda_tc_bound},
+        **_excitation_report(sched, n, horizon),
         "network": {
             "links": [list(link) for link in m.network.links],
             "dropouts": len(m.network.dropouts),

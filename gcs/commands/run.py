@@ -18,6 +18,7 @@ from gcs.commands.common import (
 )
 from gcs.mavlink.conventions import GCS_LINK_BASE
 from gcs.mission import Mission, MissionError, load_mission
+from gcs.mission.fleet_file import FleetFile
 from gcs.run.options import RunOptions, exposed
 from gcs.run.ports import Ports
 
@@ -173,18 +174,13 @@ def _shard(args: argparse.Namespace, mission: Mission) -> tuple[str, ...] | None
     return shard
 
 
-def options(
-    args: argparse.Namespace, mission: Mission, signing_key: bytes | None = None
-) -> RunOptions:
-    """The run's options, every one of the command line checked (a mistake: one line);
-    ``signing_key``: the mission's, loaded once (gcs.check.feasible)."""
-    from gcs.machine import whole_cores
+def _fleet(
+    args: argparse.Namespace, mission: Mission, shard: tuple[str, ...] | None, build: Path | None
+) -> FleetFile | None:
+    """The fleet file's vehicles (None: the SITL layout), its links' budget checked."""
     from gcs.mission.fleet_file import load_fleet
     from gcs.run.link_budget import refuse_overloaded
-    from gcs.run.spawn import vehicles_per_process
 
-    build, extra = _px4(args, mission)
-    shard = _shard(args, mission)
     fleet = getattr(args, "fleet_file", None)  # main's, or gcs agent's made from its --link
     if fleet is None and args.fleet is not None:
         fleet = load_fleet(args.fleet, mission, shard)
@@ -192,37 +188,71 @@ def options(
         if build is not None:
             raise MissionError(fleet.file, "--fleet", "flies vehicles out there, not --px4")
         refuse_overloaded(mission, fleet, shard)
-    spawn = not args.no_spawn and fleet is None
-    ports = run_ports(args, mission, shard, build is None and spawn)
-    out = Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run"
+    return fleet
+
+
+def _count(
+    args: argparse.Namespace, mission: Mission, shard: tuple[str, ...] | None, said: bool
+) -> int:
+    """Vehicles per vehicle-sim process: --count, or what this machine's cores hold (said
+    where it splits the fleet and ``said``)."""
+    from gcs.machine import whole_cores
+    from gcs.run.spawn import vehicles_per_process
+
+    if args.count is not None:
+        return int(args.count)
+    flown = len(shard or mission.vehicles)
+    count = vehicles_per_process(flown, whole_cores())
+    if 1 < count < flown and said:
+        print(
+            f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)", file=sys.stderr
+        )
+    return count
+
+
+def _check_numbers(args: argparse.Namespace, mission: Mission) -> None:
     if args.repeat < 1:
         raise MissionError(args.mission, "--repeat", "must be at least 1", args.repeat)
-    routers = zenoh_routers(args)
-    live = live_view(args)
     rate = mission.mission.control_rate_hz
     if args.publish_state is not None and not 0.1 <= args.publish_state <= rate:
         raise MissionError(
             args.mission, "--publish-state", f"must be 0.1..{rate:g} Hz", args.publish_state
         )
-    count = args.count
-    if count is None:
-        flown = len(shard or mission.vehicles)
-        count = vehicles_per_process(flown, whole_cores())
-        if 1 < count < flown and spawn and build is None and not args.quiet:
-            print(
-                f"gcs run: {flown} vehicles, {count} per vehicle-sim process (--count)",
-                file=sys.stderr,
-            )
+
+
+def _refuse_unsigned_off_host(args: argparse.Namespace, opt: RunOptions) -> None:
+    leaves = exposed(opt)
+    if leaves and opt.signing_key is None and not args.insecure:
+        raise MissionError(
+            args.mission,
+            "security",
+            f"has no signing key, and {leaves[0]} leaves this host: anyone on that network "
+            "could command the vehicles and feed the consensus. Make one (gcs keygen KEY), "
+            'name it ([security] signing_key_file = "KEY"), or fly --insecure',
+        )
+
+
+def options(
+    args: argparse.Namespace, mission: Mission, signing_key: bytes | None = None
+) -> RunOptions:
+    """The run's options, every one of the command line checked (a mistake: one line);
+    ``signing_key``: the mission's, loaded once (gcs.check.feasible)."""
+    build, extra = _px4(args, mission)
+    shard = _shard(args, mission)
+    fleet = _fleet(args, mission, shard, build)
+    spawn = not args.no_spawn and fleet is None
+    ports = run_ports(args, mission, shard, build is None and spawn)
+    _check_numbers(args, mission)
     opt = RunOptions(
-        out_dir=out,
+        out_dir=Path(args.out) if args.out else Path("runs") / f"{mission.mission.name}-run",
         vehicles=shard,
         spawn=spawn,
         fleet=fleet,
-        count=count,
+        count=_count(args, mission, shard, spawn and build is None and not args.quiet),
         ports=ports,
         zenoh_host=args.zenoh_host,
         zenoh_base_port=args.zenoh_base_port,
-        zenoh_router=routers,
+        zenoh_router=zenoh_routers(args),
         vehicle_timeout_s=args.vehicle_timeout_s,
         heartbeat_timeout_s=args.heartbeat_timeout_s,
         align_origins=args.align_origins,
@@ -231,20 +261,12 @@ def options(
         px4_dir=build,
         px4_params=extra,
         px4_ulog=args.px4_ulog,
-        foxglove=live,
+        foxglove=live_view(args),
         mcap=not args.no_mcap,
         publish_state_hz=args.publish_state,
         signing_key=signing_key,
     )
-    leaves = exposed(opt)
-    if leaves and signing_key is None and not args.insecure:
-        raise MissionError(
-            args.mission,
-            "security",
-            f"has no signing key, and {leaves[0]} leaves this host: anyone on that network "
-            "could command the vehicles and feed the consensus. Make one (gcs keygen KEY), "
-            'name it ([security] signing_key_file = "KEY"), or fly --insecure',
-        )
+    _refuse_unsigned_off_host(args, opt)
     return opt
 
 
