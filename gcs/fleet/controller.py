@@ -337,12 +337,7 @@ class FleetController:
         ph = self.phase
         coordinated = (ph == _COORDINATED) & self.active & (not self._clock)
         ref = self._references(t)
-        # what each agent knows of the others, restricted to live vehicles
-        linked = est.linked & (self.active & coordinated)[:, None]
-        L_gamma = laplacian_term(self.gamma, est.gamma_hat, linked)
-        L_gamma_dot = laplacian_term(self.gamma_dot, est.gamma_dot_hat, linked)
-        self._track_age(information_age(est.age, linked), t, t_prev)
-        scale = delay_scale(self.tau_info, plan.params.tc)
+        linked, L_gamma, L_gamma_dot, scale = self._consensus_terms(coordinated, est, t, t_prev)
         # the TC law keeps gamma_dot = 1 outside the coordinated phase
         gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
         e_x = ref.x_d - x
@@ -369,8 +364,9 @@ class FleetController:
         out = self._touchdown_commands(t, out)
         self._f_prev = out.pf.f
         self._b3_prev = R[:, :, 2]
-        armed = self.active & (self.phase != _DONE)
-        step = ControlStep(
+        self._g_ddot = out.gamma_ddot
+        self._alpha_bar = np.where(coordinated, out.alpha_bar, 0.0)
+        return ControlStep(
             t=t,
             phase=self.phase.copy(),
             gamma=self.gamma.copy(),
@@ -379,10 +375,19 @@ class FleetController:
             out=out,
             linked=linked,
             L_gamma=L_gamma,
-            armed=armed,
+            armed=self.active & (self.phase != _DONE),
             d_hat=dist.d_hat,
             psi_d=heading[0],
         )
-        self._g_ddot = out.gamma_ddot
-        self._alpha_bar = np.where(coordinated, out.alpha_bar, 0.0)
-        return step
+
+    def _consensus_terms(
+        self, coordinated: NDArray[np.bool_], est: Estimates, t: float, t_prev: float | None
+    ) -> tuple[NDArray[np.bool_], Array, Array, Array]:
+        """What each agent knows of the others, restricted to live coordinated vehicles; the
+        Laplacian terms (L gamma)_i and (L gamma_dot)_i of eq 29 from it; and the delay
+        factor s_i of the information's age."""
+        linked = est.linked & (self.active & coordinated)[:, None]
+        L_gamma = laplacian_term(self.gamma, est.gamma_hat, linked)
+        L_gamma_dot = laplacian_term(self.gamma_dot, est.gamma_dot_hat, linked)
+        self._track_age(information_age(est.age, linked), t, t_prev)
+        return linked, L_gamma, L_gamma_dot, delay_scale(self.tau_info, self.plan.params.tc)
