@@ -86,44 +86,10 @@ def keep_apart(
     changed = np.zeros(n, dtype=bool)
     if m < 2 or not p.on or not filtered.any():
         return out, changed
-    w = p.omega
-    # the pairs that can bind at all: the bound is at least w^2 (rho - d_s) - 2 w |dv| - |a_j|
-    # and a_i . n at most |a_i|, so farther than d_s + reach nothing binds (before any pass);
-    # the largest speeds and accelerations are each fleet's
-    speed = np.sqrt(np.einsum("ik,ik->i", v, v)).reshape(runs, m).max(axis=1)
-    accel = np.sqrt(np.einsum("ik,ik->i", out, out)).reshape(runs, m).max(axis=1)
-    if a_others is not None:
-        norms = np.sqrt(np.einsum("ik,ik->i", a_others, a_others))
-        accel_others = norms.reshape(runs, m).max(axis=1)
-    else:
-        accel_others = np.zeros(runs)
-    reach = p.d_s_m + (4.0 * w * speed + accel + accel_others) / (w * w)
-    xr = x.reshape(runs, m, 3)
-    r = xr[:, None, :, :] - xr[:, :, None, :]  # r[g, i, j] = x_j - x_i in fleet g
-    rho2 = np.einsum("gijk,gijk->gij", r, r)
-    near = (
-        filtered.reshape(runs, m, 1)
-        & present.reshape(runs, 1, m)
-        & (rho2 < (reach * reach)[:, None, None])
-        & (rho2 > 1e-12)
-    )
-    g, i, j = np.nonzero(near)
-    if i.size == 0:
+    pairs = _pairs(out, x, v, p, filtered, present, a_others, runs)
+    if pairs is None:
         return out, changed
-    rho = np.sqrt(rho2[g, i, j])
-    nrm = r[g, i, j] / rho[:, None]
-    i, j = g * m + i, g * m + j  # rows of the whole array
-    dv = v[i] - v[j]
-    v_c = np.einsum("pk,pk->p", dv, nrm)
-    own = np.einsum("pk,pk->p", v[i], nrm)  # how fast i moves towards j
-    keep = own >= -np.einsum("pk,pk->p", v[j], nrm)  # ... at least as fast as j towards i
-    i, j, rho, nrm, dv, v_c = i[keep], j[keep], rho[keep], nrm[keep], dv[keep], v_c[keep]
-    if i.size == 0:
-        return out, changed
-    perp_sq = np.maximum(np.einsum("pk,pk->p", dv, dv) - v_c**2, 0.0)
-    bound = w * w * (rho - p.d_s_m) - 2.0 * w * v_c + perp_sq / rho
-    if a_others is not None:
-        bound = bound + np.minimum(np.einsum("pk,pk->p", a_others[j], nrm), 0.0)
+    i, nrm, bound = pairs
     for _ in range(PASSES):
         excess = np.einsum("pk,pk->p", out[i], nrm) - bound
         if not (excess > 0.0).any():
@@ -135,3 +101,63 @@ def keep_apart(
         out[i[worst]] -= excess[worst, None] * nrm[worst]
         changed[i[worst]] = True
     return out, changed
+
+
+def _reach(
+    a: Array, v: Array, p: KeepApartParams, a_others: Array | None, runs: int
+) -> NDArray[np.float64]:
+    """Per fleet, the distance beyond which no pair can bind: the bound is at least
+    w^2 (rho - d_s) - 2 w |dv| - |a_j| and a_i . n at most |a_i|, so farther than d_s + reach
+    nothing binds (before any pass); the largest speeds and accelerations are each fleet's."""
+    w = p.omega
+
+    def largest(u: Array) -> NDArray[np.float64]:
+        return np.sqrt(np.einsum("ik,ik->i", u, u)).reshape(runs, -1).max(axis=1)
+
+    accel_others = largest(a_others) if a_others is not None else np.zeros(runs)
+    return p.d_s_m + (4.0 * w * largest(v) + largest(a) + accel_others) / (w * w)
+
+
+def _pairs(
+    a: Array,
+    x: Array,
+    v: Array,
+    p: KeepApartParams,
+    filtered: NDArray[np.bool_],
+    present: NDArray[np.bool_],
+    a_others: Array | None,
+    runs: int,
+) -> tuple[NDArray[np.intp], Array, Array] | None:
+    """The constraints that can bind: for each pair (i filtered, j present, within reach, i
+    moving towards j at least as fast as j towards i), i's row, the unit normal from i to j
+    and the bound on a_i . n (None: no pair)."""
+    m = x.shape[0] // runs
+    w = p.omega
+    reach = _reach(a, v, p, a_others, runs)
+    xr = x.reshape(runs, m, 3)
+    r = xr[:, None, :, :] - xr[:, :, None, :]  # r[g, i, j] = x_j - x_i in fleet g
+    rho2 = np.einsum("gijk,gijk->gij", r, r)
+    near = (
+        filtered.reshape(runs, m, 1)
+        & present.reshape(runs, 1, m)
+        & (rho2 < (reach * reach)[:, None, None])
+        & (rho2 > 1e-12)
+    )
+    g, i, j = np.nonzero(near)
+    if i.size == 0:
+        return None
+    rho = np.sqrt(rho2[g, i, j])
+    nrm = r[g, i, j] / rho[:, None]
+    i, j = g * m + i, g * m + j  # rows of the whole array
+    dv = v[i] - v[j]
+    v_c = np.einsum("pk,pk->p", dv, nrm)
+    own = np.einsum("pk,pk->p", v[i], nrm)  # how fast i moves towards j
+    keep = own >= -np.einsum("pk,pk->p", v[j], nrm)  # ... at least as fast as j towards i
+    i, j, rho, nrm, dv, v_c = i[keep], j[keep], rho[keep], nrm[keep], dv[keep], v_c[keep]
+    if i.size == 0:
+        return None
+    perp_sq = np.maximum(np.einsum("pk,pk->p", dv, dv) - v_c**2, 0.0)
+    bound = w * w * (rho - p.d_s_m) - 2.0 * w * v_c + perp_sq / rho
+    if a_others is not None:
+        bound = bound + np.minimum(np.einsum("pk,pk->p", a_others[j], nrm), 0.0)
+    return i, nrm, bound
