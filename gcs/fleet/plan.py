@@ -90,28 +90,13 @@ def mission_paths(m: Mission) -> PathSet:
     return PathSet([curve_from_config(v.path) for v in m.vehicles], sec.duration_s, sec.timing)
 
 
-def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
-    """Build the plan; ``hover_throttle`` overrides the model's m g / f_max (e.g. read from
-    each vehicle's MPC_THR_HOVER by ``gcs run``)."""
-    sec = m.mission
-    names = [v.name for v in m.vehicles]
-    paths = mission_paths(m)
-    starts = paths.start_points()
-    init = np.array([v.initial_position_m for v in m.vehicles], dtype=float)
-    top = np.column_stack([init[:, 0], init[:, 1], starts[:, 2]])
-    climb = float(np.max(top[:, 2] - init[:, 2]))
-    takeoff_s = max(2.0, climb / sec.takeoff_speed_mps)
-    takeoff = PathSet([line_curve(a, b) for a, b in zip(init, top, strict=True)], takeoff_s)
-    ends = paths.end_points()
-    land_s = max(2.0, float(np.max(ends[:, 2] + LAND_DEPTH_M)) / sec.land_speed_mps)
-    n = len(names)
-    mass = np.array([v.params.mass_kg for v in m.vehicles])
-    f_max = np.array([v.params.max_thrust_n for v in m.vehicles])
-    c = m.coordination
-    g = m.gains
-    params = FleetParams(
-        mass=mass,
-        f_max=f_max,
+def _fleet_params(m: Mission) -> FleetParams:
+    """The law's parameters of the mission's fleet (eqs 7, 27-29; one row a vehicle)."""
+    sec, c, g = m.mission, m.coordination, m.gains
+    n = len(m.vehicles)
+    return FleetParams(
+        mass=np.array([v.params.mass_kg for v in m.vehicles]),
+        f_max=np.array([v.params.max_thrust_n for v in m.vehicles]),
         k_x=np.full(n, g.k_x),
         k_v=np.full(n, g.k_v),
         k_R=np.full(n, g.k_R),
@@ -138,10 +123,27 @@ def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
             catch_up_max=c.catch_up_max,
         ),
     )
-    hover = mass * GRAVITY / f_max if hover_throttle is None else np.asarray(hover_throttle)
+
+
+def build_plan(m: Mission, hover_throttle: Array | None = None) -> FlightPlan:
+    """Build the plan; ``hover_throttle`` overrides the model's m g / f_max (e.g. read from
+    each vehicle's MPC_THR_HOVER by ``gcs run``)."""
+    sec, g = m.mission, m.gains
+    paths = mission_paths(m)
+    starts = paths.start_points()
+    init = np.array([v.initial_position_m for v in m.vehicles], dtype=float)
+    top = np.column_stack([init[:, 0], init[:, 1], starts[:, 2]])
+    climb = float(np.max(top[:, 2] - init[:, 2]))
+    takeoff_s = max(2.0, climb / sec.takeoff_speed_mps)
+    takeoff = PathSet([line_curve(a, b) for a, b in zip(init, top, strict=True)], takeoff_s)
+    ends = paths.end_points()
+    land_s = max(2.0, float(np.max(ends[:, 2] + LAND_DEPTH_M)) / sec.land_speed_mps)
+    params = _fleet_params(m)
+    mass = params.mass
+    hover = mass * GRAVITY / params.f_max if hover_throttle is None else np.asarray(hover_throttle)
     return FlightPlan(
         mission=m,
-        names=names,
+        names=[v.name for v in m.vehicles],
         paths=paths,
         takeoff=takeoff,
         takeoff_s=takeoff_s,
