@@ -22,12 +22,14 @@ import dataclasses
 import math
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
-from gcs.fleet.plan import build_plan
+from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.flightlog import read_log
 from gcs.frames import enu_to_ned, yaw_enu_to_ned
 from gcs.mavlink.codec import mavlink2
@@ -76,6 +78,57 @@ def _one_vehicle(m: Mission, name: str, instance: int) -> Mission:
     )
 
 
+async def _wait_ready(link: VehicleLink, seconds: float = 60.0) -> None:
+    """Until the PX4 instance streams ODOMETRY and passes its pre-arm checks."""
+    end = time.monotonic() + seconds
+    while link.odometry is None or not link.ready_to_arm:
+        if time.monotonic() > end:
+            raise RuntimeError("PX4 instance for the peer run did not become ready")
+        link.send_heartbeat()
+        await asyncio.sleep(0.1)
+
+
+Send = Callable[[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], None]
+"""A position setpoint with its velocity and acceleration (NED)."""
+
+
+async def _hold_at(
+    send: Send, p_of_t: Callable[[float], NDArray[np.float64]], seconds: float
+) -> None:
+    """Position setpoints p_of_t(s) at rest for ``seconds`` (s from now)."""
+    t0 = time.monotonic()
+    while (s := time.monotonic() - t0) < seconds:
+        send(p_of_t(s), np.zeros(3), np.zeros(3))
+        await asyncio.sleep(1.0 / SETPOINT_HZ)
+
+
+async def _follow(
+    link: VehicleLink, plan: FlightPlan, origin: NDArray[np.float64], send: Send
+) -> list[float]:
+    """x_d(t) and its first two derivatives as setpoints, in PX4's frame; |x - x_d| at each."""
+    errors = []
+    t0 = time.monotonic()
+    while (t := time.monotonic() - t0) < plan.paths.duration_s:
+        ref = plan.paths.evaluate(np.array([t]))
+        x_d = enu_to_ned(ref.x_d[0]) - origin
+        send(x_d, enu_to_ned(ref.x_d1[0]), enu_to_ned(ref.x_d2[0]))
+        odo = link.odometry
+        assert odo is not None
+        errors.append(float(np.linalg.norm(x_d - odo.pos_ned)))
+        await asyncio.sleep(1.0 / SETPOINT_HZ)
+    return errors
+
+
+async def _land(link: VehicleLink, seconds: float = 20.0) -> None:
+    await link.command(
+        mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(MainMode.AUTO), float(AutoSubMode.LAND)
+    )
+    end = time.monotonic() + seconds
+    while not link.landed and time.monotonic() < end:
+        link.send_heartbeat()
+        await asyncio.sleep(0.2)
+
+
 async def _fly_px4_controller(
     build: Path, m: Mission, out: Path, type_mask: int
 ) -> tuple[float, float]:
@@ -83,18 +136,13 @@ async def _fly_px4_controller(
     v = m.vehicles[0]
     plan = build_plan(m)
     procs, _ = await spawn_px4(build, [v], out)
-    ports = Ports()
-    link = VehicleLink(v.name, v.instance + 1, ports.endpoint(v.instance))
+    link = VehicleLink(v.name, v.instance + 1, Ports().endpoint(v.instance))
     hub = LinkHub([link])
     await hub.open()
     try:
-        end = time.monotonic() + 60.0
-        while link.odometry is None or not link.ready_to_arm:
-            if time.monotonic() > end:
-                raise RuntimeError("PX4 instance for the peer run did not become ready")
-            link.send_heartbeat()
-            await asyncio.sleep(0.1)
+        await _wait_ready(link)
         await link.command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 331.0, 1e4)
+        assert link.odometry is not None
         origin = enu_to_ned(np.array(v.initial_position_m)) - link.odometry.pos_ned
         yaw = float(yaw_enu_to_ned(math.radians(m.mission.heading_deg)))
         start = enu_to_ned(plan.paths.start_points()[0]) - origin
@@ -103,41 +151,14 @@ async def _fly_px4_controller(
         def send(p: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> None:
             link.send_position_target(p, vel, acc, yaw, type_mask)
 
-        async def hold_at(p_of_t, seconds: float) -> None:
-            t0 = time.monotonic()
-            while (s := time.monotonic() - t0) < seconds:
-                send(p_of_t(s), np.zeros(3), np.zeros(3))
-                await asyncio.sleep(1.0 / SETPOINT_HZ)
-
-        await hold_at(lambda s: ground, 1.0)
+        await _hold_at(send, lambda s: ground, 1.0)
         await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
         await link.command(mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(MainMode.OFFBOARD), 0.0)
-        await hold_at(lambda s: ground + (start - ground) * min(1.0, s / CLIMB_S), CLIMB_S)
-        await hold_at(lambda s: start, SETTLE_S)
-        errors = []
-        t0 = time.monotonic()
-        duration = plan.paths.duration_s
-        while (t := time.monotonic() - t0) < duration:
-            ref = plan.paths.evaluate(np.array([t]))
-            send(
-                enu_to_ned(ref.x_d[0]) - origin,
-                enu_to_ned(ref.x_d1[0]),
-                enu_to_ned(ref.x_d2[0]),
-            )
-            odo = link.odometry
-            assert odo is not None
-            errors.append(float(np.linalg.norm(enu_to_ned(ref.x_d[0]) - origin - odo.pos_ned)))
-            await asyncio.sleep(1.0 / SETPOINT_HZ)
-        end_point = enu_to_ned(plan.paths.end_points()[0]) - origin
-        await hold_at(lambda s: end_point, 2.0)
-        await link.command(
-            mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(MainMode.AUTO), float(AutoSubMode.LAND)
-        )
-        end = time.monotonic() + 20.0
-        while not link.landed and time.monotonic() < end:
-            link.send_heartbeat()
-            await asyncio.sleep(0.2)
-        e = np.array(errors)
+        await _hold_at(send, lambda s: ground + (start - ground) * min(1.0, s / CLIMB_S), CLIMB_S)
+        await _hold_at(send, lambda s: start, SETTLE_S)
+        e = np.array(await _follow(link, plan, origin, send))
+        await _hold_at(send, lambda s: enu_to_ned(plan.paths.end_points()[0]) - origin, 2.0)
+        await _land(link)
         return float(np.sqrt(np.mean(e**2))), float(e.max())
     finally:
         hub.close()
