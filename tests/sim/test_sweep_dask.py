@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from gcs.netutil import free_port_block
-from tests.helpers import CONFIGS, gcs_cli
+from tests.helpers import CONFIGS, TWO, gcs_cli
 
 pytest.importorskip("distributed")
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
@@ -82,7 +82,10 @@ def cluster(tmp_path: Path, workers: int = 2) -> Iterator[str]:
 
 
 def test_a_sweep_on_two_dask_workers_writes_the_local_sweeps_json(tmp_path):
-    mission = CONFIGS / "square_swap_dropouts.toml"
+    """The same sweep (a short two-vehicle mission: the engine is the point, not the flight)
+    on two local processes and on two Dask workers: the same sweep.json but the time."""
+    mission = tmp_path / "two.toml"
+    mission.write_text(TWO)
     args = ["sweep", mission, "--runs", "3", "--vary", "gains.k_x=5:7", "--compare-clock"]
     local = gcs_cli(*args, "--jobs", "2", "--out", tmp_path / "local", timeout=240)
     assert local.returncode == 0, local.stderr
