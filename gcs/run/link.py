@@ -71,18 +71,7 @@ class VehicleLink(RequestLink):
         self.channel: Channel | None = None
         """The open link to it, set by the hub (gcs.run.link_hub), maybe shared with others."""
         self.clock = clock
-        self.mav = new_mav(GCS_SYSID, GCS_COMPID)
-        # PX4 streams messages of its own dialect (EVENT, 410, and others) that pymavlink's
-        # common dialect does not know: counted, not worth a warning
-        self.errors = ErrorCounter(
-            f"gcs link {name}", quiet=frozenset({"unknown message", "unhandled message"})
-        )
-        verifier = self.verifier = None
-        if signing_key is not None:
-            sign_outgoing(self.mav, signing_key, link_id=0)
-            verifier = self.verifier = Verifier(signing_key)
-        self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, verifier)
-        self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], verifier)
+        self._codec(signing_key)
         self.odometry_row: tuple[float, ...] | None = None
         """The newest valid ODOMETRY as the control loop takes it, 13 plain floats: position
         NED (3), velocity NED (3), unit quaternion NED->FRD (4), body rates FRD (3). At 100s of
@@ -114,6 +103,22 @@ class VehicleLink(RequestLink):
         self._handlers, self._known_ignored, self._ignored_ids = self._message_tables()
         self.ignored = 0
         """Datagrams of one message that the service does not use, dropped unparsed."""
+
+    def _codec(self, signing_key: bytes | None) -> None:
+        """The link's encoder, parsers and error counts; with a key, every frame out signed
+        and every frame in checked."""
+        self.mav = new_mav(GCS_SYSID, GCS_COMPID)
+        # PX4 streams messages of its own dialect (EVENT, 410, and others) that pymavlink's
+        # common dialect does not know: counted, not worth a warning
+        self.errors = ErrorCounter(
+            f"gcs link {self.name}", quiet=frozenset({"unknown message", "unhandled message"})
+        )
+        self.verifier: Verifier | None = None
+        if signing_key is not None:
+            sign_outgoing(self.mav, signing_key, link_id=0)
+            self.verifier = Verifier(signing_key)
+        self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, self.verifier)
+        self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], self.verifier)
 
     def _message_tables(
         self,
