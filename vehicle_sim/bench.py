@@ -1,8 +1,8 @@
 """``python -m vehicle_sim.bench``: how many instances one vehicle-sim process sustains.
 
-For K = 1, 2, 4, ... instances hosted in one process (batched physics at 250 Hz, default
-telemetry: ODOMETRY and ATTITUDE_QUATERNION 100 Hz, LOCAL_POSITION_NED 50 Hz, four 1 Hz
-streams), run for a few seconds of wall time and print the physics clock against the wall
+For K = 1, 2, 4, ... instances hosted in one process (batched physics at 250 Hz, the API
+link's default telemetry, PX4 v1.16's: vehicle_sim.mavlink.telemetry.DEFAULT_RATES_HZ), run
+for a few seconds of wall time and print the physics clock against the wall
 clock, late and skipped steps, and the telemetry a separate sink process actually received.
 An instance count is sustained when no step was skipped, the physics clock kept within 1 % of
 the wall clock, the process used under 90 % of one core and the sink got at least 90 % of the
@@ -24,9 +24,13 @@ import time
 from gcs.netutil import free_port_block
 from vehicle_sim.host import PHYSICS_HZ, InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
+from vehicle_sim.mavlink.telemetry import DEFAULT_RATES_HZ, MAX_RATES_HZ
 from vehicle_sim.model import QuadParams
 
-TELEMETRY_HZ_PER_VEHICLE = 100 + 100 + 50 + 4  # ODOMETRY, ATTITUDE_QUATERNION, LPN, 1 Hz x 4
+TELEMETRY_HZ_PER_VEHICLE = sum(
+    min(hz, MAX_RATES_HZ.get(msg_id, hz)) for msg_id, hz in DEFAULT_RATES_HZ.items()
+)
+"""The frames a second an instance sends on its API link when nobody asks for other rates."""
 
 
 def sink(ports: list[int], w0: float, w1: float) -> None:
