@@ -233,7 +233,7 @@ class PathSet:
         s[1:] *= inside  # the derivatives vanish outside [0, t_f]
         u = s[0]
         u1, u2, u3 = s[1][:, None], s[2][:, None], s[3][:, None]
-        k = np.count_nonzero(self._interior[rows] <= u[:, None], axis=1)
+        k = (self._interior[rows] <= u[:, None]).sum(axis=1)  # (count_nonzero: 2x slower)
         w = u - self._starts[rows, k]
         # the piece's polynomial and its three u-derivatives, on w's powers
         c = self._coeffs[:, :, rows, k]  # (DEGREE+1, 4, K, 3), one power a contiguous block
@@ -273,8 +273,10 @@ def _sum_in_order(terms: Array, axis: int) -> Array:
     """The sum of up to 14 terms along ``axis`` as two sums of at most seven, each added in
     order: the same bits for a vehicle whatever the batch (numpy adds eight or more terms in
     an order that depends on the array's layout, and a matrix product goes through BLAS)."""
-    lo, hi = np.split(terms, [terms.shape[axis] // 2], axis=axis)
-    out: Array = lo.sum(axis=axis) + hi.sum(axis=axis)
+    half = terms.shape[axis] // 2
+    lead = (slice(None),) * axis
+    lo, hi = terms[(*lead, slice(0, half))], terms[(*lead, slice(half, None))]
+    out: Array = lo.sum(axis=axis) + hi.sum(axis=axis)  # (np.split costs more than the sums)
     return out
 
 
