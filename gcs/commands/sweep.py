@@ -39,7 +39,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def main(args: argparse.Namespace) -> int:
-    from gcs.sweep import format_table, parse_vary, plot_sweep, progress_bar, run_sweep
+    from gcs.sweep import parse_vary, progress_bar, run_sweep
+    from gcs.sweep_report import format_table, plot_sweep
 
     for flag, value in (("--runs", args.runs), ("--jobs", args.jobs)):
         if value is not None and value < 1:
