@@ -383,4 +383,6 @@ class VehicleHost:
                 f"instance {inst.instance} (sysid {inst.sysid}): {inst.received} messages,"
                 f" rejected {sum(c.values())} {c if c else ''}".rstrip()
             )
+            if inst.commander.events:  # what PX4's console would have said, in order
+                lines.append(f"instance {inst.instance} events: {'; '.join(inst.commander.events)}")
         return "\n".join(lines)

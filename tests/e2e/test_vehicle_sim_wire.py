@@ -5,6 +5,7 @@ a fuzz run of 10,000 hostile datagrams after which the vehicle still flies."""
 from __future__ import annotations
 
 import random
+import re
 import time
 
 import pytest
@@ -176,12 +177,20 @@ def test_offboard_climb_then_loss_failsafe_within_timeout():
             hb = g.wait_for("HEARTBEAT", 3, lambda m: main_mode(m) != OFFBOARD)
             dt = time.monotonic() - t_last
             assert main_mode(hb) == 4 and hb.custom_mode >> 24 == 3  # Hold
-            assert 0.8 <= dt <= 1.0 + 0.2, f"left offboard {dt:.3f} s after the last setpoint"
+            # not before the timeout, seen from here; how long after it, this process's own
+            # scheduling adds to (1.26 s once in CI): the vehicle's own account says
+            assert dt >= 0.8, f"left offboard {dt:.3f} s after the last setpoint"
             # it holds: vertical speed comes down
             g.poll(4.0)
             assert abs(g.last["LOCAL_POSITION_NED"].vz) < 0.6
         finally:
             g.close()
+        proc.terminate()
+        report = proc.communicate(timeout=10)[1]
+    gap = re.search(r"failsafe: no setpoint for ([0-9.]+) s", report)
+    assert gap is not None, report
+    # COM_OF_LOSS_T 1 s, checked at the commander's 100 Hz ticks
+    assert 1.0 < float(gap.group(1)) <= 1.0 + 0.05, report
 
 
 def read_param(g: GroundLink, name: str) -> float:
