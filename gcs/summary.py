@@ -222,10 +222,10 @@ def _final_figures(log: FlightLog, rows: Rows) -> tuple[float, int | None]:
 
 
 def _vehicle_arrays(
-    log: FlightLog, paths: PathSet, rows: Rows, tr: Track, radius: float
+    log: FlightLog, paths: PathSet, rows: Rows, tr: Track, radius: float, final_k: int | None
 ) -> dict[str, Array]:
-    """The per-vehicle figures, one array each (NaN where a vehicle has none)."""
-    _, final_k = _final_figures(log, rows)
+    """The per-vehicle figures, one array each (NaN where a vehicle has none); final errors
+    at step ``final_k`` (:func:`_final_figures`)."""
     return {
         "arrival_time_s": tr.arrivals,
         "schedule_slip_s": tr.arrivals - nominal_arrivals(paths, radius),
@@ -242,7 +242,7 @@ def _vehicle_arrays(
 
 
 def _fleet_figures(
-    log: FlightLog, rows: Rows, tr: Track, per_vehicle: dict[str, Array]
+    log: FlightLog, rows: Rows, tr: Track, per_vehicle: dict[str, Array], gamma_spread: float
 ) -> dict[str, Any]:
     """The fleet's figures: spreads, separation, the worst vehicle's, the phases' lengths."""
     t, flown = log.t, rows.flown
@@ -253,7 +253,7 @@ def _fleet_figures(
         "passage_spread_s": tr.passage_spread,
         "progress_spread_max_s": tr.progress_spread_max,
         "min_separation_m": tr.closest[0],
-        "gamma_spread_final": _final_figures(log, rows)[0],
+        "gamma_spread_final": gamma_spread,
         "settled_from_s": SETTLED_FROM_S,
         "max_position_error_settled_m": float(
             np.max(per_vehicle["max_position_error_settled_m"][flown], initial=-np.inf)
@@ -295,14 +295,16 @@ def build_summary(
     kept_s = _kept_apart_s(log)
     warnings = _separation_warning(log, tr, rows, section)
     warnings += _path_warnings(names, flown, tr.max_ex_settled, kept_s, section)
-    per_vehicle = _vehicle_arrays(log, paths, rows, tr, radius)
+    gamma_spread, final_k = _final_figures(log, rows)
+    per_vehicle = _vehicle_arrays(log, paths, rows, tr, radius, final_k)
     vehicles = {
         n: {k: _none_if_nan(float(a[i])) for k, a in per_vehicle.items()}
         | {"kept_apart_s": float(kept_s[i])}
         | (vehicle_extra or {}).get(n, {})
         for i, n in enumerate(names)
     }
-    fleet = {k: _none_if_nan(v) for k, v in _fleet_figures(log, rows, tr, per_vehicle).items()}
+    figures = _fleet_figures(log, rows, tr, per_vehicle, gamma_spread)
+    fleet = {k: _none_if_nan(v) for k, v in figures.items()}
     out: dict[str, Any] = {
         "status": "degraded" if status == "completed" and warnings else status,
         "warnings": warnings,
@@ -313,7 +315,7 @@ def build_summary(
         "wall_time_s": float(wall_time_s),
         "vehicles": vehicles,
     }
-    truth = _truth_figures(log, paths, rows, radius, _final_figures(log, rows)[1], tr)
+    truth = _truth_figures(log, paths, rows, radius, final_k, tr)
     if truth is not None:
         out["truth"] = truth
     if not flown.all():
