@@ -131,11 +131,10 @@ def _mission(job: Job, validate: bool = True) -> Mission:
     from gcs.check import validate_feasibility
 
     src, overrides, mode = job
-    if isinstance(src, str):
-        m = load_mission(src, overrides)
-    else:
-        data = apply_overrides(src.data, overrides, src.file) if overrides else src.data
-        m = parse_mission(data, src.file)
+    if isinstance(src, str):  # a file named (fly_run's callers): read here, as load_mission does
+        src = MissionSource(src, read_toml(src))
+    data = apply_overrides(src.data, overrides, src.file) if overrides else src.data
+    m = parse_mission(data, src.file)
     if mode != m.coordination.mode:
         coord = dataclasses.replace(m.coordination, mode="clock" if mode == "clock" else "tcpf")
         m = dataclasses.replace(m, coordination=coord)
