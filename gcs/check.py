@@ -193,7 +193,9 @@ def _path_rows(m: Mission, plan: FlightPlan, bounds: Any, psi0: Any) -> dict[str
     }
 
 
-def _excitation_report(sched: Any, n: int, horizon: float) -> dict[str, Any]:
+def _excitation_report(
+    sched: LinkSchedule | RangeSchedule, n: int, horizon: float
+) -> dict[str, Any]:
     """Eq 19's persistency of excitation of the links over each window that fits the mission,
     and the window with the best rate bound of eq 33."""
     windows = [T for T in PE_WINDOWS_S if horizon >= T]

@@ -24,13 +24,12 @@ import time
 from gcs.netutil import free_port_block
 from vehicle_sim.host import PHYSICS_HZ, InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
-from vehicle_sim.mavlink.telemetry import DEFAULT_RATES_HZ, MAX_RATES_HZ
+from vehicle_sim.mavlink.telemetry import DEFAULT_RATES_HZ
 from vehicle_sim.model import QuadParams
 
-TELEMETRY_HZ_PER_VEHICLE = sum(
-    min(hz, MAX_RATES_HZ.get(msg_id, hz)) for msg_id, hz in DEFAULT_RATES_HZ.items()
-)
-"""The frames a second an instance sends on its API link when nobody asks for other rates."""
+TELEMETRY_HZ_PER_VEHICLE = sum(DEFAULT_RATES_HZ.values())
+"""The frames a second an instance sends on its API link when nobody asks for other rates
+(its streams start at these rates: vehicle_sim.mavlink.streams.LinkStreams)."""
 
 
 def sink(ports: list[int], w0: float, w1: float) -> None:
