@@ -142,7 +142,7 @@ class Commander:
             last = self.setpoint.t if self.setpoint else -np.inf
             if t - last > p["COM_OF_LOSS_T"]:
                 self.failsafe = "offboard setpoints lost"
-                self.events.append(f"failsafe: no setpoint for {t - last:.2f} s")
+                self.events.append(f"failsafe: no setpoint for {t - last:.3f} s")
                 if int(p["COM_OBL_ACT"]) == 1:
                     self._enter(HOLD, t, pos_ned, yaw)
                     self._failsafe_hold_since = t
