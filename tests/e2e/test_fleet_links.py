@@ -127,41 +127,6 @@ def test_square_swap_over_two_serial_radios_of_two_vehicles_each(tmp_path):
 
 
 @REALTIME_B
-def test_fleet_file_mistakes_are_one_line_each(tmp_path):
-    """Each mistake in a fleet file: exit 2, one line naming the file, the key and the value,
-    before anything starts."""
-    mission_file = CONFIGS / "square_swap.toml"
-    good = [("A", "udpin://127.0.0.1:14550", 1), ("B", "udpin://127.0.0.1:14550", 2)]
-    good += [("C", "udpin://127.0.0.1:14550", 3), ("D", "udpin://127.0.0.1:14550", 4)]
-    cases = [
-        (fleet_toml(good).replace("udpin://", "udpn://", 1), "vehicles[0].endpoint: unknown kind"),
-        (fleet_toml(good).replace('name = "D"', 'name = "E"'), "vehicles[3].name: is no vehicle"),
-        (fleet_toml(good[:3]), "vehicles: has no entry for vehicle D"),
-        (fleet_toml(good).replace("sysid = 4", "sysid = 3"), "vehicles[3].sysid: is C's too"),
-        (fleet_toml(good).replace("sysid = 4", "sysid = 300"), "vehicles[3].sysid: must be 1..255"),
-        (fleet_toml(good, "betaflight"), "vehicles[0].autopilot: must be one of"),
-        (fleet_toml(good) + "radio = 1\n", "radio: unknown key"),
-        (
-            fleet_toml(good).replace("sysid = 1\n", "sysid = 1\ncapacity_bytes_per_s = 900\n"),
-            "vehicles[1].capacity_bytes_per_s: differs from A's on the same endpoint",
-        ),
-        (fleet_toml(good).replace("sysid = 2\n", "sysid = 2\nodometry_hz = 0\n"), "odometry_hz"),
-        (
-            fleet_toml(good).replace("sysid = 2\n", 'sysid = 2\nfirmware = "v1.16"\n'),
-            "vehicles[1].firmware: must be a version such as",
-        ),
-    ]
-    for k, (text, expected) in enumerate(cases):
-        f = tmp_path / f"fleet{k}.toml"
-        f.write_text(text)
-        r = gcs_cli("run", mission_file, "--fleet", f, "--out", tmp_path / f"run{k}", "--quiet")
-        assert r.returncode == 2, (expected, r.stderr)
-        lines = r.stderr.strip().splitlines()
-        assert len(lines) == 1 and str(f) in lines[0] and expected in lines[0], lines
-        assert not (tmp_path / f"run{k}").exists()
-
-
-@REALTIME_B
 def test_a_vehicle_of_another_autopilot_or_firmware_is_refused_before_take_off(tmp_path):
     """The fleet file says ArduPilot, or PX4 1.15; vehicle-sim's heartbeat says PX4, its
     AUTOPILOT_VERSION 1.16.0: refused at start-up with one line each time, nothing armed;

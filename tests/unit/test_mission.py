@@ -8,7 +8,7 @@ import pytest
 
 from gcs.cli import main
 from gcs.mission import MissionError, load_mission, parse_mission
-from tests.helpers import CONFIGS, gcs_cli
+from tests.helpers import CONFIGS, fleet_toml, gcs_cli
 
 GOOD = """
 [mission]
@@ -311,3 +311,40 @@ def test_a_fleet_file_can_name_the_key_for_a_mission_that_names_none(tmp_path: P
     fleet.write_text('signing_key_file = "fleet.key"\n' + body)
     r = gcs_cli("run", str(g), "--fleet", str(fleet), "--quiet", timeout=60)
     assert r.returncode == 2 and "the mission names a key already" in r.stderr, r.stderr
+
+
+def test_fleet_file_mistakes_are_one_line_each(tmp_path: Path, capsys):
+    """Each mistake in a fleet file: exit 2, one line naming the file, the key and the value,
+    before anything starts (gcs run's main in this process; the exit code of the process for
+    a mistake is test_cli_subprocess_exit_code_and_single_line's)."""
+    mission_file = CONFIGS / "square_swap.toml"
+    good = [(n, "udpin://127.0.0.1:14550", k) for k, n in enumerate("ABCD", start=1)]
+    text = fleet_toml(good)
+    cases = [
+        (text.replace("udpin://", "udpn://", 1), "vehicles[0].endpoint: unknown kind"),
+        (text.replace('name = "D"', 'name = "E"'), "vehicles[3].name: is no vehicle"),
+        (fleet_toml(good[:3]), "vehicles: has no entry for vehicle D"),
+        (text.replace("sysid = 4", "sysid = 3"), "vehicles[3].sysid: is C's too"),
+        (text.replace("sysid = 4", "sysid = 300"), "vehicles[3].sysid: must be 1..255"),
+        (fleet_toml(good, "betaflight"), "vehicles[0].autopilot: must be one of"),
+        (text + "radio = 1\n", "radio: unknown key"),
+        (
+            text.replace("sysid = 1\n", "sysid = 1\ncapacity_bytes_per_s = 900\n"),
+            "vehicles[1].capacity_bytes_per_s: differs from A's on the same endpoint",
+        ),
+        (text.replace("sysid = 2\n", "sysid = 2\nodometry_hz = 0\n"), "odometry_hz"),
+        (
+            text.replace("sysid = 2\n", 'sysid = 2\nfirmware = "v1.16"\n'),
+            "vehicles[1].firmware: must be a version such as",
+        ),
+    ]
+    for k, (fleet_text, expected) in enumerate(cases):
+        f = tmp_path / f"fleet{k}.toml"
+        f.write_text(fleet_text)
+        out = tmp_path / f"run{k}"
+        argv = ["run", str(mission_file), "--fleet", str(f), "--out", str(out), "--quiet"]
+        assert main(argv) == 2, expected
+        captured = capsys.readouterr()
+        lines = captured.err.strip().splitlines()
+        assert len(lines) == 1 and str(f) in lines[0] and expected in lines[0], lines
+        assert not out.exists()
