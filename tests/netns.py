@@ -5,6 +5,7 @@ and removed after it. Skipped, saying why, where namespaces cannot be made (not 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import random
 import shutil
@@ -17,11 +18,33 @@ from dataclasses import dataclass
 
 import pytest
 
-__all__ = ["two_hosts", "three_hosts", "make_hosts", "zenoh_router", "Router"]
+__all__ = [
+    "two_hosts",
+    "three_hosts",
+    "make_hosts",
+    "zenoh_router",
+    "Router",
+    "namespaces_unavailable",
+]
 
 
 def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
+
+
+@functools.cache
+def namespaces_unavailable() -> str | None:
+    """Why network namespaces cannot be made here (None: they can; one is made and removed to
+    know)."""
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        return "network namespaces need root and iproute2's ip"
+    ns = f"tcpfprobe{os.getpid() % 100000}"
+    try:
+        _ip("netns", "add", ns)
+    except subprocess.CalledProcessError as exc:
+        return f"cannot make network namespaces here: {exc.stderr.strip()}"
+    _ip("netns", "del", ns)
+    return None
 
 
 @contextlib.contextmanager
@@ -29,7 +52,7 @@ def make_hosts(n: int) -> Iterator[list[tuple[str, str, str]]]:
     """n namespaces, each (name, its address, the address of the namespace that made them on
     its link); they reach that namespace only, not each other."""
     if os.geteuid() != 0 or shutil.which("ip") is None:
-        pytest.skip("network namespaces need root and iproute2's ip")
+        pytest.skip(str(namespaces_unavailable()))
     tag = f"{os.getpid() % 10000}{random.randrange(100)}"
     net = random.randrange(16, 250)
     hosts, made = [], []

@@ -42,6 +42,7 @@ from tests.helpers import (
     start_gcs_run,
     wait_for_log,
 )
+from tests.netns import namespaces_unavailable
 from tests.shards import assert_they_waited_for_b, fly_shards
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]  # each test: REALTIME or REALTIME_B
@@ -275,8 +276,13 @@ def test_a_live_view_port_in_use_is_one_line_before_anything_starts(tmp_path):
     assert not (tmp_path / "run" / MCAP_NAME).exists()
 
 
+@pytest.mark.skipif(
+    namespaces_unavailable() is None,
+    reason="tests/e2e/test_shards_netns.py flies these shards on two hosts, through a router",
+)
 @REALTIME
 def test_two_shards_coordinate_over_zenoh_only(tmp_path):
+    """Where no network namespaces can be made (no root): the two shards on loopback."""
     sa, sb = fly_shards(tmp_path, ["--count", "2", *port_args()], [], [])
     assert_they_waited_for_b(sa, sb)
 
