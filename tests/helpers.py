@@ -4,6 +4,7 @@ service in-process)."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import random
@@ -62,6 +63,12 @@ rather than the EKF2-like estimate's few centimetres at the slow end of a 3 m pa
 moves each arrival by a tenth of a second or two (0.02-0.31 s of spread measured with it)."""
 
 
+TWO_IDEAL = TWO + '\n[vehicle]\nautopilot = "ideal"\nestimator = "truth"\n'
+"""TWO on the paper's vehicle (square_swap's: an ideal inner loop, the true state), the cheapest
+fleet to fly: for tests of what carries the flights (a sweep's engine, a frame check), not of
+the flight."""
+
+
 def mission(name: str) -> Mission:
     return load_mission(CONFIGS / f"{name}.toml")
 
@@ -86,12 +93,25 @@ def fly(m: Mission, out: Path) -> dict[str, Any]:
     return run_sim(m, out, mcap=False).summary
 
 
+FLOWN_KEPT = 12
+"""Flights that fly_batch keeps per test process (a few MB each): the same mission flown by
+several tests is flown once; gcs sim is deterministic (tests/unit/test_foxglove.py)."""
+_flown: dict[Mission, tuple[dict[str, Any], FlightLog]] = {}
+
+
 def fly_batch(ms: list[Mission]) -> list[tuple[dict[str, Any], FlightLog]]:
     """gcs sim's summaries and logs of missions flown side by side in one batch (as gcs sweep
     flies its runs: each run's numbers are bit for bit those of the run alone, and numpy's cost
-    per call is shared), without files."""
-    runs = lockstep.fly(ms)
-    return [(summarize(m, r, 1.0), r.log) for m, r in zip(ms, runs, strict=True)]
+    per call is shared), without files. A mission this process flew already is not flown
+    again: each caller gets its own copy of the summary and the log."""
+    new = [m for m in dict.fromkeys(ms) if m not in _flown]
+    if new:
+        for m, r in zip(new, lockstep.fly(new), strict=True):
+            _flown[m] = (summarize(m, r, 1.0), r.log)
+    got = [copy.deepcopy(_flown[m]) for m in ms]
+    while len(_flown) > FLOWN_KEPT:
+        del _flown[next(iter(_flown))]  # the oldest
+    return got
 
 
 def fly_log(m: Mission) -> tuple[dict[str, Any], FlightLog]:

@@ -18,7 +18,7 @@ from gcs.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage, encode, gamma_key
 from gcs.summary import build_summary
-from tests.helpers import CONFIGS, TWO, check_figures, fly_log, mission
+from tests.helpers import CONFIGS, TWO_IDEAL, check_figures, fly_log, mission
 from tests.inprocess import InProcessRun, fly_in_process, fly_shards_in_process
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
@@ -431,7 +431,7 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
 
     p = tmp_path / "two.toml"
     # vehicle-sim's paper-like vehicles, as the real-process test started them by hand
-    p.write_text(TWO + '\n[vehicle]\nautopilot = "ideal"\nestimator = "truth"\n')
+    p.write_text(TWO_IDEAL)
     m = load_mission(p)
     with pytest.raises(StartupError) as refused:
         fly_in_process(m, tmp_path / "refused", count=2, own_frames=True)

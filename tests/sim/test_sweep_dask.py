@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from gcs.netutil import free_port_block
-from tests.helpers import CONFIGS, TWO, gcs_cli
+from tests.helpers import CONFIGS, TWO_IDEAL, gcs_cli
 
 pytest.importorskip("distributed")
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
@@ -33,8 +33,9 @@ def _dask(*args: str, log: Path) -> subprocess.Popen[bytes]:
 @contextlib.contextmanager
 def cluster(tmp_path: Path, workers: int = 2) -> Iterator[str]:
     """A scheduler and ``workers`` single-threaded workers on loopback, every listening port
-    below 32768 (a block found free), no dashboards; stopped and waited for at the end."""
-    base = free_port_block(2 + 2 * workers, socket.SOCK_STREAM)
+    below 32768 (a block found free), no dashboards, no nannies; stopped and waited for at
+    the end."""
+    base = free_port_block(1 + workers, socket.SOCK_STREAM)
     address = f"tcp://127.0.0.1:{base}"
     procs = [
         _dask(
@@ -58,9 +59,8 @@ def cluster(tmp_path: Path, workers: int = 2) -> Iterator[str]:
                     "--nthreads",
                     "1",
                     "--worker-port",
-                    str(base + 2 + 2 * w),
-                    "--nanny-port",
-                    str(base + 3 + 2 * w),
+                    str(base + 1 + w),
+                    "--no-nanny",  # one process a worker: nothing here restarts a worker
                     "--no-dashboard",
                     log=tmp_path / f"worker{w}.log",
                 )
@@ -85,7 +85,7 @@ def test_a_sweep_on_two_dask_workers_writes_the_local_sweeps_json(tmp_path):
     """The same sweep (a short two-vehicle mission: the engine is the point, not the flight)
     on two local processes and on two Dask workers: the same sweep.json but the time."""
     mission = tmp_path / "two.toml"
-    mission.write_text(TWO)
+    mission.write_text(TWO_IDEAL)
     args = ["sweep", mission, "--runs", "3", "--vary", "gains.k_x=5:7", "--compare-clock"]
     local = gcs_cli(*args, "--jobs", "2", "--out", tmp_path / "local", timeout=240)
     assert local.returncode == 0, local.stderr
