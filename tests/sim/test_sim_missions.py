@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -182,8 +183,17 @@ def test_steady_wind_on_one_vehicle_neither_stalls_nor_biases_the_fleet(tmp_path
     assert integral["vehicles"]["B"]["max_position_error_settled_m"] < 0.1
 
 
-def test_dropout_loss_lag_gust_mission_meets_them_too(tmp_path):
-    s, log = fly_log(mission("square_swap_dropouts"))
+@pytest.fixture(scope="module")
+def dropouts(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """square_swap_dropouts flown once by gcs sim for the tests that read its flight: its
+    summary and its folder (log.csv; gcs sim's determinism is tests/unit/test_foxglove.py's)."""
+    out = tmp_path_factory.mktemp("dropouts")
+    return fly(mission("square_swap_dropouts"), out), out
+
+
+def test_dropout_loss_lag_gust_mission_meets_them_too(dropouts):
+    s, out = dropouts
+    log = read_log(out / "log.csv")
     # after the gust (5-7 s) and the last dropout have been absorbed
     c = np.flatnonzero(coordinated(log))
     # the rate loop's tracking errors keep alpha_bar, and so gamma_dot - 1, at about 0.013
@@ -296,21 +306,6 @@ def test_on_time_schedule_catches_up_with_the_clock_after_a_hold(tmp_path):
     plain, _ = fly_log(with_coordination(mission("square_swap"), schedule="on_time"))
     assert all(abs(v["schedule_slip_s"]) < 0.05 for v in plain["vehicles"].values())
     assert plain["arrival_spread_s"] < 0.1
-
-
-def test_sim_is_deterministic(tmp_path):
-    m = mission("square_swap_dropouts")
-    a = fly(m, tmp_path / "a")
-    b = fly(m, tmp_path / "b")
-    for k in (
-        "arrival_spread_s",
-        "progress_spread_max_s",
-        "min_separation_m",
-        "gamma_spread_final",
-    ):
-        assert a[k] == b[k]
-    assert a["network"] == b["network"]
-    assert (tmp_path / "a" / "log.csv").read_bytes() == (tmp_path / "b" / "log.csv").read_bytes()
 
 
 def v_pf(log: FlightLog, i: int, k_x: float, mass: float, c1: float) -> np.ndarray:
@@ -438,12 +433,12 @@ def test_cli_check_says_when_an_on_time_catch_up_is_infeasible(tmp_path, capsys)
     assert all(need[k] > p["thrust_needed_n"] for k, p in r["paths"].items())
 
 
-def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(tmp_path):
+def test_the_log_file_is_an_export_of_the_steps_the_summary_was_computed_from(dropouts):
     """gcs sim keeps every step in memory and computes the summary from it; log.csv read back
     gives the same arrays to its 12 significant digits, and the same summary to 1e-9."""
     m = mission("square_swap_dropouts")
-    s = fly(m, tmp_path)
-    back = read_log(tmp_path / "log.csv")
+    s, out = dropouts
+    back = read_log(out / "log.csv")
     plan = build_plan(m)
 
     def summary(log: FlightLog) -> dict[str, Any]:

@@ -168,6 +168,12 @@ def test_gcs_sim_writes_flight_mcap_that_matches_its_log(tmp_path):
     # the dropouts show in the scene: fewer lines while links are down
     lines = {len(u.entities[0].lines[0].indices) // 2 for _, u in got.decoded["/links"]}
     assert len(lines) > 1
-    # the same mission gives the same file, byte for byte
-    run_sim(m, tmp_path / "b")
-    assert (tmp_path / "a" / MCAP_NAME).read_bytes() == (tmp_path / "b" / MCAP_NAME).read_bytes()
+    # gcs sim is deterministic: the same mission (its seeded loss, dropouts and gust) gives
+    # the same files, byte for byte, and the same summary but the wall time
+    again = run_sim(m, tmp_path / "b").summary
+    for name in (MCAP_NAME, "log.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    wall = ("wall_time_s", "real_time_factor")
+    assert {k: v for k, v in again.items() if k not in wall} == {
+        k: v for k, v in s.items() if k not in wall
+    }
