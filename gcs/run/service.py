@@ -9,9 +9,11 @@ barrier over the gamma bus (every vehicle of the mission ready; start = the late
 MAV_CMD_USER_1 (param1 = seconds until t = 0) so that disturbance windows match.
 
 The parts, each with one job: :class:`gcs.run.launcher.Launcher` (the vehicles' processes),
-:class:`gcs.run.link.VehicleLink` (one vehicle's MAVLink), :class:`gcs.run.startup.FleetSteps`
-(the start-up and landing steps), :class:`gcs.run.gamma_bus.GammaBus` (sessions, barrier,
-inbound filter, outages), :class:`gcs.run.vehicle_watch.VehicleWatch` (lost and held),
+:class:`gcs.run.link.VehicleLink` (one vehicle's MAVLink),
+:class:`gcs.run.vehicle_agent.VehicleAgent` (one vehicle's start-up steps and health, a task
+each), :class:`gcs.run.startup.FleetSteps` (every agent's steps at once, and the fleet's),
+:class:`gcs.run.gamma_bus.GammaBus` (sessions, barrier, inbound filter, outages),
+:class:`gcs.run.vehicle_watch.VehicleWatch` (lost and held),
 :class:`gcs.run.control_loop.ControlLoop` (the periodic tick) and
 :class:`gcs.run.record.RunRecord` (summary.json). The launcher, the gamma transport and both
 clocks are injected: in-process tests fly the service on a virtual clock (tests/support).
@@ -25,12 +27,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from gcs.check import mission_signing_key
 from gcs.fleet.plan import FlightPlan, build_plan
 from gcs.fleet.tick import FleetTick
 from gcs.flightlog import FlightLogWriter, StepFrame
-from gcs.mavlink.budget import odometry_rate_hz
-from gcs.mavlink.conventions import AUTOPILOT_IDS, MISSION_START_COMMAND
+from gcs.mavlink.conventions import AUTOPILOT_IDS
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.payload import gamma_key
 from gcs.network.state_payload import monitor_key
@@ -48,6 +51,7 @@ from gcs.run.realtime_gate import RealtimeGate
 from gcs.run.record import RunRecord
 from gcs.run.startup import FleetSteps
 from gcs.run.state_out import StatePublisher
+from gcs.run.vehicle_agent import VehicleAgent
 from gcs.run.vehicle_watch import VehicleWatch
 from gcs.viewer.recorder import MCAP_NAME, FoxgloveRecorder
 
@@ -94,8 +98,9 @@ class FleetService:
         self.hub = LinkHub(self.links)
         bus_key = gamma_key(key) if key is not None else None
         self.bus = GammaBus(m, self.local, transport, bus_key, wall_clock, say)
-        self.steps = FleetSteps(self.links, self.local, self.launcher, clock)
-        self.watch = VehicleWatch(self.links, self.local, self.launcher, opt.vehicle_timeout_s, say)
+        self.agents = [VehicleAgent(lk, clock) for lk in self.links]
+        self.steps = FleetSteps(self.agents, self.local, self.launcher, clock)
+        self.watch = VehicleWatch(self.agents, self.launcher, opt.vehicle_timeout_s, say)
         sub = dataclasses.replace(m, vehicles=tuple(self.local))
         self.record = RunRecord(
             m, sub, opt.out_dir, self.links, self.bus, self.watch, self.launcher, hub=self.hub
@@ -179,16 +184,13 @@ class FleetService:
         their estimates, and of their truths where they send one)."""
         steps, opt = self.steps, self.opt
         await steps.wait_heartbeats(opt.heartbeat_timeout_s, self._where_looked)
-        await steps.each(lambda lk: lk.check_firmware())
         align = opt.align_origins or opt.px4_dir is not None
         origin = steps.origin_offsets(align)
         rate = self.m.mission.control_rate_hz
-        await steps.each(lambda lk: lk.configure_streams(odometry_rate_hz(rate, lk.odometry_hz)))
-        if self.launcher.simulated:
-            await steps.each(lambda lk: lk.ask_for_truth())
-        self.record.hover = await steps.read_param("MPC_THR_HOVER")
-        self.record.loss_t = await steps.read_param("COM_OF_LOSS_T")
-        await steps.arm_and_offboard(opt.ready_timeout_s)
+        prepared = await steps.prepare(rate, self.launcher.simulated, opt.ready_timeout_s)
+        self.record.hover = np.array([p.hover_throttle for p in prepared])
+        self.record.loss_t = np.array([p.offboard_loss_s for p in prepared])
+        await steps.take_control()
         if align:
             # again, on the ground still, now that the pre-arm checks pass: PX4's EKF2 moves
             # its local position while it settles (measured on SIH: 0.1-0.4 m across, up to
@@ -201,10 +203,7 @@ class FleetService:
         if self.recorder is not None:
             self.recorder.paths = plan.paths
         t0 = self.bus.t0_wall = start_wall + plan.pre_s  # mission t = 0, on the shared wall clock
-        # tell the simulators when t = 0 is (from now: each try says it anew)
-        await steps.each(
-            lambda lk: lk.command_with(MISSION_START_COMMAND, lambda: (t0 - self.wall_clock(),))
-        )
+        await steps.each(lambda a: a.tell_mission_start(t0, self.wall_clock))
         # to the common start itself: every process's tick k is then due at the same instant,
         # as gcs monitor puts them side by side (polling every 10 ms put them up to 10 ms apart)
         while (ahead := start_wall - self.wall_clock()) > 0:

@@ -1,12 +1,13 @@
 """Bringing a fleet to the start, and back to the ground: the MAVLink steps of a run before
 and after its control loop, every vehicle at once.
 
-Start: every heartbeat and ODOMETRY -> where each vehicle stands against the mission ->
-streams at the control loop's rate -> MPC_THR_HOVER and COM_OF_LOSS_T -> zero-rate setpoints
-streaming -> the pre-arm checks pass -> arm -> OFFBOARD (ACK, then heartbeat). End: Hold (the
-fleet held), Land, disarm. Each step runs for all the vehicles at once, one task each, so a
-dead link costs its own timeout, not the others' (one after another, 64 vehicles took seconds,
-past PX4's offboard timeout); every failure is said, in one line.
+Start: every heartbeat and ODOMETRY -> where each vehicle stands against the mission -> each
+vehicle's agent prepares it (firmware, streams, truth, MPC_THR_HOVER and COM_OF_LOSS_T, its
+pre-arm checks; :mod:`gcs.run.vehicle_agent`) while zero-rate setpoints stream -> each arms
+and takes OFFBOARD. End: Hold (the fleet held), Land, disarm. Each part runs for all the
+vehicles at once, one task each in a TaskGroup, so a dead link costs its own timeout, not the
+others' (one after another, 64 vehicles took seconds, past PX4's offboard timeout); every
+failure is said, in one line.
 """
 
 from __future__ import annotations
@@ -19,25 +20,20 @@ from typing import TypeVar, cast
 import numpy as np
 
 from gcs.frames import enu_to_ned
-from gcs.mavlink.codec import mavlink2
 from gcs.mavlink.conventions import autopilot_name
-from gcs.mavlink.px4_modes import AutoSubMode, MainMode
 from gcs.mission.schema import VehicleConfig
 from gcs.run.errors import StartupError
 from gcs.run.launcher import Launcher
 from gcs.run.link import LinkError, VehicleLink
+from gcs.run.vehicle_agent import AUTO_LAND, AUTO_LOITER, Prepared, VehicleAgent
 
-__all__ = ["FleetSteps", "IdleStream", "OFFBOARD"]
+__all__ = ["FleetSteps", "IdleStream"]
 
-OFFBOARD, AUTO = int(MainMode.OFFBOARD), int(MainMode.AUTO)
-AUTO_LAND, AUTO_LOITER = int(AutoSubMode.LAND), int(AutoSubMode.LOITER)
 ORIGIN_TOLERANCE_M = 0.5
 IDLE_SETPOINT_S = 0.02
 """Zero-rate setpoints before the take-off: 50 Hz (PX4 wants more than 2 Hz for OFFBOARD)."""
 ASK_ODOMETRY_S = 1.0
 """A vehicle heard but sending no ODOMETRY is asked for it this often while the start waits."""
-READY_SILENT_S = 3.0
-"""A vehicle that sends no SYS_STATUS for this long after connecting reports no pre-arm state."""
 T = TypeVar("T")
 
 
@@ -78,28 +74,29 @@ class IdleStream:
 class FleetSteps:
     def __init__(
         self,
-        links: Sequence[VehicleLink],
+        agents: Sequence[VehicleAgent],
         vehicles: Sequence[VehicleConfig],
         launcher: Launcher,
         clock: Callable[[], float],
     ) -> None:
-        self.links, self.vehicles, self.launcher, self.clock = links, vehicles, launcher, clock
-        self.idle = IdleStream(links)
+        self.agents, self.vehicles, self.launcher, self.clock = agents, vehicles, launcher, clock
+        self.links = [a.link for a in agents]
+        self.idle = IdleStream(self.links)
 
-    async def each(self, step: Callable[[VehicleLink], Awaitable[T]]) -> list[T]:
-        """``step`` for every vehicle at once, one task each in a TaskGroup; every vehicle's
-        failure is said in one line, anything else is raised as it is."""
+    async def each(self, step: Callable[[VehicleAgent], Awaitable[T]]) -> list[T]:
+        """``step`` for every vehicle's agent at once, one task each in a TaskGroup; every
+        vehicle's failure is said in one line, anything else is raised as it is."""
         failed: list[BaseException] = []
 
-        async def one(lk: VehicleLink) -> T | None:
+        async def one(agent: VehicleAgent) -> T | None:
             try:
-                return await step(lk)
+                return await step(agent)
             except (StartupError, LinkError) as exc:
                 failed.append(exc)
                 return None
 
         async with asyncio.TaskGroup() as tg:
-            tasks = [tg.create_task(one(lk)) for lk in self.links]
+            tasks = [tg.create_task(one(a)) for a in self.agents]
         if failed:
             raise StartupError("; ".join(str(g) for g in failed))
         return [cast(T, t.result()) for t in tasks]  # none failed: every one returned
@@ -190,66 +187,24 @@ class FleetSteps:
         have = np.array([lk.truth.sample(self.clock())[0][:3] for lk in self.links])
         return want - have
 
-    async def read_param(self, name: str) -> np.ndarray:
-        """A parameter of every vehicle (PARAM_REQUEST_READ)."""
-        return np.array(await self.each(lambda lk: lk.read_param(name)))
+    async def prepare(
+        self, control_rate_hz: float, simulated: bool, ready_timeout_s: float
+    ) -> list[Prepared]:
+        """Every vehicle prepared by its agent, zero-rate setpoints streaming from the start
+        (PX4 wants them before OFFBOARD, and checks none before)."""
+        await self.idle.wait(0.0)
+        return await self.each(lambda a: a.prepare(control_rate_hz, simulated, ready_timeout_s))
 
-    async def _wait_ready_to_arm(self, timeout_s: float) -> None:
-        """Until every vehicle that reports its pre-arm checks (SYS_STATUS, as PX4 does) says
-        they pass: PX4's EKF2 needs some seconds after boot, and arming before is refused."""
-        start = self.clock()
-        end = start + timeout_s
-        while self.clock() < end:
-            # a vehicle that has sent no SYS_STATUS for READY_SILENT_S does not report them
-            silent_ok = self.clock() - start > READY_SILENT_S
-            if all(lk.ready_to_arm or (lk.ready_to_arm is None and silent_ok) for lk in self.links):
-                return
-            await self.idle.wait(0.1)
-        bad = [lk.name for lk in self.links if not lk.ready_to_arm]
-        raise StartupError(f"pre-arm checks not passed within {timeout_s:g} s: {', '.join(bad)}")
-
-    async def _arm(self, link: VehicleLink) -> None:
-        r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-        end = self.clock() + 5.0
-        while r == mavlink2.MAV_RESULT_TEMPORARILY_REJECTED and self.clock() < end:
-            await asyncio.sleep(0.5)  # PX4: a check that is about to pass
-            r = await link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-        if r != mavlink2.MAV_RESULT_ACCEPTED:
-            raise StartupError(f"{link.name}: arming refused (MAV_RESULT {r})")
-
-    async def _offboard(self, link: VehicleLink) -> None:
-        r = await link.command(mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(OFFBOARD), 0.0)
-        if r != mavlink2.MAV_RESULT_ACCEPTED:
-            raise StartupError(f"{link.name}: OFFBOARD refused (MAV_RESULT {r})")
-
-    async def arm_and_offboard(self, ready_timeout_s: float) -> None:
+    async def take_control(self) -> None:
+        """Every vehicle armed and in OFFBOARD, the setpoints streaming for 0.3 s at least
+        before (OFFBOARD is refused without a steady stream)."""
         await self.idle.wait(0.3)
-        await self._wait_ready_to_arm(ready_timeout_s)
-        await self.each(self._arm)
-        await self.each(self._offboard)
-        end = self.clock() + 3.0
-        while self.clock() < end:
-            await self.idle.wait(0.1)
-            if all(lk.main_mode == OFFBOARD and lk.armed for lk in self.links):
-                return
-        bad = [lk.name for lk in self.links if not (lk.main_mode == OFFBOARD and lk.armed)]
-        raise StartupError(f"heartbeat does not show OFFBOARD and armed for {', '.join(bad)}")
+        await self.each(lambda a: a.take_control())
 
     # ---------------------------------------------------------------- end
     async def _set_mode_all(self, sub_mode: int) -> None:
         """Every vehicle to AUTO.<sub_mode> at once (a dead link costs its own timeout only)."""
-
-        async def switch(lk: VehicleLink) -> None:
-            with contextlib.suppress(LinkError):
-                await lk.command(
-                    mavlink2.MAV_CMD_DO_SET_MODE,
-                    1.0,
-                    float(AUTO),
-                    float(sub_mode),
-                    retries=2,
-                )
-
-        await self.each(switch)
+        await self.each(lambda a: a.switch_to(sub_mode))
 
     async def _heartbeats_while(self, done: Callable[[], bool], seconds: float) -> None:
         end = self.clock() + seconds
@@ -279,9 +234,4 @@ class FleetSteps:
         return {lk.name: lk.landed for lk in self.links}
 
     async def disarm(self) -> None:
-        async def disarm(lk: VehicleLink) -> None:
-            if lk.armed:
-                with contextlib.suppress(LinkError):
-                    await lk.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
-
-        await self.each(disarm)
+        await self.each(lambda a: a.disarm())
