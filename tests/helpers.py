@@ -35,8 +35,9 @@ REALTIME_B = pytest.mark.xdist_group("realtime-b")
 """Real-process tests light enough to run beside a REALTIME fleet: one simulated vehicle
 (vehicle-sim on the wire, MAVSDK), a refusal before anything flies, the gate's refusal at
 t = 0, two vehicles of one simulator process over a link of their own (tests/e2e/
-test_fleet_links.py: the simulators and the service run at SCHED_FIFO where allowed,
-gcs.realtime, and keep their time beside the CPU-bound worker)."""
+test_fleet_links.py) or on gcs run's own ports (--repeat of TWO): the simulators and the
+service run at SCHED_FIFO where allowed, gcs.realtime, and keep their time beside the
+CPU-bound worker."""
 CONFIGS = ROOT / "configs"
 TWO = """
 [mission]

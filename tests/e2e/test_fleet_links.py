@@ -384,7 +384,7 @@ def test_two_agents_onboard_fly_their_vehicles_and_meet_only_through_gamma(tmp_p
     assert sa["mavlink_links"][0]["endpoint"] == radio_a.url(0)
 
 
-@REALTIME
+@REALTIME_B  # two vehicles: light enough beside a REALTIME fleet
 def test_vehicles_at_their_own_addresses_send_first_to_one_ground_port(tmp_path, two_hosts):
     """As on WiFi: each vehicle on a host of its own (a network namespace with its own
     address), sending first to the ground's one udpin port; the ground answers each at its

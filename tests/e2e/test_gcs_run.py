@@ -305,7 +305,7 @@ def test_ctrl_c_lands_the_fleet_before_exiting(tmp_path):
     assert s["landed_at_exit"] == {"A": True, "B": True, "C": True, "D": True}
 
 
-@REALTIME
+@REALTIME_B  # two vehicles of one simulator process: light enough beside a REALTIME fleet
 def test_repeat_flies_the_mission_again_in_one_process_and_prints_its_resources(tmp_path):
     """--repeat (the soak's entry point): each run in its own folder, the counts printed."""
     mission = tmp_path / "two.toml"
