@@ -185,7 +185,7 @@ def tcpf_step(
     gamma_dot: Array,
     L_gamma: Array,
     L_gamma_dot: Array,
-    coordinated: Array,
+    coordinated: NDArray[np.bool_] | Array,
     alpha_filtered: Array | None = None,
     consensus_scale: Array | float = 1.0,
     d_hat: Array | None = None,
@@ -224,23 +224,14 @@ def tcpf_step(
     g_dd = eq29.g_dd
     # 3. eq 7 and eq 27
     _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
-    A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v, p.drag, v_r)
-    if d_hat is not None:
-        A = A - d_hat
-    kept = np.zeros_like(coord)
-    if keep_apart_of is not None and p.keep_apart.on:
-        A, kept = _keep_apart(A, x, v, p, d_hat, *keep_apart_of)
-    b3 = R[:, :, 2]
-    f_raw = np.einsum("ni,ni->n", A, b3)
-    f = np.clip(f_raw, 0.0, p.f_max)
-    clipped = (f_raw < 0.0) | (f_raw > p.f_max)
-    v_dot = _acceleration(A, f, b3, v, p, d_hat)
+    thrust = _Thrust.of(e_x, e_v, a_r, v_r, x, v, R, p, d_hat, keep_apart_of)
+    A = thrust.A
     # 4. error rates and the rate of eq 29
     e_x_dot = ref.x_d1 * gamma_dot[:, None] - v
     if p.reference == "literal":
-        e_v_dot = ref.x_d2 * gamma_dot[:, None] - v_dot
+        e_v_dot = ref.x_d2 * gamma_dot[:, None] - thrust.v_dot
     else:
-        e_v_dot = a_r - v_dot
+        e_v_dot = a_r - thrust.v_dot
     g_ddd = eq29.gamma_dddot(ref, p, gamma_dot, e_x, e_v, e_x_dot, e_v_dot)
     # 5. eq 28
     a_r_dot = reference_jerk(ref, gamma_dot, g_dd, g_ddd, p.reference)
@@ -249,7 +240,7 @@ def tcpf_step(
     R_c, omega_D, guarded = desired_frame_rate(A, A_dot, psi_d, psi_d_dot)
     e_R, psi_val, omega_c = attitude_and_rates(R, R_c, omega_D, p.k_R, p.k_R_yaw)
     pf = PFOutput(
-        f=f,
+        f=thrust.f,
         omega_c=omega_c,
         e_x=e_x,
         e_v=e_v,
@@ -258,12 +249,51 @@ def tcpf_step(
         A=A,
         A_dot=A_dot,
         omega_D=omega_D,
-        thrust_clipped=clipped,
+        thrust_clipped=thrust.clipped,
         a_guarded=guarded,
     )
     return TCPFOutput(
-        pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=eq29.a_bar, kept_apart=kept
+        pf=pf, gamma_ddot=g_dd, gamma_dddot=g_ddd, alpha_bar=eq29.a_bar, kept_apart=thrust.kept
     )
+
+
+@dataclass(frozen=True)
+class _Thrust:
+    """Eq 7 and eq 27 at one step: the thrust vector A (the force estimate taken off, the
+    keep-apart barrier applied), the thrust f along the body's b3 within [0, f_max], and the
+    acceleration v_dot that the error rates take."""
+
+    A: Array
+    f: Array
+    clipped: NDArray[np.bool_]
+    kept: NDArray[np.bool_]
+    v_dot: Array
+
+    @classmethod
+    def of(
+        cls,
+        e_x: Array,
+        e_v: Array,
+        a_r: Array,
+        v_r: Array,
+        x: Array,
+        v: Array,
+        R: Array,
+        p: FleetParams,
+        d_hat: Array | None,
+        keep_apart_of: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None,
+    ) -> _Thrust:
+        A = thrust_vector(e_x, e_v, a_r, p.mass, p.k_x, p.k_v, p.drag, v_r)
+        if d_hat is not None:
+            A = A - d_hat
+        kept = np.zeros(len(A), dtype=bool)
+        if keep_apart_of is not None and p.keep_apart.on:
+            A, kept = _keep_apart(A, x, v, p, d_hat, *keep_apart_of)
+        b3 = R[:, :, 2]
+        f_raw = np.einsum("ni,ni->n", A, b3)
+        f = np.clip(f_raw, 0.0, p.f_max)
+        clipped = (f_raw < 0.0) | (f_raw > p.f_max)
+        return cls(A, f, clipped, kept, _acceleration(A, f, b3, v, p, d_hat))
 
 
 def _acceleration(

@@ -7,8 +7,6 @@ from :func:`gcs.frames.state_ned_to_enu`) and the neighbour estimates, and gets 
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -28,6 +26,7 @@ from gcs.control.so3 import Array
 from gcs.control.tcpf import TCPFOutput, tcpf_step
 from gcs.fleet.phase import ControlStep, Phase
 from gcs.fleet.plan import FlightPlan
+from gcs.fleet.touchdown import Touchdown
 from gcs.network.neighbours import Estimates
 
 __all__ = ["FleetController"]
@@ -46,18 +45,6 @@ elapsed time: 0.05 m and on time (gcs bench run). Longer stalls count as this lo
 STALL_S = 0.1
 """An interval longer than this is a stall: the force observer re-syncs instead of reading the
 unknown interval's momentum change as a force, s."""
-TOUCHDOWN_GAP_M = 0.1
-"""Touchdown: the vehicle is this far above its (descending) landing reference, m ..."""
-TOUCHDOWN_CLIMB_MPS = -0.1
-"""... and no longer descends (vertical speed above this, m/s) ..."""
-TOUCHDOWN_STILL_MPS = 0.2
-"""... or the landing line has ended and its speed is below this, m/s, ..."""
-TOUCHDOWN_CONFIRM_S = 0.3
-"""... for this long, s: it stands on the ground while the reference goes on down."""
-TOUCHDOWN_RAMP_S = 1.0
-"""The thrust is ramped from its value at touchdown to zero over this time, s."""
-LAND_DETECT_TIMEOUT_S = 5.0
-"""After the ramp, the autopilot's land detector is waited for at most this long, s."""
 
 
 def _select(masks: list[tuple[NDArray[np.bool_], PathDerivatives]], n: int) -> PathDerivatives:
@@ -107,15 +94,11 @@ class FleetController:
         """The steady force estimate d_hat of each vehicle (ENU, N) and its estimator state."""
         self.hover_throttle_estimate = np.full(n, np.nan)
         """The hover throttle implied by d_hat at t = 0 (after the settle hover), 0..1."""
-        self.touchdown_s = np.full(n, np.nan)
-        """Mission time at which each vehicle's touchdown began (NaN: not yet)."""
-        self.done_s = np.full(n, np.nan)
-        """Mission time at which the autopilot said landed and the vehicle was done."""
+        self.touchdown = Touchdown(n, plan.land_s)
+        """The end of each vehicle's landing (its phase TOUCHDOWN, then DONE)."""
         self._psi_0: Array | None = None
         self._f_prev = np.zeros(n)
         self._b3_prev = np.tile(np.array([0.0, 0.0, 1.0]), (n, 1))
-        self._stalled_since = np.full(n, np.nan)
-        self._f_touchdown = np.zeros(n)
         self._timing = timing_law(plan.mission.mission.timing)
         self._hover_estimated = False
         self._blend = VelocityBlend.start(n)
@@ -187,47 +170,11 @@ class FleetController:
 
     # --------------------------------------------------------- touchdown
     def _advance_touchdown(self, t: float, x: Array, v: Array, landed: NDArray[np.bool_]) -> None:
-        """LAND -> TOUCHDOWN once the vehicle has stood still above its descending reference
-        for TOUCHDOWN_CONFIRM_S (it is on the ground); TOUCHDOWN -> DONE once the thrust ramp
-        is over and the autopilot says landed (or LAND_DETECT_TIMEOUT_S later)."""
-        ph = self.phase
-        landing = self.active & (ph == _LAND)
-        if landing.any():
+        def z_ref() -> tuple[Array, Array]:
             tau = self._land_time(t)
-            z_ref = self._land.evaluate(tau).x_d[:, 2]
-            above = x[:, 2] - z_ref > TOUCHDOWN_GAP_M
-            # or the line has ended (an estimate whose height drifted may follow it below the
-            # ground) and the vehicle stands still
-            ended = (tau >= self.plan.land_s) & (np.linalg.norm(v, axis=1) < TOUCHDOWN_STILL_MPS)
-            stalled = landing & (above | ended) & (v[:, 2] > TOUCHDOWN_CLIMB_MPS)
-            self._stalled_since = np.where(
-                stalled, np.where(np.isnan(self._stalled_since), t, self._stalled_since), np.nan
-            )
-            down = stalled & (t - self._stalled_since >= TOUCHDOWN_CONFIRM_S)
-            if down.any():
-                self.phase[down] = _TOUCHDOWN
-                self.touchdown_s[down] = t
-                self._f_touchdown[down] = self._f_prev[down]
-        touching = self.active & (self.phase == _TOUCHDOWN)
-        if touching.any():
-            since = t - self.touchdown_s
-            ramped = since >= TOUCHDOWN_RAMP_S
-            done = (
-                touching & ramped & (landed | (since >= TOUCHDOWN_RAMP_S + LAND_DETECT_TIMEOUT_S))
-            )
-            self.phase[done] = _DONE
-            self.done_s[done] = t
+            return tau, self._land.evaluate(tau).x_d[:, 2]
 
-    def _touchdown_commands(self, t: float, out: TCPFOutput) -> TCPFOutput:
-        """Thrust ramped to zero and rates zero for vehicles in touchdown (or done)."""
-        down = (self.phase == _TOUCHDOWN) | (self.phase == _DONE)
-        if not down.any():
-            return out
-        since = np.nan_to_num(t - self.touchdown_s, nan=0.0)
-        left = np.clip(1.0 - since / TOUCHDOWN_RAMP_S, 0.0, 1.0)
-        f = np.where(down, self._f_touchdown * left, out.pf.f)
-        omega_c = np.where(down[:, None], 0.0, out.pf.omega_c)
-        return dataclasses.replace(out, pf=dataclasses.replace(out.pf, f=f, omega_c=omega_c))
+        self.touchdown.advance(t, self.phase, self.active, x, v, landed, z_ref, self._f_prev)
 
     def _of_run(self, per_run: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """A per-fleet mask (runs,) as a per-vehicle one (N,)."""
@@ -323,13 +270,12 @@ class FleetController:
         est: Estimates,
     ) -> ControlStep:
         """One control step at mission time t for every vehicle (states in ENU / FLU)."""
-        plan = self.plan
         t_prev = self._t_prev
         self._t_prev = t
         dt_step = 0.0 if t_prev is None else min(max(t - t_prev, 0.0), MAX_STEP_S)
         stalled = t_prev is not None and t - t_prev > STALL_S
         v, self._blend = blend_velocity(
-            self._blend, x, v, dt_step, plan.mission.gains.velocity_blend_s
+            self._blend, x, v, dt_step, self.plan.mission.gains.velocity_blend_s
         )
         self._advance_gamma(t, t_prev, dt_step)
         self._advance_phases(t)
@@ -338,30 +284,12 @@ class FleetController:
         coordinated = (ph == _COORDINATED) & self.active & (not self._clock)
         ref = self._references(t)
         linked, L_gamma, L_gamma_dot, scale = self._consensus_terms(coordinated, est, t, t_prev)
-        # the TC law keeps gamma_dot = 1 outside the coordinated phase
-        gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
         e_x = ref.x_d - x
         dist = self._update_disturbance(t, dt_step, v, e_x, stalled)
         heading = self._heading(t, R)
-        out = tcpf_step(
-            ref,
-            plan.params,
-            x,
-            v,
-            R,
-            gamma_dot_used,
-            L_gamma,
-            L_gamma_dot,
-            coordinated,
-            self._alpha_f,
-            scale,
-            d_hat=dist.d_hat,
-            d_hat_dot=self._d_hat_rate(e_x),
-            heading=heading,
-            schedule_error=self.gamma - t,
-            keep_apart_of=(self.active & ((ph == _COORDINATED) | (ph == _HOLD)), ph != _LOST),
-        )
-        out = self._touchdown_commands(t, out)
+        consensus = (L_gamma, L_gamma_dot, scale)
+        out = self._law(t, x, v, R, ref, coordinated, consensus, dist.d_hat, heading)
+        out = self.touchdown.commands(t, self.phase, out)
         self._f_prev = out.pf.f
         self._b3_prev = R[:, :, 2]
         self._g_ddot = out.gamma_ddot
@@ -378,6 +306,44 @@ class FleetController:
             armed=self.active & (self.phase != _DONE),
             d_hat=dist.d_hat,
             psi_d=heading[0],
+        )
+
+    def _law(
+        self,
+        t: float,
+        x: Array,
+        v: Array,
+        R: Array,
+        ref: PathDerivatives,
+        coordinated: NDArray[np.bool_],
+        consensus: tuple[Array, Array, Array],
+        d_hat: Array,
+        heading: tuple[Array, Array],
+    ) -> TCPFOutput:
+        """Eqs 27-29 for every vehicle in its phase (``consensus``: (L gamma)_i,
+        (L gamma_dot)_i and the delay factor s_i): the TC law keeps gamma_dot = 1 outside the
+        coordinated phase; the keep-apart barrier acts in the coordinated phase and the hold,
+        against every vehicle but the lost."""
+        ph = self.phase
+        L_gamma, L_gamma_dot, scale = consensus
+        gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
+        return tcpf_step(
+            ref,
+            self.plan.params,
+            x,
+            v,
+            R,
+            gamma_dot_used,
+            L_gamma,
+            L_gamma_dot,
+            coordinated,
+            self._alpha_f,
+            scale,
+            d_hat=d_hat,
+            d_hat_dot=self._d_hat_rate(ref.x_d - x),
+            heading=heading,
+            schedule_error=self.gamma - t,
+            keep_apart_of=(self.active & ((ph == _COORDINATED) | (ph == _HOLD)), ph != _LOST),
         )
 
     def _consensus_terms(
