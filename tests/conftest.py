@@ -1,6 +1,9 @@
 """pytest configuration: keep hypothesis quick and deterministic on shared CI machines."""
 
 import fcntl
+import os
+import shutil
+import tempfile
 
 import pytest
 from hypothesis import settings
@@ -33,6 +36,12 @@ run beside a REALTIME fleet, wait for it, and it for them."""
 
 def pytest_configure(config):
     config.addinivalue_line("markers", f"{HEAVY}: a real-time test that takes the machine alone")
+    if "PYTEST_XDIST_WORKER" not in os.environ:  # the run's first process: its workers inherit
+        from tests.helpers import FLIGHTS_ENV
+
+        folder = tempfile.mkdtemp(prefix="tcpf-flights-")
+        os.environ[FLIGHTS_ENV] = folder
+        config.add_cleanup(lambda: shutil.rmtree(folder, ignore_errors=True))
 
 
 @pytest.fixture(autouse=True)

@@ -4,9 +4,14 @@ service in-process)."""
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import fcntl
+import hashlib
 import json
+import os
+import pickle
 import random
 import secrets
 import subprocess
@@ -95,20 +100,50 @@ def fly(m: Mission, out: Path) -> dict[str, Any]:
 
 
 FLOWN_KEPT = 12
-"""Flights that fly_batch keeps per test process (a few MB each): the same mission flown by
-several tests is flown once; gcs sim is deterministic (tests/unit/test_foxglove.py)."""
+"""Flights that fly_batch keeps in memory per test process (a few MB each)."""
+FLIGHTS_ENV = "TCPF_TEST_FLIGHTS"
+"""A folder (made by tests/conftest.py for one pytest run, removed after it) where fly_batch
+shares its flights between the run's processes: the same mission flown by tests on several
+xdist workers is flown once, by the first, while the others wait for it without using the
+CPU (gcs sim is deterministic: tests/unit/test_foxglove.py)."""
 _flown: dict[Mission, tuple[dict[str, Any], FlightLog]] = {}
+
+
+def _shared(m: Mission) -> Path | None:
+    """Where the run's processes share ``m``'s flight (None: they do not)."""
+    folder = os.environ.get(FLIGHTS_ENV)
+    text = repr(m)
+    if not folder or "..." in text:  # (a repr that numpy shortened names no one mission)
+        return None
+    return Path(folder) / hashlib.sha256(text.encode()).hexdigest()
 
 
 def fly_batch(ms: list[Mission]) -> list[tuple[dict[str, Any], FlightLog]]:
     """gcs sim's summaries and logs of missions flown side by side in one batch (as gcs sweep
     flies its runs: each run's numbers are bit for bit those of the run alone, and numpy's cost
-    per call is shared), without files. A mission this process flew already is not flown
-    again: each caller gets its own copy of the summary and the log."""
+    per call is shared), without files. A mission this pytest run flew already, in this
+    process or another (FLIGHTS_ENV), is not flown again: each caller gets its own copy."""
     new = [m for m in dict.fromkeys(ms) if m not in _flown]
-    if new:
-        for m, r in zip(new, lockstep.fly(new), strict=True):
-            _flown[m] = (summarize(m, r, 1.0), r.log)
+    with contextlib.ExitStack() as held:
+        todo = []
+        for m in sorted(new, key=repr):  # the locks in one order: no two callers deadlock
+            where = _shared(m)
+            if where is not None:
+                lock = held.enter_context(where.with_suffix(".lock").open("a"))
+                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+                if where.exists():
+                    _flown[m] = pickle.loads(where.read_bytes())
+                    continue
+            todo.append(m)
+        todo = [m for m in new if m in todo]  # as the caller ordered them
+        if todo:
+            for m, r in zip(todo, lockstep.fly(todo), strict=True):
+                _flown[m] = (summarize(m, r, 1.0), r.log)
+                where = _shared(m)
+                if where is not None:
+                    part = where.with_suffix(".part")
+                    part.write_bytes(pickle.dumps(_flown[m]))
+                    part.replace(where)
     got = [copy.deepcopy(_flown[m]) for m in ms]
     while len(_flown) > FLOWN_KEPT:
         del _flown[next(iter(_flown))]  # the oldest
