@@ -304,14 +304,18 @@ def fly_in_process(
     *,
     count: int = 4,
     own_frames: bool = False,
+    gcs_links: bool = False,
     **options: Any,
 ) -> InProcessRun:
     """Fly ``m`` with gcs run's service in-process on a virtual clock (out: the run's folder);
     ``act(run)`` runs beside it (to end a vehicle mid-flight, say). RunOptions from
     ``options``; the summary and every line the service said are on the returned run. With
-    ``own_frames`` the vehicles start their local frames where they stand (PX4 SITL)."""
+    ``own_frames`` the vehicles start their local frames where they stand (PX4 SITL). The
+    vehicles stream on their GCS links (PX4 SITL's udp 18570+i, which the service never
+    reads: about 12 % of an in-process flight's CPU) only with ``gcs_links``, for a test that
+    talks to them there as QGroundControl would."""
     loop = VirtualTimeLoop()
-    ports = free_layout(len(m.vehicles))
+    ports = free_layout(len(m.vehicles), gcs_links)
     opt = RunOptions(out_dir=out, ports=ports, count=count, realtime=False, mcap=False, **options)
     run = _service(loop, m, opt, LocalTransport(loop.time), own_frames)
     _fly(loop, [run], act)
@@ -339,7 +343,7 @@ def fly_shards_with_monitor(
     """:func:`fly_shards_in_process`, with a ground monitor on the same bus (given its
     options; it has run when this returns) and ``act(first shard)`` beside them."""
     loop = VirtualTimeLoop()
-    ports = free_layout(len(m.vehicles))
+    ports = free_layout(len(m.vehicles), gcs_links=False)  # (see fly_in_process)
     bus = LocalTransport(loop.time)
     runs = []
     for shard in shards:

@@ -314,7 +314,10 @@ async def _hold_c_from_another_ground_station(run: InProcessRun) -> None:
 
 def test_a_vehicle_switched_out_of_offboard_is_held_and_said(tmp_path):
     run = fly_in_process(
-        without_hold(tmp_path), tmp_path / "run", _hold_c_from_another_ground_station
+        without_hold(tmp_path),
+        tmp_path / "run",
+        _hold_c_from_another_ground_station,
+        gcs_links=True,
     )
     s = run.summary
     why = s["vehicles_held"]["C"]
@@ -331,7 +334,7 @@ def test_the_others_keep_apart_from_a_vehicle_held_in_their_way(tmp_path):
     1.1 m): A brakes and waits about 1 m away; B and D finish; the summary says why A is off
     its path."""
     m = without_hold(tmp_path, keep_apart=True)
-    run = fly_in_process(m, tmp_path / "run", _hold_c_from_another_ground_station)
+    run = fly_in_process(m, tmp_path / "run", _hold_c_from_another_ground_station, gcs_links=True)
     s = run.summary
     assert list(s["vehicles_held"]) == ["C"]
     assert s["min_separation_m"] > 0.85
