@@ -17,7 +17,7 @@ from gcs.mission import load_mission
 from gcs.monitor.options import MonitorOptions
 from gcs.network.state_payload import encode_states, encode_summary, monitor_key
 from gcs.summary import SETTLED_FROM_S
-from tests.helpers import CONFIGS, mission
+from tests.helpers import TWO_IDEAL, mission
 from tests.inprocess import InProcessRun, fly_shards_with_monitor
 from tests.unit.test_monitor_parts import batch
 
@@ -27,27 +27,31 @@ SHARDS = [("A", "B"), ("C", "D")]
 
 
 def test_the_monitor_sums_up_the_fleet_as_gcs_run_of_the_whole_fleet_would(tmp_path):
-    """square_swap as two shards that publish every step: the monitor's summary has every
-    section of gcs run's, its figures are the fleet's (each vehicle's arrival within one
-    control step of what its shard computed onboard), and its log holds every vehicle."""
-    m = mission("square_swap")
+    """TWO (the paper's vehicle) as two shards of one vehicle each that publish every step:
+    the monitor's summary has every section of gcs run's, its figures are the fleet's (each
+    vehicle's arrival within one control step of what its shard computed onboard), and its
+    log holds every vehicle."""
+    p = tmp_path / "two.toml"
+    p.write_text(TWO_IDEAL)
+    m = load_mission(p)
     runs, mon = fly_shards_with_monitor(
-        m, tmp_path, SHARDS, MonitorOptions(tmp_path / "monitor"), publish_state_hz=100.0
+        m, tmp_path, [("A",), ("B",)], MonitorOptions(tmp_path / "monitor"), publish_state_hz=100.0
     )
     assert mon is not None
     s = json.loads((tmp_path / "monitor" / "summary.json").read_text())
     shard = runs[0].summary
     assert set(shard) - {"monitor_feed"} <= set(s), set(shard) - set(s)
     assert s["status"] == "completed" and s["mode"] == "monitor", s.get("reason")
-    assert s["shard"] == ["A", "B", "C", "D"] and s["monitor"]["summaries_from"] == ["A", "C"]
+    assert s["shard"] == ["A", "B"] and s["monitor"]["summaries_from"] == ["A", "B"]
     dt = 1.0 / m.mission.control_rate_hz
     for n, v in s["vehicles"].items():
         assert abs(v["arrival_time_s"] - v["arrival_time_s_onboard"]) <= dt + 1e-9, n
         assert v["mavlink_rejected"] == {}  # the shard's own section, as it sent it
-    assert s["arrival_spread_s"] < 0.05 and s["min_separation_m"] > 1.5
-    # the fleet's figures are over every vehicle: separation too, which no shard sees whole
-    own = [r.summary["min_separation_m"] for r in runs]
-    assert s["min_separation_m"] <= min(own) + 1e-6
+    assert s["arrival_spread_s"] < 0.05
+    # the fleet's figures are over every vehicle: separation too, which no shard sees (its
+    # one vehicle's lines are 3 m from the other's)
+    assert [r.summary["min_separation_m"] for r in runs] == [None, None]
+    assert s["min_separation_m"] == pytest.approx(3.0, abs=1e-3)
     assert s["control"]["steps"] == max(r.summary["control"]["steps"] for r in runs)
     assert s["network"]["gamma_sent"] == sum(r.summary["network"]["gamma_sent"] for r in runs)
     fed = s["monitor"]["vehicles"]
@@ -55,19 +59,18 @@ def test_the_monitor_sums_up_the_fleet_as_gcs_run_of_the_whole_fleet_would(tmp_p
     assert all(f["late"] == 0 and f["filled"] <= 2 for f in fed.values()), fed
     assert min(steps.values()) >= runs[0].summary["control"]["steps"] - 1
     log = read_log(tmp_path / "monitor" / "log.csv")
-    assert log.names == ["A", "B", "C", "D"] and not np.isnan(log.num["x"]).any()
+    assert log.names == ["A", "B"] and not np.isnan(log.num["x"]).any()
     assert s["max_position_error_settled_m"] < 0.1 and SETTLED_FROM_S == 3.0
 
 
 def test_forged_states_and_summaries_are_counted_and_change_nothing(tmp_path):
     """With a mission key, an outsider on the bus sends the monitor unauthenticated and
-    wrongly keyed steps for A (far from its path) and a summary for C that says aborted: the
-    monitor counts each and sums up the flight as it was."""
+    wrongly keyed steps for A (far from its path) and a summary for B that says aborted: the
+    monitor counts each and sums up the flight as it was (TWO on the paper's vehicle, a
+    shard each: what is refused is the point, not the flight)."""
     (tmp_path / "key.hex").write_text(bytes(range(40, 72)).hex())
     p = tmp_path / "signed.toml"
-    p.write_text(
-        (CONFIGS / "square_swap.toml").read_text() + '\n[security]\nsigning_key_file = "key.hex"\n'
-    )
+    p.write_text(TWO_IDEAL + '\n[security]\nsigning_key_file = "key.hex"\n')
     m = load_mission(p)
     key = mission_signing_key(m)
     assert key is not None
@@ -79,18 +82,18 @@ def test_forged_states_and_summaries_are_counted_and_change_nothing(tmp_path):
         hub, wrong = run.transport, monitor_key(b"\x07" * 32)
         for k in range(20):
             t = 1.0 + 0.05 * k
-            far = batch("A", [t], seq=10_000 + k, fleet=4, value=50.0)
+            far = batch("A", [t], seq=10_000 + k, fleet=2, value=50.0)
             hub.to_taps("state", "A", encode_states(far))
             hub.to_taps("state", "A", encode_states(far, wrong))
             sent += 2
             await asyncio.sleep(0.05)
-        hub.to_taps("summary", "C", encode_summary("C", {"status": "aborted"}, wrong))
+        hub.to_taps("summary", "B", encode_summary("B", {"status": "aborted"}, wrong))
         sent += 1
 
     runs, _ = fly_shards_with_monitor(
         m,
         tmp_path,
-        SHARDS,
+        [("A",), ("B",)],
         MonitorOptions(tmp_path / "monitor", signing_key=key),
         attack,
         publish_state_hz=100.0,
