@@ -288,7 +288,8 @@ class FleetController:
         dist = self._update_disturbance(t, dt_step, v, e_x, stalled)
         heading = self._heading(t, R)
         consensus = (L_gamma, L_gamma_dot, scale)
-        out = self._law(t, x, v, R, ref, coordinated, consensus, dist.d_hat, heading)
+        forces = (dist.d_hat, self._d_hat_rate(e_x))
+        out = self._law(t, x, v, R, ref, coordinated, consensus, forces, heading)
         out = self.touchdown.commands(t, self.phase, out)
         self._f_prev = out.pf.f
         self._b3_prev = R[:, :, 2]
@@ -317,15 +318,17 @@ class FleetController:
         ref: PathDerivatives,
         coordinated: NDArray[np.bool_],
         consensus: tuple[Array, Array, Array],
-        d_hat: Array,
+        forces: tuple[Array, Array | None],
         heading: tuple[Array, Array],
     ) -> TCPFOutput:
         """Eqs 27-29 for every vehicle in its phase (``consensus``: (L gamma)_i,
-        (L gamma_dot)_i and the delay factor s_i): the TC law keeps gamma_dot = 1 outside the
-        coordinated phase; the keep-apart barrier acts in the coordinated phase and the hold,
-        against every vehicle but the lost."""
+        (L gamma_dot)_i and the delay factor s_i; ``forces``: the force estimate d_hat and its
+        rate where it is known): the TC law keeps gamma_dot = 1 outside the coordinated phase;
+        the keep-apart barrier acts in the coordinated phase and the hold, against every
+        vehicle but the lost."""
         ph = self.phase
         L_gamma, L_gamma_dot, scale = consensus
+        d_hat, d_hat_dot = forces
         gamma_dot_used = np.where(coordinated | (ph <= _HOLD), self.gamma_dot, 1.0)
         return tcpf_step(
             ref,
@@ -340,7 +343,7 @@ class FleetController:
             self._alpha_f,
             scale,
             d_hat=d_hat,
-            d_hat_dot=self._d_hat_rate(ref.x_d - x),
+            d_hat_dot=d_hat_dot,
             heading=heading,
             schedule_error=self.gamma - t,
             keep_apart_of=(self.active & ((ph == _COORDINATED) | (ph == _HOLD)), ph != _LOST),
