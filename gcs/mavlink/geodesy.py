@@ -12,6 +12,7 @@ about 1 cm.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,16 +53,23 @@ def ned_to_geodetic(pos_ned: Array, origin: Origin) -> tuple[Array, Array, Array
     return np.degrees(lat), np.degrees(lon), origin.alt_m - np.asarray(pos_ned[..., 2])
 
 
-def geodetic_to_ned(lat_deg: Array, lon_deg: Array, alt_m: Array, origin: Origin) -> Array:
-    """(..., 3) local NED positions of latitudes and longitudes (degrees) and altitudes (m)."""
-    lat, dlon = np.radians(lat_deg), np.radians(lon_deg) - np.radians(origin.lon_deg)
-    lat0 = np.radians(origin.lat_deg)
-    cos_arg = np.sin(lat0) * np.sin(lat) + np.cos(lat0) * np.cos(lat) * np.cos(dlon)
-    c = np.arccos(np.clip(cos_arg, -1.0, 1.0))
-    k = np.where(c > 0.0, c / np.sin(np.where(c > 0.0, c, 1.0)), 1.0)
-    north = k * (np.cos(lat0) * np.sin(lat) - np.sin(lat0) * np.cos(lat) * np.cos(dlon))
-    east = k * np.cos(lat) * np.sin(dlon)
-    down = np.asarray(origin.alt_m) - np.asarray(alt_m, dtype=float)
-    return np.stack(
-        np.broadcast_arrays(north * EARTH_RADIUS_M, east * EARTH_RADIUS_M, down), axis=-1
+def geodetic_to_ned(
+    lat_deg: float, lon_deg: float, alt_m: float, origin: Origin
+) -> tuple[float, float, float]:
+    """The local NED position (north, east, down), m, of a latitude and longitude (degrees)
+    and an altitude (m): PX4's ``MapProjection::project``. The ground reads one message at a
+    time (25 a second a vehicle), so this is plain floats: a tenth of numpy's time on scalars."""
+    lat, dlon = math.radians(lat_deg), math.radians(lon_deg) - math.radians(origin.lon_deg)
+    lat0 = math.radians(origin.lat_deg)
+    sin_lat, cos_lat, sin_lat0, cos_lat0 = (
+        math.sin(lat),
+        math.cos(lat),
+        math.sin(lat0),
+        math.cos(lat0),
     )
+    cos_dlon = math.cos(dlon)
+    c = math.acos(min(1.0, max(-1.0, sin_lat0 * sin_lat + cos_lat0 * cos_lat * cos_dlon)))
+    k = c / math.sin(c) if c > 0.0 else 1.0
+    north = k * (cos_lat0 * sin_lat - sin_lat0 * cos_lat * cos_dlon)
+    east = k * cos_lat * math.sin(dlon)
+    return north * EARTH_RADIUS_M, east * EARTH_RADIUS_M, origin.alt_m - alt_m

@@ -37,6 +37,7 @@ GCS_COMPID = 190
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 """SYS_STATUS health bit: the autopilot's pre-arm checks pass (PX4 sets it)."""
 SET_ATTITUDE_TARGET = mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
+ODOMETRY = mavlink2.MAVLINK_MSG_ID_ODOMETRY
 IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
 """SET_ATTITUDE_TARGET's q where type_mask ignores the attitude (body rates only)."""
 HOT_OUT = HotEncoder([mavlink2.MAVLink_set_attitude_target_message])
@@ -118,7 +119,10 @@ class VehicleLink(RequestLink):
             sign_outgoing(self.mav, signing_key, link_id=0)
             self.verifier = Verifier(signing_key)
         self.parser = DatagramParser(new_mav(GCS_SYSID, GCS_COMPID), self.errors, self.verifier)
-        self.hot = HotDecoder([mavlink2.MAVLink_odometry_message], self.verifier)
+        self.hot = HotDecoder(
+            [mavlink2.MAVLink_odometry_message, mavlink2.MAVLink_hil_state_quaternion_message],
+            self.verifier,
+        )
 
     def _message_tables(
         self,
@@ -178,13 +182,17 @@ class VehicleLink(RequestLink):
             self.ignored += 1  # not parsed: at 64 vehicles they cost more than ODOMETRY did
             return
         hot = self.hot.decode(data)
-        if hot is not None:  # ODOMETRY, the stream that counts (gcs.mavlink.hot)
+        if hot is not None:  # ODOMETRY and the truth, the streams that count (gcs.mavlink.hot)
             if hot.sysid != self.sysid:
                 self.errors("message from another system", f"sysid {hot.sysid}")
-            else:
-                f = hot.fields  # wire order: time, x y z, q, v, rates, covariances, frames
-                self._heard(addr)
+                return
+            f = hot.fields
+            self._heard(addr)
+            if hot.msgid == ODOMETRY:
+                # wire order: time, x y z, q, v, rates, covariances, frames
                 self._odometry_sample(f[0], f[1:8], f[8:11], f[11:14], f[57], now)
+            else:  # HIL_STATE_QUATERNION: time, q, rates, lat lon alt, vx vy vz, ...
+                self.truth.on_fields(f[8], f[9], f[10], f[11], f[12], f[13], now)
             return
         for msg in self.parser.parse(data):
             if msg.get_srcSystem() != self.sysid:

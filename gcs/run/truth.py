@@ -49,10 +49,17 @@ class TruthFeed:
             self.origin = Origin(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)
 
     def on_state(self, m: Any, now: float) -> None:
+        """A HIL_STATE_QUATERNION parsed by pymavlink."""
+        self.on_fields(m.lat, m.lon, m.alt, m.vx, m.vy, m.vz, now)
+
+    def on_fields(
+        self, lat: int, lon: int, alt: int, vx: int, vy: int, vz: int, now: float
+    ) -> None:
+        """HIL_STATE_QUATERNION's position (1e-7 degrees, mm) and velocity (cm/s) as sent."""
         if self.origin is None:
             return  # no frame to place it in yet
-        pos = geodetic_to_ned(m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, self.origin)
-        self.row = (*pos.tolist(), m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
+        pos = geodetic_to_ned(lat * 1e-7, lon * 1e-7, alt * 1e-3, self.origin)
+        self.row = (*pos, vx * 0.01, vy * 0.01, vz * 0.01)
         self.at = now
 
     def sample(self, now: float) -> tuple[tuple[float, ...], float]:

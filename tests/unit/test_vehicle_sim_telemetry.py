@@ -312,7 +312,7 @@ def test_stream_payloads_made_for_a_fleet_in_one_pass_are_each_vehicles_own():
         gpi = decode(telemetry.BUILDERS[mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT](snap))
         d = pos[i, 2]
         # PX4's map about SIH's home, read back (1e-7 degrees: about 1 cm)
-        back = geodetic_to_ned(gpi.lat / 1e7, gpi.lon / 1e7, gpi.alt / 1e3, SIH_ORIGIN)
+        back = np.array(geodetic_to_ned(gpi.lat / 1e7, gpi.lon / 1e7, gpi.alt / 1e3, SIH_ORIGIN))
         np.testing.assert_allclose(back, pos[i], atol=0.012)
         assert gpi.relative_alt == round(-d * 1000) and gpi.vz == round(vel[i, 2] * 100)
         assert (
@@ -346,7 +346,7 @@ def test_the_truth_is_sent_as_px4_sih_sends_it_hil_state_quaternion():
     origin = decode(telemetry.BUILDERS[mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN](snap))
     o = type(SIH_ORIGIN)(origin.latitude / 1e7, origin.longitude / 1e7, origin.altitude / 1e3)
     assert o == SIH_ORIGIN
-    back = geodetic_to_ned(hil.lat / 1e7, hil.lon / 1e7, hil.alt / 1e3, o)
+    back = np.array(geodetic_to_ned(hil.lat / 1e7, hil.lon / 1e7, hil.alt / 1e3, o))
     np.testing.assert_allclose(back, true_pos, atol=0.012)
     assert np.linalg.norm(back - est_pos) > 0.04
     np.testing.assert_allclose(np.array([hil.vx, hil.vy, hil.vz]) / 100, true_vel, atol=0.005)
