@@ -55,6 +55,8 @@ BODY_M = (0.35, 0.35, 0.08)
 """The box drawn for a vehicle's body, m (front-left-up)."""
 REFERENCE_M = 0.12
 """The diameter of the sphere drawn at x_d(gamma), m."""
+LINK_MASKS_KEPT = 256
+"""Link masks whose ``/links`` pairs are kept for the next step that has the same."""
 _CYCLE = (
     "1f77b4", "ff7f0e", "2ca02c", "d62728", "9467bd",
     "8c564b", "e377c2", "7f7f7f", "bcbd22", "17becf",
@@ -122,6 +124,8 @@ class Scene:
             for k, name in enumerate(self.names)
         ]
         self._sphere = Vector3(x=REFERENCE_M, y=REFERENCE_M, z=REFERENCE_M)
+        self._link_pairs: dict[tuple[bytes, tuple[int, ...]], list[int]] = {}
+        """The index pairs of ``/links`` by link mask."""
 
     def mission(self, ns: int) -> SceneUpdate:
         """``/mission``: the desired paths (in world), the bodies and names (in their frames)."""
@@ -184,15 +188,21 @@ class Scene:
         """``/links``: the links up now between the vehicles of this process. Row i of
         ``links_up`` is vehicle i, its columns the whole fleet; ``cols[i]`` is vehicle i's
         column. A pair is drawn once, if either end hears the other."""
-        up = links_up[:, np.asarray(cols)]
-        pairs = np.argwhere(np.triu(up | up.T, k=1))
+        key = (links_up.tobytes(), tuple(cols))
+        indices = self._link_pairs.get(key)
+        if indices is None:  # the links change seldom: their pairs are found once each
+            up = links_up[:, np.asarray(cols)]
+            indices = np.argwhere(np.triu(up | up.T, k=1)).ravel().tolist()
+            if len(self._link_pairs) >= LINK_MASKS_KEPT:
+                self._link_pairs.clear()  # a range radio's links may change every step
+            self._link_pairs[key] = indices
         # one point per vehicle and the pairs as indices into them: 64 points, not 4,032
         line = LinePrimitive(
             type=LinePrimitiveLineType.LineList,
             thickness=1.5,
             scale_invariant=True,
-            points=[_point(p) for p in x.tolist()] if len(pairs) else [],
-            indices=pairs.ravel().tolist(),
+            points=[_point(p) for p in x.tolist()] if indices else [],
+            indices=indices,
             color=_LINK_COLOUR,
         )
         return SceneUpdate(
