@@ -55,10 +55,12 @@ __all__ = [
     "step_frame",
     "step_table",
     "NUMERIC",
+    "COLUMN",
+    "VECTOR_COLUMNS",
 ]
 
 PHASE_NAMES = {p.value: p.name.lower() for p in Phase}
-_VEC = {
+VECTOR_COLUMNS = {  # the three columns of each vector, by key
     "pos": ("x", "y", "z"),
     "vel": ("vx", "vy", "vz"),
     "xd": ("xd_x", "xd_y", "xd_z"),
@@ -70,16 +72,17 @@ _VEC = {
     "dhat": ("dhat_x", "dhat_y", "dhat_z"),
     "true": ("true_x", "true_y", "true_z"),
 }
+_V = VECTOR_COLUMNS
 COLUMNS = (
     ["t", "vehicle", "phase", "gamma", "gamma_dot", "gamma_ddot", "alpha_bar", "L_gamma"]
-    + list(_VEC["pos"] + _VEC["vel"] + _VEC["xd"] + _VEC["ex"] + _VEC["ev"] + _VEC["eR"])
+    + list(_V["pos"] + _V["vel"] + _V["xd"] + _V["ex"] + _V["ev"] + _V["eR"])
     + ["psi", "f_n"]
-    + list(_VEC["w"])
+    + list(_V["w"])
     + ["thrust_norm"]
-    + list(_VEC["rate"])
-    + list(_VEC["dhat"])
+    + list(_V["rate"])
+    + list(_V["dhat"])
     + ["psi_d"]
-    + list(_VEC["true"])
+    + list(_V["true"])
     + ["clipped", "kept_apart", "links_up", "neighbours"]
 )
 
@@ -88,7 +91,8 @@ _N_NUMERIC = len(COLUMNS) - 7  # all but t, vehicle, phase, the flags, links_up,
 _NUMERIC = [c for c in COLUMNS if c not in ("t", "vehicle", "phase", "links_up", "neighbours")]
 """The numeric columns, in file order: the keys of a :class:`FlightLog`'s ``num``."""
 NUMERIC = tuple(_NUMERIC)
-_COL = {c: k for k, c in enumerate(_NUMERIC)}
+COLUMN = {c: k for k, c in enumerate(_NUMERIC)}
+"""Each numeric column's index in a step's table (:func:`step_table`)."""
 
 
 @dataclass(frozen=True)
@@ -169,11 +173,11 @@ class StepFrame:
 
     def col(self, name: str) -> Array:
         """(N,) one numeric column."""
-        return self.table[:, _COL[name]]
+        return self.table[:, COLUMN[name]]
 
     def vec(self, key: str) -> Array:
         """(N, 3) for one of pos, vel, xd, ex, ev, eR, w, rate, dhat."""
-        k = _COL[_VEC[key][0]]
+        k = COLUMN[VECTOR_COLUMNS[key][0]]
         return self.table[:, k : k + 3]
 
 
@@ -335,7 +339,7 @@ class FlightLog:
 
     def vec(self, key: str) -> Array:
         """(T, N, 3) for one of pos, vel, xd, ex, ev, eR, w, rate."""
-        return np.stack([self.num[c] for c in _VEC[key]], axis=-1)
+        return np.stack([self.num[c] for c in VECTOR_COLUMNS[key]], axis=-1)
 
 
 def read_log(path: Path) -> FlightLog:

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.fleet.phase import Phase
-from gcs.flightlog import StepFrame
+from gcs.flightlog import COLUMN, VECTOR_COLUMNS, StepFrame
 
 __all__ = ["SCHEMA_NAME", "SCHEMA_TEXT", "SCALARS", "VECTORS", "SeriesEncoder", "vehicle_topic"]
 
@@ -72,6 +72,30 @@ _FIXED = _N_FLOATS * 8  # bytes of the floats, after the header; a multiple of 8
 _PHASES = {p.value: p.name.lower() for p in Phase}
 
 
+def _layout() -> tuple[list[int], list[int], list[int], list[int]]:
+    """Where the message's floats come from: (slots, table columns) of those taken as they
+    are from the step's table (gcs.flightlog), the slots of the three error norms and the
+    table columns of their vectors; slots 0 and 1 are t and wall_time."""
+    scalars = ("gamma", "gamma_dot", "gamma_ddot", "alpha_bar", "L_gamma")
+    scalars_after = ("psi", "f_n", "thrust_norm", "psi_d")
+    vectors = ("pos", "vel", "xd", "ex", "w", "rate", "dhat")
+    cols = [COLUMN[c] for c in scalars]
+    slots = list(range(2, 2 + len(scalars)))
+    norms = [slots[-1] + 1 + k for k in range(3)]
+    cols += [COLUMN[c] for c in scalars_after]
+    slots += range(norms[-1] + 1, norms[-1] + 1 + len(scalars_after))
+    for key in vectors:
+        k = COLUMN[VECTOR_COLUMNS[key][0]]
+        cols += [k, k + 1, k + 2]
+    slots += range(slots[-1] + 1, slots[-1] + 1 + 3 * len(vectors))
+    norm_cols = [COLUMN[VECTOR_COLUMNS[key][0]] + d for key in ("ex", "ev", "eR") for d in range(3)]
+    return slots, cols, norms, norm_cols
+
+
+_FROM_TABLE, _TABLE_COLS, _NORMS, _NORM_COLS = _layout()
+assert len(_FROM_TABLE) + 2 + len(_NORMS) == _N_FLOATS
+
+
 def vehicle_topic(name: str) -> str:
     return f"/vehicles/{name}"
 
@@ -105,32 +129,13 @@ class SeriesEncoder:
     def encode(self, frame: StepFrame, wall_time: float | None = None) -> list[bytes]:
         """One message per vehicle of ``names``, in their order."""
         n = len(self.names)
-        col, vec = frame.col, frame.vec
-        floats = np.column_stack(
-            [
-                np.full(n, frame.t),
-                np.full(n, np.nan if wall_time is None else wall_time),
-                col("gamma"),
-                col("gamma_dot"),
-                col("gamma_ddot"),
-                col("alpha_bar"),
-                col("L_gamma"),
-                np.linalg.norm(vec("ex"), axis=1),
-                np.linalg.norm(vec("ev"), axis=1),
-                np.linalg.norm(vec("eR"), axis=1),
-                col("psi"),
-                col("f_n"),
-                col("thrust_norm"),
-                col("psi_d"),
-                vec("pos"),
-                vec("vel"),
-                vec("xd"),
-                vec("ex"),
-                vec("w"),
-                vec("rate"),
-                vec("dhat"),
-            ]
-        ).astype("<f8", copy=False)
+        col = frame.col
+        floats = np.empty((n, _N_FLOATS), dtype="<f8")
+        floats[:, 0] = frame.t
+        floats[:, 1] = np.nan if wall_time is None else wall_time
+        floats[:, _FROM_TABLE] = frame.table[:, _TABLE_COLS]
+        errors = frame.table[:, _NORM_COLS].reshape(n, 3, 3)  # e_x, e_v, e_R
+        floats[:, _NORMS] = np.sqrt(np.add.reduce(errors * errors, axis=2))
         raw = floats.tobytes()
         clipped = (col("clipped") != 0).tolist()
         kept = (col("kept_apart") != 0).tolist()
