@@ -31,6 +31,8 @@ from gcs.run.vehicle_watch import VehicleWatch
 
 __all__ = ["ControlLoop", "LoopStats", "periodic"]
 
+_COORDINATED = int(Phase.COORDINATED)  # an int: numpy compares an IntEnum member slowly
+
 
 @dataclass
 class LoopStats:
@@ -201,13 +203,16 @@ class ControlLoop:
 
     def _send(self, command: Any, idle: Any, rates_frd: Any, thrust: Any) -> None:
         sent_at = self.clock()
-        for i, lk in enumerate(self.links):
-            if command[i]:
-                lk.send_rates(rates_frd[i], float(thrust[i]))
+        rates, thrusts = rates_frd.tolist(), thrust.tolist()  # plain floats, once a period
+        for i, (lk, to_command, to_idle) in enumerate(
+            zip(self.links, command.tolist(), idle.tolist(), strict=True)
+        ):
+            if to_command:
+                lk.send_rates(rates[i], thrusts[i])
                 self.stats.latencies_ms.append((sent_at - lk.odometry_at) * 1e3)
-            elif idle[i]:
+            elif to_idle:
                 # landed (its land detector said so): zero thrust until disarmed
-                lk.send_rates(np.zeros(3), 0.0)
+                lk.send_rates([0.0, 0.0, 0.0], 0.0)
                 self._disarm_once(i)
 
     def _gate(self, t: float, lateness_s: float, ages: list[float]) -> bool:
@@ -236,7 +241,7 @@ class ControlLoop:
         gone = self.watch.gone()
         live = [a for a, lk in zip(ages, self.links, strict=True) if lk.name not in gone]
         why = self.gate.in_flight(lateness_s, live)
-        if why is None and bool(np.any(self.tick.ctrl.phase == Phase.COORDINATED)):
+        if why is None and bool((self.tick.ctrl.phase == _COORDINATED).any()):
             # gamma matters in the coordinated phase only (a neighbour that landed is silent)
             why = self.gate.network_lost(self.bus.silence_s(t), self.bus.remote)
         if why is not None and self.realtime_hold is None:

@@ -12,7 +12,7 @@ import asyncio
 import math
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -366,10 +366,10 @@ class VehicleLink(RequestLink):
             )
         )
 
-    def send_rates(self, rates_frd: NDArray[np.float64], thrust: float) -> None:
+    def send_rates(self, rates_frd: Sequence[float] | NDArray[np.float64], thrust: float) -> None:
         """SET_ATTITUDE_TARGET, type_mask ATTITUDE_IGNORE: body rates (FRD) and thrust 0..1."""
         ms = int(self.clock() * 1000) & 0xFFFFFFFF
-        r = rates_frd.tolist()
+        r = rates_frd.tolist() if isinstance(rates_frd, np.ndarray) else rates_frd
         self._send_hot(
             SET_ATTITUDE_TARGET,
             (ms, self.sysid, 1, 128, IDENTITY_Q, r[0], r[1], r[2], float(thrust)),
