@@ -39,8 +39,6 @@ class Touchdown:
         """How long the landing line descends, s."""
         self.touchdown_s = np.full(n, np.nan)
         """Mission time at which each vehicle's touchdown began (NaN: not yet)."""
-        self.done_s = np.full(n, np.nan)
-        """Mission time at which the autopilot said landed and the vehicle was done."""
         self._stalled_since = np.full(n, np.nan)
         self._f_touchdown = np.zeros(n)
 
@@ -82,7 +80,6 @@ class Touchdown:
                 touching & ramped & (landed | (since >= TOUCHDOWN_RAMP_S + LAND_DETECT_TIMEOUT_S))
             )
             phase[done] = _DONE
-            self.done_s[done] = t
 
     def commands(self, t: float, phase: NDArray[np.int64], out: TCPFOutput) -> TCPFOutput:
         """Thrust ramped to zero and rates zero for vehicles in touchdown (or done)."""
