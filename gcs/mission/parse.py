@@ -196,12 +196,30 @@ def _path(t: _Table) -> PathConfig:
     return PathConfig(kind=kind, points_m=pts)  # type: ignore[arg-type]
 
 
+def _check_alpha_filter(file: str, c: CoordinationConfig, control_rate_hz: float) -> None:
+    """The low-pass on alpha_bar is stepped once a control period and its rate feeds eq 29's
+    chain-rule feedforward: shorter than two periods, that rate is a difference over one
+    period divided by a much shorter time (square_swap in gcs sim at 100 Hz: 0.005 s flew
+    the vehicles off their paths, gamma_dot off by 0.63; 0.01 s off by 0.025; 0.03 s and
+    longer within 0.015)."""
+    shortest = 2.0 / control_rate_hz
+    if 0.0 < c.alpha_filter_s < shortest:
+        raise MissionError(
+            file,
+            "coordination.alpha_filter_s",
+            f"must be 0 (off) or at least two control periods, {shortest:g} s at "
+            f"mission.control_rate_hz {control_rate_hz:g}",
+            c.alpha_filter_s,
+        )
+
+
 def parse_mission(data: dict[str, Any], file: str = "mission.toml") -> Mission:
     """Validate a decoded TOML document into a :class:`Mission`."""
     top = _Table(file, "", data)
     top.check_keys(_TOP_KEYS)
     section = _mission_section(top.sub("mission", required=True))
     coordination = _coordination(top.sub("coordination"))
+    _check_alpha_filter(file, coordination, section.control_rate_hz)
     gains = _gains(top.sub("gains"))
     vt = top.sub("vehicle")
     vt.check_keys(_PARAM_KEYS)

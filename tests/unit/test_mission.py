@@ -63,6 +63,10 @@ BROKEN = [
         "mission.keep_apart_rate: must be > 0",
     ),
     (GOOD + '\n[coordination]\nmode = "magic"\n', "coordination.mode: must be one of"),
+    (
+        GOOD + "\n[coordination]\nalpha_filter_s = 0.005\n",
+        "coordination.alpha_filter_s: must be 0 (off) or at least two control periods, 0.02 s",
+    ),
     (GOOD.replace('name = "B"', 'name = "A"'), "vehicles[1].name: duplicates vehicles[0].name"),
     (GOOD.replace('name = "B"', 'name = "B"\ninstance = 0'), "vehicles[1].instance: duplicates"),
     (GOOD.replace('kind = "line"', 'kind = "spiral"'), "vehicles[0].path.kind: must be one of"),
