@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.control.paths import PathDerivatives
-from gcs.control.so3 import AnyArray, Array
+from gcs.control.so3 import AnyArray, Array, clip
 
 __all__ = [
     "TCParams",
@@ -274,6 +274,6 @@ def integrate_gamma(
     gamma: Array, gamma_dot: Array, g_ddot: Array, dt: float, p: TCParams
 ) -> tuple[Array, Array]:
     """Advance (gamma, gamma_dot) over dt with constant gamma_ddot; gamma_dot kept in bounds."""
-    new_gd = np.clip(gamma_dot + g_ddot * dt, p.gamma_dot_min, p.gamma_dot_max)
+    new_gd = clip(gamma_dot + g_ddot * dt, p.gamma_dot_min, p.gamma_dot_max)
     new_g = gamma + 0.5 * (gamma_dot + new_gd) * dt
     return new_g, new_gd

@@ -45,7 +45,7 @@ from typing import Literal
 import numpy as np
 
 from gcs.control.path_following import E3, GRAVITY
-from gcs.control.so3 import Array, BoolArray
+from gcs.control.so3 import Array, BoolArray, row_norm
 
 __all__ = ["DisturbanceKind", "DisturbanceParams", "DisturbanceState", "disturbance_step"]
 
@@ -81,7 +81,7 @@ class DisturbanceState:
 
 def _bounded(d: Array, max_n: float) -> tuple[Array, Array]:
     """d scaled into the ball |d| <= max_n, and the factor used (1 where inside)."""
-    norm = np.linalg.norm(d, axis=1)
+    norm = row_norm(d)
     k = np.where(norm > max_n, max_n / np.maximum(norm, 1e-12), 1.0)
     return d * k[:, None], k
 
@@ -124,7 +124,7 @@ def disturbance_step(
             d_new, _ = _bounded(L * (m * v - p_hat), p.max_n)
         inner_new = m * v - d_new / L  # consistent with the bound (anti-windup)
     elif p.kind == "integral":
-        near = np.linalg.norm(e_x, axis=1) <= p.window_m
+        near = row_norm(e_x) <= p.window_m
         xi = s.inner + dt * np.where(near[:, None], e_x, 0.0)
         d_new, k = _bounded(-p.k_i * xi, p.max_n)
         inner_new = xi * k[:, None]

@@ -64,7 +64,7 @@ def blend_velocity(
     if s.x_prev is None or s.v_prev is None:
         return v, VelocityBlend(s.b_hat, x.copy(), v.copy(), np.zeros(len(x)))
     dt_acc = s.dt_acc + dt
-    new = (np.any(x != s.x_prev, axis=1) | (dt_acc >= RENEWAL_S)) & (dt_acc > 0.0)
+    new = ((x != s.x_prev).any(axis=1) | (dt_acc >= RENEWAL_S)) & (dt_acc > 0.0)
     rate = (x - s.x_prev) / np.maximum(dt_acc, 1e-9)[:, None]
     k = 1.0 - np.exp(-dt_acc / tau_s)
     innovation = rate - 0.5 * (v + s.v_prev) - s.b_hat

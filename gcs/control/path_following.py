@@ -36,6 +36,8 @@ __all__ = [
     "GRAVITY",
     "E3",
     "reference_motion",
+    "reference_velocity",
+    "reference_acceleration",
     "thrust_vector",
     "desired_frame",
     "desired_frame_rate",
@@ -54,10 +56,25 @@ def reference_motion(
     variant: Reference,
 ) -> tuple[Array, Array]:
     """Reference velocity v_r (used in e_v, eq 3) and acceleration a_r (feedforward in eq 7)."""
+    return (
+        reference_velocity(ref, gamma_dot, variant),
+        reference_acceleration(ref, gamma_dot, gamma_ddot, variant),
+    )
+
+
+def reference_velocity(ref: PathDerivatives, gamma_dot: Array, variant: Reference) -> Array:
+    """v_r of eq 3: x_d' (literal) or x_d' gamma_dot (chain rule); needs no gamma_ddot, so
+    e_v is known before eq 29 gives it."""
+    return ref.x_d1 if variant == "literal" else ref.x_d1 * gamma_dot[:, None]
+
+
+def reference_acceleration(
+    ref: PathDerivatives, gamma_dot: Array, gamma_ddot: Array, variant: Reference
+) -> Array:
+    """a_r of eq 7: x_d'' (literal) or x_d'' gamma_dot^2 + x_d' gamma_ddot (chain rule)."""
     if variant == "literal":
-        return ref.x_d1, ref.x_d2
-    gd = gamma_dot[:, None]
-    return ref.x_d1 * gd, ref.x_d2 * gd**2 + ref.x_d1 * gamma_ddot[:, None]
+        return ref.x_d2
+    return ref.x_d2 * gamma_dot[:, None] ** 2 + ref.x_d1 * gamma_ddot[:, None]
 
 
 def reference_jerk(
@@ -195,8 +212,8 @@ def attitude_and_rates(
     """
     R_t = np.swapaxes(R_c, -1, -2) @ R
     e_R = attitude_error(R_t)
-    gain = np.repeat(k_R[:, None], 3, axis=1)
-    if k_R_yaw is not None:
-        gain[:, 2] = k_R_yaw
+    gain = np.empty((len(k_R), 3))
+    gain[:, :2] = k_R[:, None]
+    gain[:, 2] = k_R if k_R_yaw is None else k_R_yaw
     omega_c = np.einsum("nji,nj->ni", R_t, omega_D) - 2.0 * gain * e_R
     return e_R, psi(R_t), omega_c

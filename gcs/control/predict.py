@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.control.so3 import Array, expm_so3
+from gcs.control.so3 import Array, clip, expm_so3
 
 __all__ = ["predict_state", "MAX_PREDICTION_S"]
 
@@ -32,5 +32,5 @@ they are (the real-time gate and the ODOMETRY-age hold deal with a late link).""
 def predict_state(x: Array, v: Array, R: Array, omega: Array, age_s: Array) -> tuple[Array, Array]:
     """x and R (ENU, body FLU) carried forward by age_s (N,) at the sample's velocity v (N, 3)
     and body rates omega (N, 3); returns (x, R) at the control instant."""
-    a = np.clip(np.asarray(age_s, dtype=float), 0.0, MAX_PREDICTION_S)
+    a = clip(np.asarray(age_s, dtype=float), 0.0, MAX_PREDICTION_S)
     return x + v * a[:, None], R @ expm_so3(omega * a[:, None])

@@ -29,6 +29,8 @@ __all__ = [
     "rot_to_quat",
     "cross",
     "dot",
+    "row_norm",
+    "clip",
 ]
 
 
@@ -51,6 +53,18 @@ def cross(a: Array, b: Array) -> Array:
 def dot(a: Array, b: Array) -> Array:
     """a . b over the last axis (one einsum: a third of a product and a sum's time)."""
     return np.einsum("...i,...i->...", a, b)
+
+
+def row_norm(a: Array) -> Array:
+    """|a| over the last axis: bit for bit ``np.linalg.norm(a, axis=-1)`` (its sum of squares
+    in the same order) without its Python wrapper, which costs more than the sum on a few
+    vehicles."""
+    return np.sqrt(np.add.reduce(a * a, axis=-1))
+
+
+def clip(a: Array, lo: Array | float, hi: Array | float) -> Array:
+    """``np.clip(a, lo, hi)`` bit for bit (NaN stays NaN) as two ufuncs, without its wrapper."""
+    return np.minimum(np.maximum(a, lo), hi)
 
 
 def hat(w: Array) -> Array:

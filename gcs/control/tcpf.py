@@ -40,12 +40,13 @@ from gcs.control.path_following import (
     Reference,
     attitude_and_rates,
     desired_frame_rate,
+    reference_acceleration,
     reference_jerk,
-    reference_motion,
+    reference_velocity,
     thrust_vector,
 )
 from gcs.control.paths import PathDerivatives
-from gcs.control.so3 import Array
+from gcs.control.so3 import Array, clip
 
 __all__ = ["FleetParams", "TCPFOutput", "tcpf_step", "VDotSource"]
 
@@ -211,9 +212,8 @@ def tcpf_step(
     longer knows (a held one, out of the graph but answering, is kept away from).
     """
     coord = np.asarray(coordinated, dtype=bool)
-    zeros = np.zeros_like(gamma_dot)
     # 1. tracking errors (the velocity error needs only gamma_dot)
-    v_r, _ = reference_motion(ref, gamma_dot, zeros, p.reference)
+    v_r = reference_velocity(ref, gamma_dot, p.reference)
     e_x = ref.x_d - x
     e_v = v_r - v
     # 2. eq 29
@@ -223,7 +223,7 @@ def tcpf_step(
     )  # fmt: skip
     g_dd = eq29.g_dd
     # 3. eq 7 and eq 27
-    _, a_r = reference_motion(ref, gamma_dot, g_dd, p.reference)
+    a_r = reference_acceleration(ref, gamma_dot, g_dd, p.reference)
     thrust = _Thrust.of(e_x, e_v, a_r, v_r, x, v, R, p, d_hat, keep_apart_of)
     A = thrust.A
     # 4. error rates and the rate of eq 29
@@ -291,7 +291,7 @@ class _Thrust:
             A, kept = _keep_apart(A, x, v, p, d_hat, *keep_apart_of)
         b3 = R[:, :, 2]
         f_raw = np.einsum("ni,ni->n", A, b3)
-        f = np.clip(f_raw, 0.0, p.f_max)
+        f = clip(f_raw, 0.0, p.f_max)
         clipped = (f_raw < 0.0) | (f_raw > p.f_max)
         return cls(A, f, clipped, kept, _acceleration(A, f, b3, v, p, d_hat))
 

@@ -252,7 +252,7 @@ class FleetController:
         take-off line on the clock, the landing line from where it began."""
         plan, ph, n = self.plan, self.phase, self.n
         refs = [(ph <= _HOLD, plan.paths.evaluate(self.gamma))]
-        if np.any(ph == _TAKEOFF):
+        if (ph == _TAKEOFF).any():
             tau = np.full(n, t + plan.pre_s)
             refs.append((ph == _TAKEOFF, plan.takeoff.evaluate(tau)))
         landing = (ph >= _LAND) & self._of_run(~np.isnan(self.land_start_s))

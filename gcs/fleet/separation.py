@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.so3 import Array
+from gcs.control.so3 import Array, row_norm
 
 __all__ = ["Breach", "SeparationWatch"]
 
@@ -72,7 +72,7 @@ class SeparationWatch:
         if (self.limit_m <= 0.0 and self.hold_m <= 0.0) or n < 2:
             return []
         iu = self._pairs(n)
-        d = np.linalg.norm(x[iu[0]] - x[iu[1]], axis=1)
+        d = row_norm(x[iu[0]] - x[iu[1]])
         lines = []
         if self.breach is None and self.hold_m > 0.0:
             below = np.flatnonzero(d < self.hold_m)

@@ -38,6 +38,8 @@ from gcs.network.payload import GammaMessage
 
 __all__ = ["FleetTick", "TickIn", "TickOut", "standing_odometry"]
 
+_COORDINATED = int(Phase.COORDINATED)  # an int: numpy compares an IntEnum member slowly
+
 
 @dataclass(frozen=True)
 class TickIn:
@@ -149,7 +151,7 @@ class FleetTick:
         est = self.table.estimates(t)
         ctrl = self.ctrl
         step = ctrl.step(t, x, v, R, inp.landed, est)
-        lines = self.watch.update(t, x) if np.any(step.phase == int(Phase.COORDINATED)) else []
+        lines = self.watch.update(t, x) if (step.phase == _COORDINATED).any() else []
         pf = step.out.pf
         rates, thrust = command_enu_to_mavlink(
             pf.f, pf.omega_c, self.plan.mass, self.plan.hover_throttle

@@ -387,19 +387,11 @@ class VehicleLink(RequestLink):
         """SET_POSITION_TARGET_LOCAL_NED: PX4's own position controller's setpoint (for the
         peer benchmark, gcs.px4_peer)."""
         ms = int(self.clock() * 1000) & 0xFFFFFFFF
-        p, v, a = (np.asarray(x, dtype=float) for x in (pos_ned, vel_ned, acc_ned))
+        pva = [float(c) for x in (pos_ned, vel_ned, acc_ned) for c in np.asarray(x, dtype=float)]
+        frame = mavlink2.MAV_FRAME_LOCAL_NED
         self._send(
             self.mav.set_position_target_local_ned_encode(
-                ms,
-                self.sysid,
-                1,
-                mavlink2.MAV_FRAME_LOCAL_NED,
-                type_mask,
-                *map(float, p),
-                *map(float, v),
-                *map(float, a),
-                float(yaw_ned),
-                0.0,
+                ms, self.sysid, 1, frame, type_mask, *pva, float(yaw_ned), 0.0
             )
         )
         self.commands_sent += 1
