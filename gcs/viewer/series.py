@@ -18,6 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs.control.so3 import row_norm
 from gcs.fleet.phase import Phase
 from gcs.flightlog import COLUMN, VECTOR_COLUMNS, StepFrame
 
@@ -72,28 +73,21 @@ _FIXED = _N_FLOATS * 8  # bytes of the floats, after the header; a multiple of 8
 _PHASES = {p.value: p.name.lower() for p in Phase}
 
 
-def _layout() -> tuple[list[int], list[int], list[int], list[int]]:
-    """Where the message's floats come from: (slots, table columns) of those taken as they
-    are from the step's table (gcs.flightlog), the slots of the three error norms and the
-    table columns of their vectors; slots 0 and 1 are t and wall_time."""
-    scalars = ("gamma", "gamma_dot", "gamma_ddot", "alpha_bar", "L_gamma")
-    scalars_after = ("psi", "f_n", "thrust_norm", "psi_d")
-    vectors = ("pos", "vel", "xd", "ex", "w", "rate", "dhat")
-    cols = [COLUMN[c] for c in scalars]
-    slots = list(range(2, 2 + len(scalars)))
-    norms = [slots[-1] + 1 + k for k in range(3)]
-    cols += [COLUMN[c] for c in scalars_after]
-    slots += range(norms[-1] + 1, norms[-1] + 1 + len(scalars_after))
-    for key in vectors:
-        k = COLUMN[VECTOR_COLUMNS[key][0]]
-        cols += [k, k + 1, k + 2]
-    slots += range(slots[-1] + 1, slots[-1] + 1 + 3 * len(vectors))
-    norm_cols = [COLUMN[VECTOR_COLUMNS[key][0]] + d for key in ("ex", "ev", "eR") for d in range(3)]
-    return slots, cols, norms, norm_cols
-
-
-_FROM_TABLE, _TABLE_COLS, _NORMS, _NORM_COLS = _layout()
-assert len(_FROM_TABLE) + 2 + len(_NORMS) == _N_FLOATS
+_NORMED = ("ex", "ev", "eR")
+"""The vectors of the step's table whose norms the message carries (e_x, e_v, e_R)."""
+_SOURCES = (
+    ["t", "wall_time", "gamma", "gamma_dot", "gamma_ddot", "alpha_bar", "L_gamma"]
+    + [f"|{key}|" for key in _NORMED]
+    + ["psi", "f_n", "thrust_norm", "psi_d"]
+    + [c for key in ("pos", "vel", "xd", "ex", "w", "rate", "dhat") for c in VECTOR_COLUMNS[key]]
+)
+"""Where each of the message's floats comes from, in its order (SCALARS, then VECTORS): a
+column of the step's table (gcs.flightlog), a vector's norm, or t and wall_time."""
+assert len(_SOURCES) == _N_FLOATS
+_FROM_TABLE = [k for k, src in enumerate(_SOURCES) if src in COLUMN]
+_TABLE_COLS = [COLUMN[src] for src in _SOURCES if src in COLUMN]
+_NORMS = [_SOURCES.index(f"|{key}|") for key in _NORMED]
+_NORM_COLS = [COLUMN[c] for key in _NORMED for c in VECTOR_COLUMNS[key]]
 
 
 def vehicle_topic(name: str) -> str:
@@ -134,8 +128,7 @@ class SeriesEncoder:
         floats[:, 0] = frame.t
         floats[:, 1] = np.nan if wall_time is None else wall_time
         floats[:, _FROM_TABLE] = frame.table[:, _TABLE_COLS]
-        errors = frame.table[:, _NORM_COLS].reshape(n, 3, 3)  # e_x, e_v, e_R
-        floats[:, _NORMS] = np.sqrt(np.add.reduce(errors * errors, axis=2))
+        floats[:, _NORMS] = row_norm(frame.table[:, _NORM_COLS].reshape(n, len(_NORMED), 3))
         raw = floats.tobytes()
         clipped = (col("clipped") != 0).tolist()
         kept = (col("kept_apart") != 0).tolist()
