@@ -316,7 +316,8 @@ def fly_in_process(
     talks to them there as QGroundControl would."""
     loop = VirtualTimeLoop()
     ports = free_layout(len(m.vehicles), gcs_links)
-    opt = RunOptions(out_dir=out, ports=ports, count=count, realtime=False, mcap=False, **options)
+    options = {"realtime": False, "mcap": False, **options}
+    opt = RunOptions(out_dir=out, ports=ports, count=count, **options)
     run = _service(loop, m, opt, LocalTransport(loop.time), own_frames)
     _fly(loop, [run], act)
     return run

@@ -37,7 +37,7 @@ from gcs.mavlink.conventions import AUTOPILOT_IDS
 from gcs.mission.schema import Mission, VehicleConfig
 from gcs.network.payload import gamma_key
 from gcs.network.state_payload import monitor_key
-from gcs.realtime import raise_priority
+from gcs.realtime import Priority, raise_priority
 from gcs.run.control_loop import ControlLoop
 from gcs.run.errors import StartupError
 from gcs.run.gamma_bus import GammaBus, GammaTransport, common_start
@@ -107,6 +107,8 @@ class FleetService:
         )
         self.recorder: FoxgloveRecorder | None = None
         """flight.mcap and the live view, from the start-up on."""
+        self._priority: Priority | None = None
+        """What raise_priority granted the control loop (None: not raised)."""
         self.state_out: StatePublisher | None = None
         """The steps and the summary for a ground monitor (``--publish-state``)."""
         if opt.publish_state_hz is not None:
@@ -156,6 +158,11 @@ class FleetService:
             raise StartupError("cannot open the zenoh sessions: " + "; ".join(busy))
         await self.hub.open()
         await self.launcher.start(self.say)
+        if self.opt.realtime:
+            # once the simulators are started (they raise their own when set up, and must not
+            # import at SCHED_FIFO: gcs.realtime), before zenoh's threads, which inherit it
+            self._priority = raise_priority()
+            self.record.priority = self._priority.said  # said at the take-off
         await self.bus.open()
 
     def _link(self, v: VehicleConfig, clock: Callable[[], float], key: bytes | None) -> VehicleLink:
@@ -300,8 +307,6 @@ class FleetService:
 
     async def run(self) -> dict[str, Any]:
         wall0 = self.clock()
-        if self.opt.realtime:
-            self.record.priority = raise_priority()  # said at the take-off
         status, t_end, reason = "aborted", 0.0, ""
         self.opt.out_dir.mkdir(parents=True, exist_ok=True)
         try:
@@ -326,7 +331,10 @@ class FleetService:
             await self.bus.close()
 
     async def _close(self) -> None:
-        """All but the gamma bus, which carries the summary to a monitor."""
+        """All but the gamma bus, which carries the summary to a monitor; from the fleet down
+        (or never flown) on, at the priority the service started at."""
+        if self._priority is not None:
+            self._priority.restore()
         await self.steps.idle.stop()
         if self.record.loop is not None:
             await self.record.loop.close()

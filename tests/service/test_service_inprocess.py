@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import socket
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +18,10 @@ from pymavlink.dialects.v20 import common as m2
 from gcs.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage, encode, gamma_key
+from gcs.run import service as service_module
 from gcs.summary import build_summary
 from tests.helpers import CONFIGS, TWO_IDEAL, check_figures, fly_log, mission
-from tests.inprocess import InProcessRun, fly_in_process, fly_shards_in_process
+from tests.inprocess import InProcessLauncher, InProcessRun, fly_in_process, fly_shards_in_process
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
@@ -403,19 +405,48 @@ def test_forged_and_replayed_gamma_never_reach_the_law(tmp_path):
 
 
 # ------------------------------------------------------------ the real-time gate
-def test_a_machine_that_stalls_in_the_hover_is_refused_before_t0_and_lands(tmp_path):
+def test_a_machine_that_stalls_in_the_hover_is_refused_before_t0_and_lands(tmp_path, monkeypatch):
     """The pre-flight gate, judged on a process that stalls 120 ms every 0.2 s through the
     hover (a machine far too slow; before the gate counted the periods that stalls overtook,
     this one passed, and the fleet crawled to its time limit): refused at t = 0 with one line
     naming the figure, its limit and the cure; the fleet holds and lands, and never starts
-    the coordinated phase."""
+    the coordinated phase. The loop's priority (gcs.realtime; a stand-in here) is raised once
+    the simulators are started, so that none starts at it, and given back once the fleet is
+    down, before the simulators stop and the summary is made."""
+    events: list[str] = []
+
+    class Granted:
+        said = "SCHED_FIFO priority 10 (stand-in)"
+
+        def restore(self) -> None:
+            events.append("restore")
+
+    def granted() -> Granted:
+        events.append("raise")
+        return Granted()
+
+    monkeypatch.setattr(service_module, "raise_priority", granted)
+    start, stop = InProcessLauncher.start, InProcessLauncher.stop
+
+    async def started(self: InProcessLauncher, say: Callable[[str], None]) -> None:
+        await start(self, say)
+        events.append("simulators started")
+
+    async def stopped(self: InProcessLauncher) -> None:
+        events.append("simulators stopped")
+        await stop(self)
+
+    monkeypatch.setattr(InProcessLauncher, "start", started)
+    monkeypatch.setattr(InProcessLauncher, "stop", stopped)
 
     async def slow(run: InProcessRun) -> None:
         await run.at(-2.5)
         await run.stall(0.2, 0.12)
 
-    run = fly_in_process(mission("square_swap"), tmp_path / "run", slow)
+    run = fly_in_process(mission("square_swap"), tmp_path / "run", slow, realtime=True)
     s = run.summary
+    assert events == ["simulators started", "raise", "restore", "simulators stopped"]
+    assert s["control"]["priority"] == Granted.said
     assert s["status"] == "refused", s.get("reason")
     lines = [ln for ln in run.said if ln.startswith("refused before t = 0")]
     assert len(lines) == 1 and "(limit " in lines[0] and "the cure:" in lines[0]
