@@ -109,6 +109,8 @@ class FleetService:
         """flight.mcap and the live view, from the start-up on."""
         self._priority: Priority | None = None
         """What raise_priority granted the control loop (None: not raised)."""
+        self._telling: asyncio.Task[Any] | None = None
+        """Telling the vehicles when mission time t = 0 is, beside the take-off."""
         self.state_out: StatePublisher | None = None
         """The steps and the summary for a ground monitor (``--publish-state``)."""
         if opt.publish_state_hz is not None:
@@ -210,7 +212,13 @@ class FleetService:
         if self.recorder is not None:
             self.recorder.paths = plan.paths
         t0 = self.bus.t0_wall = start_wall + plan.pre_s  # mission t = 0, on the shared wall clock
-        await steps.each(lambda a: a.tell_mission_start(t0, self.wall_clock))
+        # told while the fleet takes off (each try says it anew, "t = 0 is this far from
+        # now"): awaited here, one lost command or ack (a 0.5 s retry) took the loop's start
+        # past the common start, and the take-off's first 0.3-1.2 s of ticks were skipped
+        # (three flights in nine through a radio of 10 % loss)
+        self._telling = asyncio.create_task(
+            steps.each(lambda a: a.tell_mission_start(t0, self.wall_clock))
+        )
         # to the common start itself: every process's tick k is then due at the same instant,
         # as gcs monitor puts them side by side (polling every 10 ms put them up to 10 ms apart)
         while (ahead := start_wall - self.wall_clock()) > 0:
@@ -330,11 +338,27 @@ class FleetService:
         finally:
             await self.bus.close()
 
+    async def _mission_start_told(self) -> None:
+        """The telling of t = 0 over (ended if it still tries: nothing flies any more); a
+        vehicle that never acknowledged it is said (its disturbance windows, if it has any,
+        are not the ground's)."""
+        task = self._telling
+        if task is None:
+            return
+        task.cancel()  # (nothing, if it is over)
+        await asyncio.wait([task])
+        exc = None if task.cancelled() else task.exception()
+        if isinstance(exc, StartupError):
+            self.say(f"mission start not acknowledged: {exc}")
+        elif exc is not None:
+            raise exc
+
     async def _close(self) -> None:
         """All but the gamma bus, which carries the summary to a monitor; from the fleet down
         (or never flown) on, at the priority the service started at."""
         if self._priority is not None:
             self._priority.restore()
+        await self._mission_start_told()
         await self.steps.idle.stop()
         if self.record.loop is not None:
             await self.record.loop.close()

@@ -10,12 +10,14 @@ import asyncio
 import socket
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
 from gcs.flightlog import read_log
+from gcs.mavlink.conventions import MISSION_START_COMMAND
 from gcs.mission import load_mission
 from gcs.network.payload import GammaMessage, encode, gamma_key
 from gcs.run import service as service_module
@@ -476,3 +478,38 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
     assert s["status"] == "completed"
     assert all(v["final_position_error_m"] < 0.05 for v in s["vehicles"].values())
     assert s["min_separation_m"] > 2.9  # flown in the mission frame: 3 m apart
+
+
+def test_a_mission_start_told_again_does_not_cut_the_take_off(tmp_path):
+    """A's first MISSION_START command (this simulator's "t = 0 is this far from now") is
+    lost, as on a lossy radio: its retry, 0.5 s later, runs beside the take-off. Awaited
+    before the loop, it took the loop's start past the fleet's common start, and the
+    take-off's first half second of ticks was skipped (three flights in nine through a radio
+    of 10 % loss). Both vehicles are still told the same t = 0."""
+    lost: list[float] = []
+
+    async def lose_first_mission_start(run: InProcessRun) -> None:
+        while not run.launcher.groups:
+            await asyncio.sleep(0.01)
+        links = run.launcher.host_of("A").links
+        deliver = links.deliver
+
+        def lossy(inst: Any, data: bytes, addr: Any, link: str) -> None:
+            msg_id = int.from_bytes(data[7:10], "little") if data[:1] == b"\xfd" else None
+            command = int.from_bytes(data[38:40], "little") if msg_id == 76 else None
+            if command == MISSION_START_COMMAND and inst.sysid == 1 and not lost:
+                lost.append(run.loop.time())
+                return
+            deliver(inst, data, addr, link)
+
+        links.deliver = lossy
+
+    p = tmp_path / "two.toml"
+    p.write_text(TWO_IDEAL)
+    run = fly_in_process(load_mission(p), tmp_path / "run", lose_first_mission_start, count=2)
+    s = run.summary
+    assert lost and s["status"] == "completed", s.get("reason")
+    assert s["control"]["ticks_skipped"] == 0 and s["control"]["deadline_misses"] == 0
+    host = run.launcher.host_of("A")
+    t0 = [inst.mission_t0 for inst in host.instances]
+    assert None not in t0 and abs(t0[0] - t0[1]) < 0.01, t0
