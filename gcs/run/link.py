@@ -87,6 +87,7 @@ class VehicleLink(RequestLink):
         """The vehicle's simulated truth, where it sends one (ask_for_truth)."""
         self.heartbeat: Any = None
         self.heartbeat_at = -math.inf
+        self.heartbeat_count = 0
         self.first_heartbeat_at: float | None = None
         self.landed_state = 0
         self.ready_to_arm: bool | None = None
@@ -253,6 +254,7 @@ class VehicleLink(RequestLink):
     def _heartbeat(self, m: Any, now: float) -> None:
         self.heartbeat = m
         self.heartbeat_at = now
+        self.heartbeat_count += 1
         if self.first_heartbeat_at is None:
             self.first_heartbeat_at = now
 

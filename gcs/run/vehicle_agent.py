@@ -146,12 +146,19 @@ class VehicleAgent:
         r = await lk.command(mavlink2.MAV_CMD_DO_SET_MODE, 1.0, float(OFFBOARD), 0.0)
         if r != mavlink2.MAV_RESULT_ACCEPTED:
             raise StartupError(f"{self.name}: OFFBOARD refused (MAV_RESULT {r})")
-        end = self.clock() + OFFBOARD_SEEN_S
+        now = self.clock()
+        end, beats = now + OFFBOARD_SEEN_S, lk.heartbeat_count
         while not (lk.main_mode == OFFBOARD and lk.armed):
-            if self.clock() > end:
+            now = self.clock()
+            if now > end:
+                # what it showed instead, and how many came: none over a lossy radio, or
+                # beats that say otherwise
+                n = lk.heartbeat_count - beats
+                armed = "armed" if lk.armed else "disarmed"
                 raise StartupError(
                     f"{self.name}: heartbeat does not show OFFBOARD and armed within "
-                    f"{OFFBOARD_SEEN_S:g} s"
+                    f"{OFFBOARD_SEEN_S:g} s ({n} heartbeats since, the last "
+                    f"{now - lk.heartbeat_at:.1f} s ago: {_mode_name(lk.main_mode)}, {armed})"
                 )
             await asyncio.sleep(0.1)
 

@@ -69,6 +69,11 @@ def vehicle_sims(
             )
             log.close()
         yield procs
+    except AssertionError as exc:
+        # what the simulators said (their report comes at their exit), beside the failure
+        end_processes(procs)
+        tails = [f"--- {p.name}:\n{p.read_text()[-1500:]}" for p in sorted(out.glob("*.log"))]
+        raise AssertionError("\n".join([str(exc), *tails])) from exc
     finally:
         end_processes(procs)
 
@@ -312,7 +317,8 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
                     mission_file, out, "--fleet", str(fleet), *port_args(), logs=sims
                 )
     lossy, late = results["lossy"], results["late"]
-    assert lossy["_rc"] == 0, (lossy["status"], lossy["warnings"], lossy["_stderr"][-2000:])
+    sims = (tmp_path / "sims_lossy" / "A.log").read_text()[-1500:]
+    assert lossy["_rc"] == 0, (lossy["status"], lossy["warnings"], lossy["_stderr"][-2000:], sims)
     # gcs sim gives this short mission 0.09 s on a clean link
     assert lossy["arrival_spread_s"] < 0.5 and lossy["min_separation_m"] > 2.0
     trips = lossy["realtime"]["preflight"]["round_trip_p95_ms"]

@@ -63,6 +63,7 @@ class Commander:
     failsafe: str = ""
     """Why the commander last left OFFBOARD on its own ("" if it has not)."""
     events: list[str] = field(default_factory=list)
+    """What PX4's console would say, each at its time (s of this simulator's clock)."""
     _recent: deque[float] = field(default_factory=lambda: deque(maxlen=8))
     _failsafe_hold_since: float | None = None
     _landed_since: float | None = None
@@ -85,14 +86,14 @@ class Commander:
                 return Result.TEMPORARILY_REJECTED
             self.armed = True
             self._landed_since = t
-            self.events.append("armed")
+            self.events.append(f"armed at {t:.2f} s")
             return Result.ACCEPTED
         if not self.armed:
             return Result.ACCEPTED
         if not landed and not force:
             return Result.DENIED
         self.armed = False
-        self.events.append("disarmed")
+        self.events.append(f"disarmed at {t:.2f} s")
         return Result.ACCEPTED
 
     def set_mode(self, mode: FlightMode, t: float, pos_ned: NDArray[np.float64], yaw: float) -> int:
@@ -105,7 +106,7 @@ class Commander:
 
     def _enter(self, mode: FlightMode, t: float, pos_ned: NDArray[np.float64], yaw: float) -> None:
         if mode != self.mode:
-            self.events.append(f"mode {self.mode.name} -> {mode.name}")
+            self.events.append(f"mode {self.mode.name} -> {mode.name} at {t:.2f} s")
         self.mode = mode
         self.target_vel_ned = np.zeros(3)
         self.yaw_target = yaw
@@ -142,7 +143,7 @@ class Commander:
             last = self.setpoint.t if self.setpoint else -np.inf
             if t - last > p["COM_OF_LOSS_T"]:
                 self.failsafe = "offboard setpoints lost"
-                self.events.append(f"failsafe: no setpoint for {t - last:.3f} s")
+                self.events.append(f"failsafe: no setpoint for {t - last:.3f} s, at {t:.2f} s")
                 if int(p["COM_OBL_ACT"]) == 1:
                     self._enter(HOLD, t, pos_ned, yaw)
                     self._failsafe_hold_since = t
@@ -168,7 +169,7 @@ class Commander:
             if delay >= 0 and t - self._landed_since >= delay:
                 self.armed = False
                 self._airborne = False
-                self.events.append("auto-disarmed on the ground")
+                self.events.append(f"auto-disarmed on the ground at {t:.2f} s")
 
     @property
     def offboard(self) -> bool:
