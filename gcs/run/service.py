@@ -329,6 +329,11 @@ class FleetService:
             except asyncio.CancelledError:
                 reason = "interrupted"
                 self.record.landed_at_exit = await self.steps.land()
+            except StartupError:
+                # nothing flew: a vehicle armed on the ground is disarmed, not left armed in
+                # OFFBOARD to its autopilot's failsafe
+                await self.steps.disarm()
+                raise
             finally:
                 await self._close()
             summary = self.record.summary(status, t_end, self.clock() - wall0, reason)

@@ -513,3 +513,33 @@ def test_a_mission_start_told_again_does_not_cut_the_take_off(tmp_path):
     host = run.launcher.host_of("A")
     t0 = [inst.mission_t0 for inst in host.instances]
     assert None not in t0 and abs(t0[0] - t0[1]) < 0.01, t0
+
+
+def test_a_start_that_fails_once_the_fleet_is_armed_disarms_it(tmp_path, monkeypatch):
+    """B's OFFBOARD not shown (a stand-in for its heartbeat lost over a radio): the start
+    fails with B's line, and A, armed on the ground beside it, is disarmed by the ground
+    instead of being left armed in OFFBOARD to its autopilot's failsafe."""
+    from gcs.run.errors import StartupError
+    from gcs.run.vehicle_agent import VehicleAgent
+
+    take_control = VehicleAgent.take_control
+
+    async def b_not_shown(self: VehicleAgent) -> None:
+        await take_control(self)
+        if self.name == "B":
+            raise StartupError("B: heartbeat does not show OFFBOARD and armed (stand-in)")
+
+    monkeypatch.setattr(VehicleAgent, "take_control", b_not_shown)
+    seen: list[InProcessRun] = []
+
+    async def keep(run: InProcessRun) -> None:
+        seen.append(run)
+
+    p = tmp_path / "two.toml"
+    p.write_text(TWO_IDEAL)
+    with pytest.raises(StartupError, match="B: heartbeat does not show"):
+        fly_in_process(load_mission(p), tmp_path / "run", keep, count=2)
+    host = seen[0].launcher.host_of("A")
+    events = {inst.sysid: inst.commander.events for inst in host.instances}
+    assert all(not inst.commander.armed for inst in host.instances), events
+    assert all(any(e.startswith("armed") for e in ev) for ev in events.values()), events
