@@ -23,11 +23,29 @@ from tests.serial_link import PtyCable
 
 pytestmark = [pytest.mark.timeout(400), pytest.mark.slow, REALTIME, pytest.mark.heavy_fleet]
 
+FLEET_CORES = 1.5
+"""What four companion computers' work needs of this one machine: the four agents, their four
+simulators and the monitor took 1.16 cores over the flight at 50 Hz, 0 deadline misses (this
+2-core VM, 2026-12-25); the whole suite inside a one-core quota flew it with 105-128 misses
+an agent (5-6 %), and the monitor had to fill 94 of 970 steps."""
+
+
+def _room() -> None:
+    from gcs.machine import usable_cores
+
+    cores = usable_cores()
+    if cores < FLEET_CORES:
+        pytest.skip(
+            f"four agents, four simulators and a monitor need about {FLEET_CORES:g} cores "
+            f"of one machine (four companion computers' work); {cores:g} usable here"
+        )
+
 
 def test_four_agents_in_four_namespaces_and_a_ground_monitor_fly_square_swap(tmp_path):
     """Each agent flies its vehicle over its serial link and meets the others through the
     router only; the monitor, which commands nothing, sums the fleet up with gcs run's
     figures and sections, from the steps and summaries the agents published."""
+    _room()
     rate = tmp_path / "square_swap.toml"  # four agents at 100 Hz and four simulators: 2 cores
     text = (CONFIGS / "square_swap.toml").read_text()
     rate.write_text(text.replace("control_rate_hz = 100\n", "control_rate_hz = 50\n"))
