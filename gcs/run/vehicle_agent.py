@@ -46,8 +46,11 @@ OFFBOARD, AUTO = int(MainMode.OFFBOARD), int(MainMode.AUTO)
 AUTO_LAND, AUTO_LOITER = int(AutoSubMode.LAND), int(AutoSubMode.LOITER)
 READY_SILENT_S = 3.0
 """A vehicle that sends no SYS_STATUS for this long after connecting reports no pre-arm state."""
-OFFBOARD_SEEN_S = 3.0
-"""How long the heartbeat may take to show OFFBOARD and armed after both were accepted."""
+OFFBOARD_SEEN_S = 5.0
+"""How long the heartbeat may take to show OFFBOARD and armed after both were accepted: the
+change's own heartbeat and four of PX4's 1 Hz beats. Over a radio that loses 10 % of frames,
+three beats are all lost for 1 vehicle in 1,000 (a 64-vehicle start: 1 in 16), five for 1 in
+100,000."""
 HEARTBEAT_TIMEOUT_MIN_S = 5.0
 """5 heartbeat periods: the 100+ Hz telemetry is the proof of life that counts; a 1 Hz
 heartbeat lost twice in a row (a full socket buffer under load) must not lose a vehicle."""
