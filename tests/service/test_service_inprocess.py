@@ -480,15 +480,17 @@ def test_px4_style_local_frames_need_align_origins(tmp_path):
     assert s["min_separation_m"] > 2.9  # flown in the mission frame: 3 m apart
 
 
-def test_a_mission_start_told_again_does_not_cut_the_take_off(tmp_path):
-    """A's first MISSION_START command (this simulator's "t = 0 is this far from now") is
-    lost, as on a lossy radio: its retry, 0.5 s later, runs beside the take-off. Awaited
+@pytest.mark.parametrize("lost_tries", [1, 99])
+def test_a_mission_start_told_again_does_not_cut_the_take_off(tmp_path, lost_tries):
+    """A's MISSION_START commands (this simulator's "t = 0 is this far from now") are lost,
+    as on a lossy radio: the first, whose retry 0.5 s later runs beside the take-off (awaited
     before the loop, it took the loop's start past the fleet's common start, and the
-    take-off's first half second of ticks was skipped (three flights in nine through a radio
-    of 10 % loss). Both vehicles are still told the same t = 0."""
+    take-off's first half second of ticks was skipped: three flights in nine through a radio
+    of 10 % loss), and both vehicles are told the same t = 0; or every try, and the fleet
+    flies all the same, A's line saying it was never told."""
     lost: list[float] = []
 
-    async def lose_first_mission_start(run: InProcessRun) -> None:
+    async def lose_mission_starts(run: InProcessRun) -> None:
         while not run.launcher.groups:
             await asyncio.sleep(0.01)
         links = run.launcher.host_of("A").links
@@ -497,7 +499,7 @@ def test_a_mission_start_told_again_does_not_cut_the_take_off(tmp_path):
         def lossy(inst: Any, data: bytes, addr: Any, link: str) -> None:
             msg_id = int.from_bytes(data[7:10], "little") if data[:1] == b"\xfd" else None
             command = int.from_bytes(data[38:40], "little") if msg_id == 76 else None
-            if command == MISSION_START_COMMAND and inst.sysid == 1 and not lost:
+            if command == MISSION_START_COMMAND and inst.sysid == 1 and len(lost) < lost_tries:
                 lost.append(run.loop.time())
                 return
             deliver(inst, data, addr, link)
@@ -506,13 +508,18 @@ def test_a_mission_start_told_again_does_not_cut_the_take_off(tmp_path):
 
     p = tmp_path / "two.toml"
     p.write_text(TWO_IDEAL)
-    run = fly_in_process(load_mission(p), tmp_path / "run", lose_first_mission_start, count=2)
+    run = fly_in_process(load_mission(p), tmp_path / "run", lose_mission_starts, count=2)
     s = run.summary
     assert lost and s["status"] == "completed", s.get("reason")
     assert s["control"]["ticks_skipped"] == 0 and s["control"]["deadline_misses"] == 0
     host = run.launcher.host_of("A")
     t0 = [inst.mission_t0 for inst in host.instances]
-    assert None not in t0 and abs(t0[0] - t0[1]) < 0.01, t0
+    untold = [ln for ln in run.said if ln.startswith("mission start not acknowledged")]
+    if lost_tries == 1:
+        assert None not in t0 and abs(t0[0] - t0[1]) < 0.01 and not untold, (t0, untold)
+    else:
+        assert t0[0] is None and t0[1] is not None, t0
+        assert len(untold) == 1 and "A:" in untold[0] and "B:" not in untold[0], untold
 
 
 def test_a_start_that_fails_once_the_fleet_is_armed_disarms_it(tmp_path, monkeypatch):
