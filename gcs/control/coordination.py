@@ -233,7 +233,7 @@ def _soft_clip(g: Array, g_max: float) -> tuple[Array, Array]:
 
 def _fade(u: Array) -> tuple[Array, Array]:
     """h(u) = 1 - (1 - u)^2 on [0, 1], 0 below, 1 above; and h'(u). C1 at u = 1."""
-    c = np.minimum(np.maximum(u, 0.0), 1.0)
+    c = clip(u, 0.0, 1.0)
     return 1.0 - (1.0 - c) ** 2, np.where((u > 0.0) & (u < 1.0), 2.0 * (1.0 - c), 0.0)
 
 

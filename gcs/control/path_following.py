@@ -35,7 +35,6 @@ __all__ = [
     "Reference",
     "GRAVITY",
     "E3",
-    "reference_motion",
     "reference_velocity",
     "reference_acceleration",
     "thrust_vector",
@@ -47,19 +46,6 @@ __all__ = [
 Reference = Literal["literal", "chain_rule"]
 E3 = np.array([0.0, 0.0, 1.0])
 A_MIN = 1e-6  # below this |A| (assumption 8 violated), b3D falls back to e3
-
-
-def reference_motion(
-    ref: PathDerivatives,
-    gamma_dot: Array,
-    gamma_ddot: Array,
-    variant: Reference,
-) -> tuple[Array, Array]:
-    """Reference velocity v_r (used in e_v, eq 3) and acceleration a_r (feedforward in eq 7)."""
-    return (
-        reference_velocity(ref, gamma_dot, variant),
-        reference_acceleration(ref, gamma_dot, gamma_ddot, variant),
-    )
 
 
 def reference_velocity(ref: PathDerivatives, gamma_dot: Array, variant: Reference) -> Array:

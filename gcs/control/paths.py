@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.so3 import Array
+from gcs.control.so3 import Array, clip
 
 __all__ = [
     "Curve",
@@ -228,7 +228,7 @@ class PathSet:
         tau = gamma / self.duration_s
         inside = (tau > 0.0) & (tau < 1.0)
         # u = s(tau) and its gamma-derivatives: the four laws at once, on tau's powers
-        tau_c = np.minimum(np.maximum(tau, 0.0), 1.0)
+        tau_c = clip(tau, 0.0, 1.0)
         s = _sum_in_order(self._laws_per_gamma[:, :, None] * (tau_c**self._law_powers), 1)
         s[1:] *= inside  # the derivatives vanish outside [0, t_f]
         u = s[0]
