@@ -8,6 +8,8 @@ import tempfile
 import pytest
 from hypothesis import settings
 
+from gcs.netutil import CLAIMS_ENV, release_port_blocks
+
 pytest_plugins = ["tests.netns"]  # the two_hosts fixture (network namespaces)
 
 settings.register_profile("ci", derandomize=True, deadline=None)
@@ -41,7 +43,16 @@ def pytest_configure(config):
 
         folder = tempfile.mkdtemp(prefix="tcpf-flights-")
         os.environ[FLIGHTS_ENV] = folder
+        # the port blocks handed out to the run's tests, so that two never get one block
+        os.environ[CLAIMS_ENV] = os.path.join(folder, "port-claims")
         config.add_cleanup(lambda: shutil.rmtree(folder, ignore_errors=True))
+
+
+@pytest.fixture(autouse=True)
+def _port_blocks_let_go():
+    """The free port blocks this test was handed (gcs.netutil's claims) let go at its end."""
+    yield
+    release_port_blocks()
 
 
 @pytest.fixture(autouse=True)

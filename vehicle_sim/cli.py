@@ -315,6 +315,13 @@ async def _serve(host: VehicleHost, parent: int | None) -> None:
         watch.cancel()
 
 
+def _alone(exc: BaseException) -> BaseException:
+    """The one exception inside task groups' exception groups (else the group itself)."""
+    while isinstance(exc, BaseExceptionGroup) and len(exc.exceptions) == 1:
+        exc = exc.exceptions[0]
+    return exc
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(message)s", stream=sys.stderr)
@@ -329,11 +336,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.info("vehicle-sim: %s", raise_priority())
     try:
         asyncio.run(_serve(host, args.exit_when_orphaned))
-    except ChannelError as exc:  # --link: it names the endpoint
-        print(f"vehicle-sim: {exc}", file=sys.stderr)
-        return 1
-    except OSError as exc:
-        print(f"vehicle-sim: cannot open UDP sockets: {exc.strerror or exc}", file=sys.stderr)
+    except (OSError, ExceptionGroup) as raised:
+        cause = _alone(raised)  # (out of the task group beside the parent's watch)
+        if isinstance(cause, ChannelError):  # --link: it names the endpoint
+            print(f"vehicle-sim: {cause}", file=sys.stderr)
+        elif isinstance(cause, OSError):
+            why = cause.strerror or cause
+            print(f"vehicle-sim: cannot open UDP sockets: {why}", file=sys.stderr)
+        else:
+            raise
         return 1
     print(host.report(), file=sys.stderr)
     return 0

@@ -85,10 +85,17 @@ class HostLinks:
         for inst in self.instances:
             if inst.row not in self._channel_of:
                 p = self.configs[inst.row].ports
-                transport, _ = await loop.create_datagram_endpoint(
-                    lambda inst=inst: _Protocol(self, inst),  # type: ignore[misc]
-                    local_addr=(p.bind_host, p.bind_port),
-                )
+                try:
+                    transport, _ = await loop.create_datagram_endpoint(
+                        lambda inst=inst: _Protocol(self, inst),  # type: ignore[misc]
+                        local_addr=(p.bind_host, p.bind_port),
+                    )
+                except OSError as exc:  # which port, for the one line the CLI says
+                    raise OSError(
+                        exc.errno,
+                        f"udp {p.bind_host}:{p.bind_port} of instance {inst.instance}: "
+                        f"{exc.strerror or exc}",
+                    ) from exc
                 self.transports[inst.row] = transport
                 log.info(
                     "vehicle-sim[%d]: sysid %d on udp %s:%d -> %s:%d",

@@ -3,6 +3,10 @@ of vehicle-sim started here, and given bases that clash refused in one line (exi
 
 from __future__ import annotations
 
+import os
+
+import pytest
+
 from gcs.run.ports import PX4_LAYOUT, WIDE_LAYOUT, Ports, port_clashes
 from tests.helpers import CONFIGS, gcs_cli
 
@@ -100,3 +104,30 @@ def test_free_port_args_never_overlap_their_own_udp_ports():
         )
         ports = [*range(g, g + 8), *range(v, v + 8), *range(s, s + 8)]
         assert len(set(ports)) == 24 and max(ports) < 32768
+
+
+def test_a_claimed_block_goes_to_no_other_caller_until_let_go_or_its_process_ends(
+    tmp_path, monkeypatch
+):
+    """With the claims file (as every test run has: tests/conftest.py), a block handed out
+    and not yet bound is not handed out again: here the range holds one block only."""
+    import subprocess
+
+    from gcs import netutil
+
+    low = netutil.free_port_block(16)  # 16 ports free now: every base below is a block of 8
+    monkeypatch.setattr(netutil, "LOW", low)
+    monkeypatch.setattr(netutil, "HIGH", low + 16)  # bases low .. low+7: any two overlap
+    claims = tmp_path / "claims"
+    monkeypatch.setenv(netutil.CLAIMS_ENV, str(claims))
+    first = netutil.free_port_block(8)
+    assert low <= first < low + 8
+    assert claims.read_text() == f"{os.getpid()} {first} 8\n"
+    with pytest.raises(RuntimeError, match="no block of 8 free ports"):
+        netutil.free_port_block(8)  # free to bind, but claimed
+    netutil.release_port_blocks()
+    assert claims.read_text() == ""
+    ended = subprocess.Popen(["true"])
+    ended.wait()
+    claims.write_text(f"{ended.pid} {low} 16\n")
+    assert low <= netutil.free_port_block(8) < low + 8  # a process that ended holds nothing

@@ -93,3 +93,27 @@ def dataclasses_replace_floats(f):
             for d in f.disturbances
         ),
     )
+
+
+@pytest.mark.parametrize("watching", [False, True])
+def test_a_port_that_is_taken_is_one_line_naming_it(capsys, watching):
+    """vehicle-sim on a UDP port another program holds, alone or as gcs run starts it (beside
+    the watch of its parent, in a task group): exit 1, one line with the port, no traceback."""
+    import os
+    import socket
+
+    from gcs.netutil import free_port_block
+    from vehicle_sim.cli import main
+
+    port = free_port_block(2)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as holder:
+        holder.bind(("127.0.0.1", port))
+        argv = ["--bind-port", str(port), "--remote-port", str(port + 1), "--no-gcs-link"]
+        watch = ["--exit-when-orphaned", str(os.getpid())] if watching else []
+        code = main([*argv, *watch, "--no-realtime"])
+    err = capsys.readouterr().err.strip()
+    assert code == 1
+    assert err == (
+        f"vehicle-sim: cannot open UDP sockets: udp 127.0.0.1:{port} of instance 0: "
+        "Address already in use"
+    )
