@@ -17,17 +17,20 @@ settings.load_profile("ci")
 
 
 def pytest_xdist_auto_num_workers(config):
-    """``-n auto``: three workers for two usable cores (cgroup quota included), one for one.
+    """``-n auto``: two workers a usable core (cgroup quota included), one for one core.
     Most of the slow tests are either CPU-bound flights in virtual time or real-time flights
-    of real processes that use about half a core for their 25 s; a third worker fills the
-    cores the real-time flights leave idle (measured: the suite 447 s on two workers, 295 s
-    on three, this 2-core VM). The real-time flights run at SCHED_FIFO where allowed
-    (gcs.realtime) and so keep their time beside it. Inside a quota of one core there is no
-    room to share: one worker."""
+    of real processes that use about half a core for their 25 s, and these run in two chains
+    (tests.helpers.REALTIME, REALTIME_B), one worker each: the other two workers fill the
+    cores that the chains leave idle. Measured on this 2-core VM: the suite 447 s on two
+    workers, 295 s on three (2026-12-18); 360-380 s on three, 295 s on four (2026-12-25, one
+    after the other), the chains then the longest path (REALTIME_B 286 s with its waits for
+    the heavy fleets). The real-time flights run at SCHED_FIFO where allowed (gcs.realtime)
+    and so keep their time beside the CPU-bound workers. Inside a quota of one core there is
+    no room to share: one worker."""
     from gcs.machine import usable_cores
 
     cores = usable_cores()
-    return 1 if cores < 1.5 else int(cores * 1.5)
+    return 1 if cores < 1.5 else int(cores * 2)
 
 
 HEAVY = "heavy_fleet"
