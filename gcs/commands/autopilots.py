@@ -32,9 +32,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def main(args: argparse.Namespace) -> int:
-    from gcs.autopilots import run_autopilots
     from gcs.check import validate_feasibility
     from gcs.run.px4_sitl import Px4Error, check_px4_mission, px4_dir
+    from gcs.tools.autopilots import run_autopilots
 
     build = None
     for path in args.missions:  # every file checked before anything flies

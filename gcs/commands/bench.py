@@ -70,13 +70,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def _figures(args: argparse.Namespace) -> int:
-    from gcs.bench import run_benchmarks
+    from gcs.tools.bench import run_benchmarks
 
     return run_benchmarks(Path(args.mission), quick=args.quick)
 
 
 def _batch(args: argparse.Namespace) -> int:
-    from gcs.bench_batch import batch_rows, format_batch
+    from gcs.tools.bench_batch import batch_rows, format_batch
 
     print(format_batch(batch_rows(quick=args.quick)))
     return 0
@@ -86,7 +86,7 @@ def _run(args: argparse.Namespace) -> int:
     """gcs run's figures for ring fleets, and square_swap beside busy processes and stalled."""
     import tempfile
 
-    from gcs.bench_run import default_cases, run_cases
+    from gcs.tools.bench_run import default_cases, run_cases
 
     try:
         sizes = tuple(int(x) for x in args.sizes.split(",") if x.strip())
@@ -106,9 +106,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _cpu(args: argparse.Namespace) -> int:
-    """vehicle-sim's and the service's CPU per vehicle, and PX4 SIH's beside (gcs.bench_cpu)."""
-    from gcs.bench_cpu import SIZES, cpu_rows, format_cpu, machine_speed, px4_figures
+    """CPU per vehicle of vehicle-sim and the service, PX4 SIH's beside (gcs.tools.bench_cpu)."""
     from gcs.run.px4_sitl import PX4_ENV, Px4Error, px4_dir
+    from gcs.tools.bench_cpu import SIZES, cpu_rows, format_cpu, machine_speed, px4_figures
 
     build = None
     if args.px4 is not None or os.environ.get(PX4_ENV):
@@ -126,9 +126,9 @@ def _cpu(args: argparse.Namespace) -> int:
 
 
 def _px4(args: argparse.Namespace) -> int:
-    """Our law against PX4's position controller on PX4 SIH (gcs.px4_peer), printed."""
-    from gcs.px4_peer import run_px4_peer
+    """Our law against PX4's position controller on PX4 SIH (gcs.tools.px4_peer), printed."""
     from gcs.run.px4_sitl import Px4Error, px4_dir
+    from gcs.tools.px4_peer import run_px4_peer
 
     try:
         build = px4_dir(args.px4)

@@ -18,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def main(args: argparse.Namespace) -> int:
-    from gcs.plot import plot_run
+    from gcs.tools.plot import plot_run
 
     run_dir = Path(args.dir)
     if not (run_dir / "log.csv").is_file():

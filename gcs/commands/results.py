@@ -22,7 +22,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def main(args: argparse.Namespace) -> int:
-    from gcs.results import ResultsError, find_blocks, regenerate
+    from gcs.tools.results import ResultsError, find_blocks, regenerate
 
     path = Path(args.file)
     if not path.is_file():

@@ -55,7 +55,7 @@ def main(args: argparse.Namespace) -> int:
     print_warnings(s)
     print_wrote(out)
     if args.plot:
-        from gcs.plot import plot_run
+        from gcs.tools.plot import plot_run
 
         for p in plot_run(out):
             print(f"wrote {p}")

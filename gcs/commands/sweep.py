@@ -39,8 +39,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def main(args: argparse.Namespace) -> int:
-    from gcs.sweep import parse_vary, progress_bar, run_sweep
-    from gcs.sweep_report import format_table, plot_sweep
+    from gcs.tools.sweep import parse_vary, progress_bar, run_sweep
+    from gcs.tools.sweep_report import format_table, plot_sweep
 
     for flag, value in (("--runs", args.runs), ("--jobs", args.jobs)):
         if value is not None and value < 1:
@@ -55,7 +55,7 @@ def main(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         print(f"gcs sweep: --out {args.out!r} is a file, not a folder", file=sys.stderr)
         return EXIT_INVALID
-    from gcs.sweep_dask import DaskError
+    from gcs.tools.sweep_dask import DaskError
 
     try:
         report = run_sweep(

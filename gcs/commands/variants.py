@@ -15,7 +15,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 def main(args: argparse.Namespace) -> int:
     from gcs.check import validate_feasibility
-    from gcs.variants import format_table, run_variants
+    from gcs.tools.variants import format_table, run_variants
 
     mission = load_mission(args.mission)
     validate_feasibility(mission)

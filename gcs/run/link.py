@@ -387,7 +387,7 @@ class VehicleLink(RequestLink):
         type_mask: int,
     ) -> None:
         """SET_POSITION_TARGET_LOCAL_NED: PX4's own position controller's setpoint (for the
-        peer benchmark, gcs.px4_peer)."""
+        peer benchmark, gcs.tools.px4_peer)."""
         ms = int(self.clock() * 1000) & 0xFFFFFFFF
         pva = [float(c) for x in (pos_ned, vel_ned, acc_ned) for c in np.asarray(x, dtype=float)]
         frame = mavlink2.MAV_FRAME_LOCAL_NED

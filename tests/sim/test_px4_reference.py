@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from gcs.autopilots import figures
+from gcs.tools.autopilots import figures
 from tests.helpers import fly_log, mission, with_vehicle_params
 
 pytestmark = pytest.mark.slow  # flies whole missions (pyproject.toml)

@@ -9,7 +9,7 @@ import pytest
 from gcs.cli import main
 from gcs.mission import MissionError, load_mission
 from gcs.mission.overrides import apply_overrides, parse_key_path, parse_value
-from gcs.sweep import Vary, parse_vary, percentiles, run_overrides
+from gcs.tools.sweep import Vary, parse_vary, percentiles, run_overrides
 from tests.helpers import CONFIGS
 
 
@@ -70,7 +70,7 @@ def test_percentiles_leave_out_runs_without_the_figure():
 
 
 def _other():
-    from gcs.sweep import FIGURES
+    from gcs.tools.sweep import FIGURES
 
     return [k for k in FIGURES if k != "arrival_spread_s"]
 
@@ -116,7 +116,7 @@ def test_a_sweeps_worst_run_is_reproduced_exactly_by_gcs_sim_seed(tmp_path, caps
 
 
 def test_a_run_whose_drawn_values_cannot_be_flown_is_recorded_not_fatal():
-    from gcs.sweep import fly_run
+    from gcs.tools.sweep import fly_run
 
     row = fly_run(
         (
@@ -131,7 +131,7 @@ def test_a_run_whose_drawn_values_cannot_be_flown_is_recorded_not_fatal():
 
 def test_runs_that_differ_in_their_mission_are_not_batched_together():
     from gcs.fleet.plan import build_plan, stack_plans
-    from gcs.sweep import batches
+    from gcs.tools.sweep import batches
 
     f = str(CONFIGS / "square_swap.toml")
     a = build_plan(load_mission(f))
@@ -154,7 +154,7 @@ def test_runs_that_differ_in_their_mission_are_not_batched_together():
 
 @pytest.mark.slow
 def test_the_progress_bar_moves_while_a_batch_flies():
-    from gcs.sweep import run_sweep
+    from gcs.tools.sweep import run_sweep
 
     seen: list[tuple[int, int]] = []
     report = run_sweep(
@@ -168,7 +168,7 @@ def test_the_progress_bar_moves_while_a_batch_flies():
 
 def test_a_batch_holds_at_most_1024_vehicles(tmp_path):
     from gcs.mission.generate import RingSpec, ring_mission
-    from gcs.sweep import batches
+    from gcs.tools.sweep import batches
 
     ring = tmp_path / "ring32.toml"
     ring.write_text(ring_mission(RingSpec(count=32)))

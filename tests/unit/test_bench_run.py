@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from gcs.bench_run import _SIM_LINE, RunCase, _figures
+from gcs.tools.bench_run import _SIM_LINE, RunCase, _figures
 from vehicle_sim.host import InstanceConfig, VehicleHost
 from vehicle_sim.instance import Ports
 
@@ -47,7 +47,7 @@ def test_figures_from_a_summary_and_the_simulator_logs(tmp_path: Path):
 
 
 def test_the_batched_physics_benchmark_steps_our_fleet_and_says_when_rotorpy_is_missing():
-    from gcs.bench_batch import format_batch, ours
+    from gcs.tools.bench_batch import format_batch, ours
 
     rate = ours(4, steps=5, repeats=1)
     assert rate > 0.0
@@ -58,9 +58,9 @@ def test_the_batched_physics_benchmark_steps_our_fleet_and_says_when_rotorpy_is_
 
 
 def test_the_cpu_bench_groups_simulators_as_gcs_run_and_fits_the_services_cost():
-    from gcs.bench_cpu import CpuRow, _sim_argvs, format_cpu, service_fit
     from gcs.machine import whole_cores
     from gcs.run.spawn import vehicles_per_process
+    from gcs.tools.bench_cpu import CpuRow, _sim_argvs, format_cpu, service_fit
 
     argvs = _sim_argvs(16)
     per = vehicles_per_process(16, whole_cores())  # inside a CPU quota too
@@ -80,8 +80,8 @@ def test_the_cpu_bench_groups_simulators_as_gcs_run_and_fits_the_services_cost()
 
 
 def test_the_cpu_bench_flies_one_vehicle_of_square_swap_alone(tmp_path: Path):
-    from gcs.bench_cpu import _flight_mission
     from gcs.mission import load_mission
+    from gcs.tools.bench_cpu import _flight_mission
 
     assert load_mission(_flight_mission(1, tmp_path)).names == ["A"]
     assert len(load_mission(_flight_mission(16, tmp_path)).names) == 16

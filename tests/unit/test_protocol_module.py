@@ -1,7 +1,8 @@
-"""What the two sides share is a bottom layer of gcs: the protocol (gcs.mavlink), the vehicle's
-facts (gcs.vehicle_spec), vehicle-sim's config file (gcs.vehicle_file) and the scheduling
-priority both ask for (gcs.realtime). The ground service
-flies PX4 without loading anything of vehicle_sim, and vehicle-sim loads nothing else of gcs."""
+"""The layers, by what a fresh interpreter loads. What the two sides share is a bottom layer
+of gcs: the protocol (gcs.mavlink), the vehicle's facts (gcs.vehicle_spec), vehicle-sim's
+config file (gcs.vehicle_file) and the scheduling priority both ask for (gcs.realtime). The
+ground service flies PX4 without loading anything of vehicle_sim, and vehicle-sim loads
+nothing else of gcs. At the top, gcs.tools is loaded by nothing that flies."""
 
 from __future__ import annotations
 
@@ -44,3 +45,12 @@ def test_the_bottom_layer_imports_nothing_above_it():
         or m.startswith("vehicle_sim")
     ]
     assert above == []
+
+
+def test_the_flights_load_none_of_the_tools_built_on_them():
+    """gcs.tools (bench, sweep, results, plot, ...) sits above everything that flies: the CLI,
+    gcs run's service, gcs sim, gcs monitor and gcs check load none of it."""
+    mods = _loaded(
+        "import gcs.cli, gcs.run.service, gcs.sim.runner, gcs.monitor.service, gcs.check"
+    )
+    assert [m for m in mods if m.startswith("gcs.tools")] == []

@@ -10,7 +10,7 @@ import pytest
 from gcs.check import check_report
 from gcs.cli import main
 from gcs.mission import load_mission
-from gcs.results import find_blocks, regenerate
+from gcs.tools.results import find_blocks, regenerate
 
 DOC = """# Results
 
@@ -121,7 +121,7 @@ path = {{ kind = "line", from_m = [0.0, -3.0, {z}], to_m = [0.0, 3.0, {z}] }}
 
 
 def test_two_tables_printed_apart_stay_two_tables():
-    from gcs.results import render
+    from gcs.tools.results import render
 
     out = "| a |\n|---|\n| 1 |\n\nsome text\n| b |\n|---|\n| 2 |\n"
     body = render("gcs bench cpu", out)[2:]

@@ -35,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.bench_run import RunCase, fly
 from gcs.machine import whole_cores
 from gcs.mission.generate import RingSpec, ring_mission
 from gcs.netutil import free_port_block
@@ -43,6 +42,7 @@ from gcs.processes import end_processes
 from gcs.run.ports import Ports
 from gcs.run.px4_sitl import SIH_MODEL
 from gcs.run.spawn import vehicle_sim_argv, vehicles_per_process
+from gcs.tools.bench_run import RunCase, fly
 
 __all__ = ["CpuRow", "cpu_rows", "format_cpu", "machine_speed"]
 

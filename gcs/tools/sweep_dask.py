@@ -3,12 +3,12 @@
 Why Dask (``distributed``): it is pure Python from PyPI; a cluster is two commands on any
 machines (``dask scheduler``, then ``dask worker tcp://HOST:8786`` on each), and its futures
 are concurrent.futures', which the local sweep already uses, so a batch is the same call
-(:func:`gcs.sweep.fly_runs`) in a process here or on a worker there. Ray would add its own
+(:func:`gcs.tools.sweep.fly_runs`) in a process here or on a worker there. Ray would add its own
 object store and per-node daemons (and wheels of hundreds of MB) for tasks that exchange a
 few kB each way. The batches are cut as for the local sweep, by the cluster's worker
 threads; a run's figures do not depend on its batch (gcs.sim.lockstep), so ``sweep.json`` is
 the local sweep's but for its wall time. The mission travels with the tasks
-(:class:`gcs.sweep.MissionSource`): the workers need ``tcpf-gcs`` installed, not the file.
+(:class:`gcs.tools.sweep.MissionSource`): the workers need ``tcpf-gcs`` installed, not the file.
 Optional: ``pip install 'tcpf-gcs[dask]'``.
 """
 
@@ -45,7 +45,7 @@ def on_dask(
         raise DaskError(
             "--dask needs the distributed package: pip install 'tcpf-gcs[dask]'"
         ) from None
-    from gcs.sweep import BatchProgress, fly_runs
+    from gcs.tools.sweep import BatchProgress, fly_runs
 
     try:
         client = stack.enter_context(

@@ -308,7 +308,7 @@ def run_sweep(
     """Fly the runs and return the sweep's report (what ``sweep.json`` holds). The mission is
     validated with every variation at both ends of its range before anything flies. The
     batches run in this machine's processes, or as tasks of the Dask cluster whose scheduler
-    is at ``dask_scheduler`` (gcs.sweep_dask); the runs' figures are the same either way."""
+    is at ``dask_scheduler`` (gcs.tools.sweep_dask); the runs' figures are the same either way."""
     base = load_mission(file)
     for v in varies:
         for end in (v.low, v.high):
@@ -325,7 +325,7 @@ def run_sweep(
             n_jobs = max(1, min(jobs or whole_cores(), len(work)))
             flown = _in_processes(stack, work, batches(work, n_jobs), n_jobs, progress)
         else:
-            from gcs.sweep_dask import on_dask
+            from gcs.tools.sweep_dask import on_dask
 
             n_jobs, flown = on_dask(stack, dask_scheduler, work, batches, progress)
         for k, row in flown:

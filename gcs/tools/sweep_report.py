@@ -1,5 +1,5 @@
 """What ``gcs sweep`` shows of its ``sweep.json``: the table of docs/results.md (per mode and
-figure p50 / p95 / max) and the histograms of ``sweep.png``. No flying here (gcs.sweep)."""
+figure p50 / p95 / max) and the histograms of ``sweep.png``. No flying here (gcs.tools.sweep)."""
 
 from __future__ import annotations
 
