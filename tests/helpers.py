@@ -167,6 +167,16 @@ def gcs_cli(*args: Any, timeout: float = 60) -> subprocess.CompletedProcess[str]
     )
 
 
+def skip_without_cores(cores: float, work: str) -> None:
+    """Skipped, saying why, where this machine (a CPU quota counted, gcs.machine) has fewer
+    usable cores than ``work`` needs: several machines' real-time work flown on one."""
+    from gcs.machine import usable_cores
+
+    have = usable_cores()
+    if have < cores:
+        pytest.skip(f"{work} need about {cores:g} cores of one machine; {have:g} usable here")
+
+
 def port_args(n: int = 8) -> list[str]:
     """gcs run's port options, every port free (tests that run at once never meet)."""
     return free_port_args(n)

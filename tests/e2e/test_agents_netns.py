@@ -17,7 +17,7 @@ import pytest
 from gcs.mission import load_mission
 from gcs.netutil import free_port_block
 from tests.e2e.test_fleet_links import vehicle_sims
-from tests.helpers import CONFIGS, REALTIME, check_figures, signed
+from tests.helpers import CONFIGS, REALTIME, check_figures, signed, skip_without_cores
 from tests.netns import make_hosts, zenoh_router
 from tests.serial_link import PtyCable
 
@@ -30,22 +30,14 @@ simulators and the monitor took 1.16 cores over the flight at 50 Hz, 0 deadline 
 an agent (5-6 %), and the monitor had to fill 94 of 970 steps."""
 
 
-def _room() -> None:
-    from gcs.machine import usable_cores
-
-    cores = usable_cores()
-    if cores < FLEET_CORES:
-        pytest.skip(
-            f"four agents, four simulators and a monitor need about {FLEET_CORES:g} cores "
-            f"of one machine (four companion computers' work); {cores:g} usable here"
-        )
-
-
 def test_four_agents_in_four_namespaces_and_a_ground_monitor_fly_square_swap(tmp_path):
     """Each agent flies its vehicle over its serial link and meets the others through the
     router only; the monitor, which commands nothing, sums the fleet up with gcs run's
     figures and sections, from the steps and summaries the agents published."""
-    _room()
+    skip_without_cores(
+        FLEET_CORES,
+        "four agents, four simulators and a monitor (four companion computers' work)",
+    )
     rate = tmp_path / "square_swap.toml"  # four agents at 100 Hz and four simulators: 2 cores
     text = (CONFIGS / "square_swap.toml").read_text()
     rate.write_text(text.replace("control_rate_hz = 100\n", "control_rate_hz = 50\n"))

@@ -13,11 +13,18 @@ import pytest
 
 from gcs.netutil import free_port_block
 from gcs.run.ports import free_port_args
-from tests.helpers import CONFIGS, REALTIME, signed
+from tests.helpers import CONFIGS, REALTIME, signed, skip_without_cores
 from tests.netns import zenoh_router
 from tests.shards import assert_they_waited_for_b, fly_shards
 
 pytestmark = [pytest.mark.timeout(300), pytest.mark.slow, REALTIME]
+
+SHARDS_CORES = 1.5
+"""What two ground stations' work needs of this one machine: the two shards at 100 Hz, their
+simulators, the router and the outsider took 25-32 CPU-s in 32-34 s (0.78-0.95 of a core,
+this 2-core VM, 2026-12-25). The whole suite inside a one-core quota flew it once (gcs sim at
+6.1x real time), and an hour later (4.6x) shard cd was refused at t = 0 by the real-time gate
+(6 % of its periods late, limit 5 %), and shard ab held and landed without it."""
 
 
 OUTSIDER = """
@@ -52,6 +59,9 @@ def test_two_shards_on_two_hosts_meet_through_a_zenoh_router_only(tmp_path, thre
     """Besides the two hosts, an outsider in a third namespace on the same router publishes
     forged gamma on every vehicle's key throughout: the signed fleet is not moved by it, and
     each shard counts what it rejected."""
+    skip_without_cores(
+        SHARDS_CORES, "two shards, their simulators and a router (two ground stations' work)"
+    )
     (ns_a, addr_a, router_a), (ns_b, addr_b, router_b), (ns_x, _, router_x) = three_hosts
     port = free_port_block(1, socket.SOCK_STREAM)
     with zenoh_router(port, router_a) as router:
