@@ -182,6 +182,12 @@ def port_args(n: int = 8) -> list[str]:
     return free_port_args(n)
 
 
+def log_tails(folder: Path, chars: int) -> list[str]:
+    """The last ``chars`` of each ``*.log`` in ``folder``, each under its name: what the
+    processes a test started said, to put beside its failure."""
+    return [f"--- {p.name}:\n{p.read_text()[-chars:]}" for p in sorted(folder.glob("*.log"))]
+
+
 def gcs_run(
     mission: Path, out: Path, *extra: str, timeout: float = 200, logs: Path | None = None
 ) -> dict[str, Any]:
@@ -190,11 +196,7 @@ def gcs_run(
     (the vehicle simulators' of a test that started them itself)."""
     r = gcs_cli("run", str(mission), "--out", str(out), "--quiet", *extra, timeout=timeout)
     if not (out / "summary.json").exists():
-        tails = (
-            [f"--- {p.name}:\n{p.read_text()[-2000:]}" for p in sorted(logs.glob("*.log"))]
-            if logs
-            else []
-        )
+        tails = log_tails(logs, 2000) if logs else []
         raise AssertionError("\n".join([r.stderr[-3000:], *tails]))
     s = json.loads((out / "summary.json").read_text())
     s["_rc"], s["_stderr"] = r.returncode, r.stderr

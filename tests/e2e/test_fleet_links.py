@@ -31,6 +31,7 @@ from tests.helpers import (
     fleet_toml,
     gcs_cli,
     gcs_run,
+    log_tails,
     port_args,
     signed,
 )
@@ -72,8 +73,7 @@ def vehicle_sims(
     except AssertionError as exc:
         # what the simulators said (their report comes at their exit), beside the failure
         end_processes(procs)
-        tails = [f"--- {p.name}:\n{p.read_text()[-1500:]}" for p in sorted(out.glob("*.log"))]
-        raise AssertionError("\n".join([str(exc), *tails])) from exc
+        raise AssertionError("\n".join([str(exc), *log_tails(out, 1500)])) from exc
     finally:
         end_processes(procs)
 
@@ -317,7 +317,7 @@ def test_through_a_lossy_late_radio_the_fleet_flies_and_through_a_slower_one_it_
                     mission_file, out, "--fleet", str(fleet), *port_args(), logs=sims
                 )
     lossy, late = results["lossy"], results["late"]
-    sims = (tmp_path / "sims_lossy" / "A.log").read_text()[-1500:]
+    sims = log_tails(tmp_path / "sims_lossy", 1500)
     assert lossy["_rc"] == 0, (lossy["status"], lossy["warnings"], lossy["_stderr"][-2000:], sims)
     # gcs sim gives this short mission 0.09 s on a clean link
     assert lossy["arrival_spread_s"] < 0.5 and lossy["min_separation_m"] > 2.0
