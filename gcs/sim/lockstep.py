@@ -35,11 +35,18 @@ from gcs.network.schedule import LinkSchedule
 from gcs.vehicles import disturbance_windows, estimator_seed, quad_params
 from vehicle_sim.model import BOOT_YAW_NED_RAD, QuadrotorFleet, TrackingBounds
 from vehicle_sim.model.disturbances import DisturbanceWindow
+from vehicle_sim.model.quadrotor import Integrator
 from vehicle_sim.px4.land_detector import LandDetector
 
 __all__ = ["Flown", "fly", "PHYSICS_MIN_HZ", "time_limit"]
 
 PHYSICS_MIN_HZ = 500.0
+INTEGRATOR: Integrator = "euler"
+"""The vehicle model's step in gcs sim: one forward-Euler step, as PX4's SIH integrates
+(vehicle-sim steps it at SIH's 250 Hz), here at 500 Hz. Over a 3 s manoeuvre it is within
+0.4 mm of RK4 at the same rate (tests/unit/test_vehicle_model.py), on square_swap within
+0.6 mm of the closest approach RK4 gives; and it is a quarter of RK4's four derivatives a
+step (gcs sim of square_swap 2.59 -> 1.93 s, 2026-12-25)."""
 PROGRESS_EVERY = 100
 """Control steps between two reports of ``on_progress``."""
 
@@ -151,6 +158,7 @@ class _Batch:
             np.full(total, BOOT_YAW_NED_RAD),
             windows,
             seeds=[estimator_seed(m, v.instance) for m in missions for v in m.vehicles],
+            integrator=INTEGRATOR,
         )
         names = self.plans[0].names
         # gcs run's control period, for every run's vehicles at once (its separation watch

@@ -46,7 +46,7 @@ def ours(n: int, steps: int, repeats: int) -> float:
     """Our fleet's steps per second for n vehicles hovering on a slow roll-rate wave."""
     p = QuadParams(autopilot="rate_loop")
     pos = np.column_stack([np.arange(n) * 2.0, np.zeros(n), np.full(n, -1.5)])
-    fleet = QuadrotorFleet([p] * n, pos, np.full(n, BOOT_YAW_NED_RAD))
+    fleet = QuadrotorFleet([p] * n, pos, np.full(n, BOOT_YAW_NED_RAD), integrator="rk4")
     fleet.set_armed(True)
     hover = np.full(n, p.mass_kg * GRAVITY / p.max_thrust_n)
     rates = np.zeros((n, 3))

@@ -119,7 +119,7 @@ def machine_speed() -> tuple[float, float]:
     bare = (time.process_time() - c0) / (time.monotonic() - t0)
     from vehicle_sim.model import QuadParams, QuadrotorFleet  # the simulator's, for its speed
 
-    f = QuadrotorFleet([QuadParams()], np.array([[0.0, 0.0, -2.0]]), np.zeros(1))
+    f = QuadrotorFleet([QuadParams()], np.array([[0.0, 0.0, -2.0]]), np.zeros(1), integrator="rk4")
     f.set_armed(True)
     f.command(0.0, np.zeros((1, 3)), np.array([0.5]))
     step = min(timeit.repeat(lambda: f.step(0.0, 0.002), number=200, repeat=5)) / 200

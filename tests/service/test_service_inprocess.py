@@ -58,10 +58,10 @@ def c_phases(out: Path) -> list[str]:
 
 # ------------------------------------------------------------------ flights
 def test_gcs_run_flies_square_swap_as_gcs_sim_does(tmp_path):
-    """The same mission flown by gcs sim (the model in lockstep, RK4) and by gcs run's service
-    (vehicle-sim over MAVLink, forward Euler as SIH, ODOMETRY at its 100 Hz): the paper's
-    figures, and the same arrival to 50 ms, the same closest approach to 2 cm and the same
-    final errors to 1 cm (measured: 0-10 ms, under 1 cm and 1 mm)."""
+    """The same mission flown by gcs sim (the model in lockstep, forward Euler at 500 Hz) and
+    by gcs run's service (vehicle-sim over MAVLink, forward Euler at SIH's 250 Hz, ODOMETRY at
+    its 100 Hz): the paper's figures, and the same arrival to 50 ms, the same closest approach
+    to 2 cm and the same final errors to 1 cm (measured: 0-10 ms, under 1 cm and 1 mm)."""
     m = mission("square_swap")
     run = fly_in_process(m, tmp_path / "run")
     s, (sim, _) = run.summary, fly_log(m)

@@ -171,7 +171,7 @@ def test_wind_pushes_and_hold_pins():
 
 def test_a_fleet_disarmed_on_the_ground_is_at_rest_and_a_step_would_not_move_it():
     """QuadrotorFleet.at_rest: what lets vehicle-sim skip integrating an idle fleet. Where it
-    says so, a real RK4 step leaves the rigid bodies and inner loops exactly as they were."""
+    says so, a real step leaves the rigid bodies and inner loops exactly as they were."""
     params = [QuadParams(), QuadParams(autopilot="first_order")]
     f = QuadrotorFleet(params, np.zeros((2, 3)), np.array([0.3, -1.0]))
     for k in range(1000):  # the yaw-torque filter runs down after boot
@@ -228,9 +228,9 @@ def _manoeuvre(integrator: str, dt: float, seconds: float = 3.0) -> QuadrotorFle
 
 def test_euler_at_px4_sihs_rate_follows_rk4_over_a_manoeuvre():
     """vehicle-sim steps as PX4's SIH does, one forward-Euler step at 250 Hz (PX4's rate loop
-    runs at that rate on SIH's gyro); gcs sim takes RK4 steps at 500 Hz. Over 3 s of climbing,
-    rolling and yawing the integrators alone differ by under a millimetre (Euler at 500 Hz:
-    measured 0.4 mm), and the 250 Hz rate loop by about a centimetre (measured 9.8 mm and
+    runs at that rate on SIH's gyro), gcs sim at 500 Hz; RK4 is the yardstick. Over 3 s of
+    climbing, rolling and yawing the integrators alone differ by under a millimetre (Euler at
+    500 Hz: measured 0.4 mm), and the 250 Hz rate loop by about a centimetre (measured 9.8 mm and
     0.003 rad/s, over 5 m of flight)."""
     rk4 = _manoeuvre("rk4", 0.002)
     euler_500, euler_250 = _manoeuvre("euler", 0.002), _manoeuvre("euler", 0.004)

@@ -1,7 +1,8 @@
 """N rigid-body quadrotors with their autopilot inner loops (eq 1 of the paper, in NED/FRD).
 
-State per vehicle (one column of a (17, N) array, integrated by RK4 (gcs sim) or by one
-forward-Euler step as PX4's SIH does (vehicle-sim), commands held over a step; one row per
+State per vehicle (one column of a (17, N) array, integrated by one forward-Euler step as
+PX4's SIH does (vehicle-sim at SIH's 250 Hz, gcs sim at 500 Hz) or by RK4 (the benchmarks'
+yardstick), commands held over a step; one row per
 component keeps every numpy operation on a contiguous vector of N):
 
     pos_ned (3) | vel_ned (3) | q = (w, x, y, z), body FRD -> NED (4) | omega_frd (3) | act (4)
@@ -70,13 +71,14 @@ class QuadrotorFleet:
         yaw_ned_rad: Array,
         disturbances: list[DisturbanceWindow] | None = None,
         seeds: list[int] | None = None,
-        integrator: Integrator = "rk4",
+        integrator: Integrator = "euler",
     ) -> None:
         n = len(params)
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator: one of {', '.join(INTEGRATORS)} (got {integrator!r})")
         self.integrator = integrator
-        """``rk4`` (gcs sim) or ``euler``: one forward-Euler step, as PX4's SIH integrates."""
+        """``euler``: one forward-Euler step, as PX4's SIH integrates (vehicle-sim, gcs sim);
+        ``rk4``: four derivatives a step (within 0.4 mm over a 3 s manoeuvre at 500 Hz)."""
         self.n = n
         self.params = list(params)
         self.kind = np.array([AUTOPILOTS.index(p.autopilot) for p in params])
