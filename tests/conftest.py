@@ -68,6 +68,14 @@ def _compile_the_tree() -> None:
         compileall.compile_dir(str(root / package), quiet=2)
 
 
+def pytest_collection_modifyitems(config, items):
+    """The heavy fleets last (their chain, REALTIME, takes them in this order): first in it,
+    as the files' order put them, they held the light chain (REALTIME_B) waiting for their
+    78 s from the run's start (2026-12-25); last, the light chain flies while the REALTIME
+    chain flies its other fleets, and the heavy ones find the machine with less beside them."""
+    items.sort(key=lambda item: item.get_closest_marker(HEAVY) is not None)  # stable
+
+
 @pytest.fixture(autouse=True)
 def _port_blocks_let_go():
     """The free port blocks this test was handed (gcs.netutil's claims) let go at its end."""

@@ -37,12 +37,14 @@ fit since vehicle-sim batches its vehicles (two square_swap flights completed wi
 misses), but not one that runs a simulator per vehicle beside another: in CI the real-time gate
 then refused a flight (one vehicle's ODOMETRY at 35 Hz in the hover)."""
 REALTIME_B = pytest.mark.xdist_group("realtime-b")
-"""Real-process tests light enough to run beside a REALTIME fleet: one simulated vehicle
-(vehicle-sim on the wire, MAVSDK), a refusal before anything flies, the gate's refusal at
-t = 0, two vehicles of one simulator process over a link of their own (tests/e2e/
-test_fleet_links.py) or on gcs run's own ports (--repeat of TWO): the simulators and the
-service run at SCHED_FIFO where allowed, gcs.realtime, and keep their time beside the
-CPU-bound worker."""
+"""Real-process flights light enough to run beside a REALTIME fleet: one simulated vehicle
+(vehicle-sim on the wire, MAVSDK), the gate's refusal at t = 0, two vehicles of one simulator
+process over a link of their own (tests/e2e/test_fleet_links.py) or on gcs run's own ports
+(--repeat of TWO): the simulators and the service run at SCHED_FIFO where allowed,
+gcs.realtime, and keep their time beside the CPU-bound workers. Real processes that fly
+nothing (a refusal at start-up, a bad flag, a signal to an idle simulator) are in neither
+chain: they run on the other workers, whose load they do not notice, rather than wait in a
+chain for the heavy fleets (conftest)."""
 CONFIGS = ROOT / "configs"
 TWO = """
 [mission]

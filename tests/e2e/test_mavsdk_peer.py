@@ -14,7 +14,7 @@ import pytest
 from tests.helpers import REALTIME_B
 from tests.mavclient import vehicle_sim
 
-pytestmark = [pytest.mark.slow, REALTIME_B]  # real processes (pyproject.toml)
+pytestmark = [pytest.mark.slow]  # real processes (pyproject.toml)
 
 mavsdk_asyncio = pytest.importorskip("mavsdk.asyncio")
 
@@ -95,6 +95,7 @@ async def fly(ground_port: int) -> dict:
 
 
 @pytest.mark.timeout(120)
+@REALTIME_B
 def test_mavsdk_arms_flies_offboard_and_sees_hold():
     with vehicle_sim() as (proc, vp, gp):
         r = asyncio.run(fly(gp[0]))

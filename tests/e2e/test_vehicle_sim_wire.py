@@ -16,7 +16,7 @@ from tests.mavclient import GroundLink, vehicle_sim
 from vehicle_sim.model import QuadParams
 from vehicle_sim.px4.params import ParamTable
 
-pytestmark = [pytest.mark.slow, REALTIME_B]  # real processes (pyproject.toml)
+pytestmark = [pytest.mark.slow]  # real processes (pyproject.toml)
 
 OFFBOARD = 6
 
@@ -41,6 +41,7 @@ def stream(g: GroundLink, seconds: float, thrust: float) -> None:
         g.poll(0.02)
 
 
+@REALTIME_B
 def test_px4_heartbeat_commands_params_and_streams():
     with vehicle_sim("--instance", "3", "--sysid", "4") as (proc, vp, gp):
         g = GroundLink(gp[0], vp[0])
@@ -123,6 +124,7 @@ def test_px4_heartbeat_commands_params_and_streams():
             g.close()
 
 
+@REALTIME_B
 def test_pymavlinks_ground_counts_no_loss_on_each_link():
     """Each link numbers its frames 0..255 and round again, as PX4's channels do: pymavlink's
     mavutil (what MAVProxy's link statistics read) counts the API link's and the GCS link's
@@ -160,6 +162,7 @@ def test_pymavlinks_ground_counts_no_loss_on_each_link():
             gcs.close()
 
 
+@REALTIME_B
 def test_offboard_climb_then_loss_failsafe_within_timeout():
     with vehicle_sim() as (proc, vp, gp):
         g = GroundLink(gp[0], vp[0])
@@ -202,6 +205,7 @@ def read_param(g: GroundLink, name: str) -> float:
 WRITABLE = [n for n, sp in ParamTable(QuadParams()).specs.items() if sp.writable]
 
 
+@REALTIME_B
 def test_fuzz_10000_datagrams_then_fly_normally():
     with vehicle_sim() as (proc, vp, gp):
         g = GroundLink(gp[0], vp[0])
@@ -264,6 +268,7 @@ def test_fuzz_10000_datagrams_then_fly_normally():
         assert "Traceback" not in err
 
 
+@REALTIME_B
 def test_takeoff_hold_and_land_work_on_their_own():
     # the true state on the wire: the landing is checked to the centimetre, which EKF2's
     # ~6 cm of position error (the default estimator model) would hide

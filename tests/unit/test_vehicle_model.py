@@ -39,7 +39,8 @@ def test_hover_throttle_holds_the_weight(autopilot):
 
 
 def test_linear_drag_slows_a_climb_at_hover_throttle():
-    """SIH's F = -c v: at hover throttle a vertical speed decays as exp(-c t / m)."""
+    """SIH's F = -c v: at hover throttle a vertical speed decays as exp(-c t / m) (to the
+    forward-Euler step's first order: (c / m)^2 DT t / 2 = 0.1 % after 1 s at DT = 2 ms)."""
     f = fleet("ideal", drag_n_s_per_m=1.0)
     f.set_armed(True)
     hover = f.params[0].hover_throttle
@@ -49,7 +50,7 @@ def test_linear_drag_slows_a_climb_at_hover_throttle():
     v0 = f.vel_ned[0, 2]
     run(f, 1.0, t)
     assert v0 < -0.5
-    assert np.isclose(f.vel_ned[0, 2], v0 * np.exp(-1.0 / f.params[0].mass_kg), rtol=1e-3)
+    assert np.isclose(f.vel_ned[0, 2], v0 * np.exp(-1.0 / f.params[0].mass_kg), rtol=2e-3)
 
 
 def test_ground_contact():
