@@ -54,12 +54,12 @@ def pytest_configure(config):
 
 def _compile_the_tree() -> None:
     """The project's modules compiled once for the run, beside their sources (as an import
-    would, where PYTHONDONTWRITEBYTECODE does not forbid it): the suite starts some hundreds
-    of Python processes (gcs run, vehicle-sim, the CLI, sweep and Dask workers) from this
-    tree, and each would otherwise compile every module it imports again, 0.3 CPU-s a start
-    (measured: 0.99-1.10 s to import gcs run's modules from the tree against 0.70-0.72 s with
-    their bytecode; the CI machine's environment sets PYTHONDONTWRITEBYTECODE). A tree that
-    cannot be written is left as it is."""
+    would, where PYTHONDONTWRITEBYTECODE does not forbid it): the suite starts about 140
+    Python processes (gcs run, vehicle-sim, the CLI, sweep and Dask workers; counted in one
+    run) from this tree, and each would otherwise compile every module it imports again,
+    0.3 CPU-s a start (measured: 0.99-1.10 s to import gcs run's modules from the tree against
+    0.70-0.72 s with their bytecode; the CI machine's environment sets PYTHONDONTWRITEBYTECODE).
+    A tree that cannot be written is left as it is."""
     import compileall
     from pathlib import Path
 

@@ -246,7 +246,7 @@ def _add_vehicle_args(p: argparse.ArgumentParser) -> None:
         "--integrator",
         choices=INTEGRATORS,
         default="euler",
-        help="forward Euler at the physics rate, as PX4's SIH (default), or RK4 as gcs sim",
+        help="forward Euler at the physics rate, as PX4's SIH and gcs sim (default), or RK4",
     )
     p.add_argument(
         "--seed",

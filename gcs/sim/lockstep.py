@@ -46,7 +46,7 @@ INTEGRATOR: Integrator = "euler"
 (vehicle-sim steps it at SIH's 250 Hz), here at 500 Hz. Over a 3 s manoeuvre it is within
 0.4 mm of RK4 at the same rate (tests/unit/test_vehicle_model.py), on square_swap within
 0.6 mm of the closest approach RK4 gives; and it is a quarter of RK4's four derivatives a
-step (gcs sim of square_swap 2.59 -> 1.93 s, 2026-12-25)."""
+step (the flight loop of square_swap 2.59 -> 1.93 s, one after the other, 2026-12-25)."""
 PROGRESS_EVERY = 100
 """Control steps between two reports of ``on_progress``."""
 

@@ -2,8 +2,8 @@
 
 State per vehicle (one column of a (17, N) array, integrated by one forward-Euler step as
 PX4's SIH does (vehicle-sim at SIH's 250 Hz, gcs sim at 500 Hz) or by RK4 (the benchmarks'
-yardstick), commands held over a step; one row per
-component keeps every numpy operation on a contiguous vector of N):
+yardstick), commands held over a step; one row per component keeps every numpy operation on
+a contiguous vector of N):
 
     pos_ned (3) | vel_ned (3) | q = (w, x, y, z), body FRD -> NED (4) | omega_frd (3) | act (4)
 
