@@ -24,7 +24,8 @@ def pytest_xdist_auto_num_workers(config):
     cores that the chains leave idle. Measured on this 2-core VM: the suite 447 s on two
     workers, 295 s on three (2026-12-18); 360-380 s on three, 295 s on four (2026-12-25, one
     after the other), the chains then the longest path (REALTIME_B 286 s with its waits for
-    the heavy fleets). The real-time flights run at SCHED_FIFO where allowed (gcs.realtime)
+    the heavy fleets; with those last, REALTIME 274 s and REALTIME_B 199 s, in a 372 s run
+    that was CPU-bound). The real-time flights run at SCHED_FIFO where allowed (gcs.realtime)
     and so keep their time beside the CPU-bound workers. Inside a quota of one core there is
     no room to share: one worker."""
     from gcs.machine import usable_cores
@@ -41,6 +42,7 @@ run beside a REALTIME fleet, wait for it, and it for them."""
 
 def pytest_configure(config):
     config.addinivalue_line("markers", f"{HEAVY}: a real-time test that takes the machine alone")
+    config.addinivalue_line("markers", "no_flight: real processes that fly nothing (helpers)")
     if "PYTEST_XDIST_WORKER" not in os.environ:  # the run's first process: its workers inherit
         from tests.helpers import FLIGHTS_ENV
 
@@ -72,8 +74,16 @@ def pytest_collection_modifyitems(config, items):
     """The heavy fleets last (their chain, REALTIME, takes them in this order): first in it,
     as the files' order put them, they held the light chain (REALTIME_B) waiting for their
     78 s from the run's start (2026-12-25); last, the light chain flies while the REALTIME
-    chain flies its other fleets, and the heavy ones find the machine with less beside them."""
-    items.sort(key=lambda item: item.get_closest_marker(HEAVY) is not None)  # stable
+    chain flies its other fleets, and the heavy ones find the machine with less beside them.
+    The processes that fly nothing (tests.helpers.NO_FLIGHT) go last too, rather than start
+    together beside the first flights."""
+
+    def rank(item: pytest.Item) -> int:
+        if item.get_closest_marker(HEAVY) is not None:
+            return 2
+        return 1 if item.get_closest_marker("no_flight") is not None else 0
+
+    items.sort(key=rank)  # stable: the files' order within a rank
 
 
 @pytest.fixture(autouse=True)

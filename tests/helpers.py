@@ -42,9 +42,13 @@ REALTIME_B = pytest.mark.xdist_group("realtime-b")
 process over a link of their own (tests/e2e/test_fleet_links.py) or on gcs run's own ports
 (--repeat of TWO): the simulators and the service run at SCHED_FIFO where allowed,
 gcs.realtime, and keep their time beside the CPU-bound workers. Real processes that fly
-nothing (a refusal at start-up, a bad flag, a signal to an idle simulator) are in neither
-chain: they run on the other workers, whose load they do not notice, rather than wait in a
-chain for the heavy fleets (conftest)."""
+nothing are NO_FLIGHT, in neither chain."""
+NO_FLIGHT = pytest.mark.no_flight
+"""Real processes that fly nothing (a refusal at start-up, a bad flag, a signal to an idle
+simulator, MAVSDK reading one): in neither real-time chain, where they waited for the heavy
+fleets, but on the other workers, and at the end of the run (conftest): a dozen of them
+starting their processes at once beside the run's first flights delayed a serial radio's
+round trip past the real-time gate's 90 ms (2026-12-25), where it is 5-6 ms alone."""
 CONFIGS = ROOT / "configs"
 TWO = """
 [mission]

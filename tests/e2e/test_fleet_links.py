@@ -24,6 +24,7 @@ from gcs.run.ports import Ports
 from gcs.run.spawn import group_args
 from tests.helpers import (
     CONFIGS,
+    NO_FLIGHT,
     REALTIME,
     REALTIME_B,
     TWO_TRUE_STATE,
@@ -131,7 +132,7 @@ def test_square_swap_over_two_serial_radios_of_two_vehicles_each(tmp_path):
         assert "message from another system" not in v["mavlink_rejected"]
 
 
-# a refusal at start-up, nothing flies: it needs neither real-time chain (tests.helpers)
+@NO_FLIGHT
 def test_a_vehicle_of_another_autopilot_or_firmware_is_refused_before_take_off(tmp_path):
     """The fleet file says ArduPilot, or PX4 1.15; vehicle-sim's heartbeat says PX4, its
     AUTOPILOT_VERSION 1.16.0: refused at start-up with one line each time, nothing armed;
@@ -158,7 +159,7 @@ def test_a_vehicle_of_another_autopilot_or_firmware_is_refused_before_take_off(t
                 assert "arm" not in r.stderr.lower(), r.stderr
 
 
-# a refusal at start-up, nothing flies: it needs neither real-time chain (tests.helpers)
+@NO_FLIGHT
 def test_a_vehicle_that_does_not_sign_is_refused_with_why_before_take_off(tmp_path):
     """The mission signs; the vehicle has no key (as PX4 v1.16, which has no MAVLink signing):
     its heartbeats, allowed unsigned, come, the rest is rejected; gcs run says so in one line
@@ -177,7 +178,7 @@ def test_a_vehicle_that_does_not_sign_is_refused_with_why_before_take_off(tmp_pa
     assert "arm" not in r.stderr.lower(), r.stderr
 
 
-# a refusal at start-up, nothing flies: it needs neither real-time chain (tests.helpers)
+@NO_FLIGHT
 def test_a_vehicle_on_another_link_than_the_fleet_file_says_is_named_with_where_it_was_heard(
     tmp_path,
 ):

@@ -32,6 +32,7 @@ from tests.foxglove_reading import (
 )
 from tests.helpers import (
     CONFIGS,
+    NO_FLIGHT,
     REALTIME,
     REALTIME_B,
     TWO,
@@ -46,7 +47,7 @@ from tests.netns import namespaces_unavailable
 from tests.shards import assert_they_waited_for_b, fly_shards
 
 pytestmark = [pytest.mark.timeout(240), pytest.mark.slow]
-# each flight: REALTIME or REALTIME_B; a refusal before anything starts needs neither chain
+# each flight: REALTIME or REALTIME_B; a refusal before anything starts: NO_FLIGHT
 
 
 def min_coordinated_z(log: FlightLog) -> float:
@@ -225,6 +226,7 @@ def test_kill_9_of_the_service_lands_the_vehicles_ends_the_simulators_and_keeps_
 
 
 @pytest.mark.parametrize("held", ["vehicle", "ground", "zenoh"])
+@NO_FLIGHT
 def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
     """A leftover simulator (or anything else) on a simulator's port would answer in place of
     the one gcs run starts; on the ground's port the link cannot open, on a zenoh port the
@@ -255,6 +257,7 @@ def test_run_refuses_at_once_a_port_that_another_program_holds(tmp_path, held):
     assert not (tmp_path / "run" / "vehicles").exists()  # nothing was started
 
 
+@NO_FLIGHT
 def test_a_live_view_port_in_use_is_one_line_before_anything_starts(tmp_path):
     port = free_port_block(1, socket.SOCK_STREAM)
     holder = socket.socket()

@@ -11,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from tests.helpers import REALTIME_B
+from tests.helpers import NO_FLIGHT, REALTIME_B
 from tests.mavclient import vehicle_sim
 
 pytestmark = [pytest.mark.slow]  # real processes (pyproject.toml)
@@ -126,6 +126,7 @@ async def read_over_the_gcs_link(gcs_port: int) -> dict:
 
 
 @pytest.mark.timeout(120)
+@NO_FLIGHT
 def test_mavsdk_reads_the_vehicle_over_its_gcs_link_as_qgroundcontrol_would():
     from gcs.netutil import free_port_block
 

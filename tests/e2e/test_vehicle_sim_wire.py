@@ -11,7 +11,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as m2
 
-from tests.helpers import REALTIME_B, mutate
+from tests.helpers import NO_FLIGHT, REALTIME_B, mutate
 from tests.mavclient import GroundLink, vehicle_sim
 from vehicle_sim.model import QuadParams
 from vehicle_sim.px4.params import ParamTable
@@ -299,6 +299,7 @@ def test_takeoff_hold_and_land_work_on_their_own():
             g.close()
 
 
+@NO_FLIGHT
 def test_sigint_shuts_down_cleanly_with_a_report():
     import signal
 
@@ -316,6 +317,7 @@ def test_sigint_shuts_down_cleanly_with_a_report():
         assert "physics:" in err and "malformed datagram" in err and "Traceback" not in err
 
 
+@NO_FLIGHT
 def test_bad_flags_and_files_exit_2_with_one_line(tmp_path):
     import subprocess
     import sys
