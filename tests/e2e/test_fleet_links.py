@@ -35,6 +35,7 @@ from tests.helpers import (
     log_tails,
     port_args,
     signed,
+    skip_without_cores,
 )
 from tests.serial_link import PtyCable
 
@@ -343,7 +344,9 @@ def test_two_agents_onboard_fly_their_vehicles_and_meet_only_through_gamma(tmp_p
     """gcs agent, one per vehicle, each with a serial link of its own to its autopilot (a
     vehicle-sim at the far end of a pty cable), as on two companion computers: each flies its
     vehicle, they start together (the shards' barrier) and coordinate through zenoh only; a
-    mistake in an agent's command line is one line."""
+    mistake in an agent's command line is one line. Two companion computers' work: on the
+    whole machine 17.8 CPU-s in 18.3 s, with its simulators (CI, 2026-12-25); inside a
+    one-core quota both agents held the fleet for a late control loop."""
     two = tmp_path / "two.toml"
     two.write_text(TWO_TRUE_STATE)
     mission_file = signed(two, tmp_path)
@@ -351,6 +354,9 @@ def test_two_agents_onboard_fly_their_vehicles_and_meet_only_through_gamma(tmp_p
     zenoh = str(free_port_block(2, socket.SOCK_STREAM))
     bad = gcs_cli("agent", mission_file, "--vehicle", "Q", "--link", "serial:///dev/x")
     assert bad.returncode == 2 and "--vehicle: is none of A, B (got 'Q')" in bad.stderr
+    skip_without_cores(
+        1.5, "two agents, their simulators and radios (two companion computers' work)"
+    )
     with PtyCable() as radio_a, PtyCable() as radio_b:
         sims = [["A"], ["B"]]
         with vehicle_sims(m, sims, [radio_a.url(1), radio_b.url(1)], tmp_path / "sims"):
