@@ -141,17 +141,20 @@ def test_pymavlinks_ground_counts_no_loss_on_each_link():
         gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_ground}", source_system=254)
         try:
 
-            def drain(seconds: float) -> set[str]:
-                """Both links read side by side (a socket left unread overflows in a second)."""
+            def drain(seconds: float, until: str | None = None) -> set[str]:
+                """Both links read side by side (a socket left unread overflows in a second),
+                for ``seconds`` or until a message of type ``until`` has come."""
                 seen, end = set(), time.monotonic() + seconds
-                while time.monotonic() < end:
+                while time.monotonic() < end and until not in seen:
                     for conn in (api, gcs):
                         while (m := conn.recv_match(blocking=False)) is not None:
                             seen.add(m.get_type())
                     time.sleep(0.002)
                 return seen
 
-            assert "HEARTBEAT" in drain(3.0)
+            # the simulator's start-up first (it has taken over 3 s on a busy CI machine)
+            assert "HEARTBEAT" in drain(15.0, until="HEARTBEAT"), proc.poll()
+            assert "HEARTBEAT" in drain(2.0)  # then the streams counted over seconds
             api.mav.command_long_send(1, 1, m2.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
             assert "COMMAND_ACK" in drain(1.0)
             for conn in (api, gcs):
