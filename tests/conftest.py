@@ -41,11 +41,11 @@ run beside a REALTIME fleet, wait for it, and it for them."""
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", f"{HEAVY}: a real-time test that takes the machine alone")
-    config.addinivalue_line("markers", "no_flight: real processes that fly nothing (helpers)")
-    if "PYTEST_XDIST_WORKER" not in os.environ:  # the run's first process: its workers inherit
-        from tests.helpers import FLIGHTS_ENV
+    from tests.helpers import FLIGHTS_ENV, NO_FLIGHT
 
+    config.addinivalue_line("markers", f"{HEAVY}: a real-time test that takes the machine alone")
+    config.addinivalue_line("markers", f"{NO_FLIGHT.name}: real processes that fly nothing")
+    if "PYTEST_XDIST_WORKER" not in os.environ:  # the run's first process: its workers inherit
         folder = tempfile.mkdtemp(prefix="tcpf-flights-")
         os.environ[FLIGHTS_ENV] = folder
         # the port blocks handed out to the run's tests, so that two never get one block
@@ -78,10 +78,12 @@ def pytest_collection_modifyitems(config, items):
     The processes that fly nothing (tests.helpers.NO_FLIGHT) go last too, rather than start
     together beside the first flights."""
 
+    from tests.helpers import NO_FLIGHT
+
     def rank(item: pytest.Item) -> int:
         if item.get_closest_marker(HEAVY) is not None:
             return 2
-        return 1 if item.get_closest_marker("no_flight") is not None else 0
+        return 1 if item.get_closest_marker(NO_FLIGHT.name) is not None else 0
 
     items.sort(key=rank)  # stable: the files' order within a rank
 
