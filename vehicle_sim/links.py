@@ -195,7 +195,10 @@ class HostLinks:
     # -------------------------------------------------------------- outbound
     def send(self, inst: VehicleInstance, data: bytes) -> None:
         """Out on the instance's API link."""
-        self.impaired(self._link_key(inst), "out", data, lambda: self._put(inst, data))
+        if self._impairers:
+            self.impaired(self._link_key(inst), "out", data, lambda: self._put(inst, data))
+        else:
+            self._put(inst, data)  # a clean link: no impairment to look up
 
     def _put(self, inst: VehicleInstance, data: bytes) -> None:
         ch = self._channel_of.get(inst.row)

@@ -96,6 +96,8 @@ class LinkStreams:
     def due(self, t: float, state: tuple[Any, ...]) -> list[int]:
         """The messages due at t (each stream moved on to its next); ``state`` (arming and
         mode) announced at once by HEARTBEAT when it changed, not at the next 1 Hz beat."""
+        if state == self._announced and self._next is not None and t + 1e-9 < self._next:
+            return []  # nothing due before the earliest stream (most of a fleet's ticks)
         if state != self._announced:
             hb = self.streams.get(HEARTBEAT)
             if hb is not None:

@@ -29,6 +29,9 @@ __all__ = ["EstimatorModel", "POS_DRIVE_TAU_S"]
 
 POS_DRIVE_TAU_S = 0.3
 """Correlation time of the process that drives the position error, s (its smoothness)."""
+DRAWS_AHEAD = 64
+"""Steps of noise each vehicle's generator draws at once: the same numbers as one draw a step
+(a generator's normals come in order whatever the size asked), at a tenth of the calls."""
 
 Array = NDArray[np.float64]
 
@@ -47,6 +50,9 @@ class EstimatorModel:
         self._sv = np.array([p.estimator_vel_sigma_mps for p in params]).T
         self._tv = np.array([p.estimator_vel_tau_s for p in params])
         self._rngs = [np.random.default_rng([s, 0x45F2]) for s in seeds]
+        self._ahead = np.empty((0, 6, n))
+        """The next steps' normals (steps, 6, N), drawn DRAWS_AHEAD at a time."""
+        self._used = 0
         self.e_pos = np.zeros((3, n))
         self.e_vel = np.zeros((3, n))
         self._u = np.zeros((3, n))
@@ -57,7 +63,12 @@ class EstimatorModel:
                 self.step(0.01)
 
     def _draw(self) -> Array:
-        return np.stack([r.standard_normal(6) for r in self._rngs], axis=1)
+        """The step's six normals of each vehicle (6, N), in each generator's order."""
+        if self._used == len(self._ahead):
+            self._ahead = np.stack([r.standard_normal((DRAWS_AHEAD, 6)) for r in self._rngs], 2)
+            self._used = 0
+        self._used += 1
+        return self._ahead[self._used - 1]
 
     def _factors(self, dt: float) -> tuple[Array, Array, Array, Array, Array]:
         """phi and the drive's scale of each process for a step dt (made once per step size:
