@@ -39,6 +39,7 @@ __all__ = [
     "yaw_enu_to_ned",
     "state_ned_to_enu",
     "command_enu_to_mavlink",
+    "body_frd_to_ned",
 ]
 
 
@@ -145,3 +146,20 @@ def command_enu_to_mavlink(
 ) -> tuple[Array, Array]:
     """Controller output (f in N, omega_c in FLU) to SET_ATTITUDE_TARGET (rates FRD, 0..1)."""
     return flu_to_frd(omega_flu), thrust_newtons_to_normalized(f_n, mass_kg, hover_throttle)
+
+
+def body_frd_to_ned(
+    q_ned_frd: tuple[float, ...], v_frd: tuple[float, ...]
+) -> tuple[float, float, float]:
+    """One body FRD vector in local NED, R(q) v, for a unit quaternion (w, x, y, z): plain
+    floats, for the ground's every ODOMETRY sample (PX4 sends its velocity in body FRD), where
+    numpy's calls on one vector cost ten times the arithmetic."""
+    w, x, y, z = q_ned_frd
+    a, b, c = v_frd
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    return (
+        (ww + xx - yy - zz) * a + 2.0 * (xy - wz) * b + 2.0 * (xz + wy) * c,
+        2.0 * (xy + wz) * a + (ww - xx + yy - zz) * b + 2.0 * (yz - wx) * c,
+        2.0 * (xz - wy) * a + 2.0 * (yz + wx) * b + (ww - xx - yy + zz) * c,
+    )

@@ -102,17 +102,19 @@ def attitude_error(R_tilde: Array) -> Array:
     return 0.5 * (lower - upper)
 
 
+_I3 = np.eye(3)
+
+
 def expm_so3(w: Array) -> Array:
     """exp(S(w)) by Rodrigues' formula, batched; exact for any rotation vector w."""
     w = np.asarray(w, dtype=float)
-    theta = np.linalg.norm(w, axis=-1)[..., None, None]
+    theta = np.sqrt(np.add.reduce(w * w, axis=-1))[..., None, None]  # |w|, as linalg.norm
     K = hat(w)
     small = theta < 1e-8
     safe = np.where(small, 1.0, theta)
     a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    eye = np.broadcast_to(np.eye(3), K.shape)
-    return eye + a * K + b * (K @ K)
+    return _I3 + a * K + b * (K @ K)
 
 
 def rotation_z(yaw: Array | float) -> Array:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs.control.so3 import quat_to_rot
+from gcs.frames import body_frd_to_ned
 
 __all__ = ["Odometry", "odometry_row", "MAV_FRAME_BODY_FRD"]
 
@@ -33,11 +33,6 @@ class Odometry:
         return cls(a[0:3], a[3:6], a[6:10], a[10:13], time_usec, arrival)
 
 
-def _rotate(q: tuple[float, ...], v: tuple[float, ...]) -> tuple[float, ...]:
-    """R(q) v: FRD -> NED for a unit quaternion (w, x, y, z)."""
-    return tuple(float(c) for c in quat_to_rot(np.array(q)) @ np.array(v))
-
-
 def odometry_row(
     pose: tuple[float, ...], vel: tuple[float, ...], rates: tuple[float, ...], child_frame: int
 ) -> tuple[float, ...] | None:
@@ -49,5 +44,5 @@ def odometry_row(
         return None
     q = tuple(c / qn for c in pose[3:])
     if child_frame == MAV_FRAME_BODY_FRD:
-        vel = _rotate(q, vel)
+        vel = body_frd_to_ned(q, vel)
     return (*pose[:3], *vel, *q, *rates)

@@ -8,6 +8,7 @@ from hypothesis.extra.numpy import arrays
 from gcs.control.so3 import expm_so3, quat_to_rot, rot_to_quat
 from gcs.frames import (
     GRAVITY,
+    body_frd_to_ned,
     enu_to_ned,
     flu_to_frd,
     frd_to_flu,
@@ -77,3 +78,11 @@ def test_state_conversion_matches_the_general_maps(w, p, v):
     x, vel, R_enu = state_ned_to_enu(enu_to_ned(p)[None], enu_to_ned(v)[None], q_ned[None])
     assert np.allclose(x[0], p) and np.allclose(vel[0], v)
     assert np.allclose(R_enu[0], R, atol=1e-12)
+
+
+@given(rotvec, vec)
+def test_one_body_vector_in_plain_floats_is_the_rotation_matrixs(w, v_frd):
+    """The ground's per-sample FRD -> NED rotation (plain floats) against R(q) v."""
+    q = rot_to_quat(expm_so3(w))
+    got = body_frd_to_ned(tuple(q.tolist()), tuple(v_frd.tolist()))
+    assert np.allclose(got, quat_to_rot(q) @ v_frd, rtol=0.0, atol=1e-12)
