@@ -40,7 +40,8 @@ def odometry_row(
     BODY_FRD -> position NED, velocity NED, unit q, rates FRD; None if not finite or q is
     zero. Plain floats, checked without numpy (this runs for every sample)."""
     qn = math.sqrt(pose[3] ** 2 + pose[4] ** 2 + pose[5] ** 2 + pose[6] ** 2)
-    if not all(math.isfinite(x) for x in (*pose, *vel, *rates)) or qn < 0.5:
+    # one NaN or infinity makes the sum so; float32 fields (the wire's) cannot overflow it
+    if not math.isfinite(sum(pose) + sum(vel) + sum(rates)) or qn < 0.5:
         return None
     q = tuple(c / qn for c in pose[3:])
     if child_frame == MAV_FRAME_BODY_FRD:

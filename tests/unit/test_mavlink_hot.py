@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import random
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -266,3 +267,18 @@ def test_the_ground_frames_its_commands_as_pymavlink_does_signed_or_not():
                 assert m is not None and m.get_type() == "SET_ATTITUDE_TARGET"
                 assert f[2] & 0x01  # signed
                 assert v.check_frame(f, "SET_ATTITUDE_TARGET", f[5], f[6]) is None
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_sample_with_a_non_finite_field_is_refused_and_the_widest_finite_one_taken(bad):
+    """Every field of the 13 checked, one at a time; float32's largest values are finite."""
+    from gcs.run.odometry import odometry_row
+
+    big = float(np.finfo(np.float32).max)
+    pose, vel, rates = (big, -big, big, 1.0, 0.0, 0.0, 0.0), (big, big, -big), (big, big, big)
+    assert odometry_row(pose, vel, rates, 1) is not None
+    fields = [*pose, *vel, *rates]
+    for k in range(len(fields)):
+        f = list(fields)
+        f[k] = bad
+        assert odometry_row(tuple(f[:7]), tuple(f[7:10]), tuple(f[10:]), 1) is None, k
