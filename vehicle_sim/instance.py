@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from gcs.mavlink.codec import DatagramParser, ErrorCounter, mavlink2, new_mav
 from gcs.mavlink.conventions import MISSION_START_COMMAND
-from gcs.mavlink.hot import HotDecoder
+from gcs.mavlink.hot import HotDecoder, finite_fields
 from gcs.mavlink.px4_modes import BASE_CUSTOM_ENABLED, LAND, TAKEOFF, FlightMode
 from gcs.mavlink.signing import Verifier, keep_up_with_wall_clock, sign_outgoing
 from vehicle_sim.mavlink import telemetry
@@ -257,7 +257,7 @@ class VehicleInstance:
         for every command of every vehicle)."""
         if not self._for_me(target_system, target_component):
             return
-        if not all(math.isfinite(v) for v in (*rates_frd, thrust, *q)):
+        if not finite_fields(*rates_frd, thrust, *q):
             self.errors("non-finite setpoint", "NaN or inf in SET_ATTITUDE_TARGET")
             return
         if not mask & ATTITUDE_IGNORE:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 import re
 from collections.abc import Iterable, Sequence
 from operator import itemgetter
@@ -42,6 +43,7 @@ __all__ = [
     "record_args",
     "record_dtype",
     "single_frame_msgid",
+    "finite_fields",
 ]
 
 HEADER = 10
@@ -56,6 +58,13 @@ def crc16(buf: bytes) -> int:
     if mavcrc.mcrf4xx is not None:
         return int(mavcrc.mcrf4xx(buf, 0xFFFF))
     return int(mavcrc.x25crc(buf).crc)
+
+
+def finite_fields(*fields: float) -> bool:
+    """Whether a message's float fields are all finite, by one sum: a NaN or an infinity makes
+    it so, and float32 fields (the wire's) cannot overflow it. For the per-sample and
+    per-command checks, where 13 ``isfinite`` calls cost more than the message's use."""
+    return math.isfinite(sum(fields))
 
 
 def single_frame_msgid(data: bytes) -> int | None:

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs.frames import body_frd_to_ned
+from gcs.mavlink.hot import finite_fields
 
 __all__ = ["Odometry", "odometry_row", "MAV_FRAME_BODY_FRD"]
 
@@ -40,8 +41,7 @@ def odometry_row(
     BODY_FRD -> position NED, velocity NED, unit q, rates FRD; None if not finite or q is
     zero. Plain floats, checked without numpy (this runs for every sample)."""
     qn = math.sqrt(pose[3] ** 2 + pose[4] ** 2 + pose[5] ** 2 + pose[6] ** 2)
-    # one NaN or infinity makes the sum so; float32 fields (the wire's) cannot overflow it
-    if not math.isfinite(sum(pose) + sum(vel) + sum(rates)) or qn < 0.5:
+    if not finite_fields(*pose, *vel, *rates) or qn < 0.5:
         return None
     q = tuple(c / qn for c in pose[3:])
     if child_frame == MAV_FRAME_BODY_FRD:
