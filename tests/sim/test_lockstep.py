@@ -11,11 +11,18 @@ from gcs.mission import load_mission
 from gcs.sim.lockstep import fly
 from tests.helpers import CONFIGS
 
+SHORT_HOLD = {"mission.hold_s": 0.5}
+"""Half a second of hover after the arrival, not 2 s: a batch is the run alone whatever the
+mission's length."""
+SHORTER = {**SHORT_HOLD, "mission.duration_s": 8.0}
+"""The paths flown in 8 s, not 12, too: the dropout windows still fall in flight (a quarter of
+the flights' CPU). Not for the held fleet, whose faster paths no longer meet the barrier."""
+
 
 @pytest.mark.slow
 def test_runs_side_by_side_are_each_the_run_alone():
     f = CONFIGS / "square_swap_held.toml"
-    clock = {"coordination.mode": "clock", "vehicle.command_delay_s": 0.01}
+    clock = {**SHORT_HOLD, "coordination.mode": "clock", "vehicle.command_delay_s": 0.01}
     missions = [
         # the clock baseline: the keep-apart barrier binds behind the held vehicle
         load_mission(f, {**clock, "network.seed": 1}),
@@ -51,7 +58,7 @@ def test_runs_with_other_gains_fly_in_one_batch_as_alone():
     from gcs.fleet.plan import batch_key, build_plan
 
     f = CONFIGS / "square_swap_dropouts.toml"
-    integral = {"gains.disturbance": "integral"}  # its window 2 max_n / k_x follows k_x
+    integral = {**SHORTER, "gains.disturbance": "integral"}  # its window 2 max_n / k_x follows k_x
     missions = [
         load_mission(f, integral),
         load_mission(f, {**integral, "coordination.a": 8.0, "coordination.d": 1.0}),
