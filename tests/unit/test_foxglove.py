@@ -141,7 +141,9 @@ def test_the_repository_layout_is_the_one_gcs_layout_writes(tmp_path):
 
 @pytest.mark.slow
 def test_gcs_sim_writes_flight_mcap_that_matches_its_log(tmp_path):
-    m = load_mission(CONFIGS / "square_swap_dropouts.toml")
+    # its paths in 8 s, not 12, with a short hover: the dropouts, every 3 s, still show
+    shorter = {"mission.duration_s": 8.0, "mission.hold_s": 0.5}
+    m = load_mission(CONFIGS / "square_swap_dropouts.toml", shorter)
     s = run_sim(m, tmp_path / "a").summary
     got = read_mcap(tmp_path / "a" / MCAP_NAME, ("/vehicles/C", "/links"))
     rows = log_rows(tmp_path / "a" / "log.csv")
