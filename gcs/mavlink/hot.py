@@ -62,8 +62,8 @@ def crc16(buf: bytes) -> int:
 
 def finite_fields(*fields: float) -> bool:
     """Whether a message's float fields are all finite, by one sum: a NaN or an infinity makes
-    it so, and float32 fields (the wire's) cannot overflow it. For the per-sample and
-    per-command checks, where 13 ``isfinite`` calls cost more than the message's use."""
+    it so, and float32 fields (the wire's) cannot overflow it. For the checks made on every
+    sample and every command, where an ``isfinite`` call per field cost more than the rest."""
     return math.isfinite(sum(fields))
 
 
