@@ -40,17 +40,27 @@ SIH_ORIGIN = Origin(47.397742, 8.545594, 489.4)
 
 
 def ned_to_geodetic(pos_ned: Array, origin: Origin) -> tuple[Array, Array, Array]:
-    """Latitude and longitude (degrees) and altitude (m) of (..., 3) local NED positions."""
-    x = np.asarray(pos_ned[..., 0]) / EARTH_RADIUS_M
-    y = np.asarray(pos_ned[..., 1]) / EARTH_RADIUS_M
-    lat0, lon0 = np.radians(origin.lat_deg), np.radians(origin.lon_deg)
-    c = np.hypot(x, y)
-    sin_c, cos_c = np.sin(c), np.cos(c)
-    safe_c = np.where(c > 0.0, c, 1.0)
-    lat = np.arcsin(cos_c * np.sin(lat0) + np.where(c > 0.0, x * sin_c * np.cos(lat0) / safe_c, 0))
-    lon = lon0 + np.arctan2(y * sin_c, c * np.cos(lat0) * cos_c - x * np.sin(lat0) * sin_c)
-    lon = np.where(c > 0.0, lon, lon0)
-    return np.degrees(lat), np.degrees(lon), origin.alt_m - np.asarray(pos_ned[..., 2])
+    """Latitude and longitude (degrees) and altitude (m) of (..., 3) local NED positions:
+    PX4's ``MapProjection::reproject``, position by position in plain floats (a simulator
+    process holds a few vehicles, and numpy's calls on one position cost ten times the
+    arithmetic)."""
+    pos = np.asarray(pos_ned, dtype=float)
+    rows = [_reproject(n, e, d, origin) for n, e, d in pos.reshape(-1, 3).tolist()]
+    out = np.array(rows, dtype=float).reshape(pos.shape)
+    return out[..., 0], out[..., 1], out[..., 2]
+
+
+def _reproject(north: float, east: float, down: float, origin: Origin) -> tuple[float, ...]:
+    x, y = north / EARTH_RADIUS_M, east / EARTH_RADIUS_M
+    lat0, lon0 = math.radians(origin.lat_deg), math.radians(origin.lon_deg)
+    c = math.hypot(x, y)
+    alt = origin.alt_m - down
+    if c == 0.0:
+        return math.degrees(lat0), math.degrees(lon0), alt
+    sin_c, cos_c, sin_lat0, cos_lat0 = math.sin(c), math.cos(c), math.sin(lat0), math.cos(lat0)
+    lat = math.asin(cos_c * sin_lat0 + x * sin_c * cos_lat0 / c)
+    lon = lon0 + math.atan2(y * sin_c, c * cos_lat0 * cos_c - x * sin_lat0 * sin_c)
+    return math.degrees(lat), math.degrees(lon), alt
 
 
 def geodetic_to_ned(
