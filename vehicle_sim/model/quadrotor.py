@@ -131,7 +131,7 @@ class QuadrotorFleet:
     # ----------------------------------------------------------------- inputs
     def set_armed(self, armed: NDArray[np.bool_] | bool) -> None:
         """Arm or disarm; a disarmed vehicle's rotors get no command."""
-        self.armed = np.broadcast_to(np.asarray(armed, dtype=bool), (self.n,)).copy()
+        self.armed = np.logical_or(np.zeros(self.n, dtype=bool), armed)  # a new (N,) array
 
     def command(
         self, t: float, rates_frd: Array, thrust_norm: Array, mask: NDArray[np.bool_] | None = None
