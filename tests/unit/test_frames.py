@@ -81,7 +81,7 @@ def test_state_conversion_matches_the_general_maps(w, p, v):
 
 
 @given(rotvec, vec)
-def test_one_body_vector_in_plain_floats_is_the_rotation_matrixs(w, v_frd):
+def test_one_body_vector_in_plain_floats_matches_the_rotation_matrix(w, v_frd):
     """The ground's per-sample FRD -> NED rotation (plain floats) against R(q) v."""
     q = rot_to_quat(expm_so3(w))
     got = body_frd_to_ned(tuple(q.tolist()), tuple(v_frd.tolist()))

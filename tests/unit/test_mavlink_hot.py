@@ -16,6 +16,7 @@ from gcs.mavlink.endpoint import parse_endpoint
 from gcs.mavlink.hot import HotDecoder, HotEncoder, crc16
 from gcs.mavlink.signing import Verifier, sign_outgoing
 from gcs.run.link import VehicleLink
+from gcs.run.odometry import odometry_row
 
 LOOP = parse_endpoint("udp://127.0.0.1:9")
 
@@ -272,8 +273,6 @@ def test_the_ground_frames_its_commands_as_pymavlink_does_signed_or_not():
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_a_sample_with_a_non_finite_field_is_refused_and_the_widest_finite_one_taken(bad):
     """Every field of the 13 checked, one at a time; float32's largest values are finite."""
-    from gcs.run.odometry import odometry_row
-
     big = float(np.finfo(np.float32).max)
     pose, vel, rates = (big, -big, big, 1.0, 0.0, 0.0, 0.0), (big, big, -big), (big, big, big)
     assert odometry_row(pose, vel, rates, 1) is not None
