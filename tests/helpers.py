@@ -40,11 +40,9 @@ REALTIME_B = pytest.mark.xdist_group("realtime-b")
 """Real-process flights light enough to run beside a REALTIME fleet: one simulated vehicle
 (vehicle-sim on the wire, MAVSDK), the gate's refusal at t = 0, two vehicles of one simulator
 process over a link of their own (tests/e2e/test_fleet_links.py) or on gcs run's own ports
-(--repeat of TWO), a fleet whose service is killed 1.5 s into its start (its simulators land
-it alone, at a tenth of a core; the REALTIME chain was the run's longest path): the
-simulators and the service run at SCHED_FIFO where allowed, gcs.realtime, and keep their time
-beside the CPU-bound workers. Real processes that fly nothing are NO_FLIGHT, in neither
-chain."""
+(--repeat of TWO): the simulators and the service run at SCHED_FIFO where allowed,
+gcs.realtime, and keep their time beside the CPU-bound workers. Real processes that fly
+nothing are NO_FLIGHT, in neither chain."""
 NO_FLIGHT = pytest.mark.no_flight
 """Real processes that fly nothing (a refusal at start-up, a bad flag, a signal to an idle
 simulator, MAVSDK reading one): in neither real-time chain, where they waited for the heavy

@@ -158,7 +158,7 @@ def spawned_simulators(out: Path) -> dict[int, list[bytes]]:
     return sims
 
 
-@REALTIME_B  # the fleet flies 1.5 s, then its simulators land it alone: 2.5 CPU-s in 27 s
+@REALTIME
 def test_kill_9_of_the_service_lands_the_vehicles_ends_the_simulators_and_keeps_its_logs(
     tmp_path,
 ):
