@@ -105,7 +105,7 @@ def laplacian(adjacency: AnyArray) -> Array:
     """L = D - Adj of an undirected graph given as a symmetric boolean/0-1 matrix."""
     adj = np.asarray(adjacency, dtype=float)
     adj = adj * (1.0 - np.eye(adj.shape[0]))
-    return np.diag(adj.sum(axis=1)) - adj
+    return np.diag(np.add.reduce(adj, axis=1)) - adj
 
 
 def laplacian_term(gamma: Array, gamma_hat: Array, linked: AnyArray) -> Array:
@@ -120,7 +120,7 @@ def laplacian_term(gamma: Array, gamma_hat: Array, linked: AnyArray) -> Array:
     if w.shape[0] == w.shape[1]:
         np.fill_diagonal(w, 0.0)
     known = np.where(w > 0, gamma_hat, 0.0)
-    return w.sum(axis=1) * gamma - (w * known).sum(axis=1)
+    return np.add.reduce(w, axis=1) * gamma - np.add.reduce(w * known, axis=1)
 
 
 def alpha_vectors(ref: PathDerivatives, k_x: Array, mass: Array, c1: float) -> tuple[Array, Array]:
@@ -202,8 +202,8 @@ def gamma_ddot(
 def information_age(age: Array, linked: AnyArray) -> Array:
     """tau_i: mean age of agent i's estimates of its linked neighbours, s (0 if none)."""
     w = np.asarray(linked, dtype=float)
-    n = w.sum(axis=1)
-    return np.where(n > 0, (w * age).sum(axis=1) / np.maximum(n, 1.0), 0.0)
+    n = np.add.reduce(w, axis=1)
+    return np.where(n > 0, np.add.reduce(w * age, axis=1) / np.maximum(n, 1.0), 0.0)
 
 
 def delay_scale(tau: Array, p: TCParams) -> Array:

@@ -233,7 +233,7 @@ class PathSet:
         s[1:] *= inside  # the derivatives vanish outside [0, t_f]
         u = s[0]
         u1, u2, u3 = s[1][:, None], s[2][:, None], s[3][:, None]
-        k = (self._interior[rows] <= u[:, None]).sum(axis=1)  # (count_nonzero: 2x slower)
+        k = np.add.reduce(self._interior[rows] <= u[:, None], axis=1)  # (count_nonzero: 2x slower)
         w = u - self._starts[rows, k]
         # the piece's polynomial and its three u-derivatives, on w's powers
         c = self._coeffs[:, :, rows, k]  # (DEGREE+1, 4, K, 3), one power a contiguous block
@@ -276,7 +276,8 @@ def _sum_in_order(terms: Array, axis: int) -> Array:
     half = terms.shape[axis] // 2
     lead = (slice(None),) * axis
     lo, hi = terms[(*lead, slice(0, half))], terms[(*lead, slice(half, None))]
-    out: Array = lo.sum(axis=axis) + hi.sum(axis=axis)  # (np.split costs more than the sums)
+    # add.reduce: ndarray.sum without its Python wrapper, the same bits (np.split costs more)
+    out: Array = np.add.reduce(lo, axis=axis) + np.add.reduce(hi, axis=axis)
     return out
 
 

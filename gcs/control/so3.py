@@ -163,7 +163,10 @@ def quat_to_rot(q: Array) -> Array:
     q = np.asarray(q, dtype=float)
     flat = q.reshape(-1, 4)
     qq = (flat[:, :, None] * flat[:, None, :]).reshape(-1, 16)
-    R = (qq[:, _QQ_INDEX] * _QQ_SIGN).sum(axis=2) / (flat * flat).sum(axis=1)[:, None]
+    R = (
+        np.add.reduce(qq[:, _QQ_INDEX] * _QQ_SIGN, axis=2)
+        / np.add.reduce(flat * flat, axis=1)[:, None]
+    )
     return R.reshape(q.shape[:-1] + (3, 3))
 
 
@@ -201,9 +204,9 @@ def rot_to_quat(R: Array) -> Array:
     axes; Q's entries are sums of a few of R's, :func:`_shepperd_terms`, in order)."""
     R = np.asarray(R, dtype=float)
     M = R.reshape(-1, 9)
-    Q = (M[:, _Q_INDEX] * _Q_SIGN).sum(axis=2) + _Q_CONST
+    Q = np.add.reduce(M[:, _Q_INDEX] * _Q_SIGN, axis=2) + _Q_CONST
     k = np.argmax(Q[:, _Q_DIAG], axis=1)
     col = Q.reshape(-1, 4, 4)[np.arange(len(M)), k]  # 4 q_k q, q_k of the largest magnitude
     col *= np.where(col[:, :1] < 0.0, -1.0, 1.0)
-    col /= np.sqrt((col * col).sum(axis=1))[:, None]
+    col /= np.sqrt(np.add.reduce(col * col, axis=1))[:, None]
     return col.reshape(R.shape[:-2] + (4,))

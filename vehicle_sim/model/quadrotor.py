@@ -225,9 +225,9 @@ class QuadrotorFleet:
         for a rate_loop vehicle, act[0] for the others (with no np.where where all are alike:
         this runs at every derivative)."""
         if self._all_rate:
-            return act.sum(axis=0)
+            return np.add.reduce(act, axis=0)
         if self._any_rate:
-            return np.where(self._is_rate, act.sum(axis=0), act[0])
+            return np.where(self._is_rate, np.add.reduce(act, axis=0), act[0])
         return act[0]
 
     def accel_ned(self) -> Array:
@@ -263,7 +263,7 @@ class QuadrotorFleet:
         d[6:10] = quat_rate(q, omega)
         # inner loops
         if self._any_rate:
-            tau = (self._alloc_t * act[None]).sum(axis=1) - self._k_w * omega
+            tau = np.add.reduce(self._alloc_t * act[None], axis=1) - self._k_w * omega
             gyro = cross_rows(omega, self._Jt * omega)
             omega_dot = (tau - gyro) / self._Jt
             act_dot = (rotors_c - act) * self._inv_tau_motor
@@ -333,7 +333,7 @@ class QuadrotorFleet:
             k3 = self._derivative(s0 + h * k2, rates_c, f_c, rotors_c)
             k4 = self._derivative(s0 + dt * k3, rates_c, f_c, rotors_c)
             s_new = s0 + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        s_new[QUAT] /= np.sqrt((s_new[QUAT] ** 2).sum(axis=0))
+        s_new[QUAT] /= np.sqrt(np.add.reduce(s_new[QUAT] ** 2, axis=0))
         self._omega_prev = s0[OMEGA]
         self._ground_contact(s0, s_new)
         if pinned is not None and pinned.any():

@@ -34,7 +34,7 @@ _ZC = np.array([[1.0, 1.0, 1.0, 1.0], [1.0, -1.0, 1.0, -1.0], [1.0, -1.0, -1.0, 
 
 def mat_rows(M: Array, X: Array) -> Array:
     """M @ X for a (k, j) matrix with j < 8 and a (j, N) array, summed in order (see above)."""
-    return (M[:, :, None] * X[None, :, :]).sum(axis=1)
+    return np.add.reduce(M[:, :, None] * X[None, :, :], axis=1)
 
 
 def cross_rows(a: Array, b: Array) -> Array:
@@ -48,12 +48,12 @@ def cross_rows(a: Array, b: Array) -> Array:
 
 def quat_rate(q: Array, omega: Array) -> Array:
     """dq/dt = 1/2 q * (0, omega) for (4, N) quaternions (w, x, y, z) and (3, N) body rates."""
-    return (_QS3 * q[_QI] * omega[None, :, :]).sum(axis=1)
+    return np.add.reduce(_QS3 * q[_QI] * omega[None, :, :], axis=1)
 
 
 def body_z(q: Array) -> Array:
     """R(q) e3, the body z axis in NED, for (4, N) unit quaternions: (3, N)."""
-    return (_ZC * q[_ZA] * q[_ZB]).sum(axis=1)
+    return np.add.reduce(_ZC * q[_ZA] * q[_ZB], axis=1)
 
 
 def quat_to_rot(q: Array) -> Array:
