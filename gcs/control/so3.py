@@ -108,7 +108,7 @@ _I3 = np.eye(3)
 def expm_so3(w: Array) -> Array:
     """exp(S(w)) by Rodrigues' formula, batched; exact for any rotation vector w."""
     w = np.asarray(w, dtype=float)
-    theta = np.sqrt(np.add.reduce(w * w, axis=-1))[..., None, None]  # |w|, as linalg.norm
+    theta = row_norm(w)[..., None, None]
     K = hat(w)
     small = theta < 1e-8
     safe = np.where(small, 1.0, theta)
@@ -208,5 +208,5 @@ def rot_to_quat(R: Array) -> Array:
     k = np.argmax(Q[:, _Q_DIAG], axis=1)
     col = Q.reshape(-1, 4, 4)[np.arange(len(M)), k]  # 4 q_k q, q_k of the largest magnitude
     col *= np.where(col[:, :1] < 0.0, -1.0, 1.0)
-    col /= np.sqrt(np.add.reduce(col * col, axis=1))[:, None]
+    col /= row_norm(col)[:, None]
     return col.reshape(R.shape[:-2] + (4,))

@@ -45,19 +45,30 @@ def ned_to_geodetic(pos_ned: Array, origin: Origin) -> tuple[Array, Array, Array
     process holds a few vehicles, and numpy's calls on one position cost ten times the
     arithmetic)."""
     pos = np.asarray(pos_ned, dtype=float)
-    rows = [_reproject(n, e, d, origin) for n, e, d in pos.reshape(-1, 3).tolist()]
+    lat0, lon0 = math.radians(origin.lat_deg), math.radians(origin.lon_deg)
+    o = (lat0, lon0, math.sin(lat0), math.cos(lat0), origin.alt_m)  # the origin's, once
+    rows = [_reproject(n, e, d, *o) for n, e, d in pos.reshape(-1, 3).tolist()]
     out = np.array(rows, dtype=float).reshape(pos.shape)
     return out[..., 0], out[..., 1], out[..., 2]
 
 
-def _reproject(north: float, east: float, down: float, origin: Origin) -> tuple[float, ...]:
+def _reproject(
+    north: float,
+    east: float,
+    down: float,
+    lat0: float,
+    lon0: float,
+    sin_lat0: float,
+    cos_lat0: float,
+    alt0: float,
+) -> tuple[float, ...]:
+    """One position of :func:`ned_to_geodetic`, the origin's angles (rad) and sines given."""
     x, y = north / EARTH_RADIUS_M, east / EARTH_RADIUS_M
-    lat0, lon0 = math.radians(origin.lat_deg), math.radians(origin.lon_deg)
     c = math.hypot(x, y)
-    alt = origin.alt_m - down
+    alt = alt0 - down
     if c == 0.0:
         return math.degrees(lat0), math.degrees(lon0), alt
-    sin_c, cos_c, sin_lat0, cos_lat0 = math.sin(c), math.cos(c), math.sin(lat0), math.cos(lat0)
+    sin_c, cos_c = math.sin(c), math.cos(c)
     lat = math.asin(cos_c * sin_lat0 + x * sin_c * cos_lat0 / c)
     lon = lon0 + math.atan2(y * sin_c, c * cos_lat0 * cos_c - x * sin_lat0 * sin_c)
     return math.degrees(lat), math.degrees(lon), alt
